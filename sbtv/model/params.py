@@ -1,0 +1,573 @@
+"""Typed, hierarchical vehicle parameter set.
+
+A vehicle is a tree of frozen dataclasses (:class:`Vehicle` at the root). Every
+numeric leaf is declared with :func:`param`, which records its SI unit, the
+physically admissible range and a one-line description; the validation, the
+``sbtv vehicle show`` listing and the flattening into an NLP parameter vector all
+read that one declaration.
+
+Vehicle files are TOML. A leaf may be written plainly (``caster_trail = 0.030``)
+or with its source (``caster_trail = { value = 0.030, source = "..." }``); the
+bundled default vehicle uses the second form for every value.
+
+Conventions: SI units (m, kg, N, rad, s), ISO 8855 axes (x forward, y left,
+z up). Angles are stored in radians; a TOML file may give an angle in degrees by
+writing ``{ value = 7.0, unit = "deg" }``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from sbtv.errors import ConfigError
+
+_INF = math.inf
+
+
+def param(
+    unit: str,
+    doc: str,
+    lo: float = -_INF,
+    hi: float = _INF,
+    *,
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> Any:
+    """Declare a numeric vehicle parameter.
+
+    Parameters
+    ----------
+    unit : str
+        SI unit of the stored value ("m", "kg", "N/m", "rad", "-", ...).
+    doc : str
+        One-line description.
+    lo, hi : float
+        Admissible range; ``lo_open``/``hi_open`` make the bound strict.
+    """
+    return field(
+        metadata={"unit": unit, "doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open,
+                  "hi_open": hi_open}
+    )
+
+
+def group(cls: type) -> Any:
+    """Declare a nested parameter group of dataclass type ``cls``."""
+    return field(metadata={"group": cls})
+
+
+def choice(doc: str, options: tuple[str, ...]) -> Any:
+    """Declare a structural (non-numeric) parameter taking one of ``options``."""
+    return field(metadata={"unit": "", "doc": doc, "options": options})
+
+
+# --------------------------------------------------------------------------- groups
+@dataclass(frozen=True)
+class Chassis:
+    """Whole-vehicle mass properties and the sprung body's inertia."""
+
+    total_mass: float = param("kg", "mass of the complete vehicle (all 9 bodies)", 0.0,
+                              lo_open=True)
+    cog_x: float = param("m", "CoG of the complete vehicle behind the front axle", 0.0)
+    cog_height: float = param("m", "CoG height of the complete vehicle above ground", 0.0,
+                              lo_open=True)
+    ixx: float = param("kg m^2", "roll inertia of the sprung body about its CoG", 0.0,
+                       lo_open=True)
+    iyy: float = param("kg m^2", "pitch inertia of the sprung body about its CoG", 0.0,
+                       lo_open=True)
+    izz: float = param("kg m^2", "yaw inertia of the sprung body about its CoG", 0.0,
+                       lo_open=True)
+    ixz: float = param("kg m^2", "roll-yaw product of inertia of the sprung body")
+
+
+@dataclass(frozen=True)
+class KingpinAxis:
+    """Steering (kingpin) axis at design position, ISO signs (see tmeasy notes §3)."""
+
+    caster_angle: float = param("rad", "caster angle; > 0 when the axis top is rearward",
+                                -0.5, 0.5)
+    kingpin_inclination: float = param(
+        "rad", "kingpin inclination; > 0 when the axis top is inboard", -0.5, 0.5)
+    caster_trail: float = param(
+        "m", "caster trail at ground; > 0 when the axis ground point is ahead of the contact "
+        "point", -0.2, 0.2)
+    kingpin_offset: float = param(
+        "m", "lateral kingpin offset at wheel-centre height (lever of drive forces); > 0 "
+        "when the axis is inboard of the wheel centre", -0.2, 0.2)
+
+
+@dataclass(frozen=True)
+class Tyre:
+    """Steady-state TMeasy parameter set (Rill), given at F_zN and 2 F_zN."""
+
+    unloaded_radius: float = param("m", "unloaded tyre radius r_0", 0.1, 1.0)
+    vertical_stiffness: float = param("N/m", "radial stiffness c_z", 0.0, lo_open=True)
+    rolling_resistance: float = param("-", "rolling resistance coefficient f_r", 0.0, 0.1)
+    fz_nom: float = param("N", "nominal load F_zN at which the *_n values hold", 0.0,
+                          lo_open=True)
+    dfx0_n: float = param("N", "longitudinal initial slope dF_x0 at F_zN", 0.0, lo_open=True)
+    dfx0_2n: float = param("N", "longitudinal initial slope dF_x0 at 2 F_zN", 0.0,
+                           lo_open=True)
+    sxm_n: float = param("-", "longitudinal slip at peak s_xM at F_zN", 0.0, 1.0, lo_open=True)
+    sxm_2n: float = param("-", "longitudinal slip at peak s_xM at 2 F_zN", 0.0, 1.0,
+                          lo_open=True)
+    fxm_n: float = param("N", "longitudinal peak force F_xM at F_zN", 0.0, lo_open=True)
+    fxm_2n: float = param("N", "longitudinal peak force F_xM at 2 F_zN", 0.0, lo_open=True)
+    sxs_n: float = param("-", "longitudinal slip where sliding starts s_xS at F_zN", 0.0,
+                         lo_open=True)
+    sxs_2n: float = param("-", "longitudinal slip where sliding starts s_xS at 2 F_zN", 0.0,
+                          lo_open=True)
+    fxs_n: float = param("N", "longitudinal sliding force F_xS at F_zN", 0.0, lo_open=True)
+    fxs_2n: float = param("N", "longitudinal sliding force F_xS at 2 F_zN", 0.0, lo_open=True)
+    dfy0_n: float = param("N", "lateral initial slope dF_y0 at F_zN", 0.0, lo_open=True)
+    dfy0_2n: float = param("N", "lateral initial slope dF_y0 at 2 F_zN", 0.0, lo_open=True)
+    sym_n: float = param("-", "lateral slip at peak s_yM at F_zN", 0.0, 1.0, lo_open=True)
+    sym_2n: float = param("-", "lateral slip at peak s_yM at 2 F_zN", 0.0, 1.0, lo_open=True)
+    fym_n: float = param("N", "lateral peak force F_yM at F_zN", 0.0, lo_open=True)
+    fym_2n: float = param("N", "lateral peak force F_yM at 2 F_zN", 0.0, lo_open=True)
+    sys_n: float = param("-", "lateral slip where sliding starts s_yS at F_zN", 0.0,
+                         lo_open=True)
+    sys_2n: float = param("-", "lateral slip where sliding starts s_yS at 2 F_zN", 0.0,
+                          lo_open=True)
+    fys_n: float = param("N", "lateral sliding force F_yS at F_zN", 0.0, lo_open=True)
+    fys_2n: float = param("N", "lateral sliding force F_yS at 2 F_zN", 0.0, lo_open=True)
+    trail_n: float = param("-", "normalised pneumatic trail (n/L)_0 at F_zN", 0.0, 1.0)
+    trail_2n: float = param("-", "normalised pneumatic trail (n/L)_0 at 2 F_zN", 0.0, 1.0)
+    sy0_n: float = param("-", "lateral slip where the trail changes sign s_y0 at F_zN", 0.0,
+                         lo_open=True)
+    sy0_2n: float = param("-", "lateral slip where the trail changes sign s_y0 at 2 F_zN", 0.0,
+                          lo_open=True)
+    sye_n: float = param("-", "lateral slip where the trail vanishes s_yE at F_zN", 0.0,
+                         lo_open=True)
+    sye_2n: float = param("-", "lateral slip where the trail vanishes s_yE at 2 F_zN", 0.0,
+                          lo_open=True)
+    friction_ref: float = param("-", "road friction mu_0 at which the set was measured", 0.0,
+                                lo_open=True)
+
+
+@dataclass(frozen=True)
+class Axle:
+    """One axle: suspension geometry, force elements, unsprung bodies and tyre."""
+
+    track: float = param("m", "track width at ground, design position, without spacer", 0.0,
+                         lo_open=True)
+    wheel_x_offset: float = param(
+        "m", "wheel moved forward against the upright (reduces caster trail)", -0.2, 0.2)
+    spacer_width: float = param(
+        "m", "spacer between hub and wheel (adds to half-track, kingpin offset, scrub radius)",
+        0.0, 0.2)
+    kingpin: KingpinAxis = group(KingpinAxis)
+    static_camber: float = param("rad", "camber at design; > 0 top outward", -0.2, 0.2)
+    static_toe: float = param("rad", "toe at design; > 0 toe-in", -0.1, 0.1)
+    camber_gain: float = param("rad/m", "camber change per wheel travel (bump > 0)", -10, 10)
+    bump_steer: float = param("rad/m", "toe-in change per wheel travel (bump > 0)", -10, 10)
+    roll_centre_height: float = param(
+        "m", "kinematic roll-centre height (sets the lateral path of the wheel)", -0.5, 0.5)
+    spring_rate: float = param("N/m", "suspension wheel rate per corner", 0.0, lo_open=True)
+    bump_stop_gap: float = param("m", "wheel travel from design to bump-stop contact", 0.0,
+                                 lo_open=True)
+    bump_stop_rate: float = param("N/m", "bump-stop wheel rate once in contact", 0.0)
+    anti_roll_bar_rate: float = param(
+        "N/m", "anti-roll bar rate: force per corner per metre of left-right travel "
+        "difference", 0.0)
+    damper_rate: float = param("N s/m", "damper wheel rate (no force in a QSS state)", 0.0)
+    upright_mass: float = param("kg", "upright (with hub and brake) mass", 0.0, lo_open=True)
+    upright_inertia: float = param("kg m^2", "upright inertia about each axis", 0.0,
+                                   lo_open=True)
+    wheel_mass: float = param("kg", "wheel and tyre mass", 0.0, lo_open=True)
+    wheel_spin_inertia: float = param("kg m^2", "wheel inertia about its spin axis", 0.0,
+                                      lo_open=True)
+    wheel_tilt_inertia: float = param("kg m^2", "wheel inertia about a diameter", 0.0,
+                                      lo_open=True)
+    tyre: Tyre = group(Tyre)
+
+
+@dataclass(frozen=True)
+class Powertrain:
+    """Inboard electric motors driving one axle through a single-speed gear."""
+
+    driven_axle: str = choice("axle driven by the two motors", ("front", "rear"))
+    motor_torque_max: float = param("N m", "peak motor torque, each motor", 0.0, lo_open=True)
+    motor_power_max: float = param("W", "peak motor power, each motor", 0.0, lo_open=True)
+    regen_torque_max: float = param("N m", "peak regenerative torque, each motor", 0.0)
+    regen_power_max: float = param("W", "peak regenerative power, each motor", 0.0)
+    gear_ratio: float = param("-", "motor speed / wheel speed", 0.0, lo_open=True)
+    gear_efficiency: float = param("-", "gear efficiency (torque at wheel = eta i T_motor)",
+                                   0.0, 1.0, lo_open=True)
+    rotor_inertia: float = param("kg m^2", "motor rotor inertia (at motor)", 0.0)
+
+
+@dataclass(frozen=True)
+class Brakes:
+    """Friction brakes on the uprights."""
+
+    front_share: float = param("-", "front share of the friction-brake torque", 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Steering:
+    """Front steering rack and its kinematics."""
+
+    rack_travel_max: float = param("m", "rack travel either side of centre", 0.0, lo_open=True)
+    steering_arm: float = param("m", "rack travel per radian of mean wheel steer", 0.0,
+                                lo_open=True)
+    ackermann: float = param("-", "fraction of ideal Ackermann (0 = parallel steer)", -1.0,
+                             1.5)
+    rack_mass: float = param("kg", "rack mass with reduced actuator/gear masses (no effect in "
+                             "QSS)", 0.0)
+    rack_friction_max: float = param("N", "static rack friction the rack can hold in QSS", 0.0)
+    actuator_force_max: float = param("N", "rack actuator force available in combined mode",
+                                      0.0)
+
+
+@dataclass(frozen=True)
+class Aero:
+    """Aerodynamic drag and lift."""
+
+    drag_coefficient: float = param("-", "drag coefficient c_d", 0.0)
+    frontal_area: float = param("m^2", "frontal area", 0.0)
+    lift_coefficient_front: float = param("-", "lift coefficient at the front axle (> 0 up)")
+    lift_coefficient_rear: float = param("-", "lift coefficient at the rear axle (> 0 up)")
+    centre_of_pressure_height: float = param("m", "height of the drag force above ground", 0.0)
+    air_density: float = param("kg/m^3", "air density", 0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A complete vehicle parameter set."""
+
+    name: str = choice("vehicle name", ())
+    wheelbase: float = param("m", "wheelbase", 0.0, lo_open=True)
+    gravity: float = param("m/s^2", "gravitational acceleration", 0.0, lo_open=True)
+    chassis: Chassis = group(Chassis)
+    front: Axle = group(Axle)
+    rear: Axle = group(Axle)
+    powertrain: Powertrain = group(Powertrain)
+    brakes: Brakes = group(Brakes)
+    steering: Steering = group(Steering)
+    aero: Aero = group(Aero)
+    sources: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
+
+    # ------------------------------------------------------------------ access
+    def get(self, path: str) -> Any:
+        """Value at a dotted path such as ``"front.kingpin.caster_trail"``."""
+        obj: Any = self
+        for part in path.split("."):
+            obj = getattr(obj, part)
+        return obj
+
+    def numeric_paths(self) -> list[str]:
+        """Dotted paths of every numeric leaf, in declaration order."""
+        return [p for p, _ in _iter_leaves(type(self)) if _is_numeric(p)]
+
+    def with_overrides(self, overrides: Mapping[str, Any], source: str = "<override>"
+                       ) -> Vehicle:
+        """Return a copy with dotted-path overrides applied, validated like a file."""
+        data = to_dict(self)
+        srcs = dict(self.sources)
+        for key, value in overrides.items():
+            _set_path(data, key, value, source)
+            srcs[key] = f"override ({source})"
+        veh = from_dict(data, source)
+        return dataclasses.replace(veh, sources=srcs)
+
+    def replace_numeric(self, values: Mapping[str, Any]) -> Vehicle:
+        """Copy with numeric leaves replaced, *without* validation.
+
+        Used to build the symbolic twin of a vehicle (leaves become CasADi symbols).
+        """
+        return _rebuild(self, "", values)
+
+    # ------------------------------------------------------------------ derived
+    def derived(self) -> dict[str, tuple[float, str, str]]:
+        """Quantities derived from the parameters, ``name -> (value, unit, how)``."""
+        out: dict[str, tuple[float, str, str]] = {}
+        m_u_f = self.front.upright_mass + self.front.wheel_mass
+        m_u_r = self.rear.upright_mass + self.rear.wheel_mass
+        out["chassis.body_mass"] = (self.chassis.total_mass - 2 * (m_u_f + m_u_r), "kg",
+                                    "total mass minus four uprights and wheels")
+        g = self.gravity
+        w = self.chassis.total_mass * g
+        out["static_load_front"] = (w * (1 - self.chassis.cog_x / self.wheelbase) / 2, "N",
+                                    "per front wheel, from cog_x")
+        out["static_load_rear"] = (w * self.chassis.cog_x / self.wheelbase / 2, "N",
+                                   "per rear wheel, from cog_x")
+        from sbtv.model.kinematics import geometry_at_design
+
+        for axle_name in ("front", "rear"):
+            geo = geometry_at_design(self, axle_name)
+            out[f"{axle_name}.design_loaded_radius"] = (
+                float(design_loaded_radius(self, axle_name)), "m", "r_0 - static load / c_z")
+            out[f"{axle_name}.scrub_radius"] = (
+                geo["scrub_radius"], "m", "measured on the design pose (> 0 ground point "
+                "inboard; ~ kingpin_offset - r_S tan(KPI) + spacer_width)")
+            out[f"{axle_name}.kingpin_offset_with_spacer"] = (
+                geo["kingpin_offset"], "m", "measured on the design pose, with spacer")
+            out[f"{axle_name}.caster_trail_with_offset"] = (
+                geo["caster_trail"], "m", "measured on the design pose, with wheel_x_offset")
+            out[f"{axle_name}.track_with_spacer"] = (2 * geo["half_track"], "m",
+                                                     "measured on the design pose")
+        return out
+
+
+def design_loaded_radius(veh: Vehicle, axle: str) -> Any:
+    """Loaded tyre radius at the static design load of ``axle`` (m)."""
+    ax: Axle = getattr(veh, axle)
+    share = 1 - veh.chassis.cog_x / veh.wheelbase if axle == "front" else (
+        veh.chassis.cog_x / veh.wheelbase)
+    fz = veh.chassis.total_mass * veh.gravity * share / 2
+    return ax.tyre.unloaded_radius - fz / ax.tyre.vertical_stiffness
+
+
+# --------------------------------------------------------------------------- tree helpers
+def _iter_leaves(cls: type, prefix: str = "") -> Iterator[tuple[str, dataclasses.Field]]:
+    for f in fields(cls):
+        if f.name == "sources":
+            continue
+        path = f"{prefix}{f.name}"
+        if "group" in f.metadata:
+            yield from _iter_leaves(f.metadata["group"], path + ".")
+        else:
+            yield path, f
+
+
+_LEAVES: dict[str, dataclasses.Field] = {}
+
+
+def leaf_spec(path: str) -> dataclasses.Field:
+    """The field declaration (unit, doc, range) of a dotted leaf path."""
+    if not _LEAVES:
+        _LEAVES.update(dict(_iter_leaves(Vehicle)))
+    try:
+        return _LEAVES[path]
+    except KeyError:
+        raise KeyError(path) from None
+
+
+def all_leaf_paths() -> list[str]:
+    """Dotted paths of every leaf (numeric and structural) of :class:`Vehicle`."""
+    return [p for p, _ in _iter_leaves(Vehicle)]
+
+
+def _is_numeric(path: str) -> bool:
+    return "options" not in leaf_spec(path).metadata
+
+
+def _rebuild(obj: Any, prefix: str, values: Mapping[str, Any]) -> Any:
+    kwargs = {}
+    for f in fields(obj):
+        if f.name == "sources":
+            continue
+        path = f"{prefix}{f.name}"
+        cur = getattr(obj, f.name)
+        if dataclasses.is_dataclass(cur):
+            kwargs[f.name] = _rebuild(cur, path + ".", values)
+        elif path in values:
+            kwargs[f.name] = values[path]
+    return dataclasses.replace(obj, **kwargs)
+
+
+def to_dict(veh: Vehicle) -> dict[str, Any]:
+    """Nested plain dict of a vehicle (values only, SI units)."""
+
+    def conv(obj: Any) -> Any:
+        if dataclasses.is_dataclass(obj):
+            return {f.name: conv(getattr(obj, f.name)) for f in fields(obj)
+                    if f.name != "sources"}
+        return obj
+
+    return conv(veh)
+
+
+def _set_path(data: dict[str, Any], key: str, value: Any, source: str) -> None:
+    parts = key.split(".")
+    if key not in all_leaf_paths():
+        raise ConfigError(source, key, f"one of the vehicle parameters ({_near(key)})")
+    node = data
+    for part in parts[:-1]:
+        node = node[part]
+    node[parts[-1]] = value
+
+
+def _near(key: str) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(key, all_leaf_paths(), n=3, cutoff=0.5)
+    return "did you mean " + ", ".join(close) if close else "see `sbtv vehicle show`"
+
+
+# --------------------------------------------------------------------------- loading
+_ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+_LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
+
+
+def _unwrap(raw: Any, path: str, source: str) -> tuple[Any, str | None]:
+    """Split a TOML leaf into (value in SI, source text)."""
+    if isinstance(raw, dict):
+        unknown = set(raw) - {"value", "source", "unit"}
+        if unknown or "value" not in raw:
+            raise ConfigError(source, path, "a number or a table {value, source, unit}",
+                              raw)
+        value = raw["value"]
+        unit = raw.get("unit")
+        if unit is not None:
+            spec_unit = leaf_spec(path).metadata["unit"]
+            table = _ANGLE_UNITS if spec_unit.startswith("rad") else (
+                _LENGTH_UNITS if spec_unit == "m" else {spec_unit: 1.0})
+            if unit not in table:
+                raise ConfigError(source, path + ".unit", f"one of {sorted(table)}", unit)
+            if not isinstance(value, int | float) or isinstance(value, bool):
+                raise ConfigError(source, path, "a number", value)
+            value = value * table[unit]
+        src = raw.get("source")
+        if src is not None and not isinstance(src, str):
+            raise ConfigError(source, path + ".source", "a string", src)
+        return value, src
+    return raw, None
+
+
+def _check_value(path: str, value: Any, source: str) -> Any:
+    meta = leaf_spec(path).metadata
+    if "options" in meta:
+        if not isinstance(value, str):
+            raise ConfigError(source, path, "a string", value)
+        if meta["options"] and value not in meta["options"]:
+            raise ConfigError(source, path, f"one of {list(meta['options'])}", value)
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(source, path, f"a number in {meta['unit']}", value)
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(source, path, "a finite number", value)
+    lo, hi = meta["lo"], meta["hi"]
+    bad_lo = value <= lo if meta["lo_open"] else value < lo
+    bad_hi = value >= hi if meta["hi_open"] else value > hi
+    if bad_lo or bad_hi:
+        lb = "(" if meta["lo_open"] else "["
+        rb = ")" if meta["hi_open"] else "]"
+        raise ConfigError(source, path, f"a value in {lb}{lo:g}, {hi:g}{rb} {meta['unit']}",
+                          value)
+    return value
+
+
+def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
+    """Build and validate a :class:`Vehicle` from a nested mapping.
+
+    Raises
+    ------
+    ConfigError
+        On an unknown key, a missing key, a wrong type, a value out of range or a
+        physically inconsistent combination; the message names ``source`` and the key.
+    """
+    sources: dict[str, str] = {}
+
+    def build(cls: type, node: Any, prefix: str) -> Any:
+        if not isinstance(node, Mapping):
+            raise ConfigError(source, prefix.rstrip(".") or "<root>", "a table", node)
+        known = {f.name for f in fields(cls) if f.name != "sources"}
+        for key in node:
+            if key not in known:
+                full = f"{prefix}{key}"
+                raise ConfigError(source, full, f"a known key ({_near(full)})")
+        kwargs = {}
+        for f in fields(cls):
+            if f.name == "sources":
+                continue
+            path = f"{prefix}{f.name}"
+            if f.name not in node:
+                raise ConfigError(source, path, "a value (the key is missing)")
+            if "group" in f.metadata:
+                kwargs[f.name] = build(f.metadata["group"], node[f.name], path + ".")
+            else:
+                value, src = _unwrap(node[f.name], path, source)
+                kwargs[f.name] = _check_value(path, value, source)
+                if src:
+                    sources[path] = src
+        return cls(**kwargs)
+
+    veh = build(Vehicle, data, "")
+    _check_consistency(veh, source)
+    return dataclasses.replace(veh, sources=sources)
+
+
+def _check_consistency(veh: Vehicle, source: str) -> None:
+    """Cross-field physical checks that a single range cannot express."""
+    if not veh.chassis.cog_x < veh.wheelbase:
+        raise ConfigError(source, "chassis.cog_x", f"a value below the wheelbase "
+                          f"({veh.wheelbase} m)", veh.chassis.cog_x)
+    for axle in ("front", "rear"):
+        ax: Axle = getattr(veh, axle)
+        t = ax.tyre
+        for d in ("x", "y"):
+            for lvl in ("n", "2n"):
+                sm, ss = getattr(t, f"s{d}m_{lvl}"), getattr(t, f"s{d}s_{lvl}")
+                fm, fs = getattr(t, f"f{d}m_{lvl}"), getattr(t, f"f{d}s_{lvl}")
+                if not sm < ss:
+                    raise ConfigError(source, f"{axle}.tyre.s{d}s_{lvl}",
+                                      f"a slip above s{d}m_{lvl} = {sm} (s_M < s_S)", ss)
+                if not fs <= fm:
+                    raise ConfigError(source, f"{axle}.tyre.f{d}s_{lvl}",
+                                      f"a force not above f{d}m_{lvl} = {fm} (F_S <= F_M)", fs)
+        for lvl in ("n", "2n"):
+            if not getattr(t, f"sy0_{lvl}") <= getattr(t, f"sye_{lvl}"):
+                raise ConfigError(source, f"{axle}.tyre.sye_{lvl}",
+                                  f"a slip not below sy0_{lvl} (s_y0 <= s_yE)",
+                                  getattr(t, f"sye_{lvl}"))
+        r_s = design_loaded_radius(veh, axle)
+        if not r_s > 0.5 * t.unloaded_radius:
+            raise ConfigError(source, f"{axle}.tyre.vertical_stiffness",
+                              "a stiffness giving a static deflection below half the radius",
+                              t.vertical_stiffness)
+    body = veh.derived()["chassis.body_mass"][0]
+    if not body > 0:
+        raise ConfigError(source, "chassis.total_mass",
+                          "a mass above the four uprights and wheels", veh.chassis.total_mass)
+
+
+def load_vehicle(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
+                 ) -> Vehicle:
+    """Load a bundled vehicle by name or a vehicle TOML file by path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A bundled name (see :func:`bundled_vehicles`) or a path to a ``.toml`` file.
+    overrides : mapping, optional
+        Dotted-path overrides in SI units, validated like the file.
+    """
+    path = Path(name_or_path)
+    if str(name_or_path) in bundled_vehicles():
+        text = resources.files("sbtv.model").joinpath(f"data/{name_or_path}.toml").read_text()
+        source = f"<bundled vehicle {name_or_path}>"
+    elif path.is_file():
+        text = path.read_text()
+        source = str(path)
+    else:
+        raise ConfigError(str(name_or_path), "vehicle",
+                          f"a bundled vehicle ({', '.join(bundled_vehicles())}) or an existing "
+                          "TOML file")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(source, "<file>", f"valid TOML ({exc})") from None
+    veh = from_dict(data, source)
+    if overrides:
+        veh = veh.with_overrides(overrides)
+    return veh
+
+
+def bundled_vehicles() -> list[str]:
+    """Names of the vehicles shipped with sbtv."""
+    files = resources.files("sbtv.model").joinpath("data")
+    return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
+
+
+def default_vehicle() -> Vehicle:
+    """The thesis test vehicle ``x5_e70_sbtv``."""
+    return load_vehicle("x5_e70_sbtv")

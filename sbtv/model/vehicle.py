@@ -1,0 +1,411 @@
+"""Nine-body quasi-steady-state (QSS) vehicle equations as CasADi expressions.
+
+Bodies: chassis, four uprights, four wheels (thesis §2.1). Generalised
+coordinates (thesis eq. 2.16, yaw-frame form) ``q = [x, y, z, roll, pitch, yaw,
+z_1..z_4, u]`` plus the four wheel rotation angles; generalised velocities are
+their rates and the wheel spin rates Omega_i (eq. 2.17 with the rack rate added,
+§2.2). The equations of motion follow from Jourdain's principle (eqs. 2.3,
+2.18-2.21): for every generalised velocity k
+
+    Q_k = sum_bodies [ (dv_b/dz_k)^T (F_b - m_b a_b)
+                       + (dw_b/dz_k)^T (T_b - Theta_b alpha_b - w_b x Theta_b w_b) ] = 0,
+
+with the partial velocities dv_b/dz_k, dw_b/dz_k taken by CasADi automatic
+differentiation of the body positions and orientations with respect to q. The
+rack row (eqs. 2.22-2.26) is the same sum for k = u plus the rack force
+(actuator and friction); the reduced rack masses drop out because u'' = 0.
+Suspension force elements (springs, anti-roll bars, bump stops) depend only on
+the travels z_i, so they enter as Q_zi = -dV/dz_i. Dampers carry no force in a
+QSS state (eq. 5.9).
+
+QSS conditions (thesis §5.1). Everything is written in the yaw frame H (z up, x
+along the chassis heading, yaw = 0 and x = y = 0 without loss of generality):
+
+* chassis heave, roll, pitch, suspension travels and rack are constant
+  (eqs. 5.6-5.9, 5.11-5.15), so all accelerations follow from the motion of the
+  kinematic reference point G (chassis-fixed, at the design CoG of the whole
+  vehicle) and the yaw rate r, with r' = 0 (eq. 5.13);
+* G moves with speed v = |v_G| (eq. 5.1, imposed exactly by construction) at the
+  side-slip angle beta, v_G = v (cos beta, sin beta, 0), and the speed changes at
+  the rate v'. With beta and r held constant while v changes, the acceleration of
+  G is
+
+      a_G = (v' cos beta - r v sin beta,  v' sin beta + r v cos beta, 0),
+
+  and a_x, a_y are its components along the chassis heading and across it (an
+  accelerometer at G, gravity removed). At v' = 0 this is the steady corner
+  a_y = r v cos beta; a point X of the chassis then accelerates with
+  a_X = a_G + r e_z x (r e_z x (X - G));
+* wheel spin accelerations from constant slip (eq. 5.5): with all contact-point
+  speeds scaling with v'/v, Omega_i' = Omega_i v'/v.
+
+Applied forces: tyre forces and torques at the contact points (TMeasy,
+:mod:`sbtv.model.tyre`), gravity on every body, aerodynamic drag at the centre of
+pressure and lift at the axles, drive torques of inboard motors acting on the
+wheel about its spin axis with the reaction on the chassis (half-shafts), and
+friction-brake torques acting between wheel and upright.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from sbtv.model.kinematics import contact_geometry, corner_pose, rot_x, rot_y, rot_z, steer_angle
+from sbtv.model.params import Vehicle, design_loaded_radius
+from sbtv.model.tyre import tmeasy
+
+WHEELS = (1, 2, 3, 4)
+"""Wheel indices as in the thesis: 1 FL, 2 FR, 3 RL, 4 RR."""
+_CORNERS = {1: ("front", 1), 2: ("front", -1), 3: ("rear", 1), 4: ("rear", -1)}
+
+STATE_NAMES = ["heave", "roll", "pitch", "z1", "z2", "z3", "z4", "rack",
+               "omega1", "omega2", "omega3", "omega4", "sideslip", "yaw_rate", "speed_rate"]
+STATE_UNITS = ["m", "rad", "rad", "m", "m", "m", "m", "m",
+               "rad/s", "rad/s", "rad/s", "rad/s", "rad", "rad/s", "m/s^2"]
+INPUT_NAMES = ["motor_torque_left", "motor_torque_right", "brake_torque", "rack_force"]
+INPUT_UNITS = ["N m", "N m", "N m", "N"]
+OPERATING_NAMES = ["speed", "mu"]
+OPERATING_UNITS = ["m/s", "-"]
+RESIDUAL_NAMES = ["chassis_x", "chassis_y", "chassis_z", "chassis_roll", "chassis_pitch",
+                  "chassis_yaw", "susp1", "susp2", "susp3", "susp4", "rack",
+                  "spin1", "spin2", "spin3", "spin4"]
+
+NUMERICAL_SLIP_SPEED = 0.01
+"""v_N in the slip denominators r_D|Omega| + v_N (m/s), Rill; range 0.01-0.5 in the notes."""
+FZ_SMOOTH = 5e-4
+"""Tyre deflection (m) over which F_z = c_z max(dz, 0) is rounded: error c_z*w/2 = 75 N at
+lift-off, < 1 N at the static deflection."""
+BUMP_STOP_SMOOTH = 2e-3
+"""Travel (m) over which the bump-stop contact is rounded."""
+SPIN_SIGN_EPS = 1e-2
+"""Regularisation of |Omega| in the slip denominator (rad/s)."""
+
+
+def smooth_pos(x: Any, width: float) -> Any:
+    """C-infinity positive part 0.5 (x + sqrt(x^2 + w^2)); error w/2 at 0, w^2/(4x) far."""
+    return 0.5 * (x + ca.sqrt(x**2 + width**2))
+
+
+def _vee(m: Any) -> Any:
+    return ca.vertcat(m[2, 1], m[0, 2], m[1, 0])
+
+
+@dataclass
+class QSSModel:
+    """The QSS equations of one vehicle structure as CasADi Functions.
+
+    Every numeric vehicle parameter is a CasADi parameter (``param_names`` in
+    :meth:`Vehicle.numeric_paths` order), so one model serves every parameter
+    value; structure (which axle is driven) is fixed at build time.
+
+    Attributes
+    ----------
+    function : casadi.Function
+        ``(x[15], u[4], op[2], p[n]) -> (residual[15], out[m])``; names in
+        ``STATE_NAMES``, ``INPUT_NAMES``, ``OPERATING_NAMES``, ``param_names``,
+        ``RESIDUAL_NAMES`` and ``output_names``.
+    """
+
+    vehicle: Vehicle
+    function: ca.Function
+    param_names: list[str]
+    output_names: list[str]
+    output_units: list[str]
+    state_names: list[str] = field(default_factory=lambda: list(STATE_NAMES))
+    input_names: list[str] = field(default_factory=lambda: list(INPUT_NAMES))
+    residual_names: list[str] = field(default_factory=lambda: list(RESIDUAL_NAMES))
+
+    def param_vector(self, veh: Vehicle | None = None) -> np.ndarray:
+        """Numeric parameter vector of ``veh`` (default: the build vehicle)."""
+        veh = veh or self.vehicle
+        return np.array([float(veh.get(p)) for p in self.param_names])
+
+    def evaluate(self, x: Any, u: Any, speed: float, mu: float = 1.0,
+                 veh: Vehicle | None = None) -> tuple[dict[str, float], dict[str, float]]:
+        """Residuals and outputs by name at a numeric point (for inspection and tests)."""
+        r, o = self.function(x, u, [speed, mu], self.param_vector(veh))
+        r, o = np.asarray(r).ravel(), np.asarray(o).ravel()
+        return dict(zip(self.residual_names, r, strict=True)), dict(
+            zip(self.output_names, o, strict=True))
+
+    def design_state(self, speed: float) -> np.ndarray:
+        """Design-position straight-running state at ``speed`` (free rolling guess)."""
+        x = np.zeros(len(STATE_NAMES))
+        for i in WHEELS:
+            axle = _CORNERS[i][0]
+            r_s = float(design_loaded_radius(self.vehicle, axle))
+            r0 = getattr(self.vehicle, axle).tyre.unloaded_radius
+            x[STATE_NAMES.index(f"omega{i}")] = speed / ((2 * r0 + r_s) / 3)
+        return x
+
+    def straight_line(self) -> StraightLineModel:
+        """The symmetric straight-line reduction (thesis eqs. 5.19-5.24)."""
+        return StraightLineModel.from_full(self)
+
+
+def build_qss_model(vehicle: Vehicle) -> QSSModel:
+    """Build the QSS residual of ``vehicle``'s structure with symbolic parameters.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Supplies the structure (driven axle) and the default parameter values.
+
+    Returns
+    -------
+    QSSModel
+    """
+    names = vehicle.numeric_paths()
+    p = ca.SX.sym("p", len(names))
+    veh = vehicle.replace_numeric({n: p[i] for i, n in enumerate(names)})
+    x = ca.SX.sym("x", len(STATE_NAMES))
+    u_in = ca.SX.sym("u", len(INPUT_NAMES))
+    op = ca.SX.sym("op", len(OPERATING_NAMES))
+    sv = {n: x[i] for i, n in enumerate(STATE_NAMES)}
+    iv = {n: u_in[i] for i, n in enumerate(INPUT_NAMES)}
+    speed, mu = op[0], op[1]
+    g = veh.gravity
+    g_vec = ca.vertcat(0, 0, -g)
+
+    # generalised coordinates: x, y, z, roll, pitch, yaw, z1..z4, u
+    q = ca.SX.sym("q", 11)
+    q_actual = ca.vertcat(0, 0, sv["heave"], sv["roll"], sv["pitch"], 0,
+                          sv["z1"], sv["z2"], sv["z3"], sv["z4"], sv["rack"])
+    origin = q[0:3]
+    rot = rot_z(q[5]) @ rot_y(q[4]) @ rot_x(q[3])
+
+    def jac_v(pos: Any) -> Any:
+        return ca.jacobian(pos, q)  # 3 x 11 partial velocities
+
+    def jac_w(r_mat: Any) -> Any:
+        cols = []
+        for k in range(11):
+            dr = ca.reshape(ca.jacobian(ca.vec(r_mat), q[k]), 3, 3)
+            cols.append(_vee(dr @ r_mat.T))
+        return ca.horzcat(*cols)  # 3 x 11 partial angular velocities
+
+    # ---------------------------------------------------------------- masses
+    m_tot = veh.chassis.total_mass
+    m_up = {i: getattr(veh, _CORNERS[i][0]).upright_mass for i in WHEELS}
+    m_wh = {i: getattr(veh, _CORNERS[i][0]).wheel_mass for i in WHEELS}
+    m_c = m_tot - sum(m_up[i] + m_wh[i] for i in WHEELS)
+    g_ref = ca.vertcat(-veh.chassis.cog_x, 0, veh.chassis.cog_height)  # total CoG, frame F
+
+    poses = {}
+    for i in WHEELS:
+        axle, side = _CORNERS[i]
+        delta = steer_angle(veh, side, q[10]) if axle == "front" else 0.0
+        poses[i] = corner_pose(veh, axle, side, q[5 + i], delta)
+    design_w = {i: ca.substitute(poses[i].wheel_centre, q, ca.DM.zeros(11)) for i in WHEELS}
+    s_c = (m_tot * g_ref - sum((m_up[i] + m_wh[i]) * design_w[i] for i in WHEELS)) / m_c
+
+    # ---------------------------------------------------------------- kinematics (H frame)
+    c_pos = origin + rot @ s_c
+    gpt = origin + rot @ g_ref
+    w_pos = {i: origin + rot @ poses[i].wheel_centre for i in WHEELS}
+    r_up = {i: rot @ poses[i].orientation for i in WHEELS}
+    J_c, Jw_c = jac_v(c_pos), jac_w(rot)
+    J_w = {i: jac_v(w_pos[i]) for i in WHEELS}
+    Jw_u = {i: jac_w(r_up[i]) for i in WHEELS}
+
+    beta, r_yaw, v_dot = sv["sideslip"], sv["yaw_rate"], sv["speed_rate"]
+    omega = ca.vertcat(0, 0, r_yaw)
+    v_g = speed * ca.vertcat(ca.cos(beta), ca.sin(beta), 0)
+    a_g = ca.vertcat(v_dot * ca.cos(beta) - r_yaw * speed * ca.sin(beta),
+                     v_dot * ca.sin(beta) + r_yaw * speed * ca.cos(beta), 0)
+
+    def acc(pt: Any) -> Any:
+        return a_g + ca.cross(omega, ca.cross(omega, pt - gpt))
+
+    def vel(pt: Any) -> Any:
+        return v_g + ca.cross(omega, pt - gpt)
+
+    gen = ca.SX.zeros(11)
+    spin_res = []
+    outputs: dict[str, tuple[Any, str]] = {}
+
+    # ---------------------------------------------------------------- chassis body
+    ch = veh.chassis
+    theta_f = ca.vertcat(ca.horzcat(ch.ixx, 0, -ch.ixz), ca.horzcat(0, ch.iyy, 0),
+                         ca.horzcat(-ch.ixz, 0, ch.izz))
+    theta_c = rot @ theta_f @ rot.T
+    f_c = m_c * g_vec
+    m_cc = ca.SX.zeros(3)
+    aero = veh.aero
+    q_dyn = 0.5 * aero.air_density * aero.frontal_area * speed**2
+    drag = -aero.drag_coefficient * q_dyn * ca.vertcat(ca.cos(beta), ca.sin(beta), 0)
+    cp_pt = origin + rot @ ca.vertcat(-ch.cog_x, 0, aero.centre_of_pressure_height)
+    f_c += drag
+    m_cc += ca.cross(cp_pt - c_pos, drag)
+    for coeff, x_ax in ((aero.lift_coefficient_front, 0.0),
+                        (aero.lift_coefficient_rear, -veh.wheelbase)):
+        lift = ca.vertcat(0, 0, coeff * q_dyn)
+        pt = origin + rot @ ca.vertcat(x_ax, 0, ch.cog_height)
+        f_c += lift
+        m_cc += ca.cross(pt - c_pos, lift)
+    outputs["drag_force"] = (-aero.drag_coefficient * q_dyn, "N")
+
+    # ---------------------------------------------------------------- powertrain, brakes
+    pt_ = veh.powertrain
+    driven = (1, 2) if pt_.driven_axle == "front" else (3, 4)
+    motor = {driven[0]: iv["motor_torque_left"], driven[1]: iv["motor_torque_right"]}
+    omega_w = {i: sv[f"omega{i}"] for i in WHEELS}
+    omega_dot = {i: omega_w[i] * v_dot / speed for i in WHEELS}
+    t_drive = {}
+    for i in WHEELS:
+        if i in motor:
+            t_drive[i] = (pt_.gear_efficiency * pt_.gear_ratio * motor[i]
+                          - pt_.gear_ratio**2 * pt_.rotor_inertia * omega_dot[i])
+            outputs[f"motor_speed{i}"] = (pt_.gear_ratio * omega_w[i], "rad/s")
+            outputs[f"motor_power{i}"] = (pt_.gear_ratio * omega_w[i] * motor[i], "W")
+        else:
+            t_drive[i] = 0.0
+    bshare = veh.brakes.front_share
+    t_brake = {i: iv["brake_torque"] * (bshare if i <= 2 else 1 - bshare) / 2 for i in WHEELS}
+
+    # ---------------------------------------------------------------- corners
+    for i in WHEELS:
+        axle_name, side = _CORNERS[i]
+        ax = getattr(veh, axle_name)
+        tp = ax.tyre
+        w_i = w_pos[i]
+        e_yw = r_up[i][:, 1]
+        geo = contact_geometry(w_i, e_yw)
+        p_i = geo["p"]
+        dz = tp.unloaded_radius - geo["r_s"]
+        fz = tp.vertical_stiffness * smooth_pos(dz, FZ_SMOOTH)
+        r_dyn = (2 * tp.unloaded_radius + geo["r_s"]) / 3
+        v_p = vel(p_i)
+        vx, vy = ca.dot(geo["e_x"], v_p), ca.dot(geo["e_y"], v_p)
+        om = omega_w[i]
+        v_t = r_dyn * ca.sqrt(om**2 + SPIN_SIGN_EPS**2) + NUMERICAL_SLIP_SPEED
+        sx = (r_dyn * om - vx) / v_t
+        sy = -vy / v_t
+        tyre = tmeasy(tp, fz, sx, sy, om, mu)
+        f_tyre = tyre["fx"] * geo["e_x"] + tyre["fy"] * geo["e_y"] + fz * ca.DM([0, 0, 1])
+        m_tyre = tyre["mz"] * ca.DM([0, 0, 1]) + tyre["ty"] * e_yw
+
+        # upright: gravity and brake reaction; isotropic inertia -> no Euler term
+        a_w = acc(w_i)
+        f_up = m_up[i] * (g_vec - a_w)
+        m_upr = t_brake[i] * e_yw
+        gen += J_w[i].T @ f_up + Jw_u[i].T @ m_upr
+        # wheel
+        it, isp = ax.wheel_tilt_inertia, ax.wheel_spin_inertia
+        theta_w = it * ca.DM.eye(3) + (isp - it) * (e_yw @ e_yw.T)
+        w_abs = omega + om * e_yw
+        alpha_w = omega_dot[i] * e_yw + ca.cross(omega, om * e_yw)
+        m_whl = (ca.cross(p_i - w_i, f_tyre) + m_tyre + (t_drive[i] - t_brake[i]) * e_yw
+                 - theta_w @ alpha_w - ca.cross(w_abs, theta_w @ w_abs))
+        f_whl = f_tyre + m_wh[i] * (g_vec - a_w)
+        gen += J_w[i].T @ f_whl + Jw_u[i].T @ m_whl
+        spin_res.append(ca.dot(e_yw, m_whl))
+        # motor reaction on the chassis
+        m_cc += -t_drive[i] * e_yw if i in motor else 0.0
+
+        # kingpin torque (diagnostic, thesis eqs. 7.1-7.5): moment about the axis of the
+        # external loads on upright+wheel: tyre force/torques and drive torque
+        k_pt = origin + rot @ poses[i].axis_point
+        e_s = rot @ poses[i].axis_direction
+        t_k = ca.dot(e_s, ca.cross(p_i - k_pt, f_tyre) + m_tyre + t_drive[i] * e_yw)
+
+        sin_cam = geo["sin_camber"]
+        outputs.update({
+            f"fz{i}": (fz, "N"), f"fx{i}": (tyre["fx"], "N"), f"fy{i}": (tyre["fy"], "N"),
+            f"mz{i}": (tyre["mz"], "N m"), f"sx{i}": (sx, "-"), f"sy{i}": (sy, "-"),
+            f"slip_angle{i}": (ca.atan2(-vy, vx), "rad"),
+            f"steer{i}": (ca.atan2(geo["e_x"][1], geo["e_x"][0]), "rad"),
+            f"camber{i}": (side * ca.asin(sin_cam), "rad"),
+            f"wheel_torque{i}": (t_drive[i], "N m"), f"brake_torque{i}": (t_brake[i], "N m"),
+            f"kingpin_torque{i}": (t_k, "N m"), f"tyre_peak_force{i}": (tyre["f_peak"], "N"),
+            f"contact_x{i}": (p_i[0], "m"), f"contact_y{i}": (p_i[1], "m"),
+            f"loaded_radius{i}": (geo["r_s"], "m"),
+        })
+
+    # chassis contributions
+    a_c = acc(c_pos)
+    gen += J_c.T @ (f_c - m_c * a_c)
+    gen += Jw_c.T @ (m_cc - ca.cross(omega, theta_c @ omega))
+
+    # ---------------------------------------------------------------- force elements
+    zz = {i: q[5 + i] for i in WHEELS}
+    for i in WHEELS:
+        axle_name, side = _CORNERS[i]
+        ax = getattr(veh, axle_name)
+        mate = i + 1 if side == 1 else i - 1
+        share = (1 - veh.chassis.cog_x / veh.wheelbase) if axle_name == "front" else (
+            veh.chassis.cog_x / veh.wheelbase)
+        preload = m_tot * g * share / 2 - (m_up[i] + m_wh[i]) * g
+        f_el = (preload + ax.spring_rate * zz[i]
+                + ax.bump_stop_rate * smooth_pos(zz[i] - ax.bump_stop_gap, BUMP_STOP_SMOOTH)
+                + ax.anti_roll_bar_rate * (zz[i] - zz[mate]))
+        gen[5 + i] -= f_el
+        outputs[f"suspension_force{i}"] = (f_el, "N")
+    gen[10] += iv["rack_force"]
+
+    residual = ca.vertcat(gen, *spin_res)
+    residual = ca.substitute(residual, q, q_actual)
+
+    outputs["ax"] = (a_g[0], "m/s^2")
+    outputs["ay"] = (a_g[1], "m/s^2")
+    outputs["lateral_velocity"] = (speed * ca.sin(beta), "m/s")
+    out_names = list(outputs)
+    out_expr = ca.substitute(ca.vertcat(*[outputs[n][0] for n in out_names]), q, q_actual)
+    fn = ca.Function("qss", [x, u_in, op, p], [residual, out_expr],
+                     ["x", "u", "op", "p"], ["residual", "out"])
+    return QSSModel(vehicle=vehicle, function=fn, param_names=names, output_names=out_names,
+                    output_units=[outputs[n][1] for n in out_names])
+
+
+# ------------------------------------------------------------------------- straight line
+SL_STATE_NAMES = ["heave", "pitch", "z_front", "z_rear", "omega_front", "omega_rear",
+                  "speed_rate"]
+SL_INPUT_NAMES = ["motor_torque", "brake_torque"]
+SL_RESIDUAL_ROWS = ["chassis_x", "chassis_z", "chassis_pitch", "susp1", "susp3",
+                    "spin1", "spin3"]
+
+
+@dataclass
+class StraightLineModel:
+    """Symmetric straight-line reduction (thesis eqs. 5.19-5.24).
+
+    roll = 0, yaw rate = 0, side slip = 0 (eqs. 5.19, 5.20, 5.22, 5.23),
+    z_1 = z_2, z_3 = z_4 (5.21), Omega_1 = Omega_2, Omega_3 = Omega_4 (5.24), equal
+    motor torques and a centred rack. By mirror symmetry the lateral, roll, yaw and
+    rack rows vanish identically and the right-hand rows repeat the left-hand ones,
+    so seven rows remain.
+    """
+
+    full: QSSModel
+    function: ca.Function
+    state_names: list[str] = field(default_factory=lambda: list(SL_STATE_NAMES))
+    input_names: list[str] = field(default_factory=lambda: list(SL_INPUT_NAMES))
+    residual_names: list[str] = field(default_factory=lambda: list(SL_RESIDUAL_ROWS))
+
+    @classmethod
+    def from_full(cls, full: QSSModel) -> StraightLineModel:
+        """Compose the reduction from the full model's Function."""
+        xs = ca.SX.sym("xs", len(SL_STATE_NAMES))
+        us = ca.SX.sym("us", len(SL_INPUT_NAMES))
+        op = ca.SX.sym("op", 2)
+        p = ca.SX.sym("p", len(full.param_names))
+        xf = cls.expand_state(xs)
+        uf = ca.vertcat(us[0], us[0], us[1], 0)
+        r, o = full.function(xf, uf, op, p)
+        rows = [RESIDUAL_NAMES.index(n) for n in SL_RESIDUAL_ROWS]
+        fn = ca.Function("qss_straight", [xs, us, op, p], [r[rows], o],
+                         ["x", "u", "op", "p"], ["residual", "out"])
+        return cls(full=full, function=fn)
+
+    @staticmethod
+    def expand_state(xs: Any) -> Any:
+        """Full QSS state from the reduced one (works for SX and numpy)."""
+        h, pitch, zf, zr, of, orr, vd = (xs[i] for i in range(7))
+        parts = [h, 0, pitch, zf, zf, zr, zr, 0, of, of, orr, orr, 0, 0, vd]
+        if isinstance(xs, ca.SX | ca.MX | ca.DM):
+            return ca.vertcat(*parts)
+        return np.array(parts, dtype=float)
