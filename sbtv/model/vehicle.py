@@ -90,6 +90,21 @@ def smooth_pos(x: Any, width: float) -> Any:
     return 0.5 * (x + ca.sqrt(x**2 + width**2))
 
 
+def kingpin_moment(axis_point: Any, axis_dir: Any, contact: Any, force: Any, torque: Any
+                   ) -> Any:
+    """Moment about the kingpin axis of a force at ``contact`` plus a free ``torque`` (N m).
+
+    ``T_K = e_S . [(P - K) x F + M]`` (notes §3). For the tyre loads of one wheel this
+    gives the thesis' steering torques (eqs. 7.1-7.4): lateral force times caster plus
+    pneumatic trail, drive force times the kingpin offset at wheel-centre height (pass
+    the drive torque in ``torque``), friction-brake force times the scrub radius, and
+    the vertical-force term from caster and kingpin inclination. Projections use the
+    axis direction exactly, so the levers carry the factor e_S,z (about cos nu cos
+    sigma) where eq. (7.1) writes cos tau and eq. (7.3) writes 1/cos sigma.
+    """
+    return ca.dot(axis_dir, ca.cross(contact - axis_point, force) + torque)
+
+
 def _vee(m: Any) -> Any:
     return ca.vertcat(m[2, 1], m[0, 2], m[1, 0])
 
@@ -195,11 +210,11 @@ def build_qss_model(vehicle: Vehicle) -> QSSModel:
     m_c = m_tot - sum(m_up[i] + m_wh[i] for i in WHEELS)
     g_ref = ca.vertcat(-veh.chassis.cog_x, 0, veh.chassis.cog_height)  # total CoG, frame F
 
-    poses = {}
+    poses, deltas = {}, {}
     for i in WHEELS:
         axle, side = _CORNERS[i]
-        delta = steer_angle(veh, side, q[10]) if axle == "front" else 0.0
-        poses[i] = corner_pose(veh, axle, side, q[5 + i], delta)
+        deltas[i] = steer_angle(veh, side, q[10]) if axle == "front" else ca.SX(0.0)
+        poses[i] = corner_pose(veh, axle, side, q[5 + i], deltas[i])
     design_w = {i: ca.substitute(poses[i].wheel_centre, q, ca.DM.zeros(11)) for i in WHEELS}
     s_c = (m_tot * g_ref - sum((m_up[i] + m_wh[i]) * design_w[i] for i in WHEELS)) / m_c
 
@@ -311,7 +326,10 @@ def build_qss_model(vehicle: Vehicle) -> QSSModel:
         # external loads on upright+wheel: tyre force/torques and drive torque
         k_pt = origin + rot @ poses[i].axis_point
         e_s = rot @ poses[i].axis_direction
-        t_k = ca.dot(e_s, ca.cross(p_i - k_pt, f_tyre) + m_tyre + t_drive[i] * e_yw)
+        t_k = kingpin_moment(k_pt, e_s, p_i, f_tyre, m_tyre + t_drive[i] * e_yw)
+        # ... and of every load on upright+wheel that the rack row of the Jourdain
+        # equations sees (adds gravity and inertia; the brake torque is internal)
+        t_k_total = ca.dot(e_s, ca.cross(w_i - k_pt, f_whl + f_up) + m_whl + m_upr)
 
         sin_cam = geo["sin_camber"]
         outputs.update({
@@ -321,7 +339,9 @@ def build_qss_model(vehicle: Vehicle) -> QSSModel:
             f"steer{i}": (ca.atan2(geo["e_x"][1], geo["e_x"][0]), "rad"),
             f"camber{i}": (side * ca.asin(sin_cam), "rad"),
             f"wheel_torque{i}": (t_drive[i], "N m"), f"brake_torque{i}": (t_brake[i], "N m"),
-            f"kingpin_torque{i}": (t_k, "N m"), f"tyre_peak_force{i}": (tyre["f_peak"], "N"),
+            f"kingpin_torque{i}": (t_k, "N m"), f"kingpin_torque_total{i}": (t_k_total, "N m"),
+            f"steer_rate{i}": (ca.jacobian(deltas[i], q[10]),
+                               "rad/m"), f"tyre_peak_force{i}": (tyre["f_peak"], "N"),
             f"contact_x{i}": (p_i[0], "m"), f"contact_y{i}": (p_i[1], "m"),
             f"loaded_radius{i}": (geo["r_s"], "m"),
         })
@@ -339,7 +359,19 @@ def build_qss_model(vehicle: Vehicle) -> QSSModel:
         mate = i + 1 if side == 1 else i - 1
         share = (1 - veh.chassis.cog_x / veh.wheelbase) if axle_name == "front" else (
             veh.chassis.cog_x / veh.wheelbase)
-        preload = m_tot * g * share / 2 - (m_up[i] + m_wh[i]) * g
+        # preload that makes the design position the static equilibrium: the tyre load
+        # and the unsprung weight act on z_i through the vertical velocity of the
+        # upright point at the contact and of the wheel centre (camber gain turns the
+        # upright about the axis ground point, so neither ratio is exactly 1)
+        pose0 = poses[i]
+        w_f = pose0.wheel_centre
+        rw = ca.jacobian(w_f, q[5 + i])
+        rot_rate = _vee(ca.reshape(ca.jacobian(ca.vec(pose0.orientation), q[5 + i]), 3, 3)
+                        @ pose0.orientation.T)
+        p_f = contact_geometry(w_f, pose0.orientation[:, 1])["p"]
+        ratio_p = ca.substitute((rw + ca.cross(rot_rate, p_f - w_f))[2], q, ca.DM.zeros(11))
+        ratio_w = ca.substitute(rw[2], q, ca.DM.zeros(11))
+        preload = m_tot * g * share / 2 * ratio_p - (m_up[i] + m_wh[i]) * g * ratio_w
         f_el = (preload + ax.spring_rate * zz[i]
                 + ax.bump_stop_rate * smooth_pos(zz[i] - ax.bump_stop_gap, BUMP_STOP_SMOOTH)
                 + ax.anti_roll_bar_rate * (zz[i] - zz[mate]))

@@ -1,0 +1,70 @@
+"""Shared test helpers: square equilibrium solves of the QSS model (scipy + CasADi Jacobian)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import casadi as ca
+import numpy as np
+import scipy.optimize as so
+
+from sbtv.model.vehicle import INPUT_NAMES, STATE_NAMES, QSSModel
+
+
+def solve_steady(model: QSSModel, speed: float, fixed: dict[str, float],
+                 extra: Callable[[dict, dict], list] | None = None,
+                 x0: np.ndarray | None = None, mu: float = 1.0,
+                 p: np.ndarray | None = None, steps: int = 8) -> tuple[np.ndarray, dict, dict]:
+    """Like :func:`solve_square`, reaching a fixed rack position by continuation from 0."""
+    rack = fixed.get("rack", 0.0)
+    z = x0
+    for k in range(1, steps + 1):
+        f = dict(fixed)
+        if "rack" in fixed:
+            f["rack"] = rack * k / steps
+        z, res, out = solve_square(model, speed, f, extra, z, mu, p)
+    return z, res, out
+
+
+def solve_square(model: QSSModel, speed: float, fixed: dict[str, float],
+                 extra: Callable[[dict, dict], list] | None = None,
+                 x0: np.ndarray | None = None, mu: float = 1.0,
+                 p: np.ndarray | None = None) -> tuple[np.ndarray, dict, dict]:
+    """Solve residual = 0 (+ extra equations) for every state/input not in ``fixed``.
+
+    Returns the full [state, input] vector and the residual and output dicts.
+    """
+    names = STATE_NAMES + INPUT_NAMES
+    z = ca.SX.sym("z", len(names))
+    pv = model.param_vector() if p is None else p
+    r, o = model.function(z[: len(STATE_NAMES)], z[len(STATE_NAMES):], [speed, mu], pv)
+    outs = {n: o[k] for k, n in enumerate(model.output_names)}
+    ins = {n: z[k] for k, n in enumerate(names)}
+    eqs = [r] + (extra(ins, outs) if extra else [])
+    free = [k for k, n in enumerate(names) if n not in fixed]
+    zf = ca.SX.sym("zf", len(free))
+    full = ca.SX(len(names), 1)
+    fi = 0
+    for k, n in enumerate(names):
+        if n in fixed:
+            full[k] = fixed[n]
+        else:
+            full[k] = zf[fi]
+            fi += 1
+    g = ca.substitute(ca.vertcat(*eqs), z, full)
+    assert g.numel() == len(free), (g.numel(), len(free))
+    fun = ca.Function("f", [zf], [g, ca.jacobian(g, zf)])
+    start = np.zeros(len(names))
+    start[: len(STATE_NAMES)] = model.design_state(speed) if x0 is None else x0[: len(STATE_NAMES)]
+    if x0 is not None:
+        start[len(STATE_NAMES):] = x0[len(STATE_NAMES):]
+    sol = so.root(lambda v: np.asarray(fun(v)[0]).ravel(), start[free],
+                  jac=lambda v: np.asarray(fun(v)[1]), method="hybr", options={"xtol": 1e-12})
+    assert sol.success, sol.message
+    zfull = start.copy()
+    zfull[free] = sol.x
+    for n, v in fixed.items():
+        zfull[names.index(n)] = v
+    res, out = model.evaluate(zfull[: len(STATE_NAMES)], zfull[len(STATE_NAMES):], speed, mu)
+    assert max(abs(v) for v in res.values()) < 1e-6, res
+    return zfull, res, out

@@ -1,0 +1,153 @@
+"""TMeasy tyre: curve landmarks, combined slip, load degression, smoothing bound, derivatives."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from sbtv.model.tyre import (
+    FORCE_DEVIATION_BOUND,
+    TORQUE_DEVIATION_BOUND,
+    load_dependence,
+    tmeasy,
+    tmeasy_function,
+    tmeasy_reference,
+)
+
+OMEGA = 35.0  # rad/s, forward rolling
+
+
+@pytest.fixture(scope="module")
+def tp(vehicle):
+    return vehicle.front.tyre
+
+
+@pytest.fixture(scope="module")
+def fn(tp):
+    return tmeasy_function(tp)
+
+
+def _fx(fn, fz, sx, sy=0.0, mu=1.0):
+    return float(fn(fz, sx, sy, OMEGA, mu)[0])
+
+
+def _fy(fn, fz, sx, sy, mu=1.0):
+    return float(fn(fz, sx, sy, OMEGA, mu)[1])
+
+
+@pytest.mark.parametrize("load_factor", [0.6, 1.0, 1.4, 2.0])
+@pytest.mark.parametrize("mu", [1.0, 0.5])
+def test_pure_slip_landmarks(fn, tp, load_factor, mu):
+    fz = load_factor * tp.fz_nom
+    lt = load_dependence(tp, fz, mu)
+    for d, sm, fm, ss, fs, df0 in (("x", lt.sxm, lt.fxm, lt.sxs, lt.fxs, lt.dfx0),
+                                    ("y", lt.sym, lt.fym, lt.sys, lt.fys, lt.dfy0)):
+        f = (lambda s: _fx(fn, fz, s, 0.0, mu)) if d == "x" else (
+            lambda s: _fy(fn, fz, 0.0, s, mu))
+        grid = np.linspace(0.0, 1.2 * ss, 6001)
+        vals = np.array([f(s) for s in grid])
+        k = vals.argmax()
+        assert abs(grid[k] - sm) <= grid[1] - grid[0]          # peak where s_M says
+        # smoothed model: within its documented deviation of the landmarks
+        tol = FORCE_DEVIATION_BOUND
+        assert vals[k] == pytest.approx(fm, abs=tol)            # of height F_M
+        assert f(sm) == pytest.approx(fm, abs=tol)
+        assert f(ss) == pytest.approx(fs, abs=tol)              # reaches (s_S, F_S)
+        assert f(1.1 * ss) == pytest.approx(fs, abs=tol)        # then slides
+        # reference (unsmoothed) model: exactly on them
+        key = "fx" if d == "x" else "fy"
+        args = (lambda s: (s, 0.0)) if d == "x" else (lambda s: (0.0, s))
+        for s, target in ((sm, fm), (ss, fs), (1.1 * ss, fs)):
+            ref = tmeasy_reference(tp, fz, *args(s), OMEGA, mu)[key]
+            assert ref == pytest.approx(target, rel=1e-12)
+        h = 1e-3
+        slope = (f(2 * h) - f(h)) / h                           # away from the eps zone
+        assert slope == pytest.approx(df0, rel=0.03)            # starts with dF0
+        assert f(-0.5 * sm) == pytest.approx(-f(0.5 * sm), rel=1e-9)  # odd
+
+
+def test_slope_continuous_at_the_joins(fn, tp):
+    """C^1: one-sided slopes agree at s_M, at the parabola junction s* and at s_S."""
+    fz = 1.3 * tp.fz_nom
+    lt = load_dependence(tp, fz, 1.0)
+    a = (lt.fxm / lt.sxm) ** 2 / (lt.dfx0 * lt.sxm)
+    s_star = lt.sxm + (lt.fxm - lt.fxs) / (a * (lt.sxs - lt.sxm))
+    assert lt.sxm < s_star < lt.sxs
+    sx = ca.SX.sym("sx")
+    tp_f = tmeasy(tp, fz, sx, 0.0, OMEGA, 1.0)["fx"]
+    dfdx = ca.Function("d", [sx], [ca.jacobian(tp_f, sx)])
+    for s in (lt.sxm, s_star, lt.sxs):
+        left, right = float(dfdx(s - 1e-9)), float(dfdx(s + 1e-9))
+        assert abs(left - right) <= 1e-4 * lt.dfx0, (s, left, right)
+
+
+def test_combined_force_below_pure_maximum(fn, tp):
+    rng = np.random.default_rng(1)
+    for _ in range(3000):
+        fz = rng.uniform(0.3, 2.2) * tp.fz_nom
+        mu = rng.uniform(0.3, 1.2)
+        sx, sy = rng.uniform(-1, 1, 2)
+        fx, fy = (float(v) for v in fn(fz, sx, sy, OMEGA, mu)[:2])
+        lt = load_dependence(tp, fz, mu)
+        assert np.hypot(fx, fy) <= max(lt.fxm, lt.fym) * (1 + 1e-9)
+
+
+def test_friction_degrades_with_load(tp):
+    loads = np.linspace(0.3, 2.2, 40) * tp.fz_nom
+    for attr in ("fxm", "fym"):
+        mu = np.array([getattr(load_dependence(tp, fz, 1.0), attr) / fz for fz in loads])
+        assert np.all(np.diff(mu) < 0), attr
+
+
+def test_road_friction_scales_peak(tp):
+    a, b = load_dependence(tp, 7000.0, 1.0), load_dependence(tp, 7000.0, 0.33)
+    assert b.fym == pytest.approx(0.33 * a.fym) and b.sym == pytest.approx(0.33 * a.sym)
+    assert b.dfy0 == a.dfy0
+
+
+def test_smoothed_within_documented_bound_of_reference(fn, tp):
+    rng = np.random.default_rng(2)
+    worst_f = worst_m = 0.0
+    for k in range(6000):
+        fz = rng.uniform(0.3, 2.2) * tp.fz_nom
+        mu = rng.uniform(0.3, 1.2)
+        scale = (1.0, 0.01, 0.001)[k % 3]
+        sx, sy = rng.uniform(-1, 1, 2) * scale
+        if k % 7 == 0:
+            sx = 0.0
+        if k % 11 == 0:
+            sy = 0.0
+        ref = tmeasy_reference(tp, fz, sx, sy, OMEGA, mu)
+        got = [float(v) for v in fn(fz, sx, sy, OMEGA, mu)]
+        worst_f = max(worst_f, abs(got[0] - ref["fx"]), abs(got[1] - ref["fy"]))
+        worst_m = max(worst_m, abs(got[2] - ref["mz"]))
+        assert got[3] == pytest.approx(ref["ty"], rel=1e-9)
+    assert worst_f <= FORCE_DEVIATION_BOUND
+    assert worst_m <= TORQUE_DEVIATION_BOUND
+    assert worst_f > 0.05 * FORCE_DEVIATION_BOUND  # the bound is not vacuous
+
+
+def test_aligning_torque_restoring_then_vanishing(fn, tp):
+    fz = tp.fz_nom
+    lt = load_dependence(tp, fz, 1.0)
+    mz_small = float(fn(fz, 0.0, 0.03, OMEGA, 1.0)[2])
+    fy_small = float(fn(fz, 0.0, 0.03, OMEGA, 1.0)[1])
+    assert fy_small > 0 and mz_small < 0            # trail behind the contact centre
+    assert float(fn(fz, 0.0, 1.01 * lt.sye, OMEGA, 1.0)[2]) == 0.0
+
+
+def test_derivatives_match_finite_differences(tp):
+    z = ca.SX.sym("z", 4)  # fz, sx, sy, mu
+    out = tmeasy(tp, z[0], z[1], z[2], OMEGA, z[3])
+    f = ca.vertcat(out["fx"], out["fy"], out["mz"])
+    fun = ca.Function("f", [z], [f, ca.jacobian(f, z)])
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        z0 = np.array([rng.uniform(0.4, 2.0) * tp.fz_nom, rng.uniform(-0.5, 0.5),
+                       rng.uniform(-0.5, 0.5), rng.uniform(0.3, 1.1)])
+        jac = np.asarray(fun(z0)[1])
+        steps = np.array([1.0, 1e-6, 1e-6, 1e-6])
+        for j in range(4):
+            e = np.zeros(4)
+            e[j] = steps[j]
+            fd = (np.asarray(fun(z0 + e)[0]) - np.asarray(fun(z0 - e)[0])).ravel() / (2 * steps[j])
+            np.testing.assert_allclose(jac[:, j], fd, rtol=2e-4, atol=1e-3 * np.abs(jac).max())
