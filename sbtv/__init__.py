@@ -1,3 +1,29 @@
-"""sbtv: performance envelopes (g-g diagrams) and steering-system ratings from QSS vehicle NLPs."""
+"""sbtv: performance envelopes (g-g diagrams) and steering-system ratings from QSS vehicle NLPs.
+
+>>> import sbtv
+>>> env = sbtv.envelope("x5_e70_sbtv", mode="sbtv", speed_kph=50, mu=1.0)  # doctest: +SKIP
+>>> env.pi, env.pi_acc                                                        # doctest: +SKIP
+"""
+
+from typing import Any
 
 __version__ = "0.1.0"
+
+_LAZY = {"envelope", "steering_characteristic", "load_vehicle", "default_vehicle",
+         "EnvelopeSettings"}
+
+
+def __getattr__(name: str) -> Any:  # lazy: `sbtv --version` need not import CasADi
+    if name in ("envelope", "steering_characteristic"):
+        from sbtv import api
+
+        return getattr(api, name)
+    if name in ("load_vehicle", "default_vehicle"):
+        from sbtv.model import params
+
+        return getattr(params, name)
+    if name == "EnvelopeSettings":
+        from sbtv.problem.envelope import EnvelopeSettings
+
+        return EnvelopeSettings
+    raise AttributeError(f"module 'sbtv' has no attribute {name!r}")

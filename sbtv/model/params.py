@@ -222,8 +222,8 @@ class Steering:
     rack_mass: float = param("kg", "rack mass with reduced actuator/gear masses (no effect in "
                              "QSS)", 0.0)
     rack_friction_max: float = param("N", "static rack friction the rack can hold in QSS", 0.0)
-    actuator_force_max: float = param("N", "rack actuator force available in combined mode",
-                                      0.0)
+    actuator_force_max: float = param("N", "rack actuator force available (SbW and combined "
+                                      "modes)", 0.0)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,133 @@
+"""The task-shaped Python API: ``sbtv.envelope(...)``, ``sbtv.steering_characteristic(...)``."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any
+
+from sbtv.errors import ConfigError
+from sbtv.model.params import Vehicle, load_vehicle
+from sbtv.problem.envelope import Envelope, EnvelopeComputer, EnvelopeSettings
+from sbtv.problem.qss import MODES, QSSProblem, build_qss_problem, slip_limits
+from sbtv.problem.steering import FIT_FRACTION, SteeringCharacteristic, compute_steering
+from sbtv.units import kph_to_mps
+
+_PROBLEMS: dict[tuple[str, ...], QSSProblem] = {}
+
+
+def structure_key(vehicle: Vehicle) -> tuple[str, ...]:
+    """What fixes the NLP structure of a vehicle (all numeric values are parameters)."""
+    return (vehicle.powertrain.driven_axle,)
+
+
+def get_problem(vehicle: Vehicle) -> QSSProblem:
+    """The compiled QSS problem of ``vehicle``'s structure, built once per process."""
+    key = structure_key(vehicle)
+    if key not in _PROBLEMS:
+        _PROBLEMS[key] = build_qss_problem(vehicle)
+    return _PROBLEMS[key]
+
+
+def resolve_vehicle(vehicle: str | Vehicle, overrides: Mapping[str, Any] | None = None
+                    ) -> Vehicle:
+    """A Vehicle from a bundled name, a path or a Vehicle, with validated overrides."""
+    if isinstance(vehicle, Vehicle):
+        return vehicle.with_overrides(overrides) if overrides else vehicle
+    return load_vehicle(vehicle, overrides)
+
+
+def _check(mode: str, speed_kph: float, mu: float, slip: Any) -> None:
+    if mode not in MODES:
+        raise ConfigError("<arguments>", "mode", f"one of {list(MODES)}", mode)
+    if not 5.0 <= speed_kph <= 300.0:
+        raise ConfigError("<arguments>", "speed_kph", "a speed in [5, 300] km/h", speed_kph)
+    if not 0.05 <= mu <= 2.0:
+        raise ConfigError("<arguments>", "mu", "a friction coefficient in [0.05, 2]", mu)
+    slip_limits(slip)
+
+
+def envelope(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = "sbtv",
+             speed_kph: float = 50.0, mu: float = 1.0, slip_limits: Any = "drivable",
+             solver: str = "ipopt", settings: EnvelopeSettings | None = None,
+             overrides: Mapping[str, Any] | None = None, accelerating_only: bool = False
+             ) -> Envelope:
+    """Compute a performance envelope.
+
+    Parameters
+    ----------
+    vehicle : str or Vehicle
+        Bundled vehicle name, TOML path or a :class:`Vehicle`.
+    mode : {"sbw", "sbtv", "combined"}
+        Steering mode.
+    speed_kph : float
+        Vehicle speed (km/h).
+    mu : float
+        Road friction coefficient (-).
+    slip_limits : str or dict
+        Drivability preset (``drivable``, ``tight``, ``off``) or explicit limits.
+    solver : str
+        NLP solver name.
+    settings : EnvelopeSettings, optional
+        Point counts and refinement tolerances.
+    overrides : mapping, optional
+        Vehicle parameter overrides (dotted paths, SI units).
+    accelerating_only : bool
+        Compute only the a_x >= 0 side (thesis chapter 8).
+
+    Returns
+    -------
+    Envelope
+        Points with states, border criteria and solver statistics; ``pi``, ``pi_acc``.
+    """
+    _check(mode, speed_kph, mu, slip_limits)
+    veh = resolve_vehicle(vehicle, overrides)
+    st = settings or EnvelopeSettings(solver=solver)
+    if accelerating_only:
+        st.accelerating_only = True
+    t0 = time.perf_counter()
+    prob = get_problem(veh)
+    build = time.perf_counter() - t0
+    comp = EnvelopeComputer(prob, veh, mode, kph_to_mps(speed_kph), mu, slip_limits, st)
+    pts = comp.run()
+    return Envelope(mode=mode, speed=comp.speed, mu=mu, slip_limits=slip_limits, settings=st,
+                    points=pts, build_time=build, wall_time=time.perf_counter() - t0,
+                    vehicle_name=veh.name)
+
+
+def steering_characteristic(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = "sbtv",
+                            speed_kph: float = 50.0, mu: float = 1.0,
+                            slip_limits: Any = "drivable", solver: str = "ipopt",
+                            n_points: int = 10, fit_fraction: float = FIT_FRACTION,
+                            overrides: Mapping[str, Any] | None = None,
+                            envelope_result: Envelope | None = None) -> SteeringCharacteristic:
+    """Compute the steering characteristic, SI and v_crit (thesis ch. 6).
+
+    ``envelope_result`` (same vehicle, mode and operating point) supplies the
+    a_y-at-a_x=0 end point; without it that point is computed first.
+    """
+    _check(mode, speed_kph, mu, slip_limits)
+    if n_points < MIN_STEER_POINTS:
+        raise ConfigError("<arguments>", "n_points", f"an integer >= {MIN_STEER_POINTS}",
+                          n_points)
+    veh = resolve_vehicle(vehicle, overrides)
+    prob = get_problem(veh)
+    st = EnvelopeSettings(solver=solver)
+    comp = EnvelopeComputer(prob, veh, mode, kph_to_mps(speed_kph), mu, slip_limits, st)
+    ax0 = None
+    if envelope_result is not None:
+        ax0 = next((p for p in envelope_result.points if p.kind == "ay_at_ax0"), None)
+    if ax0 is None or not ax0.success:
+        eq = comp.solve_straight(0.0, None, "equilibrium", brake_free=False)
+        ax0 = comp._ay_at_ax0(eq)
+    if not ax0.success:  # recorded, not raised: the failed end point is the result
+        nan = float("nan")
+        return SteeringCharacteristic(mode=mode, speed=comp.speed, mu=mu,
+                                      wheelbase=veh.wheelbase, points=[ax0],
+                                      steering_index=nan, fit_intercept=nan,
+                                      fit_range=(nan, nan), fit_points=0)
+    return compute_steering(comp, ax0, n_points, fit_fraction)
+
+
+MIN_STEER_POINTS = 4
+"""Fewest rack positions of a steering characteristic (SI needs >= 3 in the fit range)."""

@@ -1,0 +1,436 @@
+"""Performance envelope (thesis 5.4-5.5) and performance index (eq. 4.1).
+
+Order of computation:
+
+1. straight-line equilibrium at v_des (square system, free rolling at a_x = 0);
+2. characteristic points: a_x,max and a_x,min on the straight-line reduction
+   (a_y = 0, thesis 5.4.2), a_y at a_x = 0 (5.4.3) and the absolute a_y,max with a_x
+   free (5.4.1), both on the full model, continued from the equilibrium;
+3. ``n_initial`` equidistant a_x points between the limits, solved outward from
+   a_x = 0, each warm-started (primal and multipliers) from its nearest solved
+   neighbour;
+4. adaptive refinement (5.5): where the slopes of neighbouring envelope segments
+   differ most, the midpoints of both segments are added, until ``max_points``,
+   no slope difference above ``slope_tol`` or no segment longer than
+   ``2 * min_spacing`` is left to split.
+
+A point that fails is retried from its second-nearest neighbour, then by a
+homotopy in a_x from the nearest one; if it still fails it is kept with its
+solver status (never dropped, never interpolated) and PI is flagged incomplete.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sbtv.model.params import Vehicle
+from sbtv.model.vehicle import INPUT_NAMES, STATE_NAMES, StraightLineModel
+from sbtv.problem.declare import Solution
+from sbtv.problem.qss import QSSProblem
+from sbtv.solvers import INF
+
+CRITERION_NAMES = {
+    **{f"sx{i}": f"s_x{i}" for i in range(1, 5)},
+    **{f"sy{i}": f"s_y{i}" for i in range(1, 5)},
+    "TL": "T", "TR": "T", "TL_regen": "T", "TR_regen": "T",
+    "PL": "P", "PR": "P", "PL_regen": "P", "PR_regen": "P",
+    "rack+": "rack", "rack-": "rack", "F_rack+": "F_rack", "F_rack-": "F_rack",
+}
+"""Active-row labels -> border criteria as named in the thesis figures (5.6, 5.7, 7.1)."""
+
+HOMOTOPY_STEPS = 4
+"""Sub-steps in a_x of the retry homotopy from the nearest solved neighbour."""
+
+
+@dataclass
+class EnvelopeSettings:
+    """Settings of the envelope algorithm (thesis 5.5)."""
+
+    n_initial: int = 11
+    """Equidistant a_x points between the limits (thesis: 'a fixed amount')."""
+    max_points: int = 29
+    """Upper limit of envelope points including the characteristic points."""
+    slope_tol: float = 0.25
+    """No refinement where neighbouring segment slopes da_y/da_x differ by less (-)."""
+    min_spacing: float = 0.2
+    """No point closer than this to a neighbour in a_x (m/s^2)."""
+    accelerating_only: bool = False
+    """Only the a_x >= 0 side, as thesis chapter 8 does."""
+    solver: str = "ipopt"
+    """NLP solver name (see :func:`sbtv.solvers.available_solvers`)."""
+    solver_options: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        """Raise ConfigError on inconsistent settings."""
+        from sbtv.errors import ConfigError
+
+        if self.n_initial < 1:
+            raise ConfigError("<envelope settings>", "n_initial", "an integer >= 1",
+                              self.n_initial)
+        if self.max_points < self.n_initial + 5:
+            raise ConfigError("<envelope settings>", "max_points",
+                              f"at least n_initial + 5 = {self.n_initial + 5}", self.max_points)
+        if self.min_spacing <= 0 or self.slope_tol <= 0:
+            raise ConfigError("<envelope settings>", "min_spacing/slope_tol", "positive values")
+
+
+@dataclass
+class PointResult:
+    """One envelope (or steering-characteristic) point."""
+
+    kind: str
+    """``ax_min``, ``ax_max``, ``ay_at_ax0``, ``ay_max``, ``grid``, ``refined``, ``steering``."""
+    ax_target: float | None
+    ax: float
+    ay: float
+    success: bool
+    status: str
+    termination: str
+    message: str
+    solver: str
+    iterations: int
+    solve_time: float
+    kkt_max: float
+    attempts: int
+    state: dict[str, float]
+    inputs: dict[str, float]
+    outputs: dict[str, float]
+    border: list[str]
+    active_rows: list[str]
+    x_scaled: np.ndarray = field(repr=False)
+    lam_g: np.ndarray = field(repr=False)
+    lam_x: np.ndarray = field(repr=False)
+    full_model: bool = True
+
+    @property
+    def torque_difference(self) -> float:
+        """Drive-torque difference at the wheels, right minus left (N m)."""
+        return self.outputs.get("wheel_torque2", 0.0) - self.outputs.get("wheel_torque1", 0.0)
+
+    def summary(self) -> dict[str, Any]:
+        """Plain-data view (no arrays) for tables and storage."""
+        d = asdict(self)
+        for k in ("x_scaled", "lam_g", "lam_x"):
+            d.pop(k)
+        return d
+
+
+@dataclass
+class Envelope:
+    """A computed performance envelope."""
+
+    mode: str
+    speed: float
+    mu: float
+    slip_limits: Any
+    settings: EnvelopeSettings
+    points: list[PointResult]
+    build_time: float
+    wall_time: float
+    vehicle_name: str
+
+    @property
+    def solved(self) -> list[PointResult]:
+        """Successful points sorted by a_x."""
+        return sorted([p for p in self.points if p.success], key=lambda p: p.ax)
+
+    @property
+    def failed(self) -> list[PointResult]:
+        """Points that did not converge (kept with their status)."""
+        return [p for p in self.points if not p.success]
+
+    @property
+    def complete(self) -> bool:
+        """True when every point converged."""
+        return not self.failed
+
+    def _point(self, kind: str) -> PointResult | None:
+        return next((p for p in self.points if p.kind == kind), None)
+
+    @property
+    def ax_min(self) -> float:
+        """Largest deceleration (m/s^2, negative); nan if not computed."""
+        p = self._point("ax_min")
+        return p.ax if p and p.success else float("nan")
+
+    @property
+    def ax_max(self) -> float:
+        """Largest acceleration (m/s^2)."""
+        p = self._point("ax_max")
+        return p.ax if p and p.success else float("nan")
+
+    @property
+    def ay_max(self) -> float:
+        """Absolute largest lateral acceleration (m/s^2)."""
+        p = self._point("ay_max")
+        return p.ay if p and p.success else float("nan")
+
+    @property
+    def ay_at_ax0(self) -> float:
+        """Largest steady-state lateral acceleration at a_x = 0 (m/s^2)."""
+        p = self._point("ay_at_ax0")
+        return p.ay if p and p.success else float("nan")
+
+    @property
+    def pi(self) -> float:
+        """Performance index PI = integral of a_y over a_x (eq. 4.1), (m/s^2)^2."""
+        if self.settings.accelerating_only:
+            return float("nan")
+        pts = self.solved
+        return envelope_area([p.ax for p in pts], [p.ay for p in pts])
+
+    @property
+    def pi_acc(self) -> float:
+        """PI over the accelerating side a_x >= 0 only, (m/s^2)^2."""
+        pts = [p for p in self.solved if p.ax >= -1e-9]
+        return envelope_area([max(p.ax, 0.0) for p in pts], [p.ay for p in pts])
+
+    def border_criteria(self) -> list[tuple[float, float, list[str]]]:
+        """(a_x, a_y, criteria) of every solved point."""
+        return [(p.ax, p.ay, p.border) for p in self.solved]
+
+    def plot(self, path: str | None = None, ax: Any = None, label: str | None = None) -> Any:
+        """g-g plot with each point marked by its border criterion (see sbtv.report)."""
+        from sbtv.problem.plotting import plot_envelope
+
+        return plot_envelope(self, path=path, ax=ax, label=label)
+
+
+def envelope_area(ax: list[float] | np.ndarray, ay: list[float] | np.ndarray) -> float:
+    """Area under a_y(a_x) by the trapezoidal rule over points sorted by a_x (eq. 4.1)."""
+    a = np.asarray(ax, float)
+    b = np.asarray(ay, float)
+    if a.size < 2:
+        return 0.0
+    order = np.argsort(a)
+    a, b = a[order], b[order]
+    return float(np.sum(0.5 * (b[1:] + b[:-1]) * np.diff(a)))
+
+
+class EnvelopeComputer:
+    """Runs the envelope algorithm for one vehicle, mode and operating point."""
+
+    def __init__(self, problem: QSSProblem, vehicle: Vehicle, mode: str, speed: float,
+                 mu: float, slip: Any, settings: EnvelopeSettings) -> None:
+        settings.validate()
+        self.prob = problem
+        self.veh = vehicle
+        self.mode = mode
+        self.speed = speed
+        self.mu = mu
+        self.slip = slip
+        self.s = settings
+        self.full = problem.full
+        self.points: list[PointResult] = []
+        self.blocks = problem.blocks(mode)
+        self.blocks_free = problem.blocks(mode, ax_imposed=False)
+        self.slip_bounds = problem.slip_bounds(slip)
+
+    # ------------------------------------------------------------------ primitives
+    def _full_bounds(self, ax_free: bool = False, rack: float | None = None
+                     ) -> dict[str, np.ndarray]:
+        var_b = {}
+        if rack is not None:
+            lo = self.full.nlp.lbx[self.full.var_slices["state"]] * self.full.x_scale[
+                self.full.var_slices["state"]]
+            hi = self.full.nlp.ubx[self.full.var_slices["state"]] * self.full.x_scale[
+                self.full.var_slices["state"]]
+            k = STATE_NAMES.index("rack")
+            lo, hi = lo.copy(), hi.copy()
+            lo[k] = hi[k] = rack
+            var_b["state"] = (lo, hi)
+        con_b = dict(self.slip_bounds)
+        if ax_free and self.s.accelerating_only:
+            con_b["ax"] = (0.0, INF)
+            return self.full.bounds(self.blocks, var_b, con_b)
+        return self.full.bounds(self.blocks_free if ax_free else self.blocks, var_b, con_b)
+
+    def solve_full(self, ax_target: float | None, start: PointResult | dict[str, Any],
+                   kind: str, rack: float | None = None) -> PointResult:
+        """Solve one full-model point from a neighbour point or a named initial guess."""
+        ax_free = ax_target is None
+        p = self.prob.params(self.veh, self.speed, self.mu, ax_target or 0.0, self.mode)
+        bounds = self._full_bounds(ax_free=ax_free, rack=rack)
+        if isinstance(start, PointResult) and start.full_model:
+            x0, lg, lx = start.x_scaled, start.lam_g, start.lam_x
+        else:
+            init = start if isinstance(start, dict) else _as_full_init(self.prob, start)
+            x0, lg, lx = self.full.x0(init), None, None
+        x0 = np.clip(x0, bounds["lbx"], bounds["ubx"])
+        sol = self.full.solve(x0, p, bounds, solver=self.s.solver, lam_g0=lg, lam_x0=lx,
+                              options=self.s.solver_options or None)
+        return self._record(sol, kind, ax_target, full_model=True)
+
+    def solve_straight(self, weight: float, start: PointResult | None, kind: str,
+                       brake_free: bool = True) -> PointResult:
+        """Solve a straight-line point (equilibrium, a_x,max or a_x,min)."""
+        st = self.prob.straight
+        p = self.prob.straight_params(self.veh, self.speed, self.mu, weight)
+        var_b = {} if brake_free else {"brake_torque": (0.0, 0.0)}
+        blocks = ["ax_imposed"] if weight == 0 else []
+        bounds = st.bounds(blocks, var_b, self.prob.slip_bounds(self.slip, straight=True))
+        if start is None:
+            xs = self.prob.model.design_state(self.speed)
+            init = {"state": xs[[STATE_NAMES.index(n) for n in
+                                 ("heave", "pitch", "z1", "z3", "omega1", "omega3",
+                                  "speed_rate")]]}
+            x0, lg, lx = st.x0(init), None, None
+        else:
+            x0, lg, lx = start.x_scaled, start.lam_g, start.lam_x
+        x0 = np.clip(x0, bounds["lbx"], bounds["ubx"])
+        sol = st.solve(x0, p, bounds, solver=self.s.solver, lam_g0=lg, lam_x0=lx,
+                       options=self.s.solver_options or None)
+        return self._record(sol, kind, None, full_model=False)
+
+    def _record(self, sol: Solution, kind: str, ax_target: float | None, full_model: bool
+                ) -> PointResult:
+        res = sol.result
+        if full_model:
+            state = sol.x["state"]
+            inputs = sol.x["inputs"]
+        else:
+            state = StraightLineModel.expand_state(sol.x["state"])
+            t = float(sol.x["motor_torque"][0])
+            inputs = np.array([t, t, float(sol.x["brake_torque"][0]), 0.0])
+        finite = bool(np.all(np.isfinite(state)) and np.all(np.isfinite(inputs)))
+        if finite:
+            _, outs = self.prob.model.evaluate(state, inputs, self.speed, self.mu, self.veh)
+        else:
+            outs = {n: float("nan") for n in self.prob.model.output_names}
+        active = list(sol.active)
+        if "F_rack+" in active and "F_rack-" in active:
+            # a zero rack-force limit (SbTV without rack friction) makes the pair an
+            # equality: that is the steering mode itself, not a border criterion
+            active = [a for a in active if not a.startswith("F_rack")]
+        border = sorted({CRITERION_NAMES.get(a, a) for a in active})
+        ay = 0.0 if not full_model else float(outs["ay"])
+        return PointResult(
+            kind=kind, ax_target=ax_target, ax=float(outs["ax"]), ay=ay, success=res.success,
+            status=res.status.value, termination=res.termination.value, message=res.message,
+            solver=res.solver, iterations=res.iterations, solve_time=res.solve_time,
+            kkt_max=res.kkt.max(), attempts=1,
+            state=dict(zip(STATE_NAMES, map(float, state), strict=True)),
+            inputs=dict(zip(INPUT_NAMES, map(float, inputs), strict=True)),
+            outputs={k: float(v) for k, v in outs.items()}, border=border,
+            active_rows=list(sol.active), x_scaled=res.x, lam_g=res.lam_g, lam_x=res.lam_x,
+            full_model=full_model)
+
+    # ------------------------------------------------------------------ strategy
+    def _solve_with_retries(self, ax: float, kind: str) -> PointResult:
+        neighbours = sorted([q for q in self.points if q.success and q.full_model],
+                            key=lambda q: abs(q.ax - ax))
+        if not neighbours:
+            raise RuntimeError("no solved full-model point to start from")
+        pt = self.solve_full(ax, neighbours[0], kind)
+        attempts = 1
+        if not pt.success and len(neighbours) > 1:
+            attempts += 1
+            pt2 = self.solve_full(ax, neighbours[1], kind)
+            pt = pt2 if pt2.success else pt
+        if not pt.success:
+            attempts += 1
+            base = cur = neighbours[0]
+            for k in range(1, HOMOTOPY_STEPS + 1):
+                trial = self.solve_full(base.ax + (ax - base.ax) * k / HOMOTOPY_STEPS, cur, kind)
+                if not trial.success:
+                    break
+                cur = trial
+            else:
+                pt = cur
+        pt.attempts = attempts
+        return pt
+
+    def _ay_at_ax0(self, eq: PointResult) -> PointResult:
+        first = self.solve_full(0.0, eq, "ay_at_ax0")
+        if first.success:
+            return first
+        # continuation in imposed rack position from the straight line (as in the
+        # steering characteristic), then release the rack
+        cur: PointResult = eq
+        best: PointResult | None = None
+        step = 0.1 * self.veh.steering.rack_travel_max
+        for k in range(1, 11):
+            trial = self.solve_full(0.0, cur, "ay_at_ax0", rack=k * step)
+            if not trial.success or (best is not None and trial.ay < best.ay):
+                break
+            best = cur = trial
+        if best is None:
+            first.attempts = 2
+            return first
+        pt = self.solve_full(0.0, best, "ay_at_ax0")
+        pt.attempts = 3
+        return pt if pt.success else first
+
+    def run(self) -> list[PointResult]:
+        """Compute all envelope points."""
+        eq = self.solve_straight(0.0, None, "equilibrium", brake_free=False)
+        if not eq.success:
+            eq.kind = "ax_max"
+            self.points.append(eq)
+            return self.points
+        axmax = self.solve_straight(+1.0, eq, "ax_max")
+        self.points.append(axmax)
+        if not self.s.accelerating_only:
+            self.points.append(self.solve_straight(-1.0, eq, "ax_min"))
+        ax0 = self._ay_at_ax0(eq)
+        self.points.append(ax0)
+        if not ax0.success:
+            return self.points
+        aymax = self.solve_full(None, ax0, "ay_max")
+        self.points.append(aymax)
+        lo = 0.0 if self.s.accelerating_only else self._limit("ax_min")
+        hi = self._limit("ax_max")
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            return self.points
+        grid = np.linspace(lo, hi, self.s.n_initial + 2)[1:-1]
+        grid = [a for a in grid if abs(a) > self.s.min_spacing / 2]
+        for a in sorted(grid, key=abs):
+            self.points.append(self._solve_with_retries(float(a), "grid"))
+        self._refine()
+        return self.points
+
+    def _limit(self, kind: str) -> float:
+        p = next(q for q in self.points if q.kind == kind)
+        return p.ax if p.success else float("nan")
+
+    def _refine(self) -> None:
+        while len(self.points) < self.s.max_points:
+            pts = sorted([p for p in self.points if p.success], key=lambda p: p.ax)
+            tried = {round(p.ax_target, 9) for p in self.points if p.ax_target is not None}
+            ax = np.array([p.ax for p in pts])
+            ay = np.array([p.ay for p in pts])
+            if ax.size < 3:
+                return
+            slope = np.diff(ay) / np.maximum(np.diff(ax), 1e-12)
+            jump = np.abs(np.diff(slope))
+            order = np.argsort(-jump)
+            added = False
+            for k in order:
+                if jump[k] < self.s.slope_tol:
+                    return
+                # segments k and k+1 meet at point k+1; split both if long enough
+                new = []
+                for seg in (k, k + 1):
+                    if ax[seg + 1] - ax[seg] >= 2 * self.s.min_spacing:
+                        mid = 0.5 * (ax[seg] + ax[seg + 1])
+                        if round(mid, 9) not in tried:
+                            new.append(mid)
+                if not new:
+                    continue
+                for mid in new:
+                    if len(self.points) >= self.s.max_points:
+                        return
+                    self.points.append(self._solve_with_retries(float(mid), "refined"))
+                added = True
+                break
+            if not added:
+                return
+
+
+def _as_full_init(problem: QSSProblem, pt: PointResult) -> dict[str, Any]:
+    """Initial values of the full problem from any point (e.g. a straight-line one)."""
+    return {"state": np.array([pt.state[n] for n in STATE_NAMES]),
+            "inputs": np.array([pt.inputs[n] for n in INPUT_NAMES])}

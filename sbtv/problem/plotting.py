@@ -1,0 +1,86 @@
+"""Quick-look matplotlib plots of envelopes and steering characteristics."""
+
+from __future__ import annotations
+
+from typing import Any
+
+MARKERS = ["o", "^", "s", "D", "v", "<", ">", "p", "*", "X", "h", "d", "P", "8"]
+"""Markers handed out to border-criterion combinations in order of appearance (thesis
+figs. 5.6, 7.1, 8.5 mark each point by its criterion)."""
+
+
+def _axes(ax: Any) -> tuple[Any, Any]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.5, 5.0))
+    else:
+        fig = ax.figure
+    return fig, ax
+
+
+def criterion_key(border: list[str]) -> str:
+    """One label for a point's set of active criteria (the most specific first)."""
+    return "+".join(border) if border else "none"
+
+
+def plot_envelope(env: Any, path: str | None = None, ax: Any = None, label: str | None = None
+                  ) -> Any:
+    """g-g plot: a_y over a_x, points marked by border criterion, failures as red x."""
+    fig, ax = _axes(ax)
+    pts = env.solved
+    lab = label or f"{env.mode} {env.speed * 3.6:.0f} km/h, mu={env.mu:g}"
+    if not env.settings.accelerating_only:
+        lab += f", PI={env.pi:.1f}"
+    lab += f", PI_acc={env.pi_acc:.1f}"
+    line, = ax.plot([p.ax for p in pts], [p.ay for p in pts], "-", lw=1.2, label=lab)
+    seen = set(ax.get_legend_handles_labels()[1])
+    keys: dict[str, str] = getattr(ax, "_sbtv_markers", {})
+    ax._sbtv_markers = keys
+    for p in pts:
+        key = criterion_key(p.border)
+        mk = keys.setdefault(key, MARKERS[len(keys) % len(MARKERS)])
+        ax.plot(p.ax, p.ay, mk, color=line.get_color(), ms=6, mfc="none",
+                label=key if key not in seen else None)
+        seen.add(key)
+    for p in env.failed:
+        ax.plot(p.ax_target if p.ax_target is not None else p.ax, 0.0, "x", color="red",
+                ms=8, label="failed" if "failed" not in seen else None)
+        seen.add("failed")
+    ax.set_xlabel("a_x (m/s²)")
+    ax.set_ylabel("a_y (m/s²)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    if path:
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+    return ax
+
+
+def plot_steering(sc: Any, path: str | None = None, ax: Any = None) -> Any:
+    """Steering characteristic: alpha_f - alpha_r over a_y with the fitted SI line."""
+    import numpy as np
+
+    fig, ax = _axes(ax)
+    ok = [p for p in sc.points if p.success]
+    ay = np.array([p.ay for p in ok])
+    da = np.array([sc.slip_angle_difference(p) for p in ok])
+    lab = f"{sc.mode}: SI={sc.steering_index:.4g} rad/(m/s²)"
+    if np.isfinite(sc.critical_speed):
+        lab += f", v_crit={sc.critical_speed * 3.6:.0f} km/h"
+    line, = ax.plot(ay, np.degrees(da), "o-", ms=4, label=lab)
+    lo, hi = sc.fit_range
+    xs = np.linspace(lo, hi, 10)
+    ax.plot(xs, np.degrees(sc.fit_intercept + sc.steering_index * xs), "--",
+            color=line.get_color(), lw=1)
+    ax.set_xlabel("a_y (m/s²)")
+    ax.set_ylabel("alpha_f - alpha_r (deg)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    if path:
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+    return ax

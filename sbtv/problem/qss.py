@@ -1,0 +1,264 @@
+"""The QSS point problem (thesis ch. 5) on the declarative layer.
+
+One compiled NLP per vehicle *structure* serves every mode, point type and
+parameter value: vehicle parameters, speed, road friction and the imposed a_x are
+NLP parameters; modes and point types only change bounds (blocks).
+
+Full problem, ``maximise a_y`` subject to
+
+* the 15 QSS residuals of :mod:`sbtv.model.vehicle` (= 0);
+* block ``ax_imposed``: a_x = a_x,des (eq. 5.2; off for the absolute a_y,max point);
+* block ``equal_drive_torque`` (SbW): T_left = T_right, as with a differential;
+* block ``rack_force_limited`` (every mode): |F_rack| <= F_fr + w F_act, with
+  w = 0 in SbTV (only static rack friction can hold the rack, eq. 5.15/7.5) and
+  w = 1 in SbW and combined mode (the same bounded rack actuator, thesis 8.4), so
+  the combined mode has every freedom of both single modes;
+* drivability slip limits |s_x,i| <= s_x,lim and |s_y,i| <= s_y,lim per wheel
+  (thesis 5.6.1, values from a preset; ``off`` relaxes them);
+* motor torque and power limits and their regenerative counterparts (5.6.2),
+  rack travel limits; brake balance is built into the model (one brake torque).
+
+Straight-line problem (thesis 5.4.2, eqs. 5.19-5.24): the reduced model with equal
+motor torques; ``maximise w a_x`` (w = +1 / -1 for a_x,max / a_x,min, 0 for the
+equilibrium).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from sbtv.errors import ConfigError
+from sbtv.model.params import Vehicle
+from sbtv.model.vehicle import (
+    INPUT_NAMES,
+    INPUT_UNITS,
+    RESIDUAL_NAMES,
+    STATE_NAMES,
+    STATE_UNITS,
+    WHEELS,
+    QSSModel,
+    StraightLineModel,
+    build_qss_model,
+)
+from sbtv.problem.declare import CompiledProblem, Model
+from sbtv.solvers import INF
+
+MODES = ("sbw", "sbtv", "combined")
+"""Steering modes: steer-by-wire, steer-by-torque-vectoring, both combined."""
+
+SLIP_PRESETS: dict[str, dict[str, float] | None] = {
+    # Drivability limits of thesis 5.6.1: below the peak-force slip for every load
+    # (eq. 5.25), rear stricter than front. The thesis' TKP values are not public;
+    # these are engineering estimates under the default tyre's s_xM = 0.139 and
+    # s_yM = 0.149-0.185 (at F_zN-2F_zN).
+    "drivable": {"sx_front": 0.12, "sy_front": 0.14, "sx_rear": 0.10, "sy_rear": 0.11},
+    # a stricter set for sensitivity checks of the limits themselves
+    "tight": {"sx_front": 0.08, "sy_front": 0.10, "sx_rear": 0.06, "sy_rear": 0.08},
+    # no drivability limits: the tyres' own peaks bound the envelope
+    "off": None,
+}
+
+# scales of the NLP (typical magnitudes; measured on the default vehicle)
+_STATE_SCALE = {"heave": 0.01, "roll": 0.05, "pitch": 0.01, "rack": 0.01,
+                "sideslip": 0.05, "yaw_rate": 0.5, "speed_rate": 5.0}
+_STATE_BOUNDS = {"heave": (-0.15, 0.15), "roll": (-0.25, 0.25), "pitch": (-0.15, 0.15),
+                 "rack": (-0.2, 0.2), "sideslip": (-0.5, 0.5), "yaw_rate": (-3.0, 3.0),
+                 "speed_rate": (-30.0, 30.0)}
+_RESIDUAL_SCALE = 1e3
+"""Residual rows are forces (N) and moments (N m) of order 1e3-1e4."""
+
+
+def slip_limits(preset: str | dict[str, float]) -> dict[str, float] | None:
+    """Resolve a slip-limit preset name (or an explicit dict) to limits per axle."""
+    if isinstance(preset, dict):
+        keys = {"sx_front", "sy_front", "sx_rear", "sy_rear"}
+        if set(preset) != keys:
+            raise ConfigError("<slip limits>", "slip_limits", f"a table with keys {sorted(keys)}",
+                              preset)
+        return dict(preset)
+    if preset not in SLIP_PRESETS:
+        raise ConfigError("<slip limits>", "slip_limits", f"one of {list(SLIP_PRESETS)}", preset)
+    return SLIP_PRESETS[preset]
+
+
+@dataclass
+class QSSProblem:
+    """Compiled full and straight-line QSS problems of one vehicle structure."""
+
+    vehicle: Vehicle
+    model: QSSModel
+    full: CompiledProblem
+    straight: CompiledProblem
+    build_time: float
+
+    # ------------------------------------------------------------------ parameters
+    def params(self, vehicle: Vehicle, speed: float, mu: float, ax_des: float = 0.0,
+               mode: str = "sbw") -> np.ndarray:
+        """Full-problem parameter vector."""
+        return self.full.p({"vehicle": self.model.param_vector(vehicle), "speed": speed,
+                            "mu": mu, "ax_des": ax_des,
+                            "actuator_share": 0.0 if mode == "sbtv" else 1.0})
+
+    def straight_params(self, vehicle: Vehicle, speed: float, mu: float, weight: float,
+                        ax_des: float = 0.0) -> np.ndarray:
+        """Straight-line parameter vector (``weight`` +1: max a_x, -1: min, 0: none)."""
+        return self.straight.p({"vehicle": self.model.param_vector(vehicle), "speed": speed,
+                                "mu": mu, "ax_weight": weight, "ax_des": ax_des})
+
+    def blocks(self, mode: str, ax_imposed: bool = True) -> list[str]:
+        """Active blocks of the full problem for a steering mode."""
+        if mode not in MODES:
+            raise ConfigError("<mode>", "mode", f"one of {list(MODES)}", mode)
+        out = ["ax_imposed"] if ax_imposed else []
+        out.append("rack_force_limited")
+        if mode == "sbw":
+            out.append("equal_drive_torque")
+        return out
+
+    def slip_bounds(self, preset: str | dict[str, float], straight: bool = False
+                    ) -> dict[str, tuple[Any, Any]]:
+        """Constraint bounds of the slip rows for a preset."""
+        lim = slip_limits(preset)
+        if straight:
+            if lim is None:
+                return {"sx": (-INF, INF)}
+            v = np.array([lim["sx_front"], lim["sx_rear"]])
+            return {"sx": (-v, v)}
+        if lim is None:
+            return {"sx": (-INF, INF), "sy": (-INF, INF)}
+        sx = np.array([lim["sx_front"]] * 2 + [lim["sx_rear"]] * 2)
+        sy = np.array([lim["sy_front"]] * 2 + [lim["sy_rear"]] * 2)
+        return {"sx": (-sx, sx), "sy": (-sy, sy)}
+
+    # ------------------------------------------------------------------ guesses
+    def full_from_straight(self, xs: dict[str, np.ndarray]) -> dict[str, Any]:
+        """Full-problem initial values from a straight-line solution (by name)."""
+        t = float(xs["motor_torque"][0])
+        return {"state": StraightLineModel.expand_state(xs["state"]),
+                "inputs": np.array([t, t, float(xs["brake_torque"][0]), 0.0])}
+
+
+def build_qss_problem(vehicle: Vehicle) -> QSSProblem:
+    """Build (once per vehicle structure) the full and the straight-line QSS problems."""
+    import time
+
+    t0 = time.perf_counter()
+    qm = build_qss_model(vehicle)
+    full = _build_full(qm, vehicle)
+    straight = _build_straight(qm, vehicle)
+    return QSSProblem(vehicle=vehicle, model=qm, full=full, straight=straight,
+                      build_time=time.perf_counter() - t0)
+
+
+def _state_scale_bounds(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    sc, lb, ub = [], [], []
+    for n in STATE_NAMES:
+        if n.startswith("z"):
+            sc.append(0.02)
+            lb.append(-0.2)
+            ub.append(0.2)
+        elif n.startswith("omega"):
+            sc.append(40.0)
+            lb.append(0.0)
+            ub.append(1000.0)
+        else:
+            sc.append(_STATE_SCALE[n])
+            lo, hi = _STATE_BOUNDS[n]
+            lb.append(lo)
+            ub.append(hi)
+    return np.array(sc), np.array(lb), np.array(ub)
+
+
+def _build_full(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
+    m = Model("qss_full")
+    sc, lb, ub = _state_scale_bounds(vehicle)
+    x = m.variable("state", len(STATE_NAMES), lb=lb, ub=ub, scale=sc, labels=STATE_NAMES,
+                   unit=",".join(STATE_UNITS), doc="QSS state (sbtv.model.vehicle.STATE_NAMES)")
+    tmax = vehicle.powertrain.motor_torque_max
+    u = m.variable("inputs", 4, lb=[-3 * tmax, -3 * tmax, 0.0, -INF],
+                   ub=[3 * tmax, 3 * tmax, INF, INF], scale=[tmax, tmax, 3000.0, 3000.0],
+                   labels=INPUT_NAMES, unit=",".join(INPUT_UNITS))
+    p_veh = m.parameter("vehicle", len(qm.param_names), qm.param_vector(),
+                        labels=qm.param_names, doc="numeric vehicle parameters")
+    speed = m.parameter("speed", 1, 13.9, "m/s")
+    mu = m.parameter("mu", 1, 1.0, "-")
+    ax_des = m.parameter("ax_des", 1, 0.0, "m/s^2")
+    share = m.parameter("actuator_share", 1, 0.0, "-",
+                        doc="0: SbTV (friction only holds the rack), 1: SbW and combined")
+    r, o = qm.function(x, u, ca.vertcat(speed, mu), p_veh)
+    out = {n: o[k] for k, n in enumerate(qm.output_names)}
+    pv = {n: p_veh[k] for k, n in enumerate(qm.param_names)}
+
+    m.equal("residual", r, 0.0, scale=_RESIDUAL_SCALE, labels=RESIDUAL_NAMES)
+    with m.block("ax_imposed"):
+        m.equal("ax", out["ax"] - ax_des, 0.0, unit="m/s^2")
+    with m.block("equal_drive_torque"):
+        m.equal("equal_drive_torque", u[0] - u[1], 0.0, scale=100.0, unit="N m")
+    with m.block("rack_force_limited"):
+        f_lim = pv["steering.rack_friction_max"] + share * pv["steering.actuator_force_max"]
+        m.at_most("rack_force_limit", ca.vertcat(u[3] - f_lim, -u[3] - f_lim), 0.0,
+                  scale=1000.0, labels=["F_rack+", "F_rack-"], unit="N")
+    m.subject_to("sx", ca.vertcat(*[out[f"sx{i}"] for i in WHEELS]), -INF, INF, scale=0.1,
+                 labels=[f"sx{i}" for i in WHEELS])
+    m.subject_to("sy", ca.vertcat(*[out[f"sy{i}"] for i in WHEELS]), -INF, INF, scale=0.1,
+                 labels=[f"sy{i}" for i in WHEELS])
+    _drive_limits(m, vehicle, pv, out, [u[0], u[1]])
+    m.at_most("rack_travel", ca.vertcat(x[STATE_NAMES.index("rack")]
+                                        - pv["steering.rack_travel_max"],
+                                        -x[STATE_NAMES.index("rack")]
+                                        - pv["steering.rack_travel_max"]), 0.0, scale=0.01,
+              labels=["rack+", "rack-"], unit="m")
+    m.maximize(out["ay"], scale=10.0)
+    return m.compile()
+
+
+def _drive_limits(m: Model, vehicle: Vehicle, pv: dict[str, Any], out: dict[str, Any],
+                  motor: list[Any], wheels: tuple[int, ...] | None = None) -> None:
+    """Motor torque/power limits (thesis 5.6.2) and regeneration limits, per motor."""
+    driven = (1, 2) if vehicle.powertrain.driven_axle == "front" else (3, 4)
+    wheels = wheels or driven
+    tq = ca.vertcat(*motor)
+    pw = ca.vertcat(*[out[f"motor_power{i}"] for i in wheels])
+    t_max, t_reg = pv["powertrain.motor_torque_max"], pv["powertrain.regen_torque_max"]
+    p_max, p_reg = pv["powertrain.motor_power_max"], pv["powertrain.regen_power_max"]
+    side = ["L", "R"][: len(wheels)]
+    m.at_most("torque", ca.vertcat(tq - t_max, -tq - t_reg), 0.0, scale=100.0,
+              labels=[f"T{s}" for s in side] + [f"T{s}_regen" for s in side], unit="N m")
+    m.at_most("power", ca.vertcat(pw - p_max, -pw - p_reg), 0.0, scale=1e4,
+              labels=[f"P{s}" for s in side] + [f"P{s}_regen" for s in side], unit="W")
+
+
+def _build_straight(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
+    slm = qm.straight_line()
+    m = Model("qss_straight")
+    sc_full, lb_full, ub_full = _state_scale_bounds(vehicle)
+    idx = [STATE_NAMES.index(n) for n in ("heave", "pitch", "z1", "z3", "omega1", "omega3",
+                                         "speed_rate")]
+    x = m.variable("state", 7, lb=lb_full[idx], ub=ub_full[idx], scale=sc_full[idx],
+                   labels=slm.state_names)
+    tmax = vehicle.powertrain.motor_torque_max
+    t = m.variable("motor_torque", 1, -3 * tmax, 3 * tmax, scale=tmax, unit="N m")
+    b = m.variable("brake_torque", 1, 0.0, INF, scale=3000.0, unit="N m")
+    p_veh = m.parameter("vehicle", len(qm.param_names), qm.param_vector(),
+                        labels=qm.param_names)
+    speed = m.parameter("speed", 1, 13.9, "m/s")
+    mu = m.parameter("mu", 1, 1.0, "-")
+    w = m.parameter("ax_weight", 1, 0.0, "-")
+    ax_des = m.parameter("ax_des", 1, 0.0, "m/s^2")
+    r, o = slm.function(x, ca.vertcat(t, b), ca.vertcat(speed, mu), p_veh)
+    out = {n: o[k] for k, n in enumerate(qm.output_names)}
+    pv = {n: p_veh[k] for k, n in enumerate(qm.param_names)}
+    m.equal("residual", r, 0.0, scale=_RESIDUAL_SCALE, labels=slm.residual_names)
+    with m.block("ax_imposed"):
+        m.equal("ax", out["ax"] - ax_des, 0.0)
+    m.subject_to("sx", ca.vertcat(out["sx1"], out["sx3"]), -INF, INF, scale=0.1,
+                 labels=["sx1", "sx3"])
+    driven = 1 if vehicle.powertrain.driven_axle == "front" else 3
+    # one motor stands for both (symmetry)
+    _drive_limits(m, vehicle, pv, out, [t], wheels=(driven,))
+    m.maximize(w * out["ax"], scale=10.0)
+    return m.compile()

@@ -1,0 +1,70 @@
+"""Generic NLP solving: one ``solve`` for every registered solver.
+
+Knows nothing of vehicles; :mod:`sbtv.problem` hands it an :class:`NLP`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from sbtv.errors import SolverError
+from sbtv.solvers.base import (
+    INF,
+    NLP,
+    KKTResiduals,
+    SolutionStatus,
+    SolveResult,
+    TerminationCondition,
+)
+from sbtv.solvers.ipopt import solve_ipopt
+
+__all__ = ["INF", "NLP", "KKTResiduals", "SolutionStatus", "SolveResult",
+           "TerminationCondition", "available_solvers", "register", "solve"]
+
+SolverFn = Callable[..., SolveResult]
+_REGISTRY: dict[str, SolverFn] = {"ipopt": solve_ipopt}
+
+
+def register(name: str, fn: SolverFn) -> None:
+    """Register an NLP solver under ``name``."""
+    _REGISTRY[name] = fn
+
+
+def available_solvers() -> list[str]:
+    """Names accepted by :func:`solve`."""
+    return sorted(_REGISTRY)
+
+
+def solve(nlp: NLP, x0: np.ndarray, p: np.ndarray, solver: str = "ipopt",
+          lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
+          bounds: dict[str, np.ndarray] | None = None,
+          options: dict[str, Any] | None = None) -> SolveResult:
+    """Solve ``nlp`` from ``x0`` at parameters ``p``.
+
+    Parameters
+    ----------
+    nlp : NLP
+        The problem.
+    x0, p : numpy.ndarray
+        Initial guess and parameter values.
+    solver : str
+        A name from :func:`available_solvers`.
+    lam_g0, lam_x0 : numpy.ndarray, optional
+        Multiplier warm start (CasADi sign convention).
+    bounds : dict, optional
+        ``lbx``, ``ubx``, ``lbg``, ``ubg`` overriding the NLP's defaults.
+    options : dict, optional
+        Solver-specific options.
+    """
+    if solver not in _REGISTRY:
+        raise SolverError(f"unknown solver '{solver}'; available: {', '.join(available_solvers())}"
+                          " (the SQP back-ends need the extras osqp/proxsuite: "
+                          "pip install 'qpsolvers[osqp,proxqp]')")
+    b = {"lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": nlp.ubg}
+    b.update(bounds or {})
+    b = {k: np.asarray(v, dtype=float) for k, v in b.items()}
+    return _REGISTRY[solver](nlp, np.asarray(x0, dtype=float), np.asarray(p, dtype=float), b,
+                             lam_g0=lam_g0, lam_x0=lam_x0, options=options, name=solver)

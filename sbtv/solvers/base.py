@@ -1,0 +1,173 @@
+"""Generic NLP data model and solve results (no vehicle knowledge here).
+
+An :class:`NLP` is ``min_x f(x, p)  s.t.  lbg <= g(x, p) <= ubg,  lbx <= x <= ubx``
+with CasADi SX expressions. Multiplier sign convention (CasADi's, used everywhere in
+sbtv): the Lagrangian is ``L = f + lam_g^T g + lam_x^T x``; a multiplier is positive
+at an active upper bound and negative at an active lower bound.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+INF = 1e20
+"""What CasADi solvers read as an infinite bound."""
+
+
+class TerminationCondition(enum.Enum):
+    """Why a solver stopped (after Pyomo's ``TerminationCondition``)."""
+
+    CONVERGED = "converged"
+    ITERATION_LIMIT = "iteration_limit"
+    TIME_LIMIT = "time_limit"
+    INFEASIBLE = "infeasible"
+    UNBOUNDED = "unbounded"
+    STALLED = "stalled"
+    NUMERICAL_ERROR = "numerical_error"
+    ERROR = "error"
+
+
+class SolutionStatus(enum.Enum):
+    """What the returned point is (after Pyomo's ``SolutionStatus``)."""
+
+    NO_SOLUTION = "no_solution"
+    INFEASIBLE = "infeasible"
+    FEASIBLE = "feasible"
+    OPTIMAL = "optimal"
+
+
+@dataclass(frozen=True)
+class KKTResiduals:
+    """Scaled first-order optimality residuals at a point.
+
+    ``primal``: largest bound violation of x and g; ``stationarity``:
+    ``|grad f + J^T lam_g + lam_x|_inf / max(1, |grad f|_inf)``; ``complementarity``:
+    largest ``|lam_i| * distance to the bound it belongs to``.
+    """
+
+    primal: float
+    stationarity: float
+    complementarity: float
+
+    def max(self) -> float:
+        """Largest of the three residuals."""
+        return max(self.primal, self.stationarity, self.complementarity)
+
+
+@dataclass
+class SolveResult:
+    """Outcome of one NLP solve."""
+
+    solver: str
+    x: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    f: float
+    termination: TerminationCondition
+    status: SolutionStatus
+    iterations: int
+    build_time: float
+    solve_time: float
+    kkt: KKTResiduals
+    message: str = ""
+    log: list[dict[str, float]] = field(default_factory=list)
+
+    @property
+    def success(self) -> bool:
+        """True when the point is optimal (converged to tolerance)."""
+        return self.status is SolutionStatus.OPTIMAL
+
+
+@dataclass
+class NLP:
+    """A parametric NLP in CasADi SX form with default bounds.
+
+    Parameters
+    ----------
+    x, p : casadi.SX
+        Decision variables and parameters (column vectors).
+    f : casadi.SX
+        Scalar objective (minimised).
+    g : casadi.SX
+        Constraint expressions.
+    lbx, ubx, lbg, ubg : numpy.ndarray
+        Default bounds (``±INF`` for none); a solve may override them.
+    name : str
+        Used in logs and caches.
+    """
+
+    x: ca.SX
+    p: ca.SX
+    f: ca.SX
+    g: ca.SX
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    name: str = "nlp"
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def nx(self) -> int:
+        """Number of variables."""
+        return int(self.x.numel())
+
+    @property
+    def ng(self) -> int:
+        """Number of constraints."""
+        return int(self.g.numel())
+
+    def derivatives(self) -> ca.Function:
+        """``(x, p) -> (f, g, grad_f, jac_g)``, built once."""
+        if "deriv" not in self._cache:
+            self._cache["deriv"] = ca.Function(
+                f"{self.name}_deriv", [self.x, self.p],
+                [self.f, self.g, ca.gradient(self.f, self.x), ca.jacobian(self.g, self.x)])
+        return self._cache["deriv"]
+
+    def kkt(self, x: np.ndarray, p: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray,
+            lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray, ubg: np.ndarray
+            ) -> KKTResiduals:
+        """Scaled KKT residuals of a primal-dual point (CasADi sign convention)."""
+        _, g, gf, jg = (np.asarray(v, dtype=float) for v in self.derivatives()(x, p))
+        g, gf = g.ravel(), gf.ravel()
+        stat = gf + jg.T @ lam_g + lam_x
+        s = float(np.max(np.abs(stat), initial=0.0) / max(1.0, np.max(np.abs(gf), initial=0.0)))
+        prim = max(_violation(x, lbx, ubx), _violation(g, lbg, ubg))
+        comp = max(_complementarity(x, lam_x, lbx, ubx), _complementarity(g, lam_g, lbg, ubg))
+        return KKTResiduals(primal=prim, stationarity=s, complementarity=comp)
+
+
+def _violation(v: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> float:
+    if v.size == 0:
+        return 0.0
+    return float(max(np.max(lb - v, initial=0.0), np.max(v - ub, initial=0.0), 0.0))
+
+
+def _complementarity(v: np.ndarray, lam: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> float:
+    if v.size == 0:
+        return 0.0
+    up = np.where(lam > 0, np.where(ub < INF, ub - v, np.inf), 0.0)
+    lo = np.where(lam < 0, np.where(lb > -INF, v - lb, np.inf), 0.0)
+    dist = np.where(lam > 0, up, np.where(lam < 0, lo, 0.0))
+    val = np.abs(lam) * np.abs(dist)
+    val = np.where(np.isfinite(val), val, np.abs(lam) * 1e3)  # multiplier on a missing bound
+    return float(np.max(val, initial=0.0))
+
+
+class Timer:
+    """Wall-clock stopwatch (``with Timer() as t: ...; t.elapsed``)."""
+
+    def __enter__(self) -> Timer:
+        self.start = time.perf_counter()
+        self.elapsed = 0.0
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.elapsed = time.perf_counter() - self.start
