@@ -33,8 +33,13 @@ from sbtv.errors import ProblemError
 from sbtv.solvers import INF, NLP, SolveResult, solve
 
 
-def _clip_inf(v: float) -> float:
-    return float(np.clip(v, -INF, INF))
+def _scale_bound(b: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """b/scale, keeping +-INF (no bound) infinite."""
+    b = np.asarray(b, float)
+    out = np.clip(b / scale, -INF, INF)
+    out[b >= INF] = INF
+    out[b <= -INF] = -INF
+    return out
 
 
 @dataclass
@@ -208,13 +213,11 @@ class Model:
         stray = [s.name() for s in free if s.name() not in known]
         if stray:
             raise ProblemError(f"model '{self.name}': undeclared symbols {stray[:5]}")
-        lbx = np.concatenate([v.lb / v.scale for v in self.variables.values()])
-        ubx = np.concatenate([v.ub / v.scale for v in self.variables.values()])
-        lbg = np.concatenate([c.lb / c.scale for c in self.constraints.values()])
-        ubg = np.concatenate([c.ub / c.scale for c in self.constraints.values()])
-        nlp = NLP(x=xs, p=ps, f=f, g=g, lbx=np.clip(lbx, -INF, INF),
-                  ubx=np.clip(ubx, -INF, INF), lbg=np.clip(lbg, -INF, INF),
-                  ubg=np.clip(ubg, -INF, INF), name=self.name)
+        lbx = np.concatenate([_scale_bound(v.lb, v.scale) for v in self.variables.values()])
+        ubx = np.concatenate([_scale_bound(v.ub, v.scale) for v in self.variables.values()])
+        lbg = np.concatenate([_scale_bound(c.lb, c.scale) for c in self.constraints.values()])
+        ubg = np.concatenate([_scale_bound(c.ub, c.scale) for c in self.constraints.values()])
+        nlp = NLP(x=xs, p=ps, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, name=self.name)
         return CompiledProblem(self, nlp)
 
 
@@ -228,6 +231,8 @@ class Solution:
     objective: float
     active: list[str] = field(default_factory=list)
     """Labels of the inequality rows that are active with a nonzero multiplier."""
+    active_bounds: list[str] = field(default_factory=list)
+    """Labels of the (not fixed) variables at a bound with a nonzero multiplier."""
 
     @property
     def success(self) -> bool:
@@ -312,8 +317,8 @@ class CompiledProblem:
         lbg, ubg = self.nlp.lbg.copy(), self.nlp.ubg.copy()
         for name, (lo, hi) in (var_bounds or {}).items():
             s = self.var_slices[self._var(name)]
-            lbx[s] = np.clip(np.asarray(lo, float) / self.x_scale[s], -INF, INF)
-            ubx[s] = np.clip(np.asarray(hi, float) / self.x_scale[s], -INF, INF)
+            lbx[s] = _scale_bound(np.broadcast_to(lo, lbx[s].shape), self.x_scale[s])
+            ubx[s] = _scale_bound(np.broadcast_to(hi, ubx[s].shape), self.x_scale[s])
         for c in self.model.constraints.values():
             s = self.con_slices[c.name]
             if c.block and c.block not in active_blocks:
@@ -322,8 +327,8 @@ class CompiledProblem:
             if name not in self.con_slices:
                 raise ProblemError(f"unknown constraint '{name}'")
             s = self.con_slices[name]
-            lbg[s] = np.clip(np.asarray(lo, float) / self.g_scale[s], -INF, INF)
-            ubg[s] = np.clip(np.asarray(hi, float) / self.g_scale[s], -INF, INF)
+            lbg[s] = _scale_bound(np.broadcast_to(lo, lbg[s].shape), self.g_scale[s])
+            ubg[s] = _scale_bound(np.broadcast_to(hi, ubg[s].shape), self.g_scale[s])
         return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
 
     # ------------------------------------------------------------------ read back
@@ -353,6 +358,22 @@ class CompiledProblem:
                 out.append(lab)
         return out
 
+    def active_bounds(self, result: SolveResult, bounds: Mapping[str, np.ndarray]
+                      ) -> list[str]:
+        """Labels of free variables at a bound with a nonzero multiplier."""
+        x, lam = result.x, result.lam_x
+        lbx, ubx = bounds["lbx"], bounds["ubx"]
+        out = []
+        for i, lab in enumerate(self.x_labels):
+            if lbx[i] == ubx[i]:
+                continue
+            at_up = ubx[i] < INF and abs(x[i] - ubx[i]) <= self.ACTIVE_TOL * max(1, abs(ubx[i]))
+            at_lo = lbx[i] > -INF and abs(x[i] - lbx[i]) <= self.ACTIVE_TOL * max(1, abs(lbx[i]))
+            tol = self.MULTIPLIER_TOL
+            if (at_up and lam[i] > tol) or (at_lo and lam[i] < -tol):
+                out.append(lab)
+        return out
+
     def solve(self, x0: np.ndarray, p: np.ndarray, bounds: Mapping[str, np.ndarray],
               solver: str = "ipopt", lam_g0: np.ndarray | None = None,
               lam_x0: np.ndarray | None = None, options: dict[str, Any] | None = None
@@ -363,6 +384,8 @@ class CompiledProblem:
         x = self.unpack_x(res.x)
         g = self.eval_g(res.x, p) if np.all(np.isfinite(res.x)) else {
             n: np.full(s.stop - s.start, np.nan) for n, s in self.con_slices.items()}
-        active = self.active_rows(res, p, bounds) if np.all(np.isfinite(res.x)) else []
+        ok = bool(np.all(np.isfinite(res.x)))
+        active = self.active_rows(res, p, bounds) if ok else []
+        act_b = self.active_bounds(res, bounds) if ok else []
         obj = self.model._sense * res.f * self.model._obj_scale
-        return Solution(result=res, x=x, g=g, objective=obj, active=active)
+        return Solution(result=res, x=x, g=g, objective=obj, active=active, active_bounds=act_b)

@@ -37,7 +37,7 @@ CRITERION_NAMES = {
     **{f"sy{i}": f"s_y{i}" for i in range(1, 5)},
     "TL": "T", "TR": "T", "TL_regen": "T", "TR_regen": "T",
     "PL": "P", "PR": "P", "PL_regen": "P", "PR_regen": "P",
-    "rack+": "rack", "rack-": "rack", "F_rack+": "F_rack", "F_rack-": "F_rack",
+    "rack+": "rack", "rack-": "rack", "F_rack": "F_rack",
 }
 """Active-row labels -> border criteria as named in the thesis figures (5.6, 5.7, 7.1)."""
 
@@ -227,19 +227,23 @@ class EnvelopeComputer:
         self.points: list[PointResult] = []
         self.blocks = problem.blocks(mode)
         self.blocks_free = problem.blocks(mode, ax_imposed=False)
-        self.slip_bounds = problem.slip_bounds(slip)
+        self.slip_bounds = problem.slip_bounds(slip, mu)
+        self.rack_limit = problem.rack_force_limit(vehicle, mode)
 
     # ------------------------------------------------------------------ primitives
+    def _var_default(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        v = self.full.model.variables[name]
+        return v.lb.copy(), v.ub.copy()
+
     def _full_bounds(self, ax_free: bool = False, rack: float | None = None
                      ) -> dict[str, np.ndarray]:
-        var_b = {}
+        lo, hi = self._var_default("inputs")
+        k = INPUT_NAMES.index("rack_force")
+        lo[k], hi[k] = -self.rack_limit, self.rack_limit
+        var_b = {"inputs": (lo, hi)}
         if rack is not None:
-            lo = self.full.nlp.lbx[self.full.var_slices["state"]] * self.full.x_scale[
-                self.full.var_slices["state"]]
-            hi = self.full.nlp.ubx[self.full.var_slices["state"]] * self.full.x_scale[
-                self.full.var_slices["state"]]
+            lo, hi = self._var_default("state")
             k = STATE_NAMES.index("rack")
-            lo, hi = lo.copy(), hi.copy()
             lo[k] = hi[k] = rack
             var_b["state"] = (lo, hi)
         con_b = dict(self.slip_bounds)
@@ -271,15 +275,15 @@ class EnvelopeComputer:
         p = self.prob.straight_params(self.veh, self.speed, self.mu, weight)
         var_b = {} if brake_free else {"brake_torque": (0.0, 0.0)}
         blocks = ["ax_imposed"] if weight == 0 else []
-        bounds = st.bounds(blocks, var_b, self.prob.slip_bounds(self.slip, straight=True))
+        bounds = st.bounds(blocks, var_b, self.prob.slip_bounds(self.slip, self.mu, straight=True))
         if start is None:
             xs = self.prob.model.design_state(self.speed)
             init = {"state": xs[[STATE_NAMES.index(n) for n in
                                  ("heave", "pitch", "z1", "z3", "omega1", "omega3",
                                   "speed_rate")]]}
             x0, lg, lx = st.x0(init), None, None
-        else:
-            x0, lg, lx = start.x_scaled, start.lam_g, start.lam_x
+        else:  # primal only: the straight-line problems differ in objective and blocks
+            x0, lg, lx = start.x_scaled, None, None
         x0 = np.clip(x0, bounds["lbx"], bounds["ubx"])
         sol = st.solve(x0, p, bounds, solver=self.s.solver, lam_g0=lg, lam_x0=lx,
                        options=self.s.solver_options or None)
@@ -301,10 +305,8 @@ class EnvelopeComputer:
         else:
             outs = {n: float("nan") for n in self.prob.model.output_names}
         active = list(sol.active)
-        if "F_rack+" in active and "F_rack-" in active:
-            # a zero rack-force limit (SbTV without rack friction) makes the pair an
-            # equality: that is the steering mode itself, not a border criterion
-            active = [a for a in active if not a.startswith("F_rack")]
+        if full_model and self.rack_limit > 0 and "rack_force" in sol.active_bounds:
+            active.append("F_rack")  # a zero limit (SbTV, no friction) is the mode itself
         border = sorted({CRITERION_NAMES.get(a, a) for a in active})
         ay = 0.0 if not full_model else float(outs["ay"])
         return PointResult(

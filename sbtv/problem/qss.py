@@ -9,10 +9,12 @@ Full problem, ``maximise a_y`` subject to
 * the 15 QSS residuals of :mod:`sbtv.model.vehicle` (= 0);
 * block ``ax_imposed``: a_x = a_x,des (eq. 5.2; off for the absolute a_y,max point);
 * block ``equal_drive_torque`` (SbW): T_left = T_right, as with a differential;
-* block ``rack_force_limited`` (every mode): |F_rack| <= F_fr + w F_act, with
-  w = 0 in SbTV (only static rack friction can hold the rack, eq. 5.15/7.5) and
-  w = 1 in SbW and combined mode (the same bounded rack actuator, thesis 8.4), so
-  the combined mode has every freedom of both single modes;
+* rack force bounds (variable bounds, set per mode by :meth:`rack_force_limit`):
+  |F_rack| <= F_fr + w F_act, with w = 0 in SbTV (only static rack friction can
+  hold the rack, eq. 5.15/7.5) and w = 1 in SbW and combined mode (the same bounded
+  rack actuator, thesis 8.4), so the combined mode has every freedom of both single
+  modes. (As two inequality rows they would form an equality in SbTV without
+  friction and violate LICQ, which showed as poor complementarity.)
 * drivability slip limits |s_x,i| <= s_x,lim and |s_y,i| <= s_y,lim per wheel
   (thesis 5.6.1, values from a preset; ``off`` relaxes them);
 * motor torque and power limits and their regenerative counterparts (5.6.2),
@@ -50,7 +52,10 @@ from sbtv.solvers import INF
 MODES = ("sbw", "sbtv", "combined")
 """Steering modes: steer-by-wire, steer-by-torque-vectoring, both combined."""
 
-SLIP_PRESETS: dict[str, dict[str, float] | None] = {
+OFF_GUARD = 1.1
+"""Slip guard of the ``off`` preset as a multiple of the largest peak slip s_M."""
+
+SLIP_PRESETS: dict[str, dict[str, float]] = {
     # Drivability limits of thesis 5.6.1: below the peak-force slip for every load
     # (eq. 5.25), rear stricter than front. The thesis' TKP values are not public;
     # these are engineering estimates under the default tyre's s_xM = 0.139 and
@@ -58,8 +63,13 @@ SLIP_PRESETS: dict[str, dict[str, float] | None] = {
     "drivable": {"sx_front": 0.12, "sy_front": 0.14, "sx_rear": 0.10, "sy_rear": 0.11},
     # a stricter set for sensitivity checks of the limits themselves
     "tight": {"sx_front": 0.08, "sy_front": 0.10, "sx_rear": 0.06, "sy_rear": 0.08},
-    # no drivability limits: the tyres' own peaks bound the envelope
-    "off": None,
+    # no drivability limits: the tyres' own peaks bound the envelope. The slips keep a
+    # guard at OFF_GUARD times the tyre set's largest peak slip (computed per axle), so
+    # every tyre can reach its peak but the solver cannot fall down the far side of
+    # the curve into the flat sliding range, where the force has no slope and local
+    # optima with spinning or locked wheels appear (seen here with a fixed guard of
+    # 0.3-0.5: a_x,max found at -1.7 m/s^2 with locked wheels at mu = 0.33).
+    "off": {},
 }
 
 # scales of the NLP (typical magnitudes; measured on the default vehicle)
@@ -72,7 +82,7 @@ _RESIDUAL_SCALE = 1e3
 """Residual rows are forces (N) and moments (N m) of order 1e3-1e4."""
 
 
-def slip_limits(preset: str | dict[str, float]) -> dict[str, float] | None:
+def slip_limits(preset: str | dict[str, float]) -> dict[str, float]:
     """Resolve a slip-limit preset name (or an explicit dict) to limits per axle."""
     if isinstance(preset, dict):
         keys = {"sx_front", "sy_front", "sx_rear", "sy_rear"}
@@ -100,8 +110,7 @@ class QSSProblem:
                mode: str = "sbw") -> np.ndarray:
         """Full-problem parameter vector."""
         return self.full.p({"vehicle": self.model.param_vector(vehicle), "speed": speed,
-                            "mu": mu, "ax_des": ax_des,
-                            "actuator_share": 0.0 if mode == "sbtv" else 1.0})
+                            "mu": mu, "ax_des": ax_des})
 
     def straight_params(self, vehicle: Vehicle, speed: float, mu: float, weight: float,
                         ax_des: float = 0.0) -> np.ndarray:
@@ -114,22 +123,36 @@ class QSSProblem:
         if mode not in MODES:
             raise ConfigError("<mode>", "mode", f"one of {list(MODES)}", mode)
         out = ["ax_imposed"] if ax_imposed else []
-        out.append("rack_force_limited")
         if mode == "sbw":
             out.append("equal_drive_torque")
         return out
 
-    def slip_bounds(self, preset: str | dict[str, float], straight: bool = False
+    def rack_force_limit(self, vehicle: Vehicle, mode: str) -> float:
+        """Largest rack force magnitude of a mode (N): friction, plus the actuator in SbW
+        and combined mode."""
+        st = vehicle.steering
+        return st.rack_friction_max + (0.0 if mode == "sbtv" else st.actuator_force_max)
+
+    def slip_bounds(self, preset: str | dict[str, float], mu: float, straight: bool = False
                     ) -> dict[str, tuple[Any, Any]]:
-        """Constraint bounds of the slip rows for a preset."""
-        lim = slip_limits(preset)
+        """Constraint bounds of the slip rows for a preset at road friction ``mu``.
+
+        Limits are stated at the tyres' reference friction mu_0 and scale with mu/mu_0,
+        as the tyre's own peak slips do (TMeasy), so that eq. (5.25), s_lim <= s_max,
+        holds on every road.
+        """
+        lim = dict(slip_limits(preset))
+        for axle in ("front", "rear"):
+            tp = getattr(self.vehicle, axle).tyre
+            if not lim.get(f"sx_{axle}"):
+                lim[f"sx_{axle}"] = OFF_GUARD * max(tp.sxm_n, tp.sxm_2n)
+                lim[f"sy_{axle}"] = OFF_GUARD * max(tp.sym_n, tp.sym_2n)
+            k = mu / tp.friction_ref
+            lim[f"sx_{axle}"] *= k
+            lim[f"sy_{axle}"] *= k
         if straight:
-            if lim is None:
-                return {"sx": (-INF, INF)}
             v = np.array([lim["sx_front"], lim["sx_rear"]])
             return {"sx": (-v, v)}
-        if lim is None:
-            return {"sx": (-INF, INF), "sy": (-INF, INF)}
         sx = np.array([lim["sx_front"]] * 2 + [lim["sx_rear"]] * 2)
         sy = np.array([lim["sy_front"]] * 2 + [lim["sy_rear"]] * 2)
         return {"sx": (-sx, sx), "sy": (-sy, sy)}
@@ -187,8 +210,6 @@ def _build_full(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
     speed = m.parameter("speed", 1, 13.9, "m/s")
     mu = m.parameter("mu", 1, 1.0, "-")
     ax_des = m.parameter("ax_des", 1, 0.0, "m/s^2")
-    share = m.parameter("actuator_share", 1, 0.0, "-",
-                        doc="0: SbTV (friction only holds the rack), 1: SbW and combined")
     r, o = qm.function(x, u, ca.vertcat(speed, mu), p_veh)
     out = {n: o[k] for k, n in enumerate(qm.output_names)}
     pv = {n: p_veh[k] for k, n in enumerate(qm.param_names)}
@@ -196,12 +217,11 @@ def _build_full(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
     m.equal("residual", r, 0.0, scale=_RESIDUAL_SCALE, labels=RESIDUAL_NAMES)
     with m.block("ax_imposed"):
         m.equal("ax", out["ax"] - ax_des, 0.0, unit="m/s^2")
+    # envelopes are computed for left-hand corners (thesis ch. 5); this also keeps the
+    # solver off the mirrored right-hand branch of the same problem
+    m.at_least("left_hand", out["ay"], 0.0, unit="m/s^2")
     with m.block("equal_drive_torque"):
         m.equal("equal_drive_torque", u[0] - u[1], 0.0, scale=100.0, unit="N m")
-    with m.block("rack_force_limited"):
-        f_lim = pv["steering.rack_friction_max"] + share * pv["steering.actuator_force_max"]
-        m.at_most("rack_force_limit", ca.vertcat(u[3] - f_lim, -u[3] - f_lim), 0.0,
-                  scale=1000.0, labels=["F_rack+", "F_rack-"], unit="N")
     m.subject_to("sx", ca.vertcat(*[out[f"sx{i}"] for i in WHEELS]), -INF, INF, scale=0.1,
                  labels=[f"sx{i}" for i in WHEELS])
     m.subject_to("sy", ca.vertcat(*[out[f"sy{i}"] for i in WHEELS]), -INF, INF, scale=0.1,

@@ -3,8 +3,8 @@
 At a_x = 0 (eq. 6.2) the rack position is imposed (eq. 6.3) at ``n_points``
 equidistant values in [0, u_max] (eq. 6.4), u_max being the rack position of the
 a_y-at-a_x=0 envelope point, and each point maximises a_y like an envelope point.
-The slip-angle difference alpha_f - alpha_r (eq. 4.2, axle means of the wheel
-slip angles) is plotted over a_y; the steering index SI (eq. 4.5) is the slope of
+The first point (u = 0) is the straight-line equilibrium. The slip-angle difference
+alpha_f - alpha_r (eq. 4.2, axle means of the wheel slip angles) is plotted over a_y; the steering index SI (eq. 4.5) is the slope of
 a least-squares line through the points with ``a_y <= fit_fraction * a_y,end``
 (the linear range; the fraction is a setting and the range used is stored).
 The critical speed follows eq. (4.11), v_crit = sqrt(l / -SI), for SI < 0 only.
@@ -94,11 +94,12 @@ def compute_steering(comp: EnvelopeComputer, ax0: PointResult, n_points: int = 1
                      fit_fraction: float = FIT_FRACTION) -> SteeringCharacteristic:
     """Steering characteristic continued from an a_y-at-a_x=0 point ``ax0``."""
     u_max = ax0.state["rack"]
-    eq = comp.solve_straight(0.0, None, "equilibrium", brake_free=False)
-    pts: list[PointResult] = []
-    origin = comp.solve_full(0.0, eq, "steering", rack=0.0)
-    pts.append(origin)
-    cur = origin if origin.success else eq
+    # the first point is trivial (thesis 6.2): straight running, a_y = 0 and no slip
+    # angle difference; it is the straight-line equilibrium, not an optimisation
+    # (maximising a_y with the rack centred has the single feasible value a_y = 0)
+    origin = comp.solve_straight(0.0, None, "steering", brake_free=False)
+    pts: list[PointResult] = [origin]
+    cur = origin
     for k in range(1, n_points + 1):
         u = u_max * k / n_points
         p = comp.solve_full(0.0, cur, "steering", rack=u)

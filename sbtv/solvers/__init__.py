@@ -38,6 +38,19 @@ def available_solvers() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def sanitize_multipliers(lam: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """Drop warm-start multipliers that cannot belong to the new bounds.
+
+    A row relaxed to (-inf, inf) (a switched-off block) carries no multiplier; a
+    positive multiplier needs a finite upper bound and a negative one a finite lower
+    bound (CasADi sign convention).
+    """
+    lam = np.array(lam, dtype=float, copy=True)
+    lam[(lam > 0) & (ub >= INF)] = 0.0
+    lam[(lam < 0) & (lb <= -INF)] = 0.0
+    return lam
+
+
 def solve(nlp: NLP, x0: np.ndarray, p: np.ndarray, solver: str = "ipopt",
           lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
           bounds: dict[str, np.ndarray] | None = None,
@@ -66,5 +79,9 @@ def solve(nlp: NLP, x0: np.ndarray, p: np.ndarray, solver: str = "ipopt",
     b = {"lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": nlp.ubg}
     b.update(bounds or {})
     b = {k: np.asarray(v, dtype=float) for k, v in b.items()}
+    if lam_g0 is not None:
+        lam_g0 = sanitize_multipliers(lam_g0, b["lbg"], b["ubg"])
+    if lam_x0 is not None:
+        lam_x0 = sanitize_multipliers(lam_x0, b["lbx"], b["ubx"])
     return _REGISTRY[solver](nlp, np.asarray(x0, dtype=float), np.asarray(p, dtype=float), b,
                              lam_g0=lam_g0, lam_x0=lam_x0, options=options, name=solver)

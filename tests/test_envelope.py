@@ -1,0 +1,159 @@
+"""Performance envelope and steering characteristic on the default vehicle (IPOPT)."""
+
+import numpy as np
+import pytest
+
+import sbtv
+from sbtv.errors import ConfigError
+from sbtv.model.tyre import load_dependence
+from sbtv.problem.envelope import EnvelopeSettings, envelope_area
+from sbtv.problem.steering import critical_speed, fit_steering_index
+
+
+@pytest.fixture(scope="module")
+def envs():
+    return {mode: sbtv.envelope(mode=mode, speed_kph=50, mu=1.0)
+            for mode in ("sbw", "sbtv", "combined")}
+
+
+def _mu_peak(vehicle):
+    """Largest friction coefficient the tyre set gives at any load (it falls with load)."""
+    tp = vehicle.front.tyre
+    loads = np.linspace(0.05, 2.5, 200) * tp.fz_nom
+    return max(max(load_dependence(tp, fz, 1.0).fxm, load_dependence(tp, fz, 1.0).fym) / fz
+               for fz in loads)
+
+
+@pytest.mark.parametrize("mode", ["sbw", "sbtv"])
+def test_envelope_points_physical(envs, vehicle, mode):
+    env = envs[mode]
+    assert len(env.points) >= 15
+    for p in env.points:
+        assert p.success or (p.status and p.message)   # a failure keeps its status
+    assert env.complete
+    mu_g = _mu_peak(vehicle) * vehicle.gravity
+    for p in env.solved:
+        assert p.ay >= -1e-6
+        assert np.hypot(p.ax, p.ay) <= mu_g
+        assert p.kkt_max < 1e-5
+    kinds = {p.kind for p in env.points}
+    assert {"ax_min", "ax_max", "ay_at_ax0", "ay_max", "grid"} <= kinds
+    assert env.ay_max >= env.ay_at_ax0 - 1e-9
+    assert 0 < env.pi_acc < env.pi
+
+
+def test_sbtv_loses_performance_against_sbw(envs):
+    assert envs["sbtv"].pi < 0.9 * envs["sbw"].pi
+    assert envs["sbtv"].ay_max < envs["sbw"].ay_max
+
+
+def test_combined_contains_both_single_modes(envs):
+    comb = {round(p.ax_target, 9): p for p in envs["combined"].points
+            if p.ax_target is not None and p.success}
+    compared = 0
+    for mode in ("sbw", "sbtv"):
+        for p in envs[mode].solved:
+            if p.ax_target is None or round(p.ax_target, 9) not in comb:
+                continue
+            assert comb[round(p.ax_target, 9)].ay >= p.ay - 1e-5, (mode, p.ax_target)
+            compared += 1
+        assert envs["combined"].ay_max >= envs[mode].ay_max - 1e-5
+        assert envs["combined"].pi >= envs[mode].pi - 1e-3
+    assert compared >= 15
+
+
+def test_lower_friction_and_tighter_slips_shrink_the_envelope(envs):
+    base = envs["sbw"]
+    wet = sbtv.envelope(mode="sbw", speed_kph=50, mu=0.66)
+    tight = sbtv.envelope(mode="sbw", speed_kph=50, mu=1.0, slip_limits="tight")
+    free = sbtv.envelope(mode="sbw", speed_kph=50, mu=1.0, slip_limits="off")
+    for env in (wet, tight, free):
+        assert env.complete
+    assert wet.pi < base.pi and wet.ay_max < base.ay_max
+    assert tight.pi < base.pi and tight.ay_max < base.ay_max
+    assert free.pi >= base.pi - 1e-6
+
+
+def test_area_routine_exact_on_known_shapes():
+    assert envelope_area([0, 1, 2], [0, 1, 0]) == pytest.approx(1.0)          # triangle
+    # trapezoid, given out of order (the routine sorts by a_x)
+    assert envelope_area([1, -1, 0, 2], [3, 0, 3, 0]) == pytest.approx(6.0)
+    theta = np.linspace(np.pi, 0, 2001)                 # half disc of radius 2: the
+    ax, ay = 2 * np.cos(theta), 2 * np.sin(theta)       # inscribed half-polygon's area
+    n = len(theta) - 1
+    poly = 0.5 * n * 4 * np.sin(np.pi / n)
+    assert envelope_area(ax, ay) == pytest.approx(poly, rel=1e-12)
+    assert envelope_area([1.0], [2.0]) == 0.0
+
+
+def test_torque_limited_points_have_the_torque_row_active(envs, vehicle):
+    tmax = vehicle.powertrain.motor_torque_max
+    found = 0
+    for env in envs.values():
+        for p in env.solved:
+            assert isinstance(p.border, list)
+            if "T" in p.border:
+                torques = [p.inputs["motor_torque_left"], p.inputs["motor_torque_right"]]
+                assert max(abs(t) for t in torques) == pytest.approx(tmax, rel=1e-6)
+                assert any(r.startswith("T") for r in p.active_rows)
+                found += 1
+    assert found >= 3
+    # the accelerating end is torque-limited at 50 km/h (thesis fig. 5.7)
+    assert "T" in next(p for p in envs["sbw"].points if p.kind == "ax_max").border
+    # every point except the free-rolling ones names a criterion
+    named = sum(1 for p in envs["sbw"].solved if p.border)
+    assert named == len(envs["sbw"].solved)
+
+
+def test_failed_points_are_recorded_not_dropped():
+    st = EnvelopeSettings(solver_options={"ipopt.max_iter": 3}, n_initial=5, max_points=10)
+    env = sbtv.envelope(mode="sbw", settings=st)
+    assert env.failed
+    for p in env.failed:
+        assert not p.success and p.status != "optimal" and p.message
+    assert not env.complete
+
+
+def test_bad_arguments_fail_before_work():
+    with pytest.raises(ConfigError, match="mode.*one of"):
+        sbtv.envelope(mode="steer-by-magic")
+    with pytest.raises(ConfigError, match="speed_kph"):
+        sbtv.envelope(speed_kph=0.0)
+    with pytest.raises(ConfigError, match="slip_limits"):
+        sbtv.envelope(slip_limits="loose")
+    with pytest.raises(ConfigError, match="max_points"):
+        sbtv.envelope(settings=EnvelopeSettings(n_initial=20, max_points=10))
+
+
+def test_steering_index_signs_and_critical_speed(envs, vehicle):
+    sbw = sbtv.steering_characteristic(mode="sbw", envelope_result=envs["sbw"])
+    tv = sbtv.steering_characteristic(mode="sbtv", envelope_result=envs["sbtv"])
+    assert sbw.complete and tv.complete
+    assert sbw.steering_index > 0          # understeer (thesis fig. 7.3)
+    assert tv.steering_index < 0           # oversteer in SbTV
+    assert np.isinf(sbw.critical_speed)
+    assert tv.critical_speed == pytest.approx(np.sqrt(vehicle.wheelbase / -tv.steering_index))
+    lo, hi = tv.fit_range
+    assert lo >= -1e-6 and hi <= 0.5 * max(p.ay for p in tv.points) + 1e-9
+    assert tv.fit_points >= 3
+
+
+def test_steering_index_follows_the_weight_distribution():
+    """Moving the CoG forward makes a SbW vehicle more understeering (single-track theory)."""
+    si = []
+    for cog_x in (1.25, 1.4665, 1.70):
+        sc = sbtv.steering_characteristic(mode="sbw", overrides={"chassis.cog_x": cog_x},
+                                          n_points=8)
+        assert sc.complete
+        si.append(sc.steering_index)
+    assert si[0] > si[1] > si[2]
+
+
+def test_fit_and_critical_speed_helpers():
+    ay = np.linspace(0, 8, 9)
+    da = -0.004 * ay + 0.0005 * np.maximum(ay - 4, 0) ** 2
+    si, icpt, rng, n = fit_steering_index(ay, da, 0.5)
+    assert si == pytest.approx(-0.004) and icpt == pytest.approx(0.0, abs=1e-12)
+    assert rng == (0.0, 4.0) and n == 5
+    assert critical_speed(-0.004, 2.933) == pytest.approx(np.sqrt(2.933 / 0.004))
+    assert critical_speed(0.001, 2.933) == float("inf")
