@@ -3,11 +3,12 @@
 At a_x = 0 (eq. 6.2) the rack position is imposed (eq. 6.3) at ``n_points``
 equidistant values in [0, u_max] (eq. 6.4), u_max being the rack position of the
 a_y-at-a_x=0 envelope point, and each point maximises a_y like an envelope point.
-The first point (u = 0) is the straight-line equilibrium. The slip-angle difference
-alpha_f - alpha_r (eq. 4.2, axle means of the wheel slip angles) is plotted over
-a_y; the steering index SI (eq. 4.5) is the slope of a least-squares line
-through the points with ``a_y <= fit_fraction * a_y,end`` (the linear range; the fraction is a setting and the range used is stored).
-The critical speed follows eq. (4.11), v_crit = sqrt(l / -SI), for SI < 0 only.
+The first point (u = 0) is the straight-line equilibrium. The slip-angle
+difference alpha_f - alpha_r (eq. 4.2, axle means of the wheel slip angles) is
+plotted over a_y; the steering index SI (eq. 4.5) is the slope of a least-squares
+line through the points with ``a_y <= fit_fraction * a_y,end`` (the linear range;
+the fraction is a setting and the range used is stored). The critical speed
+follows eq. (4.11), v_crit = sqrt(l / -SI), for SI < 0 only.
 """
 
 from __future__ import annotations
