@@ -1,9 +1,84 @@
-"""Sub-commands of ``sbtv`` beyond ``vehicle`` (envelope, run, report, ...)."""
+"""Sub-commands of ``sbtv`` beyond ``vehicle`` (envelope, steering, ...)."""
 
 from __future__ import annotations
 
 import argparse
 
 
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--vehicle", default="x5_e70_sbtv", help="bundled name or TOML path")
+    p.add_argument("--mode", default="sbtv", choices=["sbw", "sbtv", "combined"])
+    p.add_argument("--speed", type=float, default=50.0, help="speed in km/h")
+    p.add_argument("--mu", type=float, default=1.0, help="road friction coefficient")
+    p.add_argument("--slip-limits", default="drivable", help="drivable | tight | off")
+    p.add_argument("--solver", default="ipopt", help="NLP solver (see `sbtv solvers list`)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a vehicle parameter (SI units), repeatable")
+    p.add_argument("--plot", metavar="PNG", help="write a plot to this file")
+
+
+def cmd_envelope(args: argparse.Namespace) -> int:
+    """Compute one envelope and print its points, border criteria and ratings."""
+    import sbtv
+    from sbtv.cli import _parse_set
+
+    env = sbtv.envelope(args.vehicle, mode=args.mode, speed_kph=args.speed, mu=args.mu,
+                        slip_limits=args.slip_limits, solver=args.solver,
+                        overrides=_parse_set(args.set or []),
+                        accelerating_only=args.accelerating_only)
+    print(f"{env.vehicle_name}  mode={env.mode}  v={args.speed:g} km/h  mu={env.mu:g}  "
+          f"slip limits={args.slip_limits}  solver={args.solver}")
+    print(f"{'kind':<10} {'a_x':>8} {'a_y':>8} {'dT [Nm]':>9} {'rack[mm]':>9}  "
+          f"{'status':<10} {'it':>4}  border criterion")
+    for p in sorted(env.points, key=lambda q: q.ax if q.success else (q.ax_target or 0.0)):
+        print(f"{p.kind:<10} {p.ax:8.3f} {p.ay:8.3f} {p.torque_difference:9.1f} "
+              f"{p.state['rack'] * 1e3:9.2f}  {p.status:<10} {p.iterations:4d}  "
+              f"{', '.join(p.border) or '-'}")
+    if not env.settings.accelerating_only:
+        print(f"PI = {env.pi:.3f} (m/s^2)^2", end="   ")
+    print(f"PI_acc = {env.pi_acc:.3f} (m/s^2)^2   a_y,max = {env.ay_max:.3f} m/s^2")
+    print(f"{len(env.points)} points, {len(env.failed)} failed"
+          + ("" if env.complete else "  (PI covers the converged points only)")
+          + f"; wall time {env.wall_time:.2f} s")
+    if args.plot:
+        env.plot(args.plot)
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def cmd_steering(args: argparse.Namespace) -> int:
+    """Compute a steering characteristic and print SI and v_crit."""
+    import math
+
+    import sbtv
+    from sbtv.cli import _parse_set
+
+    sc = sbtv.steering_characteristic(args.vehicle, mode=args.mode, speed_kph=args.speed,
+                                      mu=args.mu, slip_limits=args.slip_limits,
+                                      solver=args.solver, n_points=args.points,
+                                      overrides=_parse_set(args.set or []))
+    print(f"{'rack[mm]':>9} {'a_y':>8} {'af-ar[deg]':>11}  status")
+    for p in sc.points:
+        print(f"{p.state['rack'] * 1e3:9.2f} {p.ay:8.3f} "
+              f"{math.degrees(sc.slip_angle_difference(p)):11.4f}  {p.status}")
+    vc = sc.critical_speed
+    print(f"SI = {sc.steering_index:.5g} rad/(m/s^2) over a_y in "
+          f"[{sc.fit_range[0]:.2f}, {sc.fit_range[1]:.2f}] m/s^2 ({sc.fit_points} points); "
+          f"v_crit = {'none (understeer)' if math.isinf(vc) else f'{vc * 3.6:.1f} km/h'}")
+    if args.plot:
+        sc.plot(args.plot)
+        print(f"plot written to {args.plot}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the computation sub-commands to the ``sbtv`` parser."""
+    env = sub.add_parser("envelope", help="compute one performance envelope (quick look)")
+    _common(env)
+    env.add_argument("--accelerating-only", action="store_true",
+                     help="only the a_x >= 0 side (thesis ch. 8)")
+    env.set_defaults(func=cmd_envelope)
+    st = sub.add_parser("steering", help="compute a steering characteristic, SI and v_crit")
+    _common(st)
+    st.add_argument("--points", type=int, default=10, help="rack positions")
+    st.set_defaults(func=cmd_steering)
