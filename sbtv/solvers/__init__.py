@@ -28,6 +28,17 @@ SolverFn = Callable[..., SolveResult]
 _REGISTRY: dict[str, SolverFn] = {"ipopt": solve_ipopt}
 
 
+def _register_builtin() -> None:
+    """IPOPT, CasADi's sqpmethod, and the SQP with every installed qpsolvers back-end."""
+    from sbtv.solvers.casadi_sqp import solve_sqpmethod
+    from sbtv.solvers.qp import installed_qp_backends
+    from sbtv.solvers.sqp import make_sqp_solver
+
+    _REGISTRY["casadi-sqpmethod"] = solve_sqpmethod
+    for qp in installed_qp_backends():
+        _REGISTRY[f"sqp-{qp}"] = make_sqp_solver(qp)
+
+
 def register(name: str, fn: SolverFn) -> None:
     """Register an NLP solver under ``name``."""
     _REGISTRY[name] = fn
@@ -36,6 +47,9 @@ def register(name: str, fn: SolverFn) -> None:
 def available_solvers() -> list[str]:
     """Names accepted by :func:`solve`."""
     return sorted(_REGISTRY)
+
+
+_register_builtin()
 
 
 def sanitize_multipliers(lam: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:

@@ -1,0 +1,413 @@
+"""A line-search SQP whose QP subproblems go to OSQP, ProxSuite or any qpsolvers back-end.
+
+Reference: Nocedal & Wright, *Numerical Optimization*, 2nd ed. (N&W), ch. 18.
+Layout after scipy's trust-constr package: settings dataclass, one loop, an
+iteration table with fixed columns, and a termination-message table.
+
+Per iteration (one CasADi call evaluates f, g, grad f, J and the exact Hessian of
+the Lagrangian L = f + lam_g^T g):
+
+1. **Convexify** the Hessian for the QP (OSQP and ProxSuite need a convex QP):
+   eigenvalue modification ``B = V diag(max(|w_i|, delta)) V^T`` (Greenstadt's
+   absolute-value modification, N&W §3.4), delta = max(EIG_FLOOR_ABS,
+   EIG_FLOOR_REL * max|w|); n is small, so a dense eigen-decomposition is cheap.
+   ``hessian="bfgs"`` uses damped BFGS instead (N&W Procedure 18.2).
+2. **QP** ``min 1/2 d^T B d + grad f^T d`` s.t. the linearised constraints and the
+   bounds shifted by x, warm-started from the previous QP. If the linearised
+   constraints are inconsistent (or the back-end fails), the **elastic** QP adds
+   nonnegative slacks on every row with penalty ``ELASTIC_PENALTY`` (Sl1QP, N&W
+   §18.5), so a poor initial guess does not end the solve.
+3. **Merit and penalty**: exact l1 merit phi = f + nu * ||viol(g)||_1 (N&W 18.27)
+   with nu >= PENALTY_FACTOR * ||lam_QP||_inf, which makes the QP step a descent
+   direction (N&W Theorem 18.2).
+4. **Line search**: backtracking Armijo on phi with the directional derivative
+   bound D = grad f^T d - nu ||viol||_1 (N&W 18.29, Algorithm 18.3). If the full
+   step is rejected, a **second-order correction** (N&W 18.3, "Maratos effect")
+   re-solves the QP with the constraints evaluated at x + d.
+5. Multipliers: lam <- lam + alpha (lam_QP - lam); a cold start takes least-squares
+   equality multipliers.
+
+Termination on the scaled KKT residuals of :class:`KKTResiduals`, with iteration
+and time limits; an iteration table is printed at ``verbosity >= 1``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from sbtv.errors import SolverError
+from sbtv.solvers.base import (
+    INF,
+    NLP,
+    KKTResiduals,
+    SolutionStatus,
+    SolveResult,
+    TerminationCondition,
+    _complementarity,
+    _violation,
+)
+from sbtv.solvers.qp import QPData, QPResult, qp_backend
+
+EIG_FLOOR_ABS = 1e-10
+"""Smallest eigenvalue of the convexified Hessian (absolute)."""
+EIG_FLOOR_REL = 1e-8
+"""Smallest eigenvalue of the convexified Hessian relative to its largest |w|."""
+ARMIJO = 1e-4
+"""eta of the sufficient-decrease condition, N&W Algorithm 18.3."""
+BACKTRACK = 0.5
+"""tau, step reduction factor of the backtracking line search."""
+MIN_STEP = 1e-10
+"""Smallest step length before the line search gives up (stalled)."""
+PENALTY_FACTOR = 1.5
+"""nu >= PENALTY_FACTOR * ||lam_QP||_inf (> 1 as N&W Theorem 18.2 requires)."""
+ELASTIC_PENALTY = 1e4
+"""Penalty on the elastic slacks (scaled units); also at least 10 nu."""
+STEP_CAP = 1e6
+"""Box on the QP step; a step that reaches it in UNBOUNDED_STREAK iterations in a row means
+the problem is unbounded below."""
+UNBOUNDED_STREAK = 3
+DIVERGENCE = 1e12
+"""|x|_inf beyond which the iterates count as diverging (scaled problems: x = O(1))."""
+INFEASIBLE_STREAK = 3
+INFEASIBLE_REDUCTION = 1e-6
+"""Relative first-order violation reduction below which an elastic step makes no progress."""
+"""Iterations in elastic mode with slacks left and no progress before declaring infeasible."""
+LS_MULTIPLIER_CAP = 1e3
+"""Bound on the least-squares initial multipliers (scaled units)."""
+BFGS_DAMPING = 0.2
+"""Powell's damping threshold (N&W Procedure 18.2)."""
+
+MESSAGES = {
+    "converged": "KKT residuals below tolerance",
+    "iteration_limit": "iteration limit reached",
+    "time_limit": "time limit reached",
+    "infeasible": "converged to a stationary point of the constraint violation",
+    "unbounded": "the QP step keeps reaching its cap: objective unbounded below",
+    "stalled": "line search could not reduce the merit function",
+    "numerical_error": "QP subproblem failed even in elastic mode",
+    "diverging": "iterates diverge",
+}
+
+
+@dataclass
+class SQPSettings:
+    """Settings of the SQP (each field documents its source)."""
+
+    qp: str = "osqp"
+    """QP back-end (see :func:`sbtv.solvers.qp.qp_backend`)."""
+    max_iter: int = 200
+    max_time: float = 60.0
+    """Wall-clock limit per solve (s)."""
+    tol_primal: float = 1e-8
+    """Scaled constraint violation, as IPOPT's tol on our scaled NLPs."""
+    tol_stationarity: float = 1e-6
+    """Scaled |grad L|_inf / max(1, |grad f|_inf)."""
+    tol_complementarity: float = 1e-7
+    hessian: str = "exact"
+    """``exact`` (convexified, see module docstring) or ``bfgs`` (damped)."""
+    soc: bool = True
+    """Second-order correction against the Maratos effect."""
+    verbosity: int = 0
+
+
+def _merit_viol(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> float:
+    return float(np.sum(np.maximum(0.0, lbg - g)) + np.sum(np.maximum(0.0, g - ubg)))
+
+
+class SQP:
+    """The SQP solver bound to one NLP (functions built once)."""
+
+    def __init__(self, nlp: NLP, settings: SQPSettings) -> None:
+        self.nlp = nlp
+        self.s = settings
+        self.backend = qp_backend(settings.qp)
+        key = "sqp_fun"
+        if key not in nlp._cache:
+            lam = ca.SX.sym("lam", nlp.ng)
+            lag = nlp.f + ca.dot(lam, nlp.g)
+            h = ca.hessian(lag, nlp.x)[0]
+            nlp._cache[key] = (
+                ca.Function("sqp_all", [nlp.x, nlp.p, lam],
+                            [nlp.f, nlp.g, ca.gradient(nlp.f, nlp.x),
+                             ca.jacobian(nlp.g, nlp.x), h]),
+                ca.Function("sqp_fg", [nlp.x, nlp.p], [nlp.f, nlp.g]),
+                ca.Function("sqp_grad", [nlp.x, nlp.p], [ca.gradient(nlp.f, nlp.x),
+                                                          ca.jacobian(nlp.g, nlp.x)]),
+            )
+        self.f_all, self.f_fg, self.f_grad = nlp._cache[key]
+
+    # ------------------------------------------------------------------ pieces
+    @staticmethod
+    def convexify(h: np.ndarray) -> np.ndarray:
+        """Eigenvalue modification B = V diag(max(|w|, delta)) V^T."""
+        h = 0.5 * (h + h.T)
+        w, v = np.linalg.eigh(h)
+        delta = max(EIG_FLOOR_ABS, EIG_FLOOR_REL * float(np.max(np.abs(w), initial=0.0)))
+        return (v * np.maximum(np.abs(w), delta)) @ v.T
+
+    def _qp_data(self, B: np.ndarray, gf: np.ndarray, g: np.ndarray, J: np.ndarray,
+                 x: np.ndarray, b: dict[str, np.ndarray]) -> tuple[QPData, np.ndarray,
+                                                                    np.ndarray]:
+        lbg, ubg = b["lbg"], b["ubg"]
+        eq = (lbg == ubg)
+        inq = ~eq & ((lbg > -INF) | (ubg < INF))
+        lo = np.where(lbg[inq] > -INF, lbg[inq] - g[inq], -np.inf)
+        up = np.where(ubg[inq] < INF, ubg[inq] - g[inq], np.inf)
+        lbx = np.where(b["lbx"] > -INF, b["lbx"] - x, -np.inf)
+        ubx = np.where(b["ubx"] < INF, b["ubx"] - x, np.inf)
+        data = QPData(B=B, q=gf, A_eq=J[eq], b_eq=lbg[eq] - g[eq], A_in=J[inq], l_in=lo,
+                      u_in=up, l_box=np.maximum(lbx, -STEP_CAP), u_box=np.minimum(ubx, STEP_CAP))
+        return data, eq, inq
+
+    def _elastic(self, data: QPData, nu: float) -> tuple[QPResult, np.ndarray]:
+        """Sl1QP: slacks v, w >= 0 on every row, penalty rho * sum(v + w)."""
+        n, me, mi = data.n, data.b_eq.size, data.l_in.size
+        m = me + mi
+        rho = max(ELASTIC_PENALTY, 10.0 * nu)
+        B = np.zeros((n + 2 * m, n + 2 * m))
+        B[:n, :n] = data.B
+        B[n:, n:] = np.eye(2 * m) * EIG_FLOOR_REL
+        q = np.concatenate([data.q, np.full(2 * m, rho)])
+        eye = np.eye(m)
+        Aeq = np.hstack([data.A_eq, eye[:me], -eye[:me]]) if me else np.zeros((0, n + 2 * m))
+        Ain = np.hstack([data.A_in, eye[me:], -eye[me:]]) if mi else np.zeros((0, n + 2 * m))
+        el = QPData(B=B, q=q, A_eq=Aeq, b_eq=data.b_eq, A_in=Ain, l_in=data.l_in,
+                    u_in=data.u_in, l_box=np.concatenate([data.l_box, np.zeros(2 * m)]),
+                    u_box=np.concatenate([data.u_box, np.full(2 * m, np.inf)]))
+        res = self.backend.solve(el)
+        slack = res.d[n:] if np.all(np.isfinite(res.d)) else np.full(2 * m, np.inf)
+        out = QPResult(d=res.d[:n], y=res.y, z=res.z, z_box=res.z_box[:n], found=res.found,
+                       status=res.status, iterations=res.iterations, time=res.time,
+                       primal_residual=res.primal_residual, dual_residual=res.dual_residual,
+                       extras={"elastic": True})
+        return out, slack
+
+    # ------------------------------------------------------------------ main loop
+    def solve(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
+              lam_g0: np.ndarray | None, lam_x0: np.ndarray | None, name: str) -> SolveResult:
+        """Run the SQP from ``x0`` (see module docstring)."""
+        s = self.s
+        t_start = time.perf_counter()
+        nx, ng = self.nlp.nx, self.nlp.ng
+        lbx, ubx, lbg, ubg = b["lbx"], b["ubx"], b["lbg"], b["ubg"]
+        x = np.clip(np.asarray(x0, float), lbx, ubx)
+        lam_g = np.zeros(ng) if lam_g0 is None else np.asarray(lam_g0, float).copy()
+        lam_x = np.zeros(nx) if lam_x0 is None else np.asarray(lam_x0, float).copy()
+        if lam_g0 is None and ng:
+            lam_g = self._least_squares_multipliers(x, p, b)
+        f, g, gf, J, H = self._eval_all(x, p, lam_g)
+        nu = 1.0
+        B_bfgs = np.eye(nx)
+        warm: QPResult | None = None
+        log: list[dict[str, float]] = []
+        cap_streak = infeas_streak = 0
+        term = TerminationCondition.ITERATION_LIMIT
+        key = "iteration_limit"
+        qp_time = 0.0
+        it = 0
+        if s.verbosity >= 1:
+            print(f"{'iter':>4} {'objective':>14} {'primal':>9} {'stat':>9} {'compl':>9} "
+                  f"{'alpha':>8} {'penalty':>9} {'qp it':>6}  flags")
+        for it in range(s.max_iter + 1):
+            kkt = self._kkt(x, g, gf, J, lam_g, lam_x, b)
+            if (kkt.primal <= s.tol_primal and kkt.stationarity <= s.tol_stationarity
+                    and kkt.complementarity <= s.tol_complementarity):
+                term, key = TerminationCondition.CONVERGED, "converged"
+                break
+            if it == s.max_iter:
+                break
+            if time.perf_counter() - t_start > s.max_time:
+                term, key = TerminationCondition.TIME_LIMIT, "time_limit"
+                break
+            B = self.convexify(H) if s.hessian == "exact" else B_bfgs
+            data, eq, inq = self._qp_data(B, gf, g, J, x, b)
+            qp = self.backend.solve(data, warm)
+            qp_time += qp.time
+            flags = ""
+            if not qp.ok:
+                qp, _ = self._elastic(data, nu)
+                qp_time += qp.time
+                flags += "e"
+                if not qp.ok:
+                    term, key = TerminationCondition.NUMERICAL_ERROR, "numerical_error"
+                    break
+            warm = qp if "e" not in flags else None
+            d = qp.d
+            lam_qp = np.zeros(ng)
+            lam_qp[eq] = qp.y
+            lam_qp[inq] = qp.z
+            lamx_qp = qp.z_box.copy()  # a multiplier on the step cap is no bound's
+            lamx_qp[((lamx_qp > 0) & (ubx >= INF)) | ((lamx_qp < 0) & (lbx <= -INF))] = 0.0
+            # step-cap bookkeeping: an unbounded objective drives d to the cap
+            capped = bool(np.any(np.abs(d) >= 0.999 * STEP_CAP))
+            cap_streak = cap_streak + 1 if capped else 0
+            if cap_streak >= UNBOUNDED_STREAK:
+                term, key = TerminationCondition.UNBOUNDED, "unbounded"
+                break
+            # penalty (N&W Thm 18.2) and merit
+            nu = max(nu, PENALTY_FACTOR * float(np.max(np.abs(lam_qp), initial=0.0)))
+            viol0 = _merit_viol(g, lbg, ubg)
+            phi0 = f + nu * viol0
+            # directional derivative of the l1 merit along d (N&W 18.29), with the
+            # violation the linearisation keeps (nonzero only for an elastic step)
+            reduction = viol0 - _merit_viol(g + J @ d, lbg, ubg)
+            dd = float(gf @ d) - nu * reduction
+            alpha, accepted, x_new = 1.0, False, x
+            if float(np.max(np.abs(d), initial=0.0)) <= 1e-14 * max(1.0, np.max(np.abs(x))):
+                accepted, x_new = True, x  # zero step: only the multipliers move
+            while not accepted and alpha >= MIN_STEP:
+                xt = np.clip(x + alpha * d, lbx, ubx)
+                ft, gt = self._eval_fg(xt, p)
+                phit = ft + nu * _merit_viol(gt, lbg, ubg)
+                if phit <= phi0 + ARMIJO * alpha * min(dd, 0.0) or (
+                        dd > -1e-14 and phit <= phi0 + 1e-14 * max(1.0, abs(phi0))):
+                    accepted, x_new = True, xt
+                    break
+                if alpha == 1.0 and s.soc and ng:
+                    xs = self._second_order_correction(data, eq, inq, d, gt, g, J, x, b, warm)
+                    if xs is not None:
+                        fs, gs = self._eval_fg(xs, p)
+                        if fs + nu * _merit_viol(gs, lbg, ubg) <= phi0 + ARMIJO * min(dd, 0.0):
+                            accepted, x_new = True, xs
+                            flags += "s"
+                            break
+                alpha *= BACKTRACK
+            if not accepted:
+                term, key = TerminationCondition.STALLED, "stalled"
+                break
+            # a stationary point of the violation: even the elastic QP cannot reduce it
+            if "e" in flags and viol0 > s.tol_primal and reduction <= INFEASIBLE_REDUCTION * max(
+                    1.0, viol0):
+                infeas_streak += 1
+            else:
+                infeas_streak = 0
+            step = x_new - x
+            lam_g = lam_g + alpha * (lam_qp - lam_g)
+            lam_x = lam_x + alpha * (lamx_qp - lam_x)
+            gl_old = None
+            if s.hessian == "bfgs":
+                gl_old = gf + J.T @ lam_g
+            x = x_new
+            f, g, gf, J, H = self._eval_all(x, p, lam_g)
+            if s.hessian == "bfgs" and gl_old is not None:
+                B_bfgs = _damped_bfgs(B_bfgs, step, gf + J.T @ lam_g - gl_old)
+            row = {"iter": it, "f": f, "primal": kkt.primal, "stationarity": kkt.stationarity,
+                   "complementarity": kkt.complementarity, "alpha": alpha, "penalty": nu,
+                   "qp_iterations": qp.iterations, "qp_time": qp.time,
+                   "soc": float("s" in flags), "elastic": float("e" in flags)}
+            log.append(row)
+            if s.verbosity >= 1:
+                print(f"{it:4d} {f:14.7e} {kkt.primal:9.2e} {kkt.stationarity:9.2e} "
+                      f"{kkt.complementarity:9.2e} {alpha:8.2e} {nu:9.2e} {qp.iterations:6d}"
+                      f"  {flags}")
+            if infeas_streak >= INFEASIBLE_STREAK:
+                term, key = TerminationCondition.INFEASIBLE, "infeasible"
+                break
+            if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > DIVERGENCE:
+                term, key = TerminationCondition.UNBOUNDED, "diverging"
+                break
+        kkt = self._kkt(x, g, gf, J, lam_g, lam_x, b)
+        if term is TerminationCondition.CONVERGED:
+            status = SolutionStatus.OPTIMAL
+        elif term in (TerminationCondition.INFEASIBLE,):
+            status = SolutionStatus.INFEASIBLE
+        elif term is TerminationCondition.UNBOUNDED:
+            status = SolutionStatus.NO_SOLUTION
+        else:
+            status = (SolutionStatus.FEASIBLE if kkt.primal <= s.tol_primal
+                      else SolutionStatus.INFEASIBLE)
+        return SolveResult(solver=name, x=x, lam_g=lam_g, lam_x=lam_x, f=float(f),
+                           termination=term, status=status, iterations=it, build_time=0.0,
+                           solve_time=time.perf_counter() - t_start, kkt=kkt,
+                           message=MESSAGES[key], log=log)
+
+    def _least_squares_multipliers(self, x: np.ndarray, p: np.ndarray,
+                                   b: dict[str, np.ndarray]) -> np.ndarray:
+        """Initial equality multipliers min ||grad f + J_eq^T lam|| (a cold start with
+        lam = 0 gives the Hessian of f alone, which is zero for a linear objective)."""
+        gf, J = (np.asarray(v, float) for v in self.f_grad(x, p))
+        gf = gf.ravel()
+        lam = np.zeros(self.nlp.ng)
+        eq = b["lbg"] == b["ubg"]
+        if eq.any():
+            sol = np.linalg.lstsq(J[eq].T, -gf, rcond=None)[0]
+            lam[eq] = np.clip(sol, -LS_MULTIPLIER_CAP, LS_MULTIPLIER_CAP)
+        return lam
+
+    def _second_order_correction(self, data: QPData, eq: np.ndarray, inq: np.ndarray,
+                                 d: np.ndarray, g_trial: np.ndarray, g: np.ndarray,
+                                 J: np.ndarray, x: np.ndarray, b: dict[str, np.ndarray],
+                                 warm: QPResult | None) -> np.ndarray | None:
+        """Re-solve the QP with the constraints evaluated at x + d (N&W §18.3)."""
+        shift = g_trial - J @ d  # linearisation through (x + d, g(x + d))
+        lbg, ubg = b["lbg"], b["ubg"]
+        soc = QPData(B=data.B, q=data.q, A_eq=data.A_eq, b_eq=lbg[eq] - shift[eq],
+                     A_in=data.A_in,
+                     l_in=np.where(lbg[inq] > -INF, lbg[inq] - shift[inq], -np.inf),
+                     u_in=np.where(ubg[inq] < INF, ubg[inq] - shift[inq], np.inf),
+                     l_box=data.l_box, u_box=data.u_box)
+        res = self.backend.solve(soc, warm)
+        if not res.ok:
+            return None
+        return np.clip(x + res.d, b["lbx"], b["ubx"])
+
+    def _eval_all(self, x: np.ndarray, p: np.ndarray, lam: np.ndarray
+                  ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        f, g, gf, J, H = self.f_all(x, p, lam)
+        return (float(f), np.asarray(g, float).ravel(), np.asarray(gf, float).ravel(),
+                np.asarray(J, float), np.asarray(H, float))
+
+    def _eval_fg(self, x: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray]:
+        f, g = self.f_fg(x, p)
+        return float(f), np.asarray(g, float).ravel()
+
+    @staticmethod
+    def _kkt(x: np.ndarray, g: np.ndarray, gf: np.ndarray, J: np.ndarray, lam_g: np.ndarray,
+             lam_x: np.ndarray, b: dict[str, np.ndarray]) -> KKTResiduals:
+        stat = gf + J.T @ lam_g + lam_x
+        sc = max(1.0, float(np.max(np.abs(gf), initial=0.0)))
+        return KKTResiduals(
+            primal=max(_violation(x, b["lbx"], b["ubx"]), _violation(g, b["lbg"], b["ubg"])),
+            stationarity=float(np.max(np.abs(stat), initial=0.0)) / sc,
+            complementarity=max(_complementarity(x, lam_x, b["lbx"], b["ubx"]),
+                                _complementarity(g, lam_g, b["lbg"], b["ubg"])))
+
+
+def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Powell-damped BFGS update (N&W Procedure 18.2); keeps B positive definite."""
+    bs = B @ s
+    sbs = float(s @ bs)
+    if sbs <= 1e-16:
+        return B
+    sy = float(s @ y)
+    theta = 1.0 if sy >= BFGS_DAMPING * sbs else (1 - BFGS_DAMPING) * sbs / (sbs - sy)
+    r = theta * y + (1 - theta) * bs
+    return B - np.outer(bs, bs) / sbs + np.outer(r, r) / float(s @ r)
+
+
+def make_sqp_solver(qp: str) -> Any:
+    """A registry entry ``solve(nlp, x0, p, bounds, ...)`` for the SQP with back-end ``qp``."""
+
+    def solve_sqp(nlp: NLP, x0: np.ndarray, p: np.ndarray, bounds: dict[str, np.ndarray],
+                  lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
+                  options: dict[str, Any] | None = None, name: str = f"sqp-{qp}"
+                  ) -> SolveResult:
+        opts = dict(options or {})
+        unknown = set(opts) - set(SQPSettings.__dataclass_fields__)
+        if unknown:
+            raise SolverError(f"unknown SQP options {sorted(unknown)}; known: "
+                              f"{sorted(SQPSettings.__dataclass_fields__)}")
+        settings = SQPSettings(qp=qp, **{k: v for k, v in opts.items() if k != "qp"})
+        t0 = time.perf_counter()
+        solver = SQP(nlp, settings)
+        build = time.perf_counter() - t0
+        res = solver.solve(x0, p, bounds, lam_g0, lam_x0, name)
+        res.build_time = build
+        return res
+
+    return solve_sqp

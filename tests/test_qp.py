@@ -1,0 +1,66 @@
+"""QP layer: multiplier sign conventions of every back-end against a hand-solved QP, and the
+direct ProxSuite adapter against the plain qpsolvers path."""
+
+import numpy as np
+import pytest
+
+from sbtv.solvers.qp import QPData, installed_qp_backends, qp_backend
+
+BACKENDS = installed_qp_backends() + (["proxqp-qpsolvers"] if "proxqp" in
+                                      installed_qp_backends() else [])
+
+
+def _hand_qp():
+    """min 1/2|d|^2 - d0 + 2 d1 + 0.5 d2  s.t.  d0 + d2 = 1,  0 <= d0 - d1 <= 0.5,  d1 >= 0.
+
+    Hand solution: d = (0.5, 0, 0.5) with the upper row d0 - d1 <= 0.5 and the bound
+    d1 >= 0 active. Stationarity d + q + y a_eq + z a_in + z_box = 0 gives, from the d2
+    row, y = -1; from d0, z = +1.5 (upper bound: positive); from d1,
+    z_box = (0, -0.5, 0) (lower bound: negative).
+    """
+    data = QPData(B=np.eye(3), q=np.array([-1.0, 2.0, 0.5]), A_eq=np.array([[1.0, 0.0, 1.0]]),
+                  b_eq=np.array([1.0]), A_in=np.array([[1.0, -1.0, 0.0]]),
+                  l_in=np.array([0.0]), u_in=np.array([0.5]),
+                  l_box=np.array([-np.inf, 0.0, -np.inf]), u_box=np.full(3, np.inf))
+    return data, np.array([0.5, 0.0, 0.5]), np.array([-1.0]), np.array([1.5]), np.array(
+        [0.0, -0.5, 0.0])
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_multiplier_conventions(name):
+    data, d, y, z, zb = _hand_qp()
+    res = qp_backend(name).solve(data)
+    assert res.ok, (res.status, res.primal_residual, res.dual_residual)
+    np.testing.assert_allclose(res.d, d, atol=1e-7)
+    np.testing.assert_allclose(res.y, y, atol=1e-6)
+    np.testing.assert_allclose(res.z, z, atol=1e-6)
+    np.testing.assert_allclose(res.z_box, zb, atol=1e-6)
+
+
+def test_direct_proxqp_matches_qpsolvers_path():
+    if "proxqp" not in installed_qp_backends():
+        pytest.skip("proxsuite not installed")
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        n, me, mi = 6, 2, 4
+        m = rng.normal(size=(n, n))
+        a_eq, a_in = rng.normal(size=(me, n)), rng.normal(size=(mi, n))
+        feasible = rng.uniform(-1, 1, n)  # feasible by construction
+        data = QPData(B=m @ m.T + 0.1 * np.eye(n), q=rng.normal(size=n) * 5,
+                      A_eq=a_eq, b_eq=a_eq @ feasible, A_in=a_in,
+                      l_in=a_in @ feasible - np.abs(rng.normal(size=mi)) * 0.3,
+                      u_in=a_in @ feasible + np.abs(rng.normal(size=mi)) * 0.3,
+                      l_box=-np.full(n, 2.0), u_box=np.full(n, 2.0))
+        a = qp_backend("proxqp").solve(data)
+        b = qp_backend("proxqp-qpsolvers").solve(data)
+        assert a.ok and b.ok
+        for u, v in ((a.d, b.d), (a.y, b.y), (a.z, b.z), (a.z_box, b.z_box)):
+            np.testing.assert_allclose(u, v, atol=1e-6)
+
+
+def test_residual_check_rejects_garbage():
+    data, d, y, z, zb = _hand_qp()
+    prim, dual = data.residuals(d, y, z, zb)
+    assert prim < 1e-12 and dual < 1e-12
+    prim, dual = data.residuals(d + 0.1, y, z, zb)
+    assert prim > 1e-3

@@ -1,0 +1,113 @@
+"""Custom SQP: published optima and KKT on HS problems for every back-end, Maratos,
+inconsistent linearisations, infeasible and unbounded problems, the registry."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from hs_problems import RefProblem, _make, hs_problems, maratos
+
+from sbtv.errors import SolverError
+from sbtv.solvers import (
+    INF,
+    NLP,
+    SolutionStatus,
+    TerminationCondition,
+    available_solvers,
+    solve,
+)
+from sbtv.solvers.qp import installed_qp_backends
+
+SQP_SOLVERS = [f"sqp-{qp}" for qp in installed_qp_backends()]
+KKT_TOL = 1e-6
+
+
+def test_registry_names_every_installed_backend():
+    names = available_solvers()
+    assert {"ipopt", "casadi-sqpmethod", "sqp-osqp", "sqp-proxqp"} <= set(names)
+    assert set(SQP_SOLVERS) <= set(names)
+    with pytest.raises(SolverError, match=r"unknown solver 'sqp-gurobi'.*available: .*sqp-osqp"):
+        solve(maratos().nlp, [1.0, 0.0], np.zeros(0), solver="sqp-gurobi")
+
+
+@pytest.mark.parametrize("solver", SQP_SOLVERS + ["ipopt"])
+@pytest.mark.parametrize("prob", hs_problems(), ids=lambda p: p.name)
+def test_hock_schittkowski(prob: RefProblem, solver):
+    res = solve(prob.nlp, prob.x0, np.zeros(0), solver=solver)
+    assert res.status is SolutionStatus.OPTIMAL, (res.message, res.kkt)
+    assert res.f == pytest.approx(prob.f_opt, rel=1e-6, abs=1e-6)
+    if prob.x_opt is not None:
+        # at a weakly active bound (zero multiplier) the error in x goes as the square
+        # root of the objective error, so an interior-point x sits ~sqrt(tol) inside
+        atol = 1e-4 if prob.name == "weakly_active" else 2e-5
+        np.testing.assert_allclose(res.x, prob.x_opt, atol=atol)
+    b = {"lbx": prob.nlp.lbx, "ubx": prob.nlp.ubx, "lbg": prob.nlp.lbg, "ubg": prob.nlp.ubg}
+    kkt = prob.nlp.kkt(res.x, np.zeros(0), res.lam_g, res.lam_x, **b)  # recomputed here
+    assert kkt.max() <= KKT_TOL
+
+
+@pytest.mark.parametrize("solver", SQP_SOLVERS)
+def test_maratos_full_steps_with_second_order_correction(solver):
+    pr = maratos()
+    # start near x* = (1, 0) with the optimal multiplier (CasADi sign: lam = -3/2)
+    res = solve(pr.nlp, pr.x0, np.zeros(0), solver=solver, lam_g0=np.array([-1.5]),
+                lam_x0=np.zeros(2))
+    assert res.success and res.f == pytest.approx(-1.0, abs=1e-9)
+    assert all(row["alpha"] == 1.0 for row in res.log)      # never backtracked
+    assert any(row["soc"] for row in res.log)              # thanks to the correction
+    assert res.iterations <= 8
+    off = solve(pr.nlp, pr.x0, np.zeros(0), solver=solver, lam_g0=np.array([-1.5]),
+                lam_x0=np.zeros(2), options={"soc": False})
+    assert any(row["alpha"] < 1.0 for row in off.log)       # the Maratos effect itself
+
+
+def _square_bound_problem():
+    # min x^2  s.t.  x^2 >= 4,  0 <= x <= 10: at x0 = 0.1 the linearisation asks for
+    # d >= 19.95 while the bound allows d <= 9.9 -> inconsistent QP
+    return _make("inconsistent", 1, lambda x: x[0] ** 2, [("ge", lambda x: x[0] ** 2 - 4)],
+                 [0.1], 4.0, [2.0], lbx=[0.0], ubx=[10.0])
+
+
+@pytest.mark.parametrize("solver", SQP_SOLVERS)
+def test_inconsistent_linearisation_recovers(solver):
+    pr = _square_bound_problem()
+    res = solve(pr.nlp, pr.x0, np.zeros(0), solver=solver)
+    assert res.success and res.x[0] == pytest.approx(2.0, abs=1e-7)
+    assert res.log[0]["elastic"] == 1.0
+
+
+@pytest.mark.parametrize("solver", SQP_SOLVERS)
+def test_infeasible_problem_ends_infeasible(solver):
+    pr = _make("infeasible", 1, lambda x: x[0] ** 2, [("ge", lambda x: -x[0] ** 2 - 1)],
+               [1.0], 0.0)
+    res = solve(pr.nlp, pr.x0, np.zeros(0), solver=solver)
+    assert res.termination is TerminationCondition.INFEASIBLE
+    assert res.status is SolutionStatus.INFEASIBLE and not res.success
+
+
+@pytest.mark.parametrize("solver", SQP_SOLVERS)
+def test_unbounded_problem_has_clear_status(solver):
+    x = ca.SX.sym("x")
+    nlp = NLP(x=x, p=ca.SX(0, 1), f=-x, g=ca.SX(0, 1), lbx=np.zeros(1), ubx=np.full(1, INF),
+              lbg=np.zeros(0), ubg=np.zeros(0), name="unbounded")
+    res = solve(nlp, [1.0], np.zeros(0), solver=solver)
+    assert res.termination is TerminationCondition.UNBOUNDED
+    assert res.status is SolutionStatus.NO_SOLUTION and "unbounded" in res.message
+
+
+def test_bfgs_option_solves_hs071():
+    pr = next(p for p in hs_problems() if p.name == "hs071")
+    res = solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-osqp", options={"hessian": "bfgs"})
+    assert res.success and res.f == pytest.approx(pr.f_opt, rel=1e-6)
+
+
+def test_unknown_option_is_named():
+    with pytest.raises(SolverError, match="unknown SQP options \\['max_iters'\\]"):
+        solve(maratos().nlp, [1.0, 0.0], np.zeros(0), solver="sqp-osqp",
+              options={"max_iters": 3})
+
+
+def test_iteration_table_printed(capsys):
+    pr = next(p for p in hs_problems() if p.name == "hs014")
+    solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-osqp", options={"verbosity": 1})
+    out = capsys.readouterr().out
+    assert "objective" in out and "penalty" in out and len(out.splitlines()) >= 3
