@@ -40,8 +40,10 @@ QP_TOL = 1e-8
 """Back-end stopping tolerance (absolute and relative) inside the SQP."""
 QP_ACCEPT = 1e-6
 """Largest relative primal/dual residual at which a QP solution is used."""
-OSQP_MAX_ITER = 20000
-"""OSQP iteration cap: a first-order method needs many iterations at QP_TOL."""
+OSQP_EPS = 1e-6
+"""OSQP's ADMM tolerance before polishing (see QpsolversBackend.SETTINGS)."""
+OSQP_MAX_ITER = 50000
+"""OSQP iteration cap: ADMM needed up to ~14000 iterations on QSS subproblems."""
 PROXQP_EPS_ABS = 1e-10
 """ProxQP's absolute tolerance: at QP_TOL its multipliers limited the SQP's stationarity to
 ~2e-6 on HS 40 and 71 (measured); ProxQP has no polishing step like OSQP's."""
@@ -131,8 +133,11 @@ class QpsolversBackend:
     """Any qpsolvers back-end through :func:`qpsolvers.solve_problem`."""
 
     SETTINGS: dict[str, dict[str, Any]] = {
-        # OSQP inside SQP: tight tolerances and solution polishing (issue facts)
-        "osqp": {"eps_abs": QP_TOL, "eps_rel": QP_TOL, "polishing": True,
+        # OSQP inside SQP: solution polishing recovers an exact active-set solution
+        # once ADMM has found the active set; at eps 1e-8 ADMM ran into the iteration cap
+        # on QSS subproblems (20000 iterations, dual residual 3e-2), at 1e-6 + polishing
+        # it solved them to 1e-16 (measured here)
+        "osqp": {"eps_abs": OSQP_EPS, "eps_rel": OSQP_EPS, "polishing": True,
                  "max_iter": OSQP_MAX_ITER, "polish_refine_iter": 10},
         "proxqp": {"eps_abs": QP_TOL, "eps_rel": 0.0},
         "clarabel": {"tol_gap_abs": QP_TOL, "tol_gap_rel": QP_TOL, "tol_feas": QP_TOL},

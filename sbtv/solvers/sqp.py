@@ -11,7 +11,9 @@ the Lagrangian L = f + lam_g^T g):
    eigenvalue modification ``B = V diag(max(|w_i|, delta)) V^T`` (Greenstadt's
    absolute-value modification, N&W §3.4), delta = max(EIG_FLOOR_ABS,
    EIG_FLOOR_REL * max|w|); n is small, so a dense eigen-decomposition is cheap.
-   ``hessian="bfgs"`` uses damped BFGS instead (N&W Procedure 18.2).
+   ``hessian="bfgs"`` uses damped BFGS instead (N&W Procedure 18.2). After a
+   backtracked step a Levenberg-type term tau I is added (and removed again after
+   full steps), which acts like a trust region on poorly curved models.
 2. **QP** ``min 1/2 d^T B d + grad f^T d`` s.t. the linearised constraints and the
    bounds shifted by x, warm-started from the previous QP. If the linearised
    constraints are inconsistent (or the back-end fails), the **elastic** QP adds
@@ -55,7 +57,7 @@ from sbtv.solvers.qp import QPData, QPResult, qp_backend
 
 EIG_FLOOR_ABS = 1e-10
 """Smallest eigenvalue of the convexified Hessian (absolute)."""
-EIG_FLOOR_REL = 1e-8
+EIG_FLOOR_REL = 1e-6
 """Smallest eigenvalue of the convexified Hessian relative to its largest |w|."""
 ARMIJO = 1e-4
 """eta of the sufficient-decrease condition, N&W Algorithm 18.3."""
@@ -77,6 +79,13 @@ INFEASIBLE_STREAK = 3
 INFEASIBLE_REDUCTION = 1e-6
 """Relative first-order violation reduction below which an elastic step makes no progress."""
 """Iterations in elastic mode with slacks left and no progress before declaring infeasible."""
+TAU_MIN = 1e-4
+TAU_UP = 10.0
+TAU_DOWN = 10.0
+"""Levenberg-type damping tau I added to B (scaled units): started at TAU_MIN and raised
+TAU_UP-fold after a backtracked step, lowered TAU_DOWN-fold (to zero) after a full one. On
+the QSS straight-line problem the undamped model gave steps cut to 1/16 for tens of
+iterations in low-curvature directions (measured here)."""
 LS_MULTIPLIER_CAP = 1e3
 """Bound on the least-squares initial multipliers (scaled units)."""
 BFGS_DAMPING = 0.2
@@ -206,6 +215,7 @@ class SQP:
         warm: QPResult | None = None
         log: list[dict[str, float]] = []
         cap_streak = infeas_streak = 0
+        tau = 0.0
         term = TerminationCondition.ITERATION_LIMIT
         key = "iteration_limit"
         qp_time = 0.0
@@ -225,6 +235,8 @@ class SQP:
                 term, key = TerminationCondition.TIME_LIMIT, "time_limit"
                 break
             B = self.convexify(H) if s.hessian == "exact" else B_bfgs
+            if tau > 0:
+                B = B + tau * np.eye(nx)
             data, eq, inq = self._qp_data(B, gf, g, J, x, b)
             qp = self.backend.solve(data, warm)
             qp_time += qp.time
@@ -286,6 +298,11 @@ class SQP:
                 infeas_streak += 1
             else:
                 infeas_streak = 0
+            # Levenberg-type damping of the model: short steps -> more curvature
+            if alpha < 1.0:
+                tau = max(TAU_MIN, tau * TAU_UP)
+            else:
+                tau = tau / TAU_DOWN if tau > TAU_MIN else 0.0
             step = x_new - x
             lam_g = lam_g + alpha * (lam_qp - lam_g)
             lam_x = lam_x + alpha * (lamx_qp - lam_x)

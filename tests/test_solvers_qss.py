@@ -1,0 +1,44 @@
+"""SQP and IPOPT agree on the QSS points of the default vehicle."""
+
+import pytest
+
+import sbtv
+
+
+@pytest.fixture(scope="module")
+def pairs():
+    out = {}
+    for mode in ("sbw", "sbtv"):
+        out[mode] = {s: sbtv.envelope(mode=mode, solver=s) for s in ("ipopt", "sqp-proxqp",
+                                                                    "sqp-osqp")}
+    return out
+
+
+@pytest.mark.parametrize("mode", ["sbw", "sbtv"])
+@pytest.mark.parametrize("solver", ["sqp-proxqp", "sqp-osqp"])
+def test_sqp_matches_ipopt_on_envelope_points(pairs, mode, solver):
+    ref = [p for p in pairs[mode]["ipopt"].points if p.success and p.ax_target is not None]
+    got = pairs[mode][solver]
+    compared = 0
+    for p in got.points:
+        if not p.success or p.ax_target is None:
+            continue
+        # the grids agree up to the solvers' accuracy on a_x,min and a_x,max
+        r = min(ref, key=lambda q: abs(q.ax_target - p.ax_target))
+        if abs(r.ax_target - p.ax_target) > 1e-6:
+            continue
+        assert p.ay == pytest.approx(r.ay, rel=1e-6, abs=1e-6), (p.kind, p.ax_target)
+        assert p.kkt_max < 1e-5
+        compared += 1
+    assert compared >= 8
+    # characteristic points are the same point
+    for kind in ("ax_min", "ax_max", "ay_at_ax0", "ay_max"):
+        a = next(q for q in got.points if q.kind == kind)
+        b = next(q for q in pairs[mode]["ipopt"].points if q.kind == kind)
+        if a.success:
+            assert (a.ax, a.ay) == pytest.approx((b.ax, b.ay), rel=1e-6, abs=1e-6)
+
+
+def test_proxqp_sqp_solves_every_point(pairs):
+    for mode in ("sbw", "sbtv"):
+        assert pairs[mode]["sqp-proxqp"].complete
