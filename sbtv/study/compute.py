@@ -1,0 +1,107 @@
+"""Computing one case: envelope and steering characteristic, as plain data for storage.
+
+``run_case`` is what executors (serial, processes, Dask) call; it takes and returns
+only picklable plain data, and never raises: an exception becomes a failed case
+with its traceback.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from typing import Any
+
+import numpy as np
+
+from sbtv.model.vehicle import INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS
+
+SCALAR_KEYS = ("performance_index", "performance_index_acc", "steering_index",
+               "critical_speed", "ay_max", "ay_at_ax0", "ax_min", "ax_max")
+"""Case scalars stored as attributes (SI units; NaN when not defined or failed)."""
+
+
+def points_table(points: list[Any], output_names: list[str]) -> dict[str, Any]:
+    """Column arrays of a list of PointResult (what the HDF5 envelope group holds)."""
+    n = len(points)
+    nan = float("nan")
+    tab: dict[str, Any] = {
+        "ax": np.array([p.ax for p in points], float),
+        "ay": np.array([p.ay for p in points], float),
+        "ax_target": np.array([nan if p.ax_target is None else p.ax_target for p in points]),
+        "success": np.array([p.success for p in points], bool),
+        "status": [p.status for p in points],
+        "termination": [p.termination for p in points],
+        "message": [p.message for p in points],
+        "kind": [p.kind for p in points],
+        "border": ["+".join(p.border) for p in points],
+        "solver": [p.solver for p in points],
+        "iterations": np.array([p.iterations for p in points], np.int64),
+        "attempts": np.array([p.attempts for p in points], np.int64),
+        "solve_time": np.array([p.solve_time for p in points], float),
+        "kkt_max": np.array([p.kkt_max for p in points], float),
+        "torque_difference": np.array([p.torque_difference for p in points], float),
+        "state": np.array([[p.state[k] for k in STATE_NAMES] for p in points], float).reshape(
+            n, len(STATE_NAMES)),
+        "inputs": np.array([[p.inputs[k] for k in INPUT_NAMES] for p in points],
+                           float).reshape(n, len(INPUT_NAMES)),
+        "outputs": np.array([[p.outputs.get(k, nan) for k in output_names] for p in points],
+                            float).reshape(n, len(output_names)),
+    }
+    return tab
+
+
+def run_case(inputs: dict[str, Any]) -> dict[str, Any]:
+    """Compute one case (see module docstring)."""
+    t0 = time.perf_counter()
+    try:
+        return _run(inputs, t0)
+    except Exception:  # recorded, never raised: the rest of the study goes on
+        return {"status": "failed", "error": traceback.format_exc(),
+                "wall_time": time.perf_counter() - t0,
+                "scalars": {k: float("nan") for k in SCALAR_KEYS}}
+
+
+def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
+    import sbtv
+    from sbtv.api import get_problem, resolve_vehicle
+    from sbtv.problem.envelope import EnvelopeSettings
+
+    veh = resolve_vehicle(inputs["vehicle"], inputs["overrides"])
+    st = EnvelopeSettings(solver=inputs["solver"], accelerating_only=inputs["accelerating_only"],
+                          **inputs["envelope"])
+    env = sbtv.envelope(veh, mode=inputs["mode"], speed_kph=inputs["speed_kph"],
+                        mu=inputs["mu"], slip_limits=inputs["slip_limits"], settings=st)
+    names = get_problem(veh).model.output_names
+    units = get_problem(veh).model.output_units
+    out: dict[str, Any] = {
+        "status": "ok", "error": "",
+        "columns": {"state": STATE_NAMES, "state_units": STATE_UNITS, "inputs": INPUT_NAMES,
+                    "inputs_units": INPUT_UNITS, "outputs": names, "outputs_units": units},
+        "envelope": points_table(env.points, names),
+    }
+    sc = {"performance_index": env.pi, "performance_index_acc": env.pi_acc,
+          "ay_max": env.ay_max, "ay_at_ax0": env.ay_at_ax0, "ax_min": env.ax_min,
+          "ax_max": env.ax_max, "steering_index": float("nan"),
+          "critical_speed": float("nan")}
+    meta = {"n_points": len(env.points), "n_failed": len(env.failed),
+            "envelope_complete": env.complete}
+    if inputs["steering"] and not inputs["accelerating_only"]:
+        ch = sbtv.steering_characteristic(veh, mode=inputs["mode"], speed_kph=inputs["speed_kph"],
+                                          mu=inputs["mu"], slip_limits=inputs["slip_limits"],
+                                          solver=inputs["solver"],
+                                          n_points=inputs["steering_points"],
+                                          envelope_result=env)
+        tab = points_table(ch.points, names)
+        tab["slip_angle_difference"] = np.array(
+            [ch.slip_angle_difference(p) for p in ch.points], float)
+        tab["rack"] = tab["state"][:, STATE_NAMES.index("rack")]
+        out["steering"] = tab
+        out["steering_fit"] = {"fit_ay_min": ch.fit_range[0], "fit_ay_max": ch.fit_range[1],
+                               "fit_points": ch.fit_points, "fit_intercept": ch.fit_intercept,
+                               "steering_complete": ch.complete}
+        sc["steering_index"] = ch.steering_index
+        sc["critical_speed"] = ch.critical_speed
+    out["scalars"] = {k: float(v) for k, v in sc.items()}
+    out["meta"] = meta
+    out["wall_time"] = time.perf_counter() - t0
+    return out
