@@ -80,8 +80,7 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
                     pending.remove(c)
                     yield c, res
                 if broken:
-                    for fut, c in futs.items():
-                        suspects.append(c)
+                    suspects.extend(futs.values())
                     break
         finally:
             pool.shutdown(wait=not broken, cancel_futures=True)

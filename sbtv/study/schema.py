@@ -25,7 +25,9 @@ A study::
 
     [grid]                            # optional parameter grid
     combine = "product"               # or "zip"
-    parameters = { "front.spacer_width" = [0.0, 0.05], "front.wheel_x_offset" = { start = -0.03, stop = 0.03, num = 3 } }
+    [grid.parameters]
+    "front.spacer_width" = [0.0, 0.05]
+    "front.wheel_x_offset" = { start = -0.03, stop = 0.03, num = 3 }
 
     [[sensitivity]]                   # optional, repeatable
     name = "steering_geometry"
