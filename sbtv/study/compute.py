@@ -7,6 +7,7 @@ with its traceback.
 
 from __future__ import annotations
 
+import os
 import time
 import traceback
 from typing import Any
@@ -50,9 +51,19 @@ def points_table(points: list[Any], output_names: list[str]) -> dict[str, Any]:
     return tab
 
 
+FAULT_ENV = "SBTV_FAULT_KILL_CASE"
+"""Fault injection for the executor tests: a worker computing the case with this id exits
+at once, as a crashed or OOM-killed process would."""
+
+
 def run_case(inputs: dict[str, Any]) -> dict[str, Any]:
     """Compute one case (see module docstring)."""
     t0 = time.perf_counter()
+    if os.environ.get(FAULT_ENV):
+        from sbtv.study.schema import case_id
+
+        if case_id(inputs) == os.environ[FAULT_ENV]:
+            os._exit(137)
     try:
         return _run(inputs, t0)
     except Exception:  # recorded, never raised: the rest of the study goes on

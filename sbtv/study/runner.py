@@ -86,7 +86,11 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
             pool.shutdown(wait=not broken, cancel_futures=True)
         if broken:
             # a worker died: run each suspect alone once; a second death marks it failed
-            for c in dict.fromkeys(suspects):
+            seen: set[str] = set()
+            for c in suspects:
+                if c.case_id in seen:
+                    continue
+                seen.add(c.case_id)
                 with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as solo:
                     try:
                         res = solo.submit(run_case, c.inputs).result()

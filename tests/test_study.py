@@ -1,0 +1,284 @@
+"""Studies: schema errors with messages, grid expansion, HDF5 round trip, kill and resume,
+worker failures, Dask equals serial."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from sbtv.errors import ConfigError, SbtvError
+from sbtv.store.hdf5 import ResultsWriter, open_results
+from sbtv.study import load_study
+from sbtv.study.runner import run_study
+
+SMALL = """
+[study]
+name = "small"
+description = "test"
+[cases]
+modes = ["sbtv"]
+speeds_kph = [50.0]
+steering = true
+steering_points = 5
+[envelope]
+n_initial = 3
+max_points = 8
+"""
+
+
+def _write(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def _err(tmp_path, text, *fragments):
+    p = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as exc:
+        load_study(p)
+    msg = str(exc.value)
+    assert str(p) in msg
+    for f in fragments:
+        assert f in msg, msg
+    return msg
+
+
+def test_typo_key(tmp_path):
+    _err(tmp_path, SMALL.replace("speeds_kph", "speed_kph"), "cases.speed_kph",
+         "did you mean 'cases.speeds_kph'")
+
+
+def test_wrong_type(tmp_path):
+    _err(tmp_path, SMALL.replace("steering = true", 'steering = "yes"'), "cases.steering",
+         "true or false")
+
+
+def test_out_of_range(tmp_path):
+    _err(tmp_path, SMALL.replace("[50.0]", "[500.0]"), "cases.speeds_kph", "[5, 300] km/h")
+
+
+def test_unknown_mode_and_parameter(tmp_path):
+    _err(tmp_path, SMALL.replace('["sbtv"]', '["sbtv", "abs"]'), "cases.modes", "abs")
+    _err(tmp_path, SMALL + '[grid]\nparameters = { "front.spacer_wdth" = [0.0] }\n',
+         "grid.parameters.front.spacer_wdth", "did you mean front.spacer_width")
+
+
+def test_empty_grid_and_invalid_grid_values(tmp_path):
+    _err(tmp_path, SMALL + '[grid]\nparameters = { "front.spacer_width" = [] }\n',
+         "grid.parameters.front.spacer_width", "non-empty list")
+    _err(tmp_path, SMALL + '[grid]\nparameters = { "front.spacer_width" = [0.0, 0.5] }\n',
+         "grid.parameters", "front.spacer_width", "[0, 0.2]")
+
+
+def test_zip_needs_equal_lengths(tmp_path):
+    _err(tmp_path, SMALL + '[grid]\ncombine = "zip"\nparameters = { "front.spacer_width" = '
+         '[0.0, 0.01], "front.wheel_x_offset" = [0.0] }\n', "grid.parameters", "equal length")
+
+
+def test_optimisation_section_is_refused_clearly(tmp_path):
+    _err(tmp_path, SMALL + "[optimisation]\nparameters = []\n", "optimisation",
+         "not implemented yet")
+
+
+def test_grid_expansion_counts(tmp_path):
+    text = SMALL.replace('["sbtv"]', '["sbw", "sbtv"]').replace("[50.0]", "[50.0, 100.0]")
+    text += ('[grid]\nparameters = { "front.spacer_width" = [0.0, 0.05, 0.1], '
+             '"front.wheel_x_offset" = { start = -0.02, stop = 0.02, num = 2 } }\n')
+    st = load_study(_write(tmp_path, text))
+    assert len(st.cases) == 2 * 2 * 3 * 2
+    assert len({c.case_id for c in st.cases}) == len(st.cases)
+    zipped = text.replace("[grid]", '[grid]\ncombine = "zip"').replace(
+        '[0.0, 0.05, 0.1]', '[0.0, 0.05]')
+    assert len(load_study(_write(tmp_path, zipped, "z.toml")).cases) == 2 * 2 * 2
+
+
+def test_sensitivity_expansion_shares_the_base_case(tmp_path):
+    text = SMALL + ('[[sensitivity]]\nname = "geo"\nparameters = ["front.kingpin.caster_trail",'
+                    ' "front.anti_roll_bar_rate"]\nrelative_step = 0.1\n')
+    st = load_study(_write(tmp_path, text))
+    assert len(st.cases) == 1 + 2 * 2          # base + (minus, plus) per parameter
+    entries = st.sensitivity_cases["geo"]["entries"]
+    assert entries[0]["step"] == pytest.approx(0.003)
+    assert entries[0]["base"] == st.cases[0].case_id
+
+
+def test_case_ids_are_stable(tmp_path):
+    a = load_study(_write(tmp_path, SMALL, "a.toml"))
+    b = load_study(_write(tmp_path, SMALL, "b.toml"))
+    assert [c.case_id for c in a.cases] == [c.case_id for c in b.cases]
+
+
+@pytest.fixture(scope="module")
+def serial_result(tmp_path_factory):
+    d = tmp_path_factory.mktemp("serial")
+    text = SMALL.replace('["sbtv"]', '["sbw", "sbtv"]')
+    text += ('[[sensitivity]]\nname = "geo"\nmodes = ["sbtv"]\nparameters = '
+             '["front.kingpin.kingpin_offset"]\nrelative_step = 0.1\nmetrics = ["pi", "si"]\n')
+    p = d / "study.toml"
+    p.write_text(textwrap.dedent(text))
+    st = load_study(p)
+    out = d / "serial.h5"
+    summary = run_study(st, out, executor="serial", quiet=True)
+    return st, out, summary
+
+
+def test_hdf5_round_trip(serial_result):
+    st, out, summary = serial_result
+    assert summary.computed == len(st.cases) and summary.failed == 0
+    res = open_results(out)
+    assert res.attrs["study_name"] == "small" and "casadi" in " ".join(res.attrs)
+    assert res.attrs["study_text"].strip().startswith("[study]")
+    assert set(res.cases) == {c.case_id for c in st.cases}
+    for c in res.cases.values():
+        assert c.attrs["status"] == "ok"
+        n = len(c.envelope["ax"])
+        assert n == c.attrs["n_points"] and c.envelope["state"].shape == (n, 15)
+        pi = c.attrs["performance_index"]
+        ok = c.envelope["success"]
+        from sbtv.problem.envelope import envelope_area
+
+        assert pi == pytest.approx(envelope_area(c.envelope["ax"][ok], c.envelope["ay"][ok]))
+        assert c.column("envelope", "outputs", "ay") == pytest.approx(c.envelope["ay"],
+                                                                      abs=1e-12)
+        rec = c.records()[0]
+        assert "fz1" in rec and "rack" in rec and "border" in rec
+    rows = res.sensitivity["geo"]
+    assert {r["metric"] for r in rows} == {"pi", "si"}
+    r = next(r for r in rows if r["metric"] == "pi")
+    assert r["derivative"] == pytest.approx((r["value_plus"] - r["value_minus"])
+                                            / (2 * r["step"]))
+    assert r["method"] == "finite-difference"
+
+
+def test_existing_file_needs_resume_or_overwrite(serial_result):
+    st, out, _ = serial_result
+    with pytest.raises(ConfigError, match="--resume"):
+        run_study(st, out, executor="serial", quiet=True)
+    again = run_study(st, out, executor="serial", quiet=True, resume=True)
+    assert again.computed == 0 and again.skipped == len(st.cases)
+
+
+def test_two_writers_cannot_share_a_file(serial_result, tmp_path):
+    st, _, _ = serial_result
+    out = tmp_path / "locked.h5"
+    with ResultsWriter(out, st):
+        with pytest.raises(SbtvError, match="another sbtv run is writing"):
+            ResultsWriter(out, st, resume=True)
+
+
+def _case_arrays(path):
+    res = open_results(path)
+    out = {}
+    for cid, c in res.cases.items():
+        out[cid] = (c.attrs["performance_index"], c.attrs["steering_index"],
+                    np.asarray(c.envelope["ay"]), np.asarray(c.envelope["state"]))
+    return out
+
+
+def _same(a, b):
+    assert set(a) == set(b)
+    for k in a:
+        assert a[k][0] == pytest.approx(b[k][0], rel=1e-9)
+        assert a[k][1] == pytest.approx(b[k][1], rel=1e-9, nan_ok=True)
+        np.testing.assert_allclose(a[k][2], b[k][2], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(a[k][3], b[k][3], rtol=1e-9, atol=1e-12)
+
+
+def test_kill_and_resume_equals_uninterrupted(serial_result, tmp_path):
+    st, ref, _ = serial_result
+    out = tmp_path / "killed.h5"
+    cmd = [sys.executable, "-m", "sbtv.cli", "run", st.path, "--out", str(out),
+           "--executor", "serial", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    # wait for the first committed case, then SIGKILL in the middle of the run
+    deadline = time.time() + 120
+    n = 0
+    while time.time() < deadline:
+        line = proc.stdout.readline().decode()
+        if ": ok" in line or ": failed" in line:
+            n += 1
+            if n == 2:
+                break
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    with h5py.File(out, "r") as f:                       # readable, holds finished cases
+        held = len(f["cases"])
+    assert 1 <= held < len(st.cases)
+    summary = run_study(st, out, executor="serial", quiet=True, resume=True)
+    assert summary.skipped == held and summary.computed == len(st.cases) - held
+    _same(_case_arrays(out), _case_arrays(ref))
+    assert open_results(out).sensitivity["geo"]
+
+
+def test_raising_case_is_recorded_and_the_study_goes_on(serial_result, tmp_path,
+                                                        monkeypatch):
+    st, _, _ = serial_result
+    import sbtv.study.compute as comp
+
+    real = comp._run
+    bad = st.cases[1].case_id
+
+    def flaky(inputs, t0):
+        from sbtv.study.schema import case_id
+
+        if case_id(inputs) == bad:
+            raise RuntimeError("boom in the model")
+        return real(inputs, t0)
+
+    monkeypatch.setattr(comp, "_run", flaky)
+    out = tmp_path / "flaky.h5"
+    summary = run_study(st, out, executor="serial", quiet=True)
+    assert summary.failed == 1
+    res = open_results(out)
+    assert res.cases[bad].attrs["status"] == "failed"
+    assert "boom in the model" in res.cases[bad].attrs["error"]
+    assert sum(c.attrs["status"] == "ok" for c in res.cases.values()) == len(st.cases) - 1
+
+
+def test_local_processes_equal_serial(serial_result, tmp_path):
+    st, ref, _ = serial_result
+    out = tmp_path / "proc.h5"
+    run_study(st, out, executor="processes", workers=2, quiet=True)
+    _same(_case_arrays(out), _case_arrays(ref))
+
+
+def test_dask_local_cluster_equals_serial(serial_result, tmp_path):
+    pytest.importorskip("distributed")
+    st, ref, _ = serial_result
+    out = tmp_path / "dask.h5"
+    run_study(st, out, executor="dask", workers=2, quiet=True)
+    _same(_case_arrays(out), _case_arrays(ref))
+
+
+def test_cli_dry_run_lists_cases(tmp_path):
+    p = _write(tmp_path, SMALL.replace('["sbtv"]', '["sbw", "sbtv"]'))
+    out = subprocess.run([sys.executable, "-m", "sbtv.cli", "run", str(p), "--dry-run"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "2 cases" in out.stdout and "sbw_50kph_mu1" in out.stdout
+
+
+def test_cli_bad_study_fails_before_work(tmp_path):
+    p = _write(tmp_path, SMALL.replace("speeds_kph", "speeds"))
+    out = subprocess.run([sys.executable, "-m", "sbtv.cli", "run", str(p)],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "cases.speeds" in out.stderr
+
+
+def test_dead_worker_is_a_failed_case(serial_result, tmp_path, monkeypatch):
+    st, _, _ = serial_result
+    victim = st.cases[0].case_id
+    monkeypatch.setenv("SBTV_FAULT_KILL_CASE", victim)   # inherited by spawned workers
+    out = tmp_path / "dead.h5"
+    summary = run_study(st, out, executor="processes", workers=2, quiet=True)
+    res = open_results(out)
+    assert summary.failed == 1
+    assert res.cases[victim].attrs["status"] == "failed"
+    assert "worker process died" in res.cases[victim].attrs["error"]
+    assert all(c.attrs["status"] == "ok" for k, c in res.cases.items() if k != victim)
