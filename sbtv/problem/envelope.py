@@ -104,6 +104,9 @@ class PointResult:
     lam_g: np.ndarray = field(repr=False)
     lam_x: np.ndarray = field(repr=False)
     full_model: bool = True
+    problem: dict[str, Any] = field(default_factory=dict, repr=False)
+    """The NLP instance as solved (which NLP, parameters, bounds, start): lets the solver
+    comparison re-solve exactly this point."""
 
     @property
     def torque_difference(self) -> float:
@@ -113,7 +116,7 @@ class PointResult:
     def summary(self) -> dict[str, Any]:
         """Plain-data view (no arrays) for tables and storage."""
         d = asdict(self)
-        for k in ("x_scaled", "lam_g", "lam_x"):
+        for k in ("x_scaled", "lam_g", "lam_x", "problem"):
             d.pop(k)
         return d
 
@@ -266,7 +269,10 @@ class EnvelopeComputer:
         x0 = np.clip(x0, bounds["lbx"], bounds["ubx"])
         sol = self.full.solve(x0, p, bounds, solver=self.s.solver, lam_g0=lg, lam_x0=lx,
                               options=self.s.solver_options or None)
-        return self._record(sol, kind, ax_target, full_model=True)
+        pt = self._record(sol, kind, ax_target, full_model=True)
+        pt.problem = {"nlp": "full", "p": p, "bounds": bounds, "x0": x0, "lam_g0": lg,
+                      "lam_x0": lx}
+        return pt
 
     def solve_straight(self, weight: float, start: PointResult | None, kind: str,
                        brake_free: bool = True) -> PointResult:
@@ -287,7 +293,10 @@ class EnvelopeComputer:
         x0 = np.clip(x0, bounds["lbx"], bounds["ubx"])
         sol = st.solve(x0, p, bounds, solver=self.s.solver, lam_g0=lg, lam_x0=lx,
                        options=self.s.solver_options or None)
-        return self._record(sol, kind, None, full_model=False)
+        pt = self._record(sol, kind, None, full_model=False)
+        pt.problem = {"nlp": "straight", "p": p, "bounds": bounds, "x0": x0, "lam_g0": lg,
+                      "lam_x0": lx}
+        return pt
 
     def _record(self, sol: Solution, kind: str, ax_target: float | None, full_model: bool
                 ) -> PointResult:
