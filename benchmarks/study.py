@@ -28,8 +28,9 @@ modes = ["sbtv"]
 speeds_kph = [50.0]
 steering = true
 steering_points = 8
-[grid]
-parameters = {{ "front.spacer_width" = {{ start = 0.0, stop = 0.06, num = {a} }}, "front.wheel_x_offset" = {{ start = -0.02, stop = 0.02, num = {b} }} }}
+[grid.parameters]
+"front.spacer_width" = {{ start = 0.0, stop = 0.06, num = {a} }}
+"front.wheel_x_offset" = {{ start = -0.02, stop = 0.02, num = {b} }}
 """
 
 CHILD = """
