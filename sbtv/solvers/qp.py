@@ -29,6 +29,7 @@ Every result's residuals are recomputed here (qpsolvers returns ``x`` even when
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -172,9 +173,11 @@ class QpsolversBackend:
         prob = Problem(P, data.q, G, h, A, b, data.l_box, data.u_box)
         t0 = time.perf_counter()
         try:
-            sol = solve_problem(prob, solver=self.name,
-                                initvals=None if warm is None else warm.d,
-                                **self.SETTINGS.get(self.name, {}))
+            with warnings.catch_warnings():  # statuses are judged by our residual check
+                warnings.simplefilter("ignore")
+                sol = solve_problem(prob, solver=self.name,
+                                    initvals=None if warm is None else warm.d,
+                                    **self.SETTINGS.get(self.name, {}))
         except Exception as exc:  # a back-end that raises is a failed QP, not a crash
             n = data.n
             return QPResult(np.full(n, np.nan), np.zeros(data.b_eq.size),
