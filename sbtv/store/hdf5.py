@@ -182,7 +182,7 @@ class ResultsWriter:
             for k, v in result.get("steering_fit", {}).items():
                 g.attrs[k] = _attr(v)
             cols = result.get("columns", {})
-            for part in ("envelope", "steering"):
+            for part in ("envelope", "steering", "gradients"):
                 if part not in result:
                     continue
                 pg = g.create_group(part)
@@ -231,6 +231,8 @@ class CaseRecord:
     attrs: dict[str, Any]
     envelope: dict[str, np.ndarray] = field(default_factory=dict)
     steering: dict[str, np.ndarray] = field(default_factory=dict)
+    gradients: dict[str, np.ndarray] = field(default_factory=dict)
+    """Exact d(metric)/d(parameter) per requested parameter (``parameter``, ``pi``, ...)."""
     columns: dict[str, list[str]] = field(default_factory=dict)
 
     @property
@@ -313,7 +315,7 @@ def open_results(path: str | Path) -> Results:
         cases = {}
         for cid, g in f.get("cases", {}).items():
             rec = CaseRecord(cid, {k: _py(v) for k, v in g.attrs.items()})
-            for part in ("envelope", "steering"):
+            for part in ("envelope", "steering", "gradients"):
                 if part in g:
                     tab, cols = _read_table(g[part])
                     setattr(rec, part, tab)

@@ -112,6 +112,12 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
                                "steering_complete": ch.complete}
         sc["steering_index"] = ch.steering_index
         sc["critical_speed"] = ch.critical_speed
+    if inputs.get("gradients"):
+        from sbtv.problem.sensitivity import envelope_gradients
+
+        grads = envelope_gradients(get_problem(veh), env, list(inputs["gradients"]))
+        out["gradients"] = {"parameter": list(grads), **{
+            m: np.array([grads[p][m] for p in grads], float) for m in ("pi", "pi_acc", "ay_max")}}
     out["scalars"] = {k: float(v) for k, v in sc.items()}
     out["meta"] = meta
     out["wall_time"] = time.perf_counter() - t0

@@ -179,25 +179,49 @@ def sensitivity_tables(study: Study, path: str | Path) -> dict[str, list[dict[st
     for name, spec in study.sensitivity_cases.items():
         rows = []
         for e in spec["entries"]:
+            if spec["method"] == "exact":
+                rows.extend(_exact_rows(res, e, spec["metrics"]))
+                continue
             vals = {tag: res.cases[e[tag]].attrs if e[tag] in res.cases else {}
                     for tag in ("base", "minus", "plus")}
             for metric in spec["metrics"]:
                 attr = _METRIC_ATTR[metric]
                 m0, mm, mp = (float(vals[t].get(attr, np.nan)) for t in ("base", "minus", "plus"))
-                h, p0 = e["step"], e["base_value"]
-                deriv = (mp - mm) / (2 * h)
-                diff = 0.5 * (mp - mm)
-                rows.append({
-                    "parameter": e["parameter"], "unit": e["unit"], "mode": e["mode"],
-                    "speed_kph": e["speed_kph"], "mu": e["mu"], "base_value": p0, "step": h,
-                    "metric": metric, "value": m0, "value_minus": mm, "value_plus": mp,
-                    "derivative": deriv, "difference": diff,
-                    "difference_percent": 100 * diff / m0 if m0 else np.nan,
-                    "elasticity": deriv * p0 / m0 if m0 else np.nan,
-                    "method": spec["method"],
-                })
+                h = e["step"]
+                rows.append(_row(e, metric, m0, mm, mp, (mp - mm) / (2 * h), 0.5 * (mp - mm),
+                                 spec["method"]))
         tables[name] = rows
     return tables
+
+
+def _row(e: dict[str, Any], metric: str, m0: float, mm: float, mp: float, deriv: float,
+         diff: float, method: str) -> dict[str, Any]:
+    p0 = e["base_value"]
+    return {"parameter": e["parameter"], "unit": e["unit"], "mode": e["mode"],
+            "speed_kph": e["speed_kph"], "mu": e["mu"], "base_value": p0, "step": e["step"],
+            "metric": metric, "value": m0, "value_minus": mm, "value_plus": mp,
+            "derivative": deriv, "difference": diff,
+            "difference_percent": 100 * diff / m0 if m0 else np.nan,
+            "elasticity": deriv * p0 / m0 if m0 else np.nan, "method": method}
+
+
+def _exact_rows(res: Any, e: dict[str, Any], metrics: list[str]) -> list[dict[str, Any]]:
+    """Rows of an exact sensitivity: derivative from the base case's own solution; the
+    'difference' is the first-order change for a 5 % step of the parameter (or of 1 unit
+    where it is zero)."""
+    c = res.cases.get(e["base"])
+    out = []
+    for metric in metrics:
+        m0 = float(c.attrs.get(_METRIC_ATTR[metric], np.nan)) if c else np.nan
+        deriv = np.nan
+        if c is not None and c.gradients:
+            names = list(c.gradients["parameter"])
+            if e["parameter"] in names:
+                deriv = float(c.gradients[metric][names.index(e["parameter"])])
+        h = 0.05 * abs(e["base_value"]) or 1.0
+        out.append(_row({**e, "step": h}, metric, m0, np.nan, np.nan, deriv, deriv * h,
+                        "exact"))
+    return out
 
 
 def grid_index(study: Study) -> dict[str, Any] | None:

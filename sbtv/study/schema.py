@@ -32,8 +32,8 @@ A study::
     [[sensitivity]]                   # optional, repeatable
     name = "steering_geometry"
     parameters = ["front.kingpin.caster_trail", "front.kingpin.kingpin_offset"]
-    relative_step = 0.05              # or absolute_step = 0.001
-    method = "finite-difference"
+    relative_step = 0.05              # or absolute_step = 0.001 (finite differences)
+    method = "finite-difference"      # or "exact": envelope theorem, no extra solves
 
 Every error names the file, the key and what was expected.
 """
@@ -60,7 +60,9 @@ from sbtv.problem.qss import MODES, SLIP_PRESETS
 MAX_CASES_WITHOUT_CONFIRM = 200
 """Above this many cases ``sbtv run`` asks for ``--yes``."""
 METRICS = ("pi", "pi_acc", "si", "ay_max")
-"""Ratings a sensitivity analysis can differentiate."""
+"""Ratings a finite-difference sensitivity analysis can differentiate."""
+EXACT_METRICS = ("pi", "pi_acc", "ay_max")
+"""Ratings with an exact (envelope-theorem) derivative, see sbtv.problem.sensitivity."""
 
 _TOP = {"study", "vehicle", "cases", "envelope", "grid", "sensitivity", "optimisation"}
 _STUDY = {"name", "description"}
@@ -338,7 +340,9 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
     for gp, mode, v, mu, slip in itertools.product(grid_points, modes, speeds, mus, slips):
         add("grid", mode, v, mu, slip, {**overrides, **gp}, gp)
 
-    # sensitivity analyses (central finite differences; perturbed cases)
+    # sensitivity analyses (finite differences: perturbed cases; exact: gradients of the
+    # base case from its own solution)
+    gradients: dict[str, set[str]] = {}
     sens_specs: list[SensitivitySpec] = []
     sens_cases: dict[str, dict[str, Any]] = {}
     sl = raw.get("sensitivity", [])
@@ -354,7 +358,12 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
                          allow_scalar=False)
         for pname in plist:
             _check_param(src, pre + "parameters", pname, vehicle)
+        method = s.get("method", "finite-difference")
+        if method not in ("finite-difference", "exact"):
+            raise _err(src, pre + "method", "'finite-difference' or 'exact'", method)
         rel, ab = s.get("relative_step"), s.get("absolute_step")
+        if method == "exact" and rel is None and ab is None:
+            rel = 0.05  # unused by the exact method; kept for the table's step column
         if (rel is None) == (ab is None):
             raise _err(src, pre + "relative_step", "exactly one of relative_step or "
                        "absolute_step")
@@ -364,24 +373,34 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
                        "a positive number", step)
         if rel is not None and rel > 0.5:
             raise _err(src, pre + "relative_step", "a relative step <= 0.5", rel)
-        method = s.get("method", "finite-difference")
-        if method != "finite-difference":
-            raise _err(src, pre + "method", "'finite-difference' (the exact method arrives "
-                       "with the sensitivity issue)", method)
         smodes = _list_of(src, pre + "modes", s.get("modes", modes), str, "mode names")
         for m in smodes:
             if m not in MODES:
                 raise _err(src, pre + "modes", f"modes from {list(MODES)}", m)
-        metrics = _list_of(src, pre + "metrics", s.get("metrics", list(METRICS)), str,
+        default_metrics = list(EXACT_METRICS if method == "exact" else METRICS)
+        metrics = _list_of(src, pre + "metrics", s.get("metrics", default_metrics), str,
                            "metric names")
+        allowed = EXACT_METRICS if method == "exact" else METRICS
         for m in metrics:
-            if m not in METRICS:
-                raise _err(src, pre + "metrics", f"metrics from {list(METRICS)}", m)
+            if m not in allowed:
+                raise _err(src, pre + "metrics", f"metrics from {list(allowed)}" + (
+                    " (SI has no exact derivative yet: use method = 'finite-difference')"
+                    if method == "exact" else ""), m)
         spec = SensitivitySpec(sname, plist, rel, ab, method, smodes, metrics)
         sens_specs.append(spec)
         entries = []
         for mode, v, mu, slip in itertools.product(smodes, speeds, mus, slips):
             base_id = add("grid", mode, v, mu, slip, dict(overrides), {})
+            if method == "exact":
+                gradients.setdefault(base_id, set()).update(plist)
+                ov0 = vehicle.with_overrides(overrides)
+                for pname in plist:
+                    entries.append({"mode": mode, "speed_kph": v, "mu": mu, "slip_limits": slip,
+                                    "parameter": pname,
+                                    "unit": leaf_spec(pname).metadata["unit"],
+                                    "base_value": float(ov0.get(pname)), "step": 0.0,
+                                    "base": base_id})
+                continue
             for pname in plist:
                 p0 = float(vehicle.with_overrides(overrides).get(pname))
                 h = rel * abs(p0) if rel is not None else ab
@@ -405,6 +424,19 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
 
     if not cases:
         raise _err(src, "cases", "at least one case")
+    if gradients:  # a case asked for gradients is a different computation: new id
+        remap = {}
+        for old, params in gradients.items():
+            c = cases.pop(old)
+            c.inputs["gradients"] = sorted(params)
+            c.case_id = case_id(c.inputs)
+            cases[c.case_id] = c
+            remap[old] = c.case_id
+        for spec in sens_cases.values():
+            for e in spec["entries"]:
+                for tag in ("base", "minus", "plus"):
+                    if tag in e and e[tag] in remap:
+                        e[tag] = remap[e[tag]]
     return Study(name=name, description=desc, path=src, text=text, raw=copy.deepcopy(raw),
                  vehicle=vehicle, cases=list(cases.values()), sensitivities=sens_specs,
                  sensitivity_cases=sens_cases)
