@@ -71,9 +71,9 @@ def test_envelope_gradients_match_finite_differences(envs, vehicle, mode):
 
 
 def test_exact_sensitivity_in_a_study(tmp_path):
+    from sbtv.store import open_results
     from sbtv.study import load_study
     from sbtv.study.runner import run_study
-    from sbtv.store import open_results
 
     p = tmp_path / "s.toml"
     p.write_text("""
