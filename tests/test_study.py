@@ -81,9 +81,14 @@ def test_zip_needs_equal_lengths(tmp_path):
          '[0.0, 0.01], "front.wheel_x_offset" = [0.0] }\n', "grid.parameters", "equal length")
 
 
-def test_optimisation_section_is_refused_clearly(tmp_path):
-    _err(tmp_path, SMALL + "[optimisation]\nparameters = []\n", "optimisation",
-         "not implemented yet")
+def test_optimisation_section_validated(tmp_path):
+    _err(tmp_path, SMALL + "[optimisation]\nparameters = []\n", "optimisation[0].parameters",
+         "a table of parameter = [lo, hi]")
+    _err(tmp_path, SMALL + '[optimisation]\nparameters = { "front.spacer_width" = [0.0, 0.5] }\n',
+         "optimisation[0].parameters.front.spacer_width", "inside the parameter's range")
+    _err(tmp_path, SMALL + '[optimisation]\nmethod = "genetic"\n'
+         'parameters = { "front.spacer_width" = [0.0, 0.1] }\n', "optimisation[0].method",
+         "differential-evolution")
 
 
 def test_grid_expansion_counts(tmp_path):

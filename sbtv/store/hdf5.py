@@ -195,6 +195,41 @@ class ResultsWriter:
         self._commit(add)
         self.done.add(case.case_id)
 
+    def write_optimisation(self, name: str, spec: Any, evaluations: list[Any],
+                           result: Any | None = None) -> None:
+        """Commit an optimisation's history (after every evaluation) and, at the end, its
+        outcome; the group is replaced each time."""
+        from dataclasses import asdict
+
+        def add(f: h5py.File) -> None:
+            og = f.require_group("optimisation")
+            if name in og:
+                del og[name]
+            g = og.create_group(name)
+            g.attrs["spec"] = json.dumps(asdict(spec), sort_keys=True)
+            g.attrs["complete"] = result is not None
+            if result is not None:
+                g.attrs["optimum"] = json.dumps(result.optimum, sort_keys=True)
+                g.attrs["value"] = result.value
+                g.attrs["initial_value"] = result.initial_value
+                g.attrs["message"] = result.message
+                g.attrs["success"] = result.success
+                g.attrs["optimum_case"] = getattr(result, "case_id", "")
+            names = list(spec.parameters)
+            if evaluations:
+                hg = g.create_group("history")
+                hg.create_dataset("parameters", data=np.array(
+                    [[e.parameters[n] for n in names] for e in evaluations], float))
+                hg.create_dataset("gradient", data=np.array(
+                    [[e.gradient[n] for n in names] for e in evaluations], float))
+                hg.create_dataset("value", data=np.array([e.value for e in evaluations]))
+                hg.create_dataset("success", data=np.array([e.success for e in evaluations]))
+                hg.create_dataset("n_points", data=np.array([e.n_points for e in evaluations]))
+                hg.create_dataset("n_failed", data=np.array([e.n_failed for e in evaluations]))
+                hg.attrs["columns"] = json.dumps(names)
+
+        self._commit(add)
+
     def write_tables(self, tables: Mapping[str, list[dict[str, Any]]],
                      grid: Mapping[str, Any] | None = None) -> None:
         """Commit the sensitivity tables (and the grid index) after the cases."""
@@ -272,6 +307,8 @@ class Results:
     cases: dict[str, CaseRecord]
     sensitivity: dict[str, list[dict[str, Any]]]
     grid: dict[str, Any]
+    optimisation: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """name -> {"attrs": ..., "history": {parameters, gradient, value, ...}, "columns"}"""
 
     def by_label(self, label: str) -> CaseRecord:
         """The case with a given label."""
@@ -333,7 +370,14 @@ def open_results(path: str | Path) -> Results:
             grid = {"parameters": json.loads(g.attrs["parameters"]), "values": g["values"][()],
                     "case_ids": [_py(x) for x in g["case_ids"][()]],
                     "modes": [_py(x) for x in g["modes"][()]]}
-    return Results(str(path), attrs, cases, sens, grid)
+        opt = {}
+        for name, g in f.get("optimisation", {}).items():
+            rec: dict[str, Any] = {"attrs": {k: _py(v) for k, v in g.attrs.items()}}
+            if "history" in g:
+                rec["history"] = {k: ds[()] for k, ds in g["history"].items()}
+                rec["columns"] = json.loads(g["history"].attrs["columns"])
+            opt[name] = rec
+    return Results(str(path), attrs, cases, sens, grid, opt)
 
 
 def finished_case_ids(path: str | Path) -> Iterable[str]:

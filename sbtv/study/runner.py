@@ -55,7 +55,10 @@ def _serial(cases: list[Case], workers: int, scheduler: str | None
 
 def _processes(cases: list[Case], workers: int, scheduler: str | None
                ) -> Iterator[tuple[Case, dict[str, Any]]]:
-    ctx = get_context("spawn")  # CasADi/IPOPT state is not shared with a forked parent
+    # fork: workers start in milliseconds with sbtv and CasADi already imported (spawn cost
+    # ~2 s per worker here, which dominated short studies). The parent has built no NLP
+    # and runs no threads at this point, so nothing unsafe is inherited.
+    ctx = get_context("fork" if "fork" in _start_methods() else "spawn")
     pending = list(cases)
     suspects: list[Case] = []
     while pending:
@@ -100,6 +103,12 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
                 pending.remove(c)
                 yield c, res
             suspects = []
+
+
+def _start_methods() -> list[str]:
+    import multiprocessing
+
+    return multiprocessing.get_all_start_methods()
 
 
 def _dask(cases: list[Case], workers: int, scheduler: str | None
@@ -169,7 +178,73 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
             bar.close()
         tables = sensitivity_tables(study, out)
         writer.write_tables(tables, grid_index(study))
+        for spec in study.optimisations:
+            failed += run_optimisation(study, spec, writer, quiet)
     return RunSummary(str(out), len(todo), skipped, failed, time.perf_counter() - t0)
+
+
+def _history_cache(path: Path, spec: Any) -> dict[tuple[float, ...], Any]:
+    """Recorded evaluations of an interrupted optimisation, keyed like optimise's cache."""
+    from sbtv.problem.optimize import CACHE_DECIMALS, Evaluation
+
+    res = open_results(path)
+    rec = res.optimisation.get(spec.name)
+    if not rec or "history" not in rec or rec["columns"] != list(spec.parameters):
+        return {}
+    h = rec["history"]
+    names = rec["columns"]
+    lo = np.array([spec.parameters[n][0] for n in names])
+    span = np.array([spec.parameters[n][1] for n in names]) - lo
+    cache = {}
+    for k in range(len(h["value"])):
+        p = h["parameters"][k]
+        z = tuple(np.round((p - lo) / span, CACHE_DECIMALS))
+        cache[z] = Evaluation(k, dict(zip(names, map(float, p), strict=True)),
+                              float(h["value"][k]),
+                              dict(zip(names, map(float, h["gradient"][k]), strict=True)),
+                              bool(h["success"][k]), int(h["n_points"][k]),
+                              int(h["n_failed"][k]))
+    return cache
+
+
+def run_optimisation(study: Study, spec: Any, writer: ResultsWriter, quiet: bool) -> int:
+    """Run one optimisation, committing every evaluation; store the optimum's case.
+
+    Returns 1 if the optimisation found no valid point, else 0. A complete optimisation
+    already in the file (``--resume``) is not repeated.
+    """
+    from sbtv.api import resolve_vehicle
+    from sbtv.problem.optimize import optimise
+    from sbtv.study.schema import Case, case_id
+
+    existing = open_results(writer.path).optimisation.get(spec.name, {})
+    if existing.get("attrs", {}).get("complete"):
+        return 0
+    cache = _history_cache(writer.path, spec)
+    veh = resolve_vehicle(study.vehicle_ref, study.base_overrides)
+    evals: list[Any] = []
+
+    def record(ev: Any) -> None:
+        evals.append(ev)
+        if not ev.cached:
+            writer.write_optimisation(spec.name, spec, evals)
+        if quiet:
+            print(f"[{study.name}] optimisation {spec.name} #{ev.index}: "
+                  f"{spec.objective} = {ev.value:.4f} at {ev.parameters}", flush=True)
+
+    result = optimise(spec, veh, on_evaluation=record, cache=cache)
+    if result.optimum:
+        inputs = {"vehicle": study.vehicle_ref, "solver": "ipopt", "steering": False,
+                  "steering_points": 10, "accelerating_only": spec.accelerating_only,
+                  "envelope": dict(spec.envelope), "mode": spec.mode,
+                  "speed_kph": spec.speed_kph, "mu": spec.mu, "slip_limits": spec.slip_limits,
+                  "overrides": dict(sorted({**study.base_overrides, **result.optimum}.items()))}
+        case = Case(case_id(inputs), f"optimum_{spec.name}", "optimum", inputs)
+        if case.case_id not in writer.done:
+            writer.write_case(case, run_case(inputs))
+        result.case_id = case.case_id  # type: ignore[attr-defined]
+    writer.write_optimisation(spec.name, spec, result.evaluations, result)
+    return 0 if result.optimum else 1
 
 
 def sensitivity_tables(study: Study, path: str | Path) -> dict[str, list[dict[str, Any]]]:

@@ -72,6 +72,8 @@ _CASES = {"modes", "speeds_kph", "mu", "slip_limits", "solver", "steering", "ste
 _ENVELOPE = {"n_initial", "max_points", "slope_tol", "min_spacing"}
 _GRID = {"combine", "parameters"}
 _SENS = {"name", "parameters", "relative_step", "absolute_step", "method", "modes", "metrics"}
+_OPT = {"name", "objective", "method", "mode", "speed_kph", "mu", "slip_limits",
+        "accelerating_only", "max_iterations", "seed", "parameters"}
 
 
 @dataclass
@@ -118,6 +120,10 @@ class Study:
     sensitivities: list[SensitivitySpec] = field(default_factory=list)
     sensitivity_cases: dict[str, dict[str, Any]] = field(default_factory=dict)
     """name -> {(mode, op, param): {"base": id, "minus": id, "plus": id, "step": h}}"""
+    optimisations: list[Any] = field(default_factory=list)
+    """OptimisationSpec of every [[optimisation]] (run after the cases)."""
+    base_overrides: dict[str, Any] = field(default_factory=dict)
+    vehicle_ref: str = "x5_e70_sbtv"
 
     def resolved_json(self) -> str:
         """The resolved study (cases and their inputs) as JSON."""
@@ -203,9 +209,6 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
                 base_dir: Path | None = None) -> Study:
     """Validate a study mapping and expand it into cases."""
     _check_keys(src, raw, _TOP, "")
-    if "optimisation" in raw:
-        raise _err(src, "optimisation", "no [optimisation] section: parameter optimisation "
-                   "is not implemented yet (it arrives with the sensitivity issue)")
     st = raw.get("study")
     if st is None:
         raise _err(src, "study", "a [study] table with a name")
@@ -437,9 +440,88 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
                 for tag in ("base", "minus", "plus"):
                     if tag in e and e[tag] in remap:
                         e[tag] = remap[e[tag]]
+    opts = _parse_optimisations(raw, src, vehicle, overrides, modes, speeds, mus, slips,
+                                env_settings)
     return Study(name=name, description=desc, path=src, text=text, raw=copy.deepcopy(raw),
                  vehicle=vehicle, cases=list(cases.values()), sensitivities=sens_specs,
-                 sensitivity_cases=sens_cases)
+                 sensitivity_cases=sens_cases, optimisations=opts,
+                 base_overrides=dict(overrides), vehicle_ref=vehicle_ref)
+
+
+def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
+                         overrides: dict[str, Any], modes: list[str], speeds: list[float],
+                         mus: list[float], slips: list[str], env_settings: dict[str, Any]
+                         ) -> list[Any]:
+    from sbtv.problem.optimize import METHODS, OBJECTIVES, OptimisationSpec
+
+    ol = raw.get("optimisation", [])
+    if isinstance(ol, dict):
+        ol = [ol]
+    if not isinstance(ol, list):
+        raise _err(src, "optimisation", "an array of tables [[optimisation]]", ol)
+    out = []
+    names = set()
+    for k, o in enumerate(ol):
+        pre = f"optimisation[{k}]."
+        _check_keys(src, o, _OPT, pre)
+        oname = o.get("name", f"optimisation{k}")
+        if not isinstance(oname, str) or not oname or oname in names:
+            raise _err(src, pre + "name", "a unique non-empty string", oname)
+        names.add(oname)
+        objective = o.get("objective", "pi_acc")
+        if objective not in OBJECTIVES:
+            raise _err(src, pre + "objective", f"one of {list(OBJECTIVES)}", objective)
+        method = o.get("method", "slsqp")
+        if method not in METHODS:
+            raise _err(src, pre + "method", f"one of {list(METHODS)}", method)
+        mode = o.get("mode", modes[0])
+        if mode not in MODES:
+            raise _err(src, pre + "mode", f"one of {list(MODES)}", mode)
+        speed = o.get("speed_kph", speeds[0])
+        mu = o.get("mu", mus[0])
+        for key, val, lo_, hi_ in (("speed_kph", speed, 5.0, 300.0), ("mu", mu, 0.05, 2.0)):
+            if isinstance(val, bool) or not isinstance(val, int | float) or not lo_ <= val <= hi_:
+                raise _err(src, pre + key, f"a number in [{lo_:g}, {hi_:g}]", val)
+        slip = o.get("slip_limits", slips[0])
+        if slip not in SLIP_PRESETS:
+            raise _err(src, pre + "slip_limits", f"one of {list(SLIP_PRESETS)}", slip)
+        acc = o.get("accelerating_only", objective == "pi_acc")
+        if not isinstance(acc, bool):
+            raise _err(src, pre + "accelerating_only", "true or false", acc)
+        mi = o.get("max_iterations", 30)
+        seed = o.get("seed", 0)
+        for key, val in (("max_iterations", mi), ("seed", seed)):
+            if isinstance(val, bool) or not isinstance(val, int) or val < 0:
+                raise _err(src, pre + key, "a non-negative integer", val)
+        params = o.get("parameters")
+        if not isinstance(params, dict) or not params:
+            raise _err(src, pre + "parameters", "a table of parameter = [lo, hi]", params)
+        box = {}
+        for pname, b in params.items():
+            key = f"{pre}parameters.{pname}"
+            _check_param(src, key, pname, vehicle)
+            vals = _list_of(src, key, b, (int, float), "two numbers [lo, hi]",
+                            allow_scalar=False)
+            if len(vals) != 2 or not vals[0] < vals[1]:
+                raise _err(src, key, "[lo, hi] with lo < hi", b)
+            for v in vals:
+                try:
+                    vehicle.with_overrides({**overrides, pname: float(v)},
+                                           source=f"{src} [{pre[:-1]}]")
+                except ConfigError as exc:
+                    raise _err(src, key, f"bounds inside the parameter's range ({exc})"
+                               ) from None
+            box[pname] = (float(vals[0]), float(vals[1]))
+        spec = OptimisationSpec(name=oname, objective=objective, parameters=box,
+                                method=method, mode=mode, speed_kph=float(speed), mu=float(mu),
+                                slip_limits=slip, accelerating_only=acc, max_iterations=mi,
+                                seed=seed, envelope=dict(env_settings))
+        try:
+            spec.validate(src)
+        except ConfigError as exc:
+            raise _err(src, pre + exc.key, exc.expected, exc.got) from None
+        out.append(spec)
+    return out
 
 
 def _check_param(src: str, key: str, pname: str, vehicle: Vehicle) -> None:

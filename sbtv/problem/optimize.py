@@ -1,0 +1,168 @@
+"""Parameter optimisation of PI or PI_acc over bounded vehicle parameters (thesis ch. 7-8).
+
+Methods:
+
+* gradient-based, with the exact gradient of :mod:`sbtv.problem.sensitivity` (no extra
+  solves per gradient): ``slsqp`` and ``l-bfgs-b`` (scipy);
+* derivative-free / stochastic, for comparison as the thesis discusses deterministic
+  and stochastic methods: ``nelder-mead`` (bounded) and ``differential-evolution``
+  (seeded, so a run is reproducible).
+
+The parameters are optimised in box-normalised coordinates z = (p - lo)/(hi - lo) in
+[0, 1]. Every evaluation (parameters, value, gradient, envelope summary) is recorded
+through a callback, so the history can be stored and plotted; an interrupted run is
+resumed by handing the recorded evaluations back in ``cache``: the (deterministic)
+optimiser then replays them without solving and continues where it stopped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sbtv.errors import ConfigError
+
+METHODS = ("slsqp", "l-bfgs-b", "nelder-mead", "differential-evolution")
+GRADIENT_METHODS = ("slsqp", "l-bfgs-b")
+OBJECTIVES = ("pi", "pi_acc")
+CACHE_DECIMALS = 12
+"""Evaluations are cached by their normalised parameters rounded to this many decimals."""
+
+
+@dataclass
+class OptimisationSpec:
+    """What to optimise."""
+
+    name: str
+    objective: str
+    parameters: dict[str, tuple[float, float]]
+    method: str = "slsqp"
+    mode: str = "sbtv"
+    speed_kph: float = 50.0
+    mu: float = 1.0
+    slip_limits: str = "drivable"
+    accelerating_only: bool = True
+    max_iterations: int = 30
+    seed: int = 0
+    envelope: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self, src: str = "<optimisation>") -> None:
+        """Raise ConfigError on an invalid spec."""
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(src, "objective", f"one of {list(OBJECTIVES)}", self.objective)
+        if self.method not in METHODS:
+            raise ConfigError(src, "method", f"one of {list(METHODS)}", self.method)
+        if self.objective == "pi" and self.accelerating_only:
+            raise ConfigError(src, "accelerating_only", "false when the objective is 'pi'")
+        for k, (lo, hi) in self.parameters.items():
+            if not lo < hi:
+                raise ConfigError(src, f"parameters.{k}", "bounds [lo, hi] with lo < hi",
+                                  [lo, hi])
+
+
+@dataclass
+class Evaluation:
+    """One objective evaluation."""
+
+    index: int
+    parameters: dict[str, float]
+    value: float
+    gradient: dict[str, float]
+    success: bool
+    n_points: int
+    n_failed: int
+    cached: bool = False
+
+
+@dataclass
+class OptimisationResult:
+    """Outcome of an optimisation."""
+
+    spec: OptimisationSpec
+    optimum: dict[str, float]
+    value: float
+    initial_value: float
+    evaluations: list[Evaluation]
+    message: str
+    success: bool
+
+
+def optimise(spec: OptimisationSpec, vehicle: Any,
+             on_evaluation: Callable[[Evaluation], None] | None = None,
+             cache: dict[tuple[float, ...], Evaluation] | None = None) -> OptimisationResult:
+    """Maximise ``spec.objective`` over the box of ``spec.parameters``."""
+    import scipy.optimize as so
+
+    import sbtv
+    from sbtv.api import get_problem
+    from sbtv.problem.envelope import EnvelopeSettings
+    from sbtv.problem.sensitivity import envelope_gradients
+
+    spec.validate()
+    names = list(spec.parameters)
+    lo = np.array([spec.parameters[n][0] for n in names])
+    hi = np.array([spec.parameters[n][1] for n in names])
+    span = hi - lo
+    cache = dict(cache or {})
+    evals: list[Evaluation] = []
+
+    def evaluate(z: np.ndarray) -> Evaluation:
+        z = np.clip(np.asarray(z, float), 0.0, 1.0)
+        key = tuple(np.round(z, CACHE_DECIMALS))
+        if key in cache:
+            ev = cache[key]
+            ev = Evaluation(len(evals), ev.parameters, ev.value, ev.gradient, ev.success,
+                            ev.n_points, ev.n_failed, cached=True)
+        else:
+            p = lo + z * span
+            ov = dict(zip(names, map(float, p), strict=True))
+            st = EnvelopeSettings(accelerating_only=spec.accelerating_only, **spec.envelope)
+            env = sbtv.envelope(vehicle, mode=spec.mode, speed_kph=spec.speed_kph, mu=spec.mu,
+                                slip_limits=spec.slip_limits, settings=st, overrides=ov)
+            value = getattr(env, spec.objective)
+            grad = {n: float("nan") for n in names}
+            if spec.method in GRADIENT_METHODS and np.isfinite(value):
+                g = envelope_gradients(get_problem(vehicle), env, names)
+                grad = {n: g[n][spec.objective] for n in names}
+            ev = Evaluation(len(evals), ov, float(value), grad, env.complete, len(env.points),
+                            len(env.failed))
+            cache[key] = ev
+        evals.append(ev)
+        if on_evaluation is not None:
+            on_evaluation(ev)
+        return ev
+
+    def fun(z: np.ndarray) -> float:
+        return -evaluate(z).value
+
+    def fun_grad(z: np.ndarray) -> tuple[float, np.ndarray]:
+        ev = evaluate(z)
+        g = np.array([ev.gradient[n] for n in names]) * span
+        return -ev.value, -g
+
+    z0 = np.clip((np.array([float(vehicle.get(n)) for n in names]) - lo) / span, 0.0, 1.0)
+    bounds = [(0.0, 1.0)] * len(names)
+    if spec.method == "slsqp":
+        res = so.minimize(fun_grad, z0, jac=True, method="SLSQP", bounds=bounds,
+                          options={"maxiter": spec.max_iterations, "ftol": 1e-6})
+    elif spec.method == "l-bfgs-b":
+        res = so.minimize(fun_grad, z0, jac=True, method="L-BFGS-B", bounds=bounds,
+                          options={"maxiter": spec.max_iterations})
+    elif spec.method == "nelder-mead":
+        res = so.minimize(fun, z0, method="Nelder-Mead", bounds=bounds,
+                          options={"maxiter": spec.max_iterations * len(names),
+                                   "xatol": 1e-3, "fatol": 1e-4})
+    else:
+        res = so.differential_evolution(fun, bounds, seed=spec.seed,
+                                        maxiter=spec.max_iterations, popsize=5, polish=False,
+                                        tol=1e-4, x0=z0, updating="immediate")
+    best = max((e for e in evals if np.isfinite(e.value)), key=lambda e: e.value,
+               default=None)
+    if best is None:
+        return OptimisationResult(spec, {}, float("nan"), float("nan"), evals,
+                                  f"no evaluation succeeded ({res.message})", False)
+    return OptimisationResult(spec, best.parameters, best.value, evals[0].value, evals,
+                              str(res.message), bool(res.success))
