@@ -1,0 +1,402 @@
+"""Building the HTML report (see package docstring)."""
+
+from __future__ import annotations
+
+import csv
+import html
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+MARKERS = ["o", "^", "s", "D", "v", "<", ">", "p", "*", "X", "h", "d", "P", "8"]
+"""Markers handed to border-criterion combinations in order of appearance (thesis figs.
+5.6, 7.1, 8.5 mark each point by its criterion)."""
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+class _Report:
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        (out / "figures").mkdir(parents=True, exist_ok=True)
+        (out / "tables").mkdir(parents=True, exist_ok=True)
+        self.sections: list[tuple[str, str, str]] = []  # (id, title, html)
+
+    def figure(self, fig: Any, name: str) -> str:
+        fig.tight_layout()
+        fig.savefig(self.out / "figures" / f"{name}.png", dpi=110)
+        fig.savefig(self.out / "figures" / f"{name}.svg")
+        _plt().close(fig)
+        return (f'<figure><img src="figures/{name}.png" alt="{html.escape(name)}">'
+                f'<figcaption><a href="figures/{name}.svg">SVG</a></figcaption></figure>')
+
+    def table(self, rows: Sequence[dict[str, Any]], name: str, columns: Sequence[str],
+              caption: str = "") -> str:
+        with open(self.out / "tables" / f"{name}.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(columns)
+            for r in rows:
+                w.writerow([_csv(r.get(c)) for c in columns])
+        with open(self.out / "tables" / f"{name}.tex", "w") as f:
+            f.write("\\begin{tabular}{" + "l" * len(columns) + "}\n\\hline\n")
+            f.write(" & ".join(_tex(c) for c in columns) + " \\\\\n\\hline\n")
+            for r in rows:
+                f.write(" & ".join(_tex(_fmt(r.get(c))) for c in columns) + " \\\\\n")
+            f.write("\\hline\n\\end{tabular}\n")
+        head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(c)))}</td>"
+                                        for c in columns) + "</tr>" for r in rows)
+        links = (f'<p class="files"><a href="tables/{name}.csv">CSV</a> · '
+                 f'<a href="tables/{name}.tex">LaTeX</a></p>')
+        cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""
+        return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{links}"
+
+    def section(self, sid: str, title: str, body: str) -> None:
+        self.sections.append((sid, title, body))
+
+    def write(self, title: str) -> Path:
+        nav = "".join(f'<li><a href="#{s}">{html.escape(t)}</a></li>' for s, t, _ in
+                      self.sections)
+        secs = "".join(f'<section id="{s}"><h2>{html.escape(t)}</h2>{b}</section>'
+                       for s, t, b in self.sections)
+        page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
+<style>
+body {{ font-family: sans-serif; margin: 2em; max-width: 1200px; color: #222; }}
+table {{ border-collapse: collapse; margin: 0.5em 0; font-size: 0.85em; }}
+th, td {{ border: 1px solid #bbb; padding: 2px 6px; text-align: right; }}
+th {{ background: #eee; }} caption {{ text-align: left; font-weight: bold; }}
+img {{ max-width: 100%; border: 1px solid #ddd; }} figure {{ margin: 0.5em 0; }}
+.files {{ font-size: 0.8em; }} pre {{ background: #f6f6f6; padding: 0.5em; overflow-x: auto; }}
+.fail {{ color: #b00; }}
+</style></head><body>
+<h1>{html.escape(title)}</h1><nav><ol>{nav}</ol></nav>{secs}
+</body></html>
+"""
+        path = self.out / "index.html"
+        path.write_text(page)
+        return path
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float | np.floating):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return f"{v:.5g}"
+    return str(v)
+
+
+def _csv(v: Any) -> Any:
+    if isinstance(v, float | np.floating):
+        return repr(float(v))
+    return v
+
+
+def _tex(s: str) -> str:
+    for a, b in (("\\", "\\textbackslash{}"), ("_", "\\_"), ("%", "\\%"), ("&", "\\&"),
+                 ("#", "\\#"), ("$", "\\$")):
+        s = s.replace(a, b)
+    return s
+
+
+def _criterion_markers(cases: list[Any]) -> dict[str, str]:
+    keys: dict[str, str] = {}
+    for c in cases:
+        for b in c.envelope.get("border", []):
+            keys.setdefault(b or "none", MARKERS[len(keys) % len(MARKERS)])
+    return keys
+
+
+def _envelope_figure(rep: _Report, cases: list[Any], name: str, title: str) -> str:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    markers = _criterion_markers(cases)
+    seen: set[str] = set()
+    for c in cases:
+        e = c.envelope
+        if not e:
+            continue
+        ok = np.asarray(e["success"], bool)
+        order = np.argsort(e["ax"][ok])
+        a = c.attrs
+        lab = f"{c.label}: PI={a.get('performance_index', float('nan')):.1f}, " \
+              f"PI_acc={a.get('performance_index_acc', float('nan')):.1f}"
+        line, = ax.plot(e["ax"][ok][order], e["ay"][ok][order], "-", lw=1.2, label=lab)
+        for x, y, b in zip(e["ax"][ok], e["ay"][ok], np.asarray(e["border"])[ok], strict=True):
+            key = b or "none"
+            ax.plot(x, y, markers[key], color=line.get_color(), mfc="none", ms=6,
+                    label=f"criterion {key}" if key not in seen else None)
+            seen.add(key)
+        bad = ~ok
+        if bad.any():
+            xt = np.where(np.isfinite(e["ax_target"][bad]), e["ax_target"][bad], e["ax"][bad])
+            ax.plot(xt, np.zeros(bad.sum()), "x", color="red", ms=9,
+                    label="failed point" if "failed" not in seen else None)
+            seen.add("failed")
+    ax.set_xlabel("a_x [m/s²]")
+    ax.set_ylabel("a_y [m/s²]")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return rep.figure(fig, name)
+
+
+def _steering_figure(rep: _Report, cases: list[Any], name: str) -> str:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for c in cases:
+        s = c.steering
+        ok = np.asarray(s["success"], bool)
+        a = c.attrs
+        si = a.get("steering_index", float("nan"))
+        vc = a.get("critical_speed", float("nan"))
+        lab = f"{c.label}: SI={si:.4g} rad/(m/s²)"
+        if isinstance(vc, float) and math.isfinite(vc):
+            lab += f", v_crit={vc * 3.6:.0f} km/h"
+        line, = ax.plot(s["ay"][ok], np.degrees(s["slip_angle_difference"][ok]), "o-", ms=3,
+                        label=lab)
+        lo, hi = a.get("fit_ay_min", float("nan")), a.get("fit_ay_max", float("nan"))
+        if all(isinstance(v, float) and math.isfinite(v) for v in (lo, hi, si)):
+            xs = np.linspace(lo, hi, 5)
+            ax.plot(xs, np.degrees(a.get("fit_intercept", 0.0) + si * xs), "--", lw=2,
+                    color=line.get_color(), alpha=0.6)
+    ax.set_xlabel("a_y [m/s²]")
+    ax.set_ylabel("α_f − α_r [deg]")
+    ax.set_title("Steering characteristic (dashed: SI fit over its range)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    return rep.figure(fig, name)
+
+
+def _xy_figure(rep: _Report, cases: list[Any], name: str, x: str, y: str, xl: str, yl: str,
+               title: str, yscale: float = 1.0) -> str:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for c in cases:
+        e = c.envelope
+        ok = np.asarray(e["success"], bool)
+        xs = e[x][ok] if x in e else c.column("envelope", "state", x)[ok]
+        ys = e[y][ok] if y in e else c.column("envelope", "state", y)[ok]
+        ax.plot(xs, ys * yscale, "o", ms=4, label=c.label)
+    ax.set_xlabel(xl)
+    ax.set_ylabel(yl)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    return rep.figure(fig, name)
+
+
+def _tornado(rep: _Report, rows: list[dict[str, Any]], name: str) -> str:
+    plt = _plt()
+    sel = [r for r in rows if r["metric"] == "pi" and np.isfinite(r["elasticity"])]
+    if not sel:
+        sel = [r for r in rows if r["metric"] == "pi_acc" and np.isfinite(r["elasticity"])]
+    modes = sorted({r["mode"] for r in sel})
+    params = sorted({r["parameter"] for r in sel},
+                    key=lambda p: -max(abs(r["elasticity"]) for r in sel if r["parameter"] == p))
+    fig, ax = plt.subplots(figsize=(7.5, 0.45 * len(params) + 1.5))
+    h = 0.8 / max(1, len(modes))
+    for k, m in enumerate(modes):
+        vals = [next((r["elasticity"] for r in sel if r["parameter"] == p and r["mode"] == m),
+                     0.0) for p in params]
+        ax.barh(np.arange(len(params)) + k * h, vals, height=h, label=m)
+    ax.set_yticks(np.arange(len(params)) + 0.4 - h / 2)
+    ax.set_yticklabels(params, fontsize=8)
+    ax.invert_yaxis()
+    ax.axvline(0, color="k", lw=0.8)
+    metric = sel[0]["metric"] if sel else "pi"
+    ax.set_xlabel(f"elasticity (d{metric}/{metric}) / (dp/p)")
+    ax.set_title("Sensitivity (tornado)")
+    ax.legend(fontsize=8)
+    return rep.figure(fig, name)
+
+
+def _provenance(attrs: dict[str, Any]) -> str:
+    keys = [k for k in sorted(attrs) if k not in ("study_text", "study_resolved", "meta")]
+    rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(_fmt(attrs[k]))}</td></tr>"
+                   for k in keys)
+    text = attrs.get("study_text", "")
+    return (f"<table>{rows}</table>"
+            + (f"<h3>Study file</h3><pre>{html.escape(text)}</pre>" if text else ""))
+
+
+def build_report(path: str | Path, out: str | Path | None = None) -> Path:
+    """Write the report of a results file (study or solver comparison); return index.html."""
+    path = Path(path)
+    out = Path(out) if out else Path("reports") / path.stem
+    with h5py.File(path, "r") as f:
+        kind = f.attrs.get("kind", "study")
+    rep = _Report(out)
+    if kind == "solver_comparison":
+        _comparison_report(rep, path)
+        return rep.write(f"Solver comparison — {path.name}")
+    from sbtv.store import open_results
+
+    res = open_results(path)
+    cases = list(res.cases.values())
+    _study_report(rep, res, cases)
+    return rep.write(f"sbtv report — {res.attrs.get('study_name', path.stem)}")
+
+
+def _case_rows(cases: list[Any]) -> list[dict[str, Any]]:
+    rows = []
+    for c in cases:
+        a = c.attrs
+        vc = a.get("critical_speed", float("nan"))
+        rows.append({"case": c.label, "kind": a.get("kind"), "mode": a.get("mode"),
+                     "speed_kph": a.get("speed_kph"), "mu": a.get("mu"),
+                     "PI": a.get("performance_index"), "PI_acc": a.get("performance_index_acc"),
+                     "ay_max": a.get("ay_max"), "SI": a.get("steering_index"),
+                     "v_crit_kph": vc * 3.6 if isinstance(vc, float) else vc,
+                     "points": a.get("n_points"), "failed_points": a.get("n_failed"),
+                     "status": a.get("status"), "case_id": c.case_id})
+    return rows
+
+
+def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
+    cols = ["case", "kind", "mode", "speed_kph", "mu", "PI", "PI_acc", "ay_max", "SI",
+            "v_crit_kph", "points", "failed_points", "status"]
+    rep.section("cases", "Cases and ratings",
+                rep.table(_case_rows(cases), "cases", cols,
+                          "PI, PI_acc in (m/s²)², a_y,max in m/s², SI in rad/(m/s²)"))
+    ok = [c for c in cases if c.attrs.get("status") == "ok" and c.envelope]
+    # g-g envelopes: overlay by mode when few cases, otherwise one figure per mode
+    body = ""
+    groups = {"all": ok} if len(ok) <= 8 else {
+        m: [c for c in ok if c.attrs.get("mode") == m] for m in sorted(
+            {c.attrs.get("mode") for c in ok})}
+    for g, cs in groups.items():
+        if len(cs) > 12:
+            cs = sorted(cs, key=lambda c: -float(c.attrs.get("performance_index_acc", 0)))[:12]
+            body += (f"<p>{html.escape(g)}: the 12 cases with the largest PI_acc of "
+                     f"{len([c for c in ok if g == 'all' or c.attrs.get('mode') == g])}.</p>")
+        body += _envelope_figure(rep, cs, f"envelope_{g}", f"Performance envelopes ({g})")
+    rep.section("envelopes", "g-g envelopes with border criteria", body or "<p>none</p>")
+    st = [c for c in ok if c.steering]
+    if st:
+        rep.section("steering", "Steering characteristics",
+                    _steering_figure(rep, st[:12], "steering"))
+    if ok:
+        sel = ok[:12]
+        body = _xy_figure(rep, sel, "torque_difference", "ay", "torque_difference",
+                          "a_y [m/s²]", "Δtrq (right − left) [N m]",
+                          "Torque-difference demand (thesis fig. 7.2)")
+        body += _xy_figure(rep, sel, "rack_position", "ax", "rack", "a_x [m/s²]",
+                           "rack position [mm]", "Rack position over a_x (thesis fig. 7.4)",
+                           yscale=1e3)
+        rep.section("demand", "Torque-difference demand and rack position", body)
+    for name, rows in res.sensitivity.items():
+        if not rows:
+            continue
+        cols = ["parameter", "unit", "mode", "metric", "base_value", "step", "value",
+                "difference", "difference_percent", "elasticity", "method"]
+        body = rep.table(rows, f"sensitivity_{name}", cols, f"Sensitivity table {name}")
+        body += _tornado(rep, rows, f"tornado_{name}")
+        rep.section(f"sens_{name}", f"Sensitivity: {name}", body)
+    for name, rec in res.optimisation.items():
+        a = rec["attrs"]
+        body = f"<p>method {html.escape(str(json.loads(a['spec'])['method']))}; " \
+               f"{html.escape(str(a.get('message', 'interrupted')))}; optimum " \
+               f"{html.escape(str(a.get('optimum', '-')))}; value {_fmt(a.get('value'))} " \
+               f"(initial {_fmt(a.get('initial_value'))})</p>"
+        if "history" in rec:
+            h = rec["history"]
+            plt = _plt()
+            fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+            ax[0].plot(h["value"], "o-")
+            ax[0].set_xlabel("evaluation")
+            ax[0].set_ylabel("objective")
+            ax[0].grid(True, alpha=0.3)
+            for j, c in enumerate(rec["columns"]):
+                ax[1].plot(h["parameters"][:, j], "o-", label=c)
+            ax[1].set_xlabel("evaluation")
+            ax[1].set_ylabel("parameter value (SI)")
+            ax[1].legend(fontsize=7)
+            ax[1].grid(True, alpha=0.3)
+            body += rep.figure(fig, f"optimisation_{name}")
+            hist_rows = [{"evaluation": k, "value": float(h["value"][k]),
+                          **{c: float(h["parameters"][k, j]) for j, c in
+                             enumerate(rec["columns"])}} for k in range(len(h["value"]))]
+            body += rep.table(hist_rows, f"optimisation_{name}",
+                              ["evaluation", "value", *rec["columns"]], "history")
+        rep.section(f"opt_{name}", f"Optimisation: {name}", body)
+    fails = []
+    for c in cases:
+        if c.attrs.get("status") != "ok":
+            fails.append({"case": c.label, "point": "(whole case)", "kind": "",
+                          "ax_target": None, "status": "failed",
+                          "message": str(c.attrs.get("error", ""))[-300:]})
+        for part in ("envelope", "steering"):
+            tab = getattr(c, part)
+            if not tab:
+                continue
+            for k in np.flatnonzero(~np.asarray(tab["success"], bool)):
+                fails.append({"case": c.label, "point": f"{part}[{k}]",
+                              "kind": str(tab["kind"][k]), "ax_target": float(tab["ax_target"][k]),
+                              "status": str(tab["status"][k]), "message": str(tab["message"][k])})
+    rep.section("failures", f"Failed points and cases ({len(fails)})",
+                rep.table(fails, "failures", ["case", "point", "kind", "ax_target", "status",
+                                              "message"]) if fails else
+                "<p>Every point and case converged.</p>")
+    rep.section("provenance", "Provenance", _provenance(res.attrs))
+
+
+def _comparison_report(rep: _Report, path: Path) -> None:
+    from sbtv.study.compare import performance_profile, read_comparison, summary
+
+    rows, attrs = read_comparison(path)
+    s = summary(rows)
+    cols = ["solver", "regime", "points", "solved", "success_rate", "sgm_time", "median_time",
+            "p90_time", "median_ratio_vs_ipopt", "median_iterations"]
+    rep.section("summary", "Success rates and times",
+                rep.table(s, "solver_summary", cols, "times in s; sgm = shifted geometric "
+                          "mean (shift 1 ms)"))
+    plt = _plt()
+    taus = np.logspace(0, 2, 60)
+    body = ""
+    for regime in sorted({r["regime"] for r in rows}):
+        prof = performance_profile(rows, regime, taus)
+        fig, ax = plt.subplots(figsize=(6.5, 4.5))
+        for solver, v in prof.items():
+            ax.step(taus, v, where="post", label=solver)
+        ax.set_xscale("log")
+        ax.set_xlabel("τ (time / best time)")
+        ax.set_ylabel("fraction of points solved within τ")
+        ax.set_ylim(0, 1.02)
+        ax.set_title(f"Dolan–Moré performance profile ({regime})")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        body += rep.figure(fig, f"profile_{regime}")
+    rep.section("profiles", "Performance profiles", body)
+    by_point: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        by_point.setdefault((r["point_id"], r["regime"]), []).append(r)
+    dis = []
+    for (pid, regime), rs in sorted(by_point.items()):
+        if len({r["success"] for r in rs}) > 1 or not any(r["success"] for r in rs):
+            for r in rs:
+                if not r["success"]:
+                    dis.append({"point": pid, "regime": regime, "solver": r["solver"],
+                                "kind": r["kind"], "ax_target": r["ax_target"],
+                                "reason": r["reason"]})
+    rep.section("disagreements", f"Points where solvers disagree or fail ({len(dis)})",
+                rep.table(dis, "solver_disagreements", ["point", "regime", "solver", "kind",
+                                                        "ax_target", "reason"])
+                if dis else "<p>All solvers solved every point.</p>")
+    rep.section("provenance", "Provenance", _provenance(attrs))

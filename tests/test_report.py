@@ -1,0 +1,151 @@
+"""Reports and exports from small real results files."""
+
+import csv
+import json
+import re
+import shutil
+import subprocess
+import textwrap
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from sbtv.report import build_report, export
+from sbtv.store import open_results
+
+STUDY = """
+[study]
+name = "rep"
+[cases]
+modes = ["sbw", "sbtv"]
+speeds_kph = [50.0, 75.0]
+steering = true
+steering_points = 5
+[envelope]
+n_initial = 3
+max_points = 8
+[[sensitivity]]
+name = "geo"
+modes = ["sbtv"]
+parameters = ["front.kingpin.kingpin_offset"]
+method = "exact"
+"""
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    from sbtv.study import load_study
+    from sbtv.study.runner import run_study
+
+    d = tmp_path_factory.mktemp("rep")
+    p = d / "rep.toml"
+    p.write_text(textwrap.dedent(STUDY))
+    out = d / "rep.h5"
+    run_study(load_study(p), out, executor="serial", quiet=True)
+    return out
+
+
+@pytest.fixture(scope="module")
+def report(results, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    return build_report(results, out)
+
+
+def test_report_has_every_section(report):
+    text = report.read_text()
+    for sid in ("cases", "envelopes", "steering", "demand", "sens_geo", "failures",
+                "provenance"):
+        assert f'id="{sid}"' in text, sid
+    assert "PI=" in text or "PI_acc" in text
+    assert "sbtv_version" in text and "[study]" in text
+
+
+def test_figures_exist_and_are_not_blank(report):
+    imgs = re.findall(r'<img src="([^"]+)"', report.read_text())
+    assert len(imgs) >= 5
+    for src in imgs:
+        f = report.parent / src
+        assert f.is_file() and f.stat().st_size > 5000
+        assert f.with_suffix(".svg").is_file()
+        px = np.asarray(Image.open(f).convert("L"), float)
+        assert px.std() > 5.0                      # not a blank canvas
+
+
+def test_tables_parse_back_to_stored_numbers(report, results):
+    res = open_results(results)
+    rows = list(csv.DictReader(open(report.parent / "tables" / "cases.csv")))
+    assert len(rows) == len(res.cases)
+    for r in rows:
+        c = res.by_label(r["case"])
+        assert float(r["PI"]) == pytest.approx(c.attrs["performance_index"], rel=1e-12)
+        assert float(r["ay_max"]) == pytest.approx(c.attrs["ay_max"], rel=1e-12)
+    tex = (report.parent / "tables" / "cases.tex").read_text()
+    assert tex.startswith("\\begin{tabular}") and "sbtv\\_50kph\\_mu1" in tex
+    sens = list(csv.DictReader(open(report.parent / "tables" / "sensitivity_geo.csv")))
+    stored = res.sensitivity["geo"]
+    assert [float(r["elasticity"]) for r in sens] == pytest.approx(
+        [r["elasticity"] for r in stored], rel=1e-12)
+
+
+def test_failed_points_are_listed(tmp_path, results):
+    import h5py
+
+    broken = tmp_path / "broken.h5"
+    shutil.copy(results, broken)
+    with h5py.File(broken, "a") as f:
+        cid = next(iter(f["cases"]))
+        f["cases"][cid]["envelope"]["success"][1] = False
+    text = build_report(broken, tmp_path / "r").read_text()
+    assert "Failed points and cases (1)" in text
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
+                    "(.ci/run installs Debian's chromium)")
+def test_report_renders_in_headless_chromium(report, tmp_path):
+    shot = tmp_path / "shot.png"
+    cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
+           "--window-size=1200,1600", f"--screenshot={shot}", report.as_uri()]
+    subprocess.run(cmd, capture_output=True, timeout=120, check=False)
+    assert shot.is_file()
+    px = np.asarray(Image.open(shot).convert("L"), float)
+    assert px.std() > 10.0 and (px < 128).mean() > 0.01   # text and plots drawn
+    dom = subprocess.run([c for c in cmd if not c.startswith("--screenshot")] + ["--dump-dom"],
+                         capture_output=True, text=True, timeout=120).stdout
+    for src in re.findall(r'<img src="([^"]+)"', dom):      # every image file is there
+        assert (report.parent / src).is_file(), src
+
+
+def test_exports_round_trip(results, tmp_path):
+    res = open_results(results)
+    out = export(results, "csv", tmp_path / "e.csv")
+    rows = list(csv.DictReader(open(out)))
+    for c in res.cases.values():
+        mine = [r for r in rows if r["case_id"] == c.case_id]
+        assert [float(r["ay_mps2"]) for r in mine] == list(c.envelope["ay"])
+    doc = json.loads(export(results, "json", tmp_path / "e.json").read_text())
+    assert {c["case_id"] for c in doc["cases"]} == set(res.cases)
+    ggv = list(csv.DictReader(open(export(results, "ggv-csv", tmp_path / "g.csv",
+                                          mode="sbw"))))
+    assert [float(r["v_mps"]) for r in ggv] == pytest.approx([50 / 3.6, 75 / 3.6])
+    for r in ggv:
+        c = next(c for c in res.cases.values() if c.attrs["mode"] == "sbw"
+                 and abs(c.attrs["speed_kph"] / 3.6 - float(r["v_mps"])) < 1e-9)
+        assert float(r["ay_max_mps2"]) == c.attrs["ay_max"]
+        assert float(r["ax_max_mps2"]) == c.attrs["ax_max"]
+
+
+def test_solver_comparison_report(tmp_path):
+    from sbtv.study.compare import collect_points, compare, write_comparison
+
+    pts, prob = collect_points({"modes": ["sbtv"], "speeds_kph": [50.0], "mu": [1.0]},
+                               quick=True)
+    rows = compare(pts[:3], prob, ["ipopt", "sqp-proxqp"], progress=False)
+    f = tmp_path / "cmp.h5"
+    write_comparison(f, rows, {})
+    text = build_report(f, tmp_path / "r").read_text()
+    for sid in ("summary", "profiles", "disagreements", "provenance"):
+        assert f'id="{sid}"' in text
+    assert (tmp_path / "r" / "figures" / "profile_warm.png").is_file()
