@@ -1,8 +1,10 @@
 """Sensitivity benchmark: exact 5-parameter sensitivity of PI, PI_acc, a_y,max (envelope
 theorem, from one solved envelope) against central finite differences (10 extra
-envelopes), as a time ratio measured in the same process.
+envelopes), as a time ratio measured in the same process; and the wall time of the thesis'
+table 8-1 optimisation (SbTV PI_acc over wheel_x_offset and spacer_width) with SLSQP on the
+exact gradient against derivative-free Nelder-Mead.
 
-Run:  python benchmarks/sensitivity.py [--mode sbtv]
+Run:  python benchmarks/sensitivity.py [--mode sbtv] [--no-optimisation]
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ PARAMS = {"front.kingpin.caster_trail": 1e-3, "front.kingpin.kingpin_offset": 1e
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--mode", default="sbtv")
+    ap.add_argument("--no-optimisation", action="store_true")
     args = ap.parse_args()
     veh = sbtv.default_vehicle()
     prob = get_problem(veh)
@@ -52,6 +55,22 @@ def main() -> None:
     print(f"{'parameter':<32} {'dPI/dp exact':>14} {'dPI/dp FD':>12}")
     for name in PARAMS:
         print(f"{name:<32} {ex[name]['pi']:14.5g} {fd[name]:12.5g}")
+    if args.no_optimisation:
+        return
+    from sbtv.problem.optimize import OptimisationSpec, optimise
+
+    print("table 8-1 optimisation (SbTV PI_acc, 50 km/h):")
+    for method in ("slsqp", "nelder-mead"):
+        spec = OptimisationSpec(name=method, objective="pi_acc", method=method,
+                                parameters={"front.wheel_x_offset": (-0.03, 0.03),
+                                            "front.spacer_width": (0.0, 0.1)},
+                                max_iterations=30, envelope={"n_initial": 9, "max_points": 19})
+        t0 = time.perf_counter()
+        res = optimise(spec, veh)
+        wall = time.perf_counter() - t0
+        print(f"  {method:<12} {wall:6.1f} s, {len(res.evaluations):3d} envelopes, "
+              f"PI_acc {res.initial_value:.3f} -> {res.value:.3f} at "
+              + ", ".join(f"{k}={1e3 * v:.1f} mm" for k, v in res.optimum.items()))
 
 
 if __name__ == "__main__":
