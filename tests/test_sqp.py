@@ -111,3 +111,21 @@ def test_iteration_table_printed(capsys):
     solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-osqp", options={"verbosity": 1})
     out = capsys.readouterr().out
     assert "objective" in out and "penalty" in out and len(out.splitlines()) >= 3
+
+
+def test_jit_twin_matches_interpreted(tmp_path, monkeypatch):
+    """The compiled, cached Function gives the interpreted one's numbers; no compiler ->
+    clean fallback with the reason recorded."""
+    import sbtv.solvers.jit as jit
+
+    monkeypatch.setenv("SBTV_CACHE", str(tmp_path))
+    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)
+    x = ca.SX.sym("x", 3)
+    fn = ca.Function("tiny", [x], [ca.sin(x[0]) * x[1] + x[2] ** 3, ca.jacobian(x * x[0], x)])
+    comp = jit.compiled(fn)
+    assert comp is not fn and list(tmp_path.glob("tiny_*.so"))
+    for v in ([0.1, 2.0, -1.0], [3.0, -0.5, 0.25]):
+        for a, b in zip(comp(v), fn(v), strict=True):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-14)
+    monkeypatch.setattr(jit.shutil, "which", lambda name: None)
+    assert jit.compiled(fn) is fn and "no C compiler" in jit.LAST_FALLBACK["tiny"]

@@ -121,6 +121,11 @@ class SQPSettings:
     """``exact`` (convexified, see module docstring) or ``bfgs`` (damped)."""
     soc: bool = True
     """Second-order correction against the Maratos effect."""
+    eig_floor_rel: float = EIG_FLOOR_REL
+    """Relative eigenvalue floor of the convexified Hessian (see EIG_FLOOR_REL)."""
+    jit: bool = True
+    """Evaluate with compiled, disk-cached CasADi Functions (sbtv.solvers.jit); falls back
+    to the interpreted ones without a C compiler."""
     verbosity: int = 0
 
 
@@ -135,28 +140,33 @@ class SQP:
         self.nlp = nlp
         self.s = settings
         self.backend = qp_backend(settings.qp)
-        key = "sqp_fun"
+        key = "sqp_fun_jit" if settings.jit else "sqp_fun"
         if key not in nlp._cache:
             lam = ca.SX.sym("lam", nlp.ng)
             lag = nlp.f + ca.dot(lam, nlp.g)
             h = ca.hessian(lag, nlp.x)[0]
-            nlp._cache[key] = (
-                ca.Function("sqp_all", [nlp.x, nlp.p, lam],
+            fns = (
+                ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
                             [nlp.f, nlp.g, ca.gradient(nlp.f, nlp.x),
                              ca.jacobian(nlp.g, nlp.x), h]),
-                ca.Function("sqp_fg", [nlp.x, nlp.p], [nlp.f, nlp.g]),
-                ca.Function("sqp_grad", [nlp.x, nlp.p], [ca.gradient(nlp.f, nlp.x),
-                                                          ca.jacobian(nlp.g, nlp.x)]),
+                ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p], [nlp.f, nlp.g]),
+                ca.Function(f"{nlp.name}_sqp_grad", [nlp.x, nlp.p],
+                            [ca.gradient(nlp.f, nlp.x), ca.jacobian(nlp.g, nlp.x)]),
             )
+            if settings.jit:
+                from sbtv.solvers.jit import compiled
+
+                fns = tuple(compiled(f) for f in fns)
+            nlp._cache[key] = fns
         self.f_all, self.f_fg, self.f_grad = nlp._cache[key]
 
     # ------------------------------------------------------------------ pieces
     @staticmethod
-    def convexify(h: np.ndarray) -> np.ndarray:
+    def convexify(h: np.ndarray, floor_rel: float = EIG_FLOOR_REL) -> np.ndarray:
         """Eigenvalue modification B = V diag(max(|w|, delta)) V^T."""
         h = 0.5 * (h + h.T)
         w, v = np.linalg.eigh(h)
-        delta = max(EIG_FLOOR_ABS, EIG_FLOOR_REL * float(np.max(np.abs(w), initial=0.0)))
+        delta = max(EIG_FLOOR_ABS, floor_rel * float(np.max(np.abs(w), initial=0.0)))
         return (v * np.maximum(np.abs(w), delta)) @ v.T
 
     def _qp_data(self, B: np.ndarray, gf: np.ndarray, g: np.ndarray, J: np.ndarray,
@@ -234,7 +244,7 @@ class SQP:
             if time.perf_counter() - t_start > s.max_time:
                 term, key = TerminationCondition.TIME_LIMIT, "time_limit"
                 break
-            B = self.convexify(H) if s.hessian == "exact" else B_bfgs
+            B = self.convexify(H, s.eig_floor_rel) if s.hessian == "exact" else B_bfgs
             if tau > 0:
                 B = B + tau * np.eye(nx)
             data, eq, inq = self._qp_data(B, gf, g, J, x, b)
