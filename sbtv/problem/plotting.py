@@ -50,8 +50,12 @@ def plot_envelope(env: Any, path: str | None = None, ax: Any = None, label: str 
         ax.plot(p.ax_target if p.ax_target is not None else p.ax, 0.0, "x", color="red",
                 ms=8, label="failed" if "failed" not in seen else None)
         seen.add("failed")
-    ax.set_xlabel("a_x (m/s²)")
-    ax.set_ylabel("a_y (m/s²)")
+    return _finish(fig, ax, path, "a_x (m/s²)", "a_y (m/s²)")
+
+
+def _finish(fig: Any, ax: Any, path: str | None, xlabel: str, ylabel: str) -> Any:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     if path:
@@ -76,11 +80,4 @@ def plot_steering(sc: Any, path: str | None = None, ax: Any = None) -> Any:
     xs = np.linspace(lo, hi, 10)
     ax.plot(xs, np.degrees(sc.fit_intercept + sc.steering_index * xs), "--",
             color=line.get_color(), lw=1)
-    ax.set_xlabel("a_y (m/s²)")
-    ax.set_ylabel("alpha_f - alpha_r (deg)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    if path:
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
-    return ax
+    return _finish(fig, ax, path, "a_y (m/s²)", "alpha_f - alpha_r (deg)")

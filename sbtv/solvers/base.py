@@ -161,6 +161,62 @@ def _complementarity(v: np.ndarray, lam: np.ndarray, lb: np.ndarray, ub: np.ndar
     return float(np.max(val, initial=0.0))
 
 
+def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarray,
+                      p: np.ndarray, bounds: dict[str, np.ndarray],
+                      lam_g0: np.ndarray | None, lam_x0: np.ndarray | None, name: str,
+                      status_map: dict[str, tuple[TerminationCondition, SolutionStatus]],
+                      feasible_tol: float,
+                      promote: tuple[SolutionStatus, ...] = (SolutionStatus.INFEASIBLE,)
+                      ) -> SolveResult:
+    """Solve with a CasADi ``nlpsol`` plugin, built once per NLP and option set.
+
+    The native return status maps through ``status_map``; a point whose status is in
+    ``promote`` and whose primal violation is below ``feasible_tol`` counts as feasible;
+    KKT residuals are recomputed here. A plugin that raises gives a NO_SOLUTION result
+    with its message.
+    """
+    import casadi as ca
+
+    key = f"{plugin}:" + repr(sorted((k, repr(v)) for k, v in opts.items()))
+    build = 0.0
+    if key not in nlp._cache:
+        with Timer() as t:
+            nlp._cache[key] = ca.nlpsol(f"{nlp.name}_{plugin}", plugin,
+                                        {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, opts)
+        build = t.elapsed
+    solver = nlp._cache[key]
+    args: dict[str, Any] = {"x0": x0, "p": p, **bounds}
+    if lam_g0 is not None:
+        args["lam_g0"] = lam_g0
+    if lam_x0 is not None:
+        args["lam_x0"] = lam_x0
+    with Timer() as t:
+        try:
+            sol = solver(**args)
+        except RuntimeError as exc:
+            x = np.asarray(x0, float)
+            kkt = nlp.kkt(x, p, np.zeros(nlp.ng), np.zeros(nlp.nx), **bounds)
+            return SolveResult(solver=name, x=x, lam_g=np.zeros(nlp.ng), lam_x=np.zeros(nlp.nx),
+                               f=float("nan"), termination=TerminationCondition.ERROR,
+                               status=SolutionStatus.NO_SOLUTION, iterations=0,
+                               build_time=build, solve_time=0.0, kkt=kkt, message=str(exc))
+    stats = solver.stats()
+    x = np.asarray(sol["x"]).ravel()
+    lam_g = np.asarray(sol["lam_g"]).ravel()
+    lam_x = np.asarray(sol["lam_x"]).ravel()
+    kkt = nlp.kkt(x, p, lam_g, lam_x, **bounds)
+    ret = stats.get("return_status", "unknown")
+    term, status = status_map.get(ret, (TerminationCondition.ERROR, SolutionStatus.NO_SOLUTION))
+    if status in promote and kkt.primal < feasible_tol:
+        status = SolutionStatus.FEASIBLE
+    if not np.all(np.isfinite(x)):
+        status = SolutionStatus.NO_SOLUTION
+    return SolveResult(solver=name, x=x, lam_g=lam_g, lam_x=lam_x, f=float(sol["f"]),
+                       termination=term, status=status,
+                       iterations=int(stats.get("iter_count", 0)), build_time=build,
+                       solve_time=t.elapsed, kkt=kkt, message=ret)
+
+
 class Timer:
     """Wall-clock stopwatch (``with Timer() as t: ...; t.elapsed``)."""
 

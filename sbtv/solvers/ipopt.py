@@ -4,10 +4,15 @@ from __future__ import annotations
 
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
-from sbtv.solvers.base import NLP, SolutionStatus, SolveResult, TerminationCondition, Timer
+from sbtv.solvers.base import (
+    NLP,
+    SolutionStatus,
+    SolveResult,
+    TerminationCondition,
+    solve_with_nlpsol,
+)
 
 DEFAULT_OPTIONS: dict[str, Any] = {
     "ipopt.print_level": 0,
@@ -44,7 +49,7 @@ FEASIBILITY_TOL = 1e-6
 def solve_ipopt(nlp: NLP, x0: np.ndarray, p: np.ndarray, bounds: dict[str, np.ndarray],
                 lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
                 options: dict[str, Any] | None = None, name: str = "ipopt") -> SolveResult:
-    """Solve ``nlp`` with IPOPT; the solver object is built once per NLP and option set."""
+    """Solve ``nlp`` with IPOPT (multipliers warm-start only when both are given)."""
     opts = dict(DEFAULT_OPTIONS)
     opts.update(options or {})
     warm = lam_g0 is not None and lam_x0 is not None
@@ -53,31 +58,7 @@ def solve_ipopt(nlp: NLP, x0: np.ndarray, p: np.ndarray, bounds: dict[str, np.nd
         opts.setdefault("ipopt.warm_start_bound_push", 1e-9)
         opts.setdefault("ipopt.warm_start_mult_bound_push", 1e-9)
         opts.setdefault("ipopt.mu_init", 1e-4)
-    key = "ipopt:" + repr(sorted(opts.items()))
-    build = 0.0
-    if key not in nlp._cache:
-        with Timer() as t:
-            nlp._cache[key] = ca.nlpsol(f"{nlp.name}_ipopt", "ipopt",
-                                        {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, opts)
-        build = t.elapsed
-    solver = nlp._cache[key]
-    args: dict[str, Any] = {"x0": x0, "p": p, **bounds}
-    if warm:
-        args["lam_g0"], args["lam_x0"] = lam_g0, lam_x0
-    with Timer() as t:
-        sol = solver(**args)
-    stats = solver.stats()
-    x = np.asarray(sol["x"]).ravel()
-    lam_g = np.asarray(sol["lam_g"]).ravel()
-    lam_x = np.asarray(sol["lam_x"]).ravel()
-    kkt = nlp.kkt(x, p, lam_g, lam_x, **bounds)
-    ret = stats.get("return_status", "unknown")
-    term, status = STATUS_MAP.get(ret, (TerminationCondition.ERROR, SolutionStatus.NO_SOLUTION))
-    if status is SolutionStatus.INFEASIBLE and kkt.primal < FEASIBILITY_TOL:
-        status = SolutionStatus.FEASIBLE
-    if not np.all(np.isfinite(x)):
-        status = SolutionStatus.NO_SOLUTION
-    return SolveResult(solver=name, x=x, lam_g=lam_g, lam_x=lam_x, f=float(sol["f"]),
-                       termination=term, status=status,
-                       iterations=int(stats.get("iter_count", 0)), build_time=build,
-                       solve_time=t.elapsed, kkt=kkt, message=ret)
+    if not warm:
+        lam_g0 = lam_x0 = None
+    return solve_with_nlpsol(nlp, "ipopt", opts, x0, p, bounds, lam_g0, lam_x0, name,
+                             STATUS_MAP, FEASIBILITY_TOL)
