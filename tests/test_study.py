@@ -287,3 +287,13 @@ def test_dead_worker_is_a_failed_case(serial_result, tmp_path, monkeypatch):
     assert res.cases[victim].attrs["status"] == "failed"
     assert "worker process died" in res.cases[victim].attrs["error"]
     assert all(c.attrs["status"] == "ok" for k, c in res.cases.items() if k != victim)
+
+
+def test_road_friction_sensitivity_perturbs_the_case_mu(tmp_path):
+    text = SMALL + ('[[sensitivity]]\nname = "road"\nparameters = ["mu"]\nrelative_step = 0.1\n')
+    st = load_study(_write(tmp_path, text))
+    e = st.sensitivity_cases["road"]["entries"][0]
+    mus = {c.case_id: c.inputs["mu"] for c in st.cases}
+    assert (mus[e["minus"]], mus[e["base"]], mus[e["plus"]]) == pytest.approx((0.9, 1.0, 1.1))
+    _err(tmp_path, SMALL + '[[sensitivity]]\nparameters = ["mu"]\nmethod = "exact"\n',
+         "sensitivity[0].parameters", "use 'finite-difference' for mu")

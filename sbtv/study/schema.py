@@ -61,6 +61,8 @@ MAX_CASES_WITHOUT_CONFIRM = 200
 """Above this many cases ``sbtv run`` asks for ``--yes``."""
 METRICS = ("pi", "pi_acc", "si", "ay_max")
 """Ratings a finite-difference sensitivity analysis can differentiate."""
+ROAD_FRICTION = "mu"
+"""A sensitivity parameter that is the road friction of the case, not a vehicle parameter."""
 EXACT_METRICS = ("pi", "pi_acc", "ay_max")
 """Ratings with an exact (envelope-theorem) derivative, see sbtv.problem.sensitivity."""
 
@@ -360,10 +362,15 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
         plist = _list_of(src, pre + "parameters", s.get("parameters"), str, "parameter paths",
                          allow_scalar=False)
         for pname in plist:
-            _check_param(src, pre + "parameters", pname, vehicle)
+            if pname != ROAD_FRICTION:
+                _check_param(src, pre + "parameters", pname, vehicle)
         method = s.get("method", "finite-difference")
         if method not in ("finite-difference", "exact"):
             raise _err(src, pre + "method", "'finite-difference' or 'exact'", method)
+        if method == "exact" and ROAD_FRICTION in plist:
+            raise _err(src, pre + "parameters", "vehicle parameters only with method = "
+                       "'exact' (mu also scales the slip limits, which the envelope theorem "
+                       "does not see): use 'finite-difference' for mu")
         rel, ab = s.get("relative_step"), s.get("absolute_step")
         if method == "exact" and rel is None and ab is None:
             rel = 0.05  # unused by the exact method; kept for the table's step column
@@ -405,6 +412,15 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
                                     "base": base_id})
                 continue
             for pname in plist:
+                if pname == ROAD_FRICTION:  # an operating condition, not a vehicle parameter
+                    h = rel * mu if rel is not None else ab
+                    ids = {tag: add("sensitivity", mode, v, mu + sign * h, slip,
+                                    dict(overrides), {"mu": mu + sign * h})
+                           for sign, tag in ((-1, "minus"), (1, "plus"))}
+                    entries.append({"mode": mode, "speed_kph": v, "mu": mu,
+                                    "slip_limits": slip, "parameter": "mu", "unit": "-",
+                                    "base_value": mu, "step": h, "base": base_id, **ids})
+                    continue
                 p0 = float(vehicle.with_overrides(overrides).get(pname))
                 h = rel * abs(p0) if rel is not None else ab
                 if h == 0:
