@@ -122,8 +122,14 @@ def _dask(cases: list[Case], workers: int, scheduler: str | None
     if scheduler:
         client = Client(scheduler)
     else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        import dask
+
+        # fork, as for the local process pool: a spawned Dask worker re-imports CasADi and
+        # sbtv (~2 s each), which dominated short studies
+        method = "fork" if "fork" in _start_methods() else "spawn"
+        with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
         client = Client(cluster)
     try:
         futs = {client.submit(run_case, c.inputs, key=f"case-{c.case_id}", pure=False): c
@@ -154,6 +160,7 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
                           executor)
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
+
     with ResultsWriter(out, study, resume=resume, overwrite=overwrite) as writer:
         todo = [c for c in study.cases if c.case_id not in writer.done]
         skipped = len(study.cases) - len(todo)
