@@ -92,18 +92,60 @@ method = "exact"
     assert len(st.cases) == 1                      # no perturbed cases
     run_study(st, tmp_path / "e.h5", executor="serial", quiet=True)
     rows = open_results(tmp_path / "e.h5").sensitivity["geo"]
-    assert {r["metric"] for r in rows} == {"pi", "pi_acc", "ay_max"}
-    assert all(r["method"] == "exact" and np.isfinite(r["derivative"]) for r in rows)
+    assert {r["metric"] for r in rows} == {"pi", "pi_acc", "si", "ay_max"}
+    assert all(r["method"] == "exact" for r in rows)
+    # no steering characteristic in this study: SI (and its derivative) is not defined
+    assert all(np.isfinite(r["derivative"]) == (r["metric"] != "si") for r in rows)
     pi = next(r for r in rows if r["metric"] == "pi")
     assert pi["elasticity"] == pytest.approx(pi["derivative"] * pi["base_value"] / pi["value"])
 
 
-def test_exact_si_is_refused_with_a_hint(tmp_path):
-    from sbtv.errors import ConfigError
+@pytest.mark.parametrize("mode", ["sbw", "sbtv"])
+def test_exact_steering_index_gradient(vehicle, mode):
+    """dSI/dp through the points' solution sensitivities (implicit-function theorem, with
+    the rack grid moving with u_max) against central differences of whole steering
+    characteristics. Documented exception: SbW and the caster trail, 8 % apart (SI
+    hardly depends on it there; the difference has the size of the curvature of
+    alpha_f - alpha_r inside the fit range)."""
+    from sbtv.problem.sensitivity import solution_sensitivity, steering_index_gradient
+
+    prob = get_problem(vehicle)
+    names = ["front.kingpin.caster_trail", "front.kingpin.kingpin_offset",
+             "front.anti_roll_bar_rate", "rear.anti_roll_bar_rate", "chassis.cog_x"]
+    env = sbtv.envelope(vehicle, mode=mode)
+    sc = sbtv.steering_characteristic(vehicle, mode=mode, envelope_result=env)
+    end = next(p for p in env.points if p.kind == "ay_at_ax0")
+    g = steering_index_gradient(prob, sc.points, names, 0.5, end)
+    pt = next(p for p in sc.points[3:] if p.full_model and p.success)
+    ift_ay = solution_sensitivity(prob, pt, names)[0]
+    np.testing.assert_allclose(ift_ay, point_gradients_of(prob, pt, names), rtol=1e-6,
+                               atol=1e-9)  # IFT and envelope theorem agree on a_y
+    for name in names:
+        p0 = vehicle.get(name)
+        h = 0.01 * abs(p0)
+        sp = sbtv.steering_characteristic(vehicle, mode=mode, overrides={name: p0 + h})
+        sm = sbtv.steering_characteristic(vehicle, mode=mode, overrides={name: p0 - h})
+        fd = (sp.steering_index - sm.steering_index) / (2 * h)
+        rtol = 0.10 if (mode, name) == ("sbw", "front.kingpin.caster_trail") else 0.03
+        assert g[name] == pytest.approx(fd, rel=rtol), (name, g[name], fd)
+
+
+def point_gradients_of(prob, pt, names):
+    from sbtv.problem.sensitivity import OBJECTIVE_SCALE, _dldp, parameter_indices
+
+    d = np.asarray(_dldp(prob)(pt.x_scaled, pt.problem["p"], pt.lam_g), float).ravel()
+    return -OBJECTIVE_SCALE * d[parameter_indices(prob, names)]
+
+
+def test_exact_si_in_a_study(tmp_path):
+    from sbtv.store import open_results
     from sbtv.study import load_study
+    from sbtv.study.runner import run_study
 
     p = tmp_path / "s.toml"
-    p.write_text('[study]\nname = "x"\n[cases]\nmodes = ["sbtv"]\n[[sensitivity]]\n'
-                 'parameters = ["front.spacer_width"]\nmethod = "exact"\nmetrics = ["si"]\n')
-    with pytest.raises(ConfigError, match="SI has no exact derivative yet"):
-        load_study(p)
+    p.write_text('[study]\nname = "x"\n[cases]\nmodes = ["sbtv"]\nsteering_points = 6\n'
+                 '[[sensitivity]]\nname = "g"\nparameters = ["front.kingpin.kingpin_offset"]\n'
+                 'method = "exact"\nmetrics = ["si"]\n')
+    run_study(load_study(p), tmp_path / "x.h5", executor="serial", quiet=True)
+    row = open_results(tmp_path / "x.h5").sensitivity["g"][0]
+    assert row["metric"] == "si" and row["method"] == "exact" and row["derivative"] > 0

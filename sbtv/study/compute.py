@@ -76,6 +76,7 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
     import sbtv
     from sbtv.api import get_problem, resolve_vehicle
     from sbtv.problem.envelope import EnvelopeSettings
+    from sbtv.problem.steering import FIT_FRACTION
 
     veh = resolve_vehicle(inputs["vehicle"], inputs["overrides"])
     st = EnvelopeSettings(solver=inputs["solver"], accelerating_only=inputs["accelerating_only"],
@@ -113,11 +114,20 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
         sc["steering_index"] = ch.steering_index
         sc["critical_speed"] = ch.critical_speed
     if inputs.get("gradients"):
-        from sbtv.problem.sensitivity import envelope_gradients
+        from sbtv.problem.sensitivity import envelope_gradients, steering_index_gradient
 
-        grads = envelope_gradients(get_problem(veh), env, list(inputs["gradients"]))
-        out["gradients"] = {"parameter": list(grads), **{
-            m: np.array([grads[p][m] for p in grads], float) for m in ("pi", "pi_acc", "ay_max")}}
+        names_g = list(inputs["gradients"])
+        grads = envelope_gradients(get_problem(veh), env, names_g)
+        out["gradients"] = {"parameter": names_g, **{
+            m: np.array([grads[p][m] for p in names_g], float)
+            for m in ("pi", "pi_acc", "ay_max")}}
+        si = np.full(len(names_g), np.nan)
+        end = next((p for p in env.points if p.kind == "ay_at_ax0" and p.success), None)
+        if "steering" in out and end is not None and np.isfinite(sc["steering_index"]):
+            g_si = steering_index_gradient(get_problem(veh), ch.points, names_g,
+                                           FIT_FRACTION, end)
+            si = np.array([g_si[p] for p in names_g], float)
+        out["gradients"]["si"] = si
     out["scalars"] = {k: float(v) for k, v in sc.items()}
     out["meta"] = meta
     out["wall_time"] = time.perf_counter() - t0

@@ -63,7 +63,7 @@ METRICS = ("pi", "pi_acc", "si", "ay_max")
 """Ratings a finite-difference sensitivity analysis can differentiate."""
 ROAD_FRICTION = "mu"
 """A sensitivity parameter that is the road friction of the case, not a vehicle parameter."""
-EXACT_METRICS = ("pi", "pi_acc", "ay_max")
+EXACT_METRICS = ("pi", "pi_acc", "si", "ay_max")
 """Ratings with an exact (envelope-theorem) derivative, see sbtv.problem.sensitivity."""
 
 _TOP = {"study", "vehicle", "cases", "envelope", "grid", "sensitivity", "optimisation"}
@@ -393,9 +393,7 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
         allowed = EXACT_METRICS if method == "exact" else METRICS
         for m in metrics:
             if m not in allowed:
-                raise _err(src, pre + "metrics", f"metrics from {list(allowed)}" + (
-                    " (SI has no exact derivative yet: use method = 'finite-difference')"
-                    if method == "exact" else ""), m)
+                raise _err(src, pre + "metrics", f"metrics from {list(allowed)}", m)
         spec = SensitivitySpec(sname, plist, rel, ab, method, smodes, metrics)
         sens_specs.append(spec)
         entries = []
