@@ -100,3 +100,30 @@ parameters = { "front.kingpin.caster_trail" = [0.0, 0.06] }
     assert opt_case.attrs["performance_index_acc"] == pytest.approx(rec["attrs"]["value"])
     again = run_study(st, out, executor="serial", quiet=True, resume=True)
     assert again.computed == 0
+
+
+def test_constraints_on_track_and_steering_index(vehicle):
+    track = OptimisationSpec(name="t", objective="pi_acc", method="slsqp", mode="sbtv",
+                             parameters={"front.spacer_width": (0.0, 0.1)}, max_iterations=10,
+                             envelope=SETTINGS,
+                             constraints=[{"metric": "front_track", "max": 1.644 + 0.06}])
+    r = optimise(track, vehicle)
+    from sbtv.model.kinematics import geometry_at_design
+
+    v = vehicle.with_overrides(r.optimum)
+    assert 2 * geometry_at_design(v, "front")["half_track"] <= 1.704 + 1e-6
+    assert r.optimum["front.spacer_width"] == pytest.approx(0.03, abs=1e-3)  # binds
+    si = OptimisationSpec(name="s", objective="pi", method="slsqp", mode="sbtv",
+                          accelerating_only=False,
+                          parameters={"front.kingpin.kingpin_offset": (0.02, 0.08)},
+                          max_iterations=15, envelope=SETTINGS,
+                          constraints=[{"metric": "si", "equals": -0.004}])   # eq. (6.1)
+    r = optimise(si, vehicle)
+    best = next(e for e in r.evaluations if e.parameters == r.optimum)
+    assert best.si == pytest.approx(-0.004, abs=1e-5)
+    from sbtv.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="slsqp or differential-evolution"):
+        optimise(OptimisationSpec(name="n", objective="pi_acc", method="nelder-mead",
+                                  parameters={"front.spacer_width": (0.0, 0.1)},
+                                  constraints=[{"metric": "front_track", "max": 1.7}]), vehicle)

@@ -17,6 +17,7 @@ optimiser then replays them without solving and continues where it stopped.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,6 +29,9 @@ from sbtv.errors import ConfigError
 METHODS = ("slsqp", "l-bfgs-b", "nelder-mead", "differential-evolution")
 GRADIENT_METHODS = ("slsqp", "l-bfgs-b")
 OBJECTIVES = ("pi", "pi_acc")
+CONSTRAINT_METRICS = ("si", "front_track")
+GEOMETRY_STEP = 1e-6
+"""Central-difference step (SI units) of the purely kinematic front-track constraint."""
 CACHE_DECIMALS = 12
 """Evaluations are cached by their normalised parameters rounded to this many decimals."""
 
@@ -48,9 +52,27 @@ class OptimisationSpec:
     max_iterations: int = 30
     seed: int = 0
     envelope: dict[str, Any] = field(default_factory=dict)
+    constraints: list[dict[str, Any]] = field(default_factory=list)
+    """Constraints on other ratings: ``{"metric": "si", "equals": SI_des}`` (eq. 6.1; also
+    ``min``/``max``) or ``{"metric": "front_track", "max": 1.75}`` (m, measured on the
+    design pose, spacers included)."""
 
     def validate(self, src: str = "<optimisation>") -> None:
         """Raise ConfigError on an invalid spec."""
+        for k, c in enumerate(self.constraints):
+            key = f"constraints[{k}]"
+            if c.get("metric") not in CONSTRAINT_METRICS:
+                raise ConfigError(src, key + ".metric", f"one of {list(CONSTRAINT_METRICS)}",
+                                  c.get("metric"))
+            kinds = [b for b in ("equals", "min", "max") if b in c]
+            if len(kinds) != 1 or set(c) - {"metric", "equals", "min", "max"}:
+                raise ConfigError(src, key, "a metric and exactly one of equals/min/max", c)
+            if self.method not in ("slsqp", "differential-evolution"):
+                raise ConfigError(src, "method", "slsqp or differential-evolution when there "
+                                  "are constraints", self.method)
+            if c["metric"] == "si" and self.accelerating_only:
+                raise ConfigError(src, key, "accelerating_only = false: SI needs the "
+                                  "steering characteristic at a_x = 0")
         if self.objective not in OBJECTIVES:
             raise ConfigError(src, "objective", f"one of {list(OBJECTIVES)}", self.objective)
         if self.method not in METHODS:
@@ -75,6 +97,8 @@ class Evaluation:
     n_points: int
     n_failed: int
     cached: bool = False
+    si: float = float("nan")
+    si_gradient: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -113,9 +137,7 @@ def optimise(spec: OptimisationSpec, vehicle: Any,
         z = np.clip(np.asarray(z, float), 0.0, 1.0)
         key = tuple(np.round(z, CACHE_DECIMALS))
         if key in cache:
-            ev = cache[key]
-            ev = Evaluation(len(evals), ev.parameters, ev.value, ev.gradient, ev.success,
-                            ev.n_points, ev.n_failed, cached=True)
+            ev = dataclasses.replace(cache[key], index=len(evals), cached=True)
         else:
             p = lo + z * span
             ov = dict(zip(names, map(float, p), strict=True))
@@ -127,8 +149,23 @@ def optimise(spec: OptimisationSpec, vehicle: Any,
             if spec.method in GRADIENT_METHODS and np.isfinite(value):
                 g = envelope_gradients(get_problem(vehicle), env, names)
                 grad = {n: g[n][spec.objective] for n in names}
+            si, si_grad = float("nan"), {}
+            if any(c["metric"] == "si" for c in spec.constraints):
+                from sbtv.problem.sensitivity import steering_index_gradient
+                from sbtv.problem.steering import FIT_FRACTION
+
+                ch = sbtv.steering_characteristic(vehicle, mode=spec.mode,
+                                                  speed_kph=spec.speed_kph, mu=spec.mu,
+                                                  slip_limits=spec.slip_limits, overrides=ov,
+                                                  envelope_result=env)
+                si = ch.steering_index
+                end = next((q for q in env.points if q.kind == "ay_at_ax0" and q.success),
+                           None)
+                if end is not None and np.isfinite(si):
+                    si_grad = steering_index_gradient(get_problem(vehicle), ch.points, names,
+                                                      FIT_FRACTION, end)
             ev = Evaluation(len(evals), ov, float(value), grad, env.complete, len(env.points),
-                            len(env.failed))
+                            len(env.failed), si=si, si_gradient=si_grad)
             cache[key] = ev
         evals.append(ev)
         if on_evaluation is not None:
@@ -143,10 +180,44 @@ def optimise(spec: OptimisationSpec, vehicle: Any,
         g = np.array([ev.gradient[n] for n in names]) * span
         return -ev.value, -g
 
+    def front_track(z: np.ndarray) -> float:
+        from sbtv.model.kinematics import geometry_at_design
+
+        p = lo + np.clip(z, 0.0, 1.0) * span
+        v = vehicle.with_overrides(dict(zip(names, map(float, p), strict=True)))
+        return 2 * geometry_at_design(v, "front")["half_track"]
+
+    def constraint_value(c: dict[str, Any], z: np.ndarray) -> tuple[float, np.ndarray]:
+        if c["metric"] == "si":
+            ev = evaluate(z)
+            grad = np.array([ev.si_gradient.get(n, np.nan) for n in names]) * span
+            return ev.si, grad
+        val = front_track(z)
+        grad = np.array([(front_track(z + GEOMETRY_STEP * e) - front_track(z - GEOMETRY_STEP * e))
+                         / (2 * GEOMETRY_STEP) for e in np.eye(len(names))])
+        return val, grad
+
+    scipy_cons = []
+    for c in spec.constraints:
+        kind = next(b for b in ("equals", "min", "max") if b in c)
+        target = float(c[kind])
+        sign = -1.0 if kind == "max" else 1.0   # scipy: fun >= 0 ('ineq') or == 0 ('eq')
+
+        def cfun(z: np.ndarray, c: dict[str, Any] = c, t: float = target, s_: float = sign
+                 ) -> float:
+            return s_ * (constraint_value(c, z)[0] - t)
+
+        def cjac(z: np.ndarray, c: dict[str, Any] = c, s_: float = sign) -> np.ndarray:
+            return s_ * constraint_value(c, z)[1]
+
+        scipy_cons.append({"type": "eq" if kind == "equals" else "ineq", "fun": cfun,
+                           "jac": cjac})
+
     z0 = np.clip((np.array([float(vehicle.get(n)) for n in names]) - lo) / span, 0.0, 1.0)
     bounds = [(0.0, 1.0)] * len(names)
     if spec.method == "slsqp":
         res = so.minimize(fun_grad, z0, jac=True, method="SLSQP", bounds=bounds,
+                          constraints=scipy_cons,
                           options={"maxiter": spec.max_iterations, "ftol": 1e-6})
     elif spec.method == "l-bfgs-b":
         res = so.minimize(fun_grad, z0, jac=True, method="L-BFGS-B", bounds=bounds,
@@ -156,13 +227,43 @@ def optimise(spec: OptimisationSpec, vehicle: Any,
                           options={"maxiter": spec.max_iterations * len(names),
                                    "xatol": 1e-3, "fatol": 1e-4})
     else:
+        nlc = [so.NonlinearConstraint(
+            lambda z, f=c["fun"]: f(z), 0.0, 0.0 if c["type"] == "eq" else np.inf)
+            for c in scipy_cons]
         res = so.differential_evolution(fun, bounds, seed=spec.seed,
                                         maxiter=spec.max_iterations, popsize=5, polish=False,
-                                        tol=1e-4, x0=z0, updating="immediate")
-    best = max((e for e in evals if np.isfinite(e.value)), key=lambda e: e.value,
-               default=None)
+                                        tol=1e-4, x0=z0, updating="immediate",
+                                        constraints=nlc or ())
+    feasible = [e for e in evals if np.isfinite(e.value) and _satisfies(spec, e, front_track,
+                                                                         lo, span, names)]
+    best = max(feasible, key=lambda e: e.value, default=None)
     if best is None:
         return OptimisationResult(spec, {}, float("nan"), float("nan"), evals,
                                   f"no evaluation succeeded ({res.message})", False)
     return OptimisationResult(spec, best.parameters, best.value, evals[0].value, evals,
                               str(res.message), bool(res.success))
+
+
+CONSTRAINT_TOL = {"si": 1e-6, "front_track": 1e-6}
+"""Absolute violation (rad/(m/s^2), m) up to which an evaluation counts as feasible."""
+
+
+def _satisfies(spec: OptimisationSpec, ev: Evaluation, front_track: Any, lo: np.ndarray,
+               span: np.ndarray, names: list[str]) -> bool:
+    """Whether an evaluation meets every constraint (the optimum is the best feasible one)."""
+    for c in spec.constraints:
+        if c["metric"] == "si":
+            val = ev.si
+        else:
+            z = (np.array([ev.parameters[n] for n in names]) - lo) / span
+            val = front_track(z)
+        tol = CONSTRAINT_TOL[c["metric"]]
+        if not np.isfinite(val):
+            return False
+        if "equals" in c and abs(val - c["equals"]) > tol * 10:
+            return False
+        if "min" in c and val < c["min"] - tol:
+            return False
+        if "max" in c and val > c["max"] + tol:
+            return False
+    return True

@@ -75,7 +75,7 @@ _ENVELOPE = {"n_initial", "max_points", "slope_tol", "min_spacing"}
 _GRID = {"combine", "parameters"}
 _SENS = {"name", "parameters", "relative_step", "absolute_step", "method", "modes", "metrics"}
 _OPT = {"name", "objective", "method", "mode", "speed_kph", "mu", "slip_limits",
-        "accelerating_only", "max_iterations", "seed", "parameters"}
+        "accelerating_only", "max_iterations", "seed", "parameters", "constraints"}
 
 
 @dataclass
@@ -526,10 +526,19 @@ def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
                     raise _err(src, key, f"bounds inside the parameter's range ({exc})"
                                ) from None
             box[pname] = (float(vals[0]), float(vals[1]))
+        cons = o.get("constraints", [])
+        if not isinstance(cons, list) or not all(isinstance(c, dict) for c in cons):
+            raise _err(src, pre + "constraints", "an array of tables {metric, equals|min|max}",
+                       cons)
+        for j, c in enumerate(cons):
+            for k2 in ("equals", "min", "max"):
+                if k2 in c and (isinstance(c[k2], bool) or not isinstance(c[k2], int | float)):
+                    raise _err(src, f"{pre}constraints[{j}].{k2}", "a number", c[k2])
         spec = OptimisationSpec(name=oname, objective=objective, parameters=box,
                                 method=method, mode=mode, speed_kph=float(speed), mu=float(mu),
                                 slip_limits=slip, accelerating_only=acc, max_iterations=mi,
-                                seed=seed, envelope=dict(env_settings))
+                                seed=seed, envelope=dict(env_settings),
+                                constraints=[dict(c) for c in cons])
         try:
             spec.validate(src)
         except ConfigError as exc:
