@@ -1,6 +1,7 @@
 """Study benchmark: a 16-case grid study serial vs 2 local processes vs a 2-worker Dask
 LocalCluster, with speed-up ratios and peak memory (8 vs 16 cases, to show that memory does
-not grow with the number of cases).
+not grow with the number of cases). Each case is an SbTV envelope and steering characteristic
+with the shipped studies' settings (``n_initial = 21``, as in studies/quickstart.toml).
 
 Run:  python benchmarks/study.py [--cases 16]
 
@@ -27,7 +28,10 @@ description = "benchmark grid"
 modes = ["sbtv"]
 speeds_kph = [50.0]
 steering = true
-steering_points = 8
+steering_points = 10
+[envelope]
+n_initial = 21
+max_points = 35
 [grid.parameters]
 "front.spacer_width" = {{ start = 0.0, stop = 0.06, num = {a} }}
 "front.wheel_x_offset" = {{ start = -0.02, stop = 0.02, num = {b} }}
