@@ -297,3 +297,20 @@ def test_road_friction_sensitivity_perturbs_the_case_mu(tmp_path):
     assert (mus[e["minus"]], mus[e["base"]], mus[e["plus"]]) == pytest.approx((0.9, 1.0, 1.1))
     _err(tmp_path, SMALL + '[[sensitivity]]\nparameters = ["mu"]\nmethod = "exact"\n',
          "sensitivity[0].parameters", "use 'finite-difference' for mu")
+
+
+def test_vehicle_file_relative_to_the_study(tmp_path, vehicle):
+    import tomli_w
+
+    from sbtv.model.params import to_dict
+
+    data = to_dict(vehicle)
+    data["front"]["spacer_width"] = 0.02
+    (tmp_path / "veh").mkdir()
+    (tmp_path / "veh" / "mine.toml").write_text(tomli_w.dumps(data))
+    text = SMALL.replace("[cases]", '[vehicle]\npath = "veh/mine.toml"\n[cases]')
+    st = load_study(_write(tmp_path, text))
+    assert st.vehicle.front.spacer_width == 0.02
+    assert st.cases[0].inputs["vehicle"].endswith("veh/mine.toml")
+    bad = SMALL.replace("[cases]", '[vehicle]\npath = "veh/missing.toml"\n[cases]')
+    _err(tmp_path, bad, "vehicle", "an existing TOML file")
