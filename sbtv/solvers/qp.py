@@ -41,6 +41,9 @@ QP_TOL = 1e-8
 """Back-end stopping tolerance (absolute and relative) inside the SQP."""
 QP_ACCEPT = 1e-6
 """Largest relative primal/dual residual at which a QP solution is used."""
+QP_INEXACT = 1e-2
+"""Largest relative dual residual of an inexact QP solution still tried as a search
+direction (first-order back-ends that stop at their iteration cap, e.g. OSQP)."""
 OSQP_EPS = 1e-6
 """OSQP's ADMM tolerance before polishing (see QpsolversBackend.SETTINGS)."""
 OSQP_MAX_ITER = 50000
@@ -121,6 +124,13 @@ class QPResult:
         """Usable: finite, and residuals below :data:`QP_ACCEPT`."""
         return bool(np.all(np.isfinite(self.d)) and self.primal_residual <= QP_ACCEPT
                     and self.dual_residual <= QP_ACCEPT)
+
+    @property
+    def usable_inexact(self) -> bool:
+        """Primal-feasible (to QP_ACCEPT) but with a dual residual up to QP_INEXACT: good
+        enough as a search direction, which the merit line search then vets."""
+        return bool(np.all(np.isfinite(self.d)) and self.primal_residual <= QP_ACCEPT
+                    and self.dual_residual <= QP_INEXACT)
 
 
 def _finish(data: QPData, res: QPResult) -> QPResult:

@@ -69,6 +69,10 @@ PENALTY_FACTOR = 1.5
 """nu >= PENALTY_FACTOR * ||lam_QP||_inf (> 1 as N&W Theorem 18.2 requires)."""
 ELASTIC_PENALTY = 1e4
 """Penalty on the elastic slacks (scaled units); also at least 10 nu."""
+ELASTIC_SLACK_CURVATURE = 1e-2
+"""Small quadratic term on the elastic slacks. It keeps the elastic QP strictly convex; at
+1e-6 OSQP's ADMM hit its iteration cap on it (dual residual 7e-2, measured here), while the
+linear penalty (>= 1e4) still dominates for slacks of order one."""
 STEP_CAP = 1e6
 """Box on the QP step; a step that reaches it in UNBOUNDED_STREAK iterations in a row means
 the problem is unbounded below."""
@@ -190,7 +194,7 @@ class SQP:
         rho = max(ELASTIC_PENALTY, 10.0 * nu)
         B = np.zeros((n + 2 * m, n + 2 * m))
         B[:n, :n] = data.B
-        B[n:, n:] = np.eye(2 * m) * EIG_FLOOR_REL
+        B[n:, n:] = np.eye(2 * m) * ELASTIC_SLACK_CURVATURE
         q = np.concatenate([data.q, np.full(2 * m, rho)])
         eye = np.eye(m)
         Aeq = np.hstack([data.A_eq, eye[:me], -eye[:me]]) if me else np.zeros((0, n + 2 * m))
@@ -252,13 +256,20 @@ class SQP:
             qp_time += qp.time
             flags = ""
             if not qp.ok:
+                first = qp
                 qp, _ = self._elastic(data, nu)
                 qp_time += qp.time
                 flags += "e"
                 if not qp.ok:
-                    term, key = TerminationCondition.NUMERICAL_ERROR, "numerical_error"
-                    break
-            warm = qp if "e" not in flags else None
+                    # an inexact but primal-feasible direction is still worth a line search
+                    for cand, flag in ((first, "i"), (qp, "i")):
+                        if cand.usable_inexact:
+                            qp, flags = cand, flags.replace("e", "") + flag
+                            break
+                    else:
+                        term, key = TerminationCondition.NUMERICAL_ERROR, "numerical_error"
+                        break
+            warm = qp if "e" not in flags and "i" not in flags else None
             d = qp.d
             lam_qp = np.zeros(ng)
             lam_qp[eq] = qp.y
