@@ -90,6 +90,10 @@ TAU_DOWN = 10.0
 TAU_UP-fold after a backtracked step, lowered TAU_DOWN-fold (to zero) after a full one. On
 the QSS straight-line problem the undamped model gave steps cut to 1/16 for tens of
 iterations in low-curvature directions (measured here)."""
+STALL_RETRIES = 3
+TAU_STALL = 100.0
+"""After a failed line search the iteration is retried up to STALL_RETRIES times with tau
+raised TAU_STALL-fold (on QSS points, OSQP's inexact directions stalled otherwise)."""
 LS_MULTIPLIER_CAP = 1e3
 """Bound on the least-squares initial multipliers (scaled units)."""
 BFGS_DAMPING = 0.2
@@ -228,7 +232,7 @@ class SQP:
         B_bfgs = np.eye(nx)
         warm: QPResult | None = None
         log: list[dict[str, float]] = []
-        cap_streak = infeas_streak = 0
+        cap_streak = infeas_streak = stall_retries = 0
         tau = 0.0
         term = TerminationCondition.ITERATION_LIMIT
         key = "iteration_limit"
@@ -311,12 +315,21 @@ class SQP:
                             break
                 alpha *= BACKTRACK
             if not accepted:
-                term, key = TerminationCondition.STALLED, "stalled"
-                break
+                # recovery: more model curvature (a shorter, better-conditioned step) and
+                # the same iteration again, before giving up as stalled
+                stall_retries += 1
+                if stall_retries > STALL_RETRIES:
+                    term, key = TerminationCondition.STALLED, "stalled"
+                    break
+                tau = max(TAU_MIN, tau) * TAU_STALL
+                warm = None
+                continue
+            stall_retries = 0
             # a stationary point of the violation: even the elastic QP cannot reduce it
-            if "e" in flags and viol0 > s.tol_primal and reduction <= INFEASIBLE_REDUCTION * max(
-                    1.0, viol0):
+            if ("e" in flags and "i" not in flags and viol0 > s.tol_primal
+                    and reduction <= INFEASIBLE_REDUCTION * max(1.0, viol0)):
                 infeas_streak += 1
+                tau = max(TAU_MIN, tau) * TAU_STALL  # look further before concluding
             else:
                 infeas_streak = 0
             # Levenberg-type damping of the model: short steps -> more curvature
