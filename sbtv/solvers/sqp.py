@@ -28,6 +28,11 @@ the Lagrangian L = f + lam_g^T g):
    re-solves the QP with the constraints evaluated at x + d.
 5. Multipliers: lam <- lam + alpha (lam_QP - lam); a cold start takes least-squares
    equality multipliers.
+6. Recovery: if no accurate QP solution exists even in elastic mode, a primal-feasible
+   inexact one (dual residual <= QP_INEXACT) is tried; if the line search fails, the
+   iteration is repeated with more Levenberg damping (STALL_RETRIES times) before the
+   solve ends as stalled; infeasibility is declared only after INFEASIBLE_STREAK accurate
+   elastic steps that cannot reduce the violation, with growing damping in between.
 
 Termination on the scaled KKT residuals of :class:`KKTResiduals`, with iteration
 and time limits; an iteration table is printed at ``verbosity >= 1``.
