@@ -149,3 +149,16 @@ def test_solver_comparison_report(tmp_path):
     for sid in ("summary", "profiles", "disagreements", "provenance"):
         assert f'id="{sid}"' in text
     assert (tmp_path / "r" / "figures" / "profile_warm.png").is_file()
+
+
+def test_missing_or_foreign_file_is_a_clear_error(tmp_path):
+    from sbtv.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="nothere.h5.*an existing sbtv results file"):
+        build_report(tmp_path / "nothere.h5", tmp_path / "r")
+    junk = tmp_path / "junk.h5"
+    junk.write_text("not hdf5")
+    with pytest.raises(ConfigError, match="junk.h5.*this is not HDF5"):
+        build_report(junk, tmp_path / "r")
+    with pytest.raises(ConfigError, match="junk.h5.*this is not HDF5"):
+        export(junk, "csv")

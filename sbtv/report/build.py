@@ -238,7 +238,9 @@ def _provenance(attrs: dict[str, Any]) -> str:
 
 def build_report(path: str | Path, out: str | Path | None = None) -> Path:
     """Write the report of a results file (study or solver comparison); return index.html."""
-    path = Path(path)
+    from sbtv.store.hdf5 import check_results_file
+
+    path = check_results_file(path)
     out = Path(out) if out else Path("reports") / path.stem
     with h5py.File(path, "r") as f:
         kind = f.attrs.get("kind", "study")

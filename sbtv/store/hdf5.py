@@ -342,11 +342,19 @@ def _py(v: Any) -> Any:
     return v
 
 
-def open_results(path: str | Path) -> Results:
-    """Read a results file into numpy arrays and plain records."""
+def check_results_file(path: str | Path) -> Path:
+    """The path of an existing HDF5 file, or a ConfigError saying what is wrong with it."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "<file>", "an existing sbtv results file (.h5)")
+    if not h5py.is_hdf5(path):
+        raise ConfigError(str(path), "<file>", "an HDF5 file written by sbtv (this is not HDF5)")
+    return path
+
+
+def open_results(path: str | Path) -> Results:
+    """Read a results file into numpy arrays and plain records."""
+    path = check_results_file(path)
     with h5py.File(path, "r") as f:
         attrs = {k: _py(v) for k, v in f.attrs.items()}
         cases = {}

@@ -257,9 +257,9 @@ def write_comparison(path: str | Path, rows: list[dict[str, Any]], meta: dict[st
 
 def read_comparison(path: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Rows and attributes of a comparison file."""
-    from sbtv.store.hdf5 import _py, _read_table
+    from sbtv.store.hdf5 import _py, _read_table, check_results_file
 
-    with h5py.File(path, "r") as f:
+    with h5py.File(check_results_file(path), "r") as f:
         tab, _ = _read_table(f["comparison"])
         attrs = {k: _py(v) for k, v in f.attrs.items()}
     n = len(tab["point_id"])
