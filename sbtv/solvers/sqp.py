@@ -122,7 +122,8 @@ class SQPSettings:
 
     qp: str = "osqp"
     """QP back-end (see :func:`sbtv.solvers.qp.qp_backend`)."""
-    max_iter: int = 200
+    max_iter: int = 500
+    """The same iteration budget as IPOPT's here (sbtv.solvers.ipopt.DEFAULT_OPTIONS)."""
     max_time: float = 60.0
     """Wall-clock limit per solve (s)."""
     tol_primal: float = 1e-8
