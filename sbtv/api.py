@@ -14,6 +14,8 @@ from sbtv.problem.steering import FIT_FRACTION, SteeringCharacteristic, compute_
 from sbtv.units import kph_to_mps
 
 _PROBLEMS: dict[tuple[str, ...], QSSProblem] = {}
+MIN_STEER_POINTS = 4
+"""Fewest rack positions of a steering characteristic (SI needs >= 3 in the fit range)."""
 
 
 def structure_key(vehicle: Vehicle) -> tuple[str, ...]:
@@ -127,7 +129,3 @@ def steering_characteristic(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = 
                                       steering_index=nan, fit_intercept=nan,
                                       fit_range=(nan, nan), fit_points=0)
     return compute_steering(comp, ax0, n_points, fit_fraction)
-
-
-MIN_STEER_POINTS = 4
-"""Fewest rack positions of a steering characteristic (SI needs >= 3 in the fit range)."""

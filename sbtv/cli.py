@@ -30,7 +30,6 @@ def cmd_vehicle_show(args: argparse.Namespace) -> int:
     from sbtv.units import display
 
     veh = load_vehicle(args.vehicle, _parse_set(args.set or []))
-    width = 44
     print(f"vehicle {veh.name}  (values in SI; display unit in brackets where it differs)")
     groups: dict[str, list[str]] = {}
     for path in ["name", *veh.numeric_paths(), "powertrain.driven_axle"]:
@@ -47,7 +46,7 @@ def cmd_vehicle_show(args: argparse.Namespace) -> int:
                 dv, du = display(value, unit)
                 shown = f"{value:.6g} {unit}" + (f"  [{dv:.4g} {du}]" if du != unit else "")
             src = "" if path == "name" else veh.sources.get(path, "(no source given)")
-            line = f"  {path.rsplit('.', 1)[-1]:<28} {shown:<{width - 14}}"
+            line = f"  {path.rsplit('.', 1)[-1]:<28} {shown:<30}"
             print(line + "  " + src if not args.brief else line)
     print("\n[derived]")
     for name, (value, unit, how) in veh.derived().items():

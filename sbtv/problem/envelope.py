@@ -21,7 +21,7 @@ solver status (never dropped, never interpolated) and PI is flagged incomplete.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -112,13 +112,6 @@ class PointResult:
     def torque_difference(self) -> float:
         """Drive-torque difference at the wheels, right minus left (N m)."""
         return self.outputs.get("wheel_torque2", 0.0) - self.outputs.get("wheel_torque1", 0.0)
-
-    def summary(self) -> dict[str, Any]:
-        """Plain-data view (no arrays) for tables and storage."""
-        d = asdict(self)
-        for k in ("x_scaled", "lam_g", "lam_x", "problem"):
-            d.pop(k)
-        return d
 
 
 @dataclass
@@ -250,10 +243,11 @@ class EnvelopeComputer:
             lo[k] = hi[k] = rack
             var_b["state"] = (lo, hi)
         con_b = dict(self.slip_bounds)
-        if ax_free and self.s.accelerating_only:
+        blocks = self.blocks_free if ax_free else self.blocks
+        if ax_free and self.s.accelerating_only:  # a_x free, but on the a_x >= 0 side
             con_b["ax"] = (0.0, INF)
-            return self.full.bounds(self.blocks, var_b, con_b)
-        return self.full.bounds(self.blocks_free if ax_free else self.blocks, var_b, con_b)
+            blocks = self.blocks
+        return self.full.bounds(blocks, var_b, con_b)
 
     def solve_full(self, ax_target: float | None, start: PointResult | dict[str, Any],
                    kind: str, rack: float | None = None) -> PointResult:
@@ -264,7 +258,7 @@ class EnvelopeComputer:
         if isinstance(start, PointResult) and start.full_model:
             x0, lg, lx = start.x_scaled, start.lam_g, start.lam_x
         else:
-            init = start if isinstance(start, dict) else _as_full_init(self.prob, start)
+            init = start if isinstance(start, dict) else _as_full_init(start)
             x0, lg, lx = self.full.x0(init), None, None
         x0 = np.clip(x0, bounds["lbx"], bounds["ubx"])
         sol = self.full.solve(x0, p, bounds, solver=self.s.solver, lam_g0=lg, lam_x0=lx,
@@ -417,9 +411,7 @@ class EnvelopeComputer:
                 return
             slope = np.diff(ay) / np.maximum(np.diff(ax), 1e-12)
             jump = np.abs(np.diff(slope))
-            order = np.argsort(-jump)
-            added = False
-            for k in order:
+            for k in np.argsort(-jump):
                 if jump[k] < self.s.slope_tol:
                     return
                 # segments k and k+1 meet at point k+1; split both if long enough
@@ -435,13 +427,12 @@ class EnvelopeComputer:
                     if len(self.points) >= self.s.max_points:
                         return
                     self.points.append(self._solve_with_retries(float(mid), "refined"))
-                added = True
                 break
-            if not added:
+            else:  # no segment pair left to split
                 return
 
 
-def _as_full_init(problem: QSSProblem, pt: PointResult) -> dict[str, Any]:
+def _as_full_init(pt: PointResult) -> dict[str, Any]:
     """Initial values of the full problem from any point (e.g. a straight-line one)."""
     return {"state": np.array([pt.state[n] for n in STATE_NAMES]),
             "inputs": np.array([pt.inputs[n] for n in INPUT_NAMES])}

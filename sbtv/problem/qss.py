@@ -43,7 +43,6 @@ from sbtv.model.vehicle import (
     STATE_UNITS,
     WHEELS,
     QSSModel,
-    StraightLineModel,
     build_qss_model,
 )
 from sbtv.problem.declare import CompiledProblem, Model
@@ -156,13 +155,6 @@ class QSSProblem:
         sx = np.array([lim["sx_front"]] * 2 + [lim["sx_rear"]] * 2)
         sy = np.array([lim["sy_front"]] * 2 + [lim["sy_rear"]] * 2)
         return {"sx": (-sx, sx), "sy": (-sy, sy)}
-
-    # ------------------------------------------------------------------ guesses
-    def full_from_straight(self, xs: dict[str, np.ndarray]) -> dict[str, Any]:
-        """Full-problem initial values from a straight-line solution (by name)."""
-        t = float(xs["motor_torque"][0])
-        return {"state": StraightLineModel.expand_state(xs["state"]),
-                "inputs": np.array([t, t, float(xs["brake_torque"][0]), 0.0])}
 
 
 def build_qss_problem(vehicle: Vehicle) -> QSSProblem:

@@ -13,9 +13,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-MARKERS = ["o", "^", "s", "D", "v", "<", ">", "p", "*", "X", "h", "d", "P", "8"]
-"""Markers handed to border-criterion combinations in order of appearance (thesis figs.
-5.6, 7.1, 8.5 mark each point by its criterion)."""
+from sbtv.problem.plotting import MARKERS
 
 
 def _plt() -> Any:

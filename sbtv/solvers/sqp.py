@@ -197,7 +197,7 @@ class SQP:
                       u_in=up, l_box=np.maximum(lbx, -STEP_CAP), u_box=np.minimum(ubx, STEP_CAP))
         return data, eq, inq
 
-    def _elastic(self, data: QPData, nu: float) -> tuple[QPResult, np.ndarray]:
+    def _elastic(self, data: QPData, nu: float) -> QPResult:
         """Sl1QP: slacks v, w >= 0 on every row, penalty rho * sum(v + w)."""
         n, me, mi = data.n, data.b_eq.size, data.l_in.size
         m = me + mi
@@ -213,12 +213,11 @@ class SQP:
                     u_in=data.u_in, l_box=np.concatenate([data.l_box, np.zeros(2 * m)]),
                     u_box=np.concatenate([data.u_box, np.full(2 * m, np.inf)]))
         res = self.backend.solve(el)
-        slack = res.d[n:] if np.all(np.isfinite(res.d)) else np.full(2 * m, np.inf)
         out = QPResult(d=res.d[:n], y=res.y, z=res.z, z_box=res.z_box[:n], found=res.found,
                        status=res.status, iterations=res.iterations, time=res.time,
                        primal_residual=res.primal_residual, dual_residual=res.dual_residual,
                        extras={"elastic": True})
-        return out, slack
+        return out
 
     # ------------------------------------------------------------------ main loop
     def solve(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
@@ -242,7 +241,6 @@ class SQP:
         tau = 0.0
         term = TerminationCondition.ITERATION_LIMIT
         key = "iteration_limit"
-        qp_time = 0.0
         it = 0
         if s.verbosity >= 1:
             print(f"{'iter':>4} {'objective':>14} {'primal':>9} {'stat':>9} {'compl':>9} "
@@ -263,12 +261,10 @@ class SQP:
                 B = B + tau * np.eye(nx)
             data, eq, inq = self._qp_data(B, gf, g, J, x, b)
             qp = self.backend.solve(data, warm)
-            qp_time += qp.time
             flags = ""
             if not qp.ok:
                 first = qp
-                qp, _ = self._elastic(data, nu)
-                qp_time += qp.time
+                qp = self._elastic(data, nu)
                 flags += "e"
                 if not qp.ok:
                     # an inexact but primal-feasible direction is still worth a line search

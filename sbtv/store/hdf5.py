@@ -16,7 +16,7 @@ import fcntl
 import json
 import os
 import subprocess
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -386,9 +386,3 @@ def open_results(path: str | Path) -> Results:
                 rec["columns"] = json.loads(g["history"].attrs["columns"])
             opt[name] = rec
     return Results(str(path), attrs, cases, sens, grid, opt)
-
-
-def finished_case_ids(path: str | Path) -> Iterable[str]:
-    """Ids of the cases a results file holds."""
-    with h5py.File(path, "r") as f:
-        return list(f.get("cases", {}).keys())

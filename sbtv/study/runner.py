@@ -190,12 +190,10 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
     return RunSummary(str(out), len(todo), skipped, failed, time.perf_counter() - t0)
 
 
-def _history_cache(path: Path, spec: Any) -> dict[tuple[float, ...], Any]:
+def _history_cache(rec: dict[str, Any] | None, spec: Any) -> dict[tuple[float, ...], Any]:
     """Recorded evaluations of an interrupted optimisation, keyed like optimise's cache."""
     from sbtv.problem.optimize import CACHE_DECIMALS, Evaluation
 
-    res = open_results(path)
-    rec = res.optimisation.get(spec.name)
     if not rec or "history" not in rec or rec["columns"] != list(spec.parameters):
         return {}
     h = rec["history"]
@@ -227,7 +225,7 @@ def run_optimisation(study: Study, spec: Any, writer: ResultsWriter, quiet: bool
     existing = open_results(writer.path).optimisation.get(spec.name, {})
     if existing.get("attrs", {}).get("complete"):
         return 0
-    cache = _history_cache(writer.path, spec)
+    cache = _history_cache(existing, spec)
     veh = resolve_vehicle(study.vehicle_ref, study.base_overrides)
     evals: list[Any] = []
 
