@@ -42,3 +42,24 @@ def test_sqp_matches_ipopt_on_envelope_points(pairs, mode, solver):
 def test_proxqp_sqp_solves_every_point(pairs):
     for mode in ("sbw", "sbtv"):
         assert pairs[mode]["sqp-proxqp"].complete
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "casadi-sqpmethod"])
+def test_nlpsol_compiled_oracle_matches_interpreted(solver):
+    """IPOPT and sqpmethod on compiled derivatives (the default, see NLP.oracle) take the
+    same iterates as on CasADi's interpreted ones: same iterations, same solution."""
+    import numpy as np
+
+    from sbtv.api import get_problem, resolve_vehicle
+    from sbtv.solvers import solve
+
+    prob = get_problem(resolve_vehicle("x5_e70_sbtv"))
+    nlp = prob.full.nlp
+    assert set(nlp.oracle(True)) == {"grad_f", "jac_g", "hess_lag"} and nlp.oracle(False) == {}
+    assert set(nlp.oracle(True, "sqpmethod")) == {"jac_fg", "hess_lag"}
+    design = prob.model.design_state(50 / 3.6)
+    x0 = prob.full.x0({"state": design})
+    p = prob.full.p({})
+    res = [solve(nlp, x0, p, solver=solver, options={"jit": j}) for j in (True, False)]
+    assert res[0].iterations == res[1].iterations
+    np.testing.assert_allclose(res[0].x, res[1].x, rtol=1e-9, atol=1e-9)

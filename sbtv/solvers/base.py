@@ -131,6 +131,36 @@ class NLP:
                 [self.f, self.g, ca.gradient(self.f, self.x), ca.jacobian(self.g, self.x)])
         return self._cache["deriv"]
 
+    def oracle(self, jit: bool, plugin: str = "ipopt") -> dict[str, ca.Function]:
+        """The derivative Functions CasADi's ``nlpsol`` would generate for ``plugin``
+        (IPOPT: options ``grad_f``, ``jac_g`` and ``hess_lag`` as the upper triangle;
+        sqpmethod: ``jac_fg`` and the full ``hess_lag``), compiled when ``jit`` (see
+        :mod:`sbtv.solvers.jit`), so IPOPT and sqpmethod evaluate as fast as our SQP
+        does; ``{}`` lets nlpsol build interpreted ones."""
+        if not jit:
+            return {}
+        key = f"oracle_{plugin}"
+        if key not in self._cache:
+            from sbtv.solvers.jit import compiled_many
+
+            x, p, f, g = self.x, self.p, self.f, self.g
+            lam_f = ca.SX.sym("lam_f")
+            lam_g = ca.SX.sym("lam_g", self.ng)
+            hess = ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]
+            grad, jac = ca.gradient(f, x), ca.jacobian(g, x)
+            fns: dict[str, ca.Function] = {}
+            if plugin == "ipopt":
+                fns["grad_f"] = ca.Function(f"{self.name}_grad_f", [x, p], [f, grad])
+                fns["jac_g"] = ca.Function(f"{self.name}_jac_g", [x, p], [g, jac])
+                fns["hess_lag"] = ca.Function(f"{self.name}_hess_l", [x, p, lam_f, lam_g],
+                                              [ca.triu(hess)])
+            else:
+                fns["jac_fg"] = ca.Function(f"{self.name}_jac_fg", [x, p], [f, grad, g, jac])
+                fns["hess_lag"] = ca.Function(f"{self.name}_hess_full", [x, p, lam_f, lam_g],
+                                              [hess])
+            self._cache[key] = dict(zip(fns, compiled_many(list(fns.values())), strict=True))
+        return self._cache[key]
+
     def kkt(self, x: np.ndarray, p: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray,
             lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray, ubg: np.ndarray
             ) -> KKTResiduals:
@@ -166,10 +196,11 @@ def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarra
                       lam_g0: np.ndarray | None, lam_x0: np.ndarray | None, name: str,
                       status_map: dict[str, tuple[TerminationCondition, SolutionStatus]],
                       feasible_tol: float,
-                      promote: tuple[SolutionStatus, ...] = (SolutionStatus.INFEASIBLE,)
-                      ) -> SolveResult:
+                      promote: tuple[SolutionStatus, ...] = (SolutionStatus.INFEASIBLE,),
+                      jit: bool = True) -> SolveResult:
     """Solve with a CasADi ``nlpsol`` plugin, built once per NLP and option set.
 
+    With ``jit`` the plugin evaluates the compiled derivatives of :meth:`NLP.oracle`.
     The native return status maps through ``status_map``; a point whose status is in
     ``promote`` and whose primal violation is below ``feasible_tol`` counts as feasible;
     KKT residuals are recomputed here. A plugin that raises gives a NO_SOLUTION result
@@ -177,12 +208,13 @@ def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarra
     """
     import casadi as ca
 
-    key = f"{plugin}:" + repr(sorted((k, repr(v)) for k, v in opts.items()))
+    key = f"{plugin}:jit={jit}:" + repr(sorted((k, repr(v)) for k, v in opts.items()))
     build = 0.0
     if key not in nlp._cache:
         with Timer() as t:
             nlp._cache[key] = ca.nlpsol(f"{nlp.name}_{plugin}", plugin,
-                                        {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, opts)
+                                        {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g},
+                                        {**opts, **nlp.oracle(jit, plugin)})
         build = t.elapsed
     solver = nlp._cache[key]
     args: dict[str, Any] = {"x0": x0, "p": p, **bounds}

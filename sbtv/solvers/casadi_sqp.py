@@ -39,8 +39,11 @@ def solve_sqpmethod(nlp: NLP, x0: np.ndarray, p: np.ndarray, bounds: dict[str, n
                     lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
                     options: dict[str, Any] | None = None, name: str = "casadi-sqpmethod"
                     ) -> SolveResult:
-    """Solve with CasADi's sqpmethod; built once per NLP and option set."""
+    """Solve with CasADi's sqpmethod; built once per NLP and option set (option ``jit``
+    as for IPOPT: compiled derivatives, default True)."""
     opts = {**DEFAULT_OPTIONS, **(options or {})}
+    jit = bool(opts.pop("jit", True))
     return solve_with_nlpsol(nlp, "sqpmethod", opts, x0, p, bounds, lam_g0, lam_x0, name,
                              STATUS_MAP, FEASIBILITY_TOL,
-                             promote=(SolutionStatus.INFEASIBLE, SolutionStatus.NO_SOLUTION))
+                             promote=(SolutionStatus.INFEASIBLE, SolutionStatus.NO_SOLUTION),
+                             jit=jit)

@@ -49,9 +49,16 @@ FEASIBILITY_TOL = 1e-6
 def solve_ipopt(nlp: NLP, x0: np.ndarray, p: np.ndarray, bounds: dict[str, np.ndarray],
                 lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
                 options: dict[str, Any] | None = None, name: str = "ipopt") -> SolveResult:
-    """Solve ``nlp`` with IPOPT (multipliers warm-start only when both are given)."""
+    """Solve ``nlp`` with IPOPT (multipliers warm-start only when both are given).
+
+    Option ``jit`` (default True, as the SQP's) makes IPOPT evaluate compiled derivatives
+    (:meth:`NLP.oracle`): interpreted, evaluating them took 0.66 s of IPOPT's 1.0 s on 60
+    cold QSS points, and the median cold solve fell from 15.2 ms to 5.9 ms compiled
+    (measured here), so comparing our compiled SQP with an interpreted IPOPT would credit
+    the SQP with the compiler's speed-up."""
     opts = dict(DEFAULT_OPTIONS)
     opts.update(options or {})
+    jit = bool(opts.pop("jit", True))
     warm = lam_g0 is not None and lam_x0 is not None
     if warm:
         opts.setdefault("ipopt.warm_start_init_point", "yes")
@@ -61,4 +68,4 @@ def solve_ipopt(nlp: NLP, x0: np.ndarray, p: np.ndarray, bounds: dict[str, np.nd
     if not warm:
         lam_g0 = lam_x0 = None
     return solve_with_nlpsol(nlp, "ipopt", opts, x0, p, bounds, lam_g0, lam_x0, name,
-                             STATUS_MAP, FEASIBILITY_TOL)
+                             STATUS_MAP, FEASIBILITY_TOL, jit=jit)

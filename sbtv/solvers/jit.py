@@ -39,29 +39,71 @@ def cache_dir() -> Path:
 
 def compiled(fn: ca.Function) -> ca.Function:
     """A compiled twin of ``fn`` from the cache (compiling it on a miss), or ``fn``."""
-    if fn.n_instructions() < MIN_INSTRUCTIONS:
-        return fn
+    return compiled_many([fn])[0]
+
+
+def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
+    """Compiled twins of several Functions; cache misses compile in parallel (one gcc
+    process per Function, at most ``os.cpu_count()`` at a time)."""
+    out = list(fns)
     cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
-        LAST_FALLBACK[fn.name()] = "no C compiler on PATH"
-        return fn
-    key = hashlib.sha256(fn.serialize().encode() + " ".join(CFLAGS).encode()).hexdigest()[:20]
-    lib = cache_dir() / f"{fn.name()}_{key}.so"
-    try:
+    todo: list[tuple[int, Path]] = []
+    for i, fn in enumerate(fns):
+        if fn.n_instructions() < MIN_INSTRUCTIONS:
+            continue
+        if cc is None:
+            LAST_FALLBACK[fn.name()] = "no C compiler on PATH"
+            continue
+        key = hashlib.sha256(fn.serialize().encode() + " ".join(CFLAGS).encode()
+                             ).hexdigest()[:20]
+        todo.append((i, cache_dir() / f"{fn.name()}_{key}.so"))
+    missing = [(i, lib) for i, lib in todo if not lib.exists()]
+    with tempfile.TemporaryDirectory() as tmp:
+        running: list[tuple[int, Path, Path, subprocess.Popen[bytes]]] = []
+        queue = list(missing)
+        while queue or running:
+            while queue and len(running) < max(1, os.cpu_count() or 1):
+                i, lib = queue.pop(0)
+                try:
+                    running.append((i, lib, *_start_compile(cc or "gcc", fns[i], lib,
+                                                            Path(tmp))))
+                except (OSError, RuntimeError) as exc:
+                    LAST_FALLBACK[fns[i].name()] = f"{type(exc).__name__}: {exc}"
+            i, lib, out_so, proc = running.pop(0)
+            try:
+                _, err = proc.communicate(timeout=COMPILE_TIMEOUT)
+                if proc.returncode != 0:
+                    raise RuntimeError(f"{cc} failed: {err.decode(errors='replace')[-500:]}")
+                lib.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(out_so, lib)  # atomic: concurrent runs never load half a file
+            except (subprocess.SubprocessError, OSError, RuntimeError) as exc:
+                proc.kill()
+                out_so.unlink(missing_ok=True)
+                LAST_FALLBACK[fns[i].name()] = f"{type(exc).__name__}: {exc}"
+    for i, lib in todo:
+        fn = fns[i]
         if not lib.exists():
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory() as tmp:
-                src = Path(tmp) / f"{fn.name()}.c"
-                gen = ca.CodeGenerator(src.name, {"with_header": False})
-                gen.add(fn)
-                gen.generate(tmp + os.sep)
-                out = Path(tmp) / lib.name
-                subprocess.run([cc, *CFLAGS, str(src), "-o", str(out), "-lm"], check=True,
-                               capture_output=True, timeout=COMPILE_TIMEOUT)
-                os.replace(out, lib)  # atomic: concurrent runs never load half a file
-        ext = ca.external(fn.name(), str(lib))
-        LAST_FALLBACK.pop(fn.name(), None)
-        return ext
-    except (subprocess.SubprocessError, OSError, RuntimeError) as exc:
-        LAST_FALLBACK[fn.name()] = f"{type(exc).__name__}: {exc}"
-        return fn
+            continue
+        try:
+            out[i] = ca.external(fn.name(), str(lib))
+            LAST_FALLBACK.pop(fn.name(), None)
+        except RuntimeError as exc:
+            LAST_FALLBACK[fn.name()] = f"{type(exc).__name__}: {exc}"
+    return out
+
+
+def _start_compile(cc: str, fn: ca.Function, lib: Path, tmp: Path
+                   ) -> tuple[Path, subprocess.Popen[bytes]]:
+    """Generate C for ``fn`` in ``tmp`` and start gcc on it (returns the output path)."""
+    work = tmp / lib.stem
+    work.mkdir()
+    src = work / f"{fn.name()}.c"
+    gen = ca.CodeGenerator(src.name, {"with_header": False})
+    gen.add(fn)
+    gen.generate(str(work) + os.sep)
+    # the output must live on the cache's file system for os.replace to be atomic
+    out = lib.parent / f".{lib.name}.{os.getpid()}.tmp"
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    proc = subprocess.Popen([cc, *CFLAGS, str(src), "-o", str(out), "-lm"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return out, proc

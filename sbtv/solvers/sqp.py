@@ -168,9 +168,9 @@ class SQP:
                             [ca.gradient(nlp.f, nlp.x), ca.jacobian(nlp.g, nlp.x)]),
             )
             if settings.jit:
-                from sbtv.solvers.jit import compiled
+                from sbtv.solvers.jit import compiled_many
 
-                fns = tuple(compiled(f) for f in fns)
+                fns = tuple(compiled_many(list(fns)))
             nlp._cache[key] = fns
         self.f_all, self.f_fg, self.f_grad = nlp._cache[key]
 
