@@ -6,8 +6,8 @@ import pytest
 
 from sbtv.solvers.qp import QPData, installed_qp_backends, qp_backend
 
-BACKENDS = installed_qp_backends() + (["proxqp-qpsolvers"] if "proxqp" in
-                                      installed_qp_backends() else [])
+BACKENDS = installed_qp_backends() + [f"{d}-qpsolvers" for d in ("proxqp", "osqp")
+                                      if d in installed_qp_backends()]
 
 
 def _hand_qp():
@@ -37,11 +37,16 @@ def test_multiplier_conventions(name):
     np.testing.assert_allclose(res.z_box, zb, atol=1e-6)
 
 
-def test_direct_proxqp_matches_qpsolvers_path():
-    if "proxqp" not in installed_qp_backends():
-        pytest.skip("proxsuite not installed")
+@pytest.mark.parametrize("direct", ["proxqp", "osqp"])
+def test_direct_adapter_matches_qpsolvers_path(direct):
+    """The direct adapters give qpsolvers' answers, QP after QP through one adapter (the
+    OSQP one updates a kept solver object), with and without warm starts."""
+    if direct not in installed_qp_backends():
+        pytest.skip(f"{direct} not installed")
     rng = np.random.default_rng(7)
-    for _ in range(20):
+    adapter, plain = qp_backend(direct), qp_backend(f"{direct}-qpsolvers")
+    prev = None
+    for k in range(20):
         n, me, mi = 6, 2, 4
         m = rng.normal(size=(n, n))
         a_eq, a_in = rng.normal(size=(me, n)), rng.normal(size=(mi, n))
@@ -51,9 +56,10 @@ def test_direct_proxqp_matches_qpsolvers_path():
                       l_in=a_in @ feasible - np.abs(rng.normal(size=mi)) * 0.3,
                       u_in=a_in @ feasible + np.abs(rng.normal(size=mi)) * 0.3,
                       l_box=-np.full(n, 2.0), u_box=np.full(n, 2.0))
-        a = qp_backend("proxqp").solve(data)
-        b = qp_backend("proxqp-qpsolvers").solve(data)
+        a = adapter.solve(data, prev if k % 2 else None)
+        b = plain.solve(data)
         assert a.ok and b.ok
+        prev = a
         for u, v in ((a.d, b.d), (a.y, b.y), (a.z, b.z), (a.z_box, b.z_box)):
             np.testing.assert_allclose(u, v, atol=1e-6)
 

@@ -48,9 +48,17 @@ line search vets the step and termination still needs the full KKT tolerance. On
 points (SbTV and combined, 100 km/h) OSQP solved 44/50 warm and cold at 1e-2 and 46/50 at 1e-1
 (measured here)."""
 OSQP_EPS = 1e-6
-"""OSQP's ADMM tolerance before polishing (see QpsolversBackend.SETTINGS)."""
+"""OSQP's ADMM tolerance before polishing on the qpsolvers path (QpsolversBackend)."""
 OSQP_MAX_ITER = 50000
-"""OSQP iteration cap: ADMM needed up to ~14000 iterations on QSS subproblems."""
+"""OSQP iteration cap on the qpsolvers path: ADMM needed up to ~14000 iterations on QSS
+subproblems at OSQP_EPS."""
+OSQP_STAGES = ((1e-3, 500), (1e-5, 2000), (1e-7, 5000))
+"""(eps_abs = eps_rel, iteration cap) of the direct adapter's stages: ADMM stops early at
+a loose tolerance and polishing recovers the exact active-set solution; only if that
+fails our residual check does ADMM go on, from where it stopped, to the next tolerance.
+On 450 QSS subproblems (SQP iterates of cold and warm solves) one stage at 1e-6 and
+50000 iterations solved 425 with mean / median 1903 / 100 ADMM iterations; these
+stages with rho fixed at 0.1 solved 437 with 209 / 20 (measured here)."""
 PROXQP_EPS_ABS = 1e-10
 """ProxQP's absolute tolerance: at QP_TOL its multipliers limited the SQP's stationarity to
 ~2e-6 on HS 40 and 71 (measured); ProxQP has no polishing step like OSQP's."""
@@ -84,26 +92,26 @@ class QPData:
 
     def residuals(self, d: np.ndarray, y: np.ndarray, z: np.ndarray, z_box: np.ndarray
                   ) -> tuple[float, float]:
-        """Relative primal and dual residuals of a primal-dual QP point."""
-        prim = 0.0
+        """Relative primal and dual residuals of a primal-dual point: the largest
+        constraint violation over max(1, largest finite |right-hand side|), and the
+        largest stationarity residual over max(1, |q|_inf)."""
+        r = self.B @ d + self.q + z_box
+        prim = max(float((self.l_box - d).max(initial=0.0)),
+                   float((d - self.u_box).max(initial=0.0)))
         if self.b_eq.size:
-            prim = max(prim, float(np.max(np.abs(self.A_eq @ d - self.b_eq))))
+            prim = max(prim, float(np.abs(self.A_eq @ d - self.b_eq).max()))
+            r += self.A_eq.T @ y
         if self.l_in.size:
             ad = self.A_in @ d
-            prim = max(prim, float(np.max(np.maximum(self.l_in - ad, ad - self.u_in),
-                                          initial=0.0)))
-        prim = max(prim, float(np.max(np.maximum(self.l_box - d, d - self.u_box),
-                                      initial=0.0)))
-        r = self.B @ d + self.q + z_box
-        if self.b_eq.size:
-            r = r + self.A_eq.T @ y
-        if self.l_in.size:
-            r = r + self.A_in.T @ z
-        scale = max(1.0, float(np.max(np.abs(self.q), initial=0.0)))
-        rhs = [np.abs(v[np.isfinite(v)]) for v in (self.b_eq, self.l_in, self.u_in,
-                                                    self.l_box, self.u_box)]
-        rhs_scale = max([1.0] + [float(np.max(v)) for v in rhs if v.size])
-        return prim / rhs_scale, float(np.max(np.abs(r), initial=0.0)) / scale
+            prim = max(prim, float((self.l_in - ad).max()), float((ad - self.u_in).max()))
+            r += self.A_in.T @ z
+        return prim / self.rhs_scale(), float(np.abs(r).max(initial=0.0)) / max(
+            1.0, float(np.abs(self.q).max(initial=0.0)))
+
+    def rhs_scale(self) -> float:
+        """max(1, largest finite |b_eq|, |l_in|, |u_in|, |l_box|, |u_box|)."""
+        v = np.abs(np.concatenate([self.b_eq, self.l_in, self.u_in, self.l_box, self.u_box]))
+        return max(1.0, float(v[v < np.inf].max(initial=0.0)))
 
 
 @dataclass
@@ -137,9 +145,10 @@ class QPResult:
 
 
 def _finish(data: QPData, res: QPResult) -> QPResult:
-    if np.all(np.isfinite(res.d)) and np.all(np.isfinite(res.z)) and np.all(
-            np.isfinite(res.z_box)) and np.all(np.isfinite(res.y)):
-        res.primal_residual, res.dual_residual = data.residuals(res.d, res.y, res.z, res.z_box)
+    """Record the residuals of a result (left at inf when it has non-finite entries)."""
+    prim, dual = data.residuals(res.d, res.y, res.z, res.z_box)
+    if np.isfinite(prim) and np.isfinite(dual):
+        res.primal_residual, res.dual_residual = prim, dual
     return res
 
 
@@ -221,26 +230,28 @@ def _sparse_first() -> set[str]:
 
 
 class ProxqpDirect:
-    """ProxSuite's dense ProxQP object, with its infeasibility threshold and a dual warm start."""
+    """ProxSuite's dense ProxQP object, with its infeasibility threshold and a dual warm
+    start. The box rows are appended to the inequality rows: ProxQP's own box
+    constraints (``box_constraints=True``) took the same time here but their multipliers
+    cannot be warm-started (proxsuite 0.8 accepts only the general rows' z)."""
 
     name = "proxqp"
+    BIG = 1e20
+    """What ProxQP reads as an infinite bound."""
 
     def __init__(self) -> None:
-        import proxsuite  # noqa: F401  (fail here if the extra is missing)
-
-    def solve(self, data: QPData, warm: QPResult | None = None) -> QPResult:
-        """Solve one QP (box rows appended to the inequality rows)."""
         import proxsuite
 
-        n = data.n
-        C = np.vstack([data.A_in, np.eye(n)]) if data.l_in.size else np.eye(n)
-        lo = np.concatenate([data.l_in, data.l_box])
-        up = np.concatenate([data.u_in, data.u_box])
-        big = 1e20
-        lo = np.where(np.isfinite(lo), lo, -big)
-        up = np.where(np.isfinite(up), up, big)
-        n_eq = data.b_eq.size
-        qp = proxsuite.proxqp.dense.QP(n, n_eq, C.shape[0])
+        self._px = proxsuite.proxqp
+        self._dense = proxsuite.proxqp.dense.QP
+        self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        self._warm = proxsuite.proxqp.InitialGuess.WARM_START
+
+    def solve(self, data: QPData, warm: QPResult | None = None) -> QPResult:
+        """Solve one QP."""
+        n, n_eq, m_in = data.n, data.b_eq.size, data.l_in.size
+        big = self.BIG
+        qp = self._dense(n, n_eq, m_in + n)
         st = qp.settings
         st.eps_abs = PROXQP_EPS_ABS
         st.eps_rel = 0.0
@@ -249,37 +260,177 @@ class ProxqpDirect:
         st.max_iter = PROXQP_MAX_ITER
         st.max_iter_in = PROXQP_MAX_ITER
         st.verbose = False
-        A = data.A_eq if n_eq else None
-        b = data.b_eq if n_eq else None
         t0 = time.perf_counter()
-        qp.init(data.B, data.q, A, b, C, lo, up)
-        if warm is not None and np.all(np.isfinite(warm.d)):
-            st.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
-            zw = np.concatenate([warm.z, warm.z_box]) if warm.z.size == data.l_in.size else None
-            yw = warm.y if warm.y.size == n_eq else None
-            qp.solve(warm.d, yw, zw)
+        C = np.vstack([data.A_in, np.eye(n)]) if m_in else np.eye(n)
+        qp.init(data.B, data.q, data.A_eq if n_eq else None, data.b_eq if n_eq else None, C,
+                np.maximum(np.concatenate([data.l_in, data.l_box]), -big),
+                np.minimum(np.concatenate([data.u_in, data.u_box]), big))
+        if warm is not None and warm.d.size == n and np.all(np.isfinite(warm.d)):
+            st.initial_guess = self._warm
+            zw = np.concatenate([warm.z, warm.z_box]) if warm.z.size == m_in else None
+            qp.solve(warm.d, warm.y if warm.y.size == n_eq else None, zw)
         else:
             qp.solve()
         elapsed = time.perf_counter() - t0
         r = qp.results
-        status = str(r.info.status).split(".")[-1]
-        found = r.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        zz = np.asarray(r.z, float)
-        m_in = data.l_in.size
-        return _finish(data, QPResult(np.asarray(r.x, float), np.asarray(r.y, float)
-                                      if n_eq else np.zeros(0), zz[:m_in], zz[m_in:], found,
-                                      status, int(r.info.iter), elapsed))
+        info = r.info
+        zz = r.z
+        return _finish(data, QPResult(r.x, r.y if n_eq else np.zeros(0), zz[:m_in], zz[m_in:],
+                                      info.status == self._solved,
+                                      str(info.status).split(".")[-1], int(info.iter),
+                                      elapsed))
 
 
-def qp_backend(name: str) -> QpsolversBackend | ProxqpDirect:
-    """A QP back-end by name (``proxqp`` is the direct adapter, ``proxqp-qpsolvers``
-    the plain qpsolvers path, any other qpsolvers name goes through qpsolvers)."""
+class _Pattern:
+    """A CSC sparsity pattern that only grows: the nonzeros seen so far (plus ``always``),
+    with the column-major gather index that fills its data array from a dense matrix."""
+
+    def __init__(self, dense: np.ndarray, always: np.ndarray) -> None:
+        self.mask = (dense != 0) | always
+        self.shape = dense.shape
+        self.idx = np.flatnonzero(self.mask.ravel(order="F"))
+
+    def covers(self, dense: np.ndarray) -> bool:
+        """Whether every nonzero of ``dense`` lies in the pattern."""
+        return not np.any(dense[~self.mask])
+
+    def grow(self, dense: np.ndarray) -> None:
+        """Add the nonzeros of ``dense``."""
+        self.mask |= dense != 0
+        self.idx = np.flatnonzero(self.mask.ravel(order="F"))
+
+    def csc(self, dense: np.ndarray) -> Any:
+        """The scipy CSC matrix on this pattern (explicit zeros kept)."""
+        import scipy.sparse as sp
+
+        rows = self.idx % self.shape[0]
+        cols = self.idx // self.shape[0]
+        indptr = np.searchsorted(cols, np.arange(self.shape[1] + 1))
+        return sp.csc_matrix((self.data(dense), rows, indptr), shape=self.shape)
+
+    def data(self, dense: np.ndarray) -> np.ndarray:
+        """The data array of ``dense`` on this pattern."""
+        return dense.ravel(order="F")[self.idx]
+
+
+class OsqpDirect:
+    """OSQP's own object, kept between the QPs of one SQP solve.
+
+    qpsolvers builds a new OSQP object per call: converting the dense matrices to scipy
+    CSC took 220 us and OSQP's setup (scaling, ordering, factorisation) 70 us per QSS
+    subproblem, against ~1.5 us per ADMM iteration (measured here). Here each matrix
+    keeps a pattern (:class:`_Pattern`: the nonzeros seen so far, plus the diagonal of
+    B, which the SQP's damping changes), so that a later QP of the same shape whose
+    nonzeros fit is only a numeric :meth:`osqp.OSQP.update` (OSQP keeps its ordering and
+    symbolic factorisation); a nonzero outside the pattern grows it and sets the solver
+    up again. The warm start passes primal and dual values; without one the iterate is
+    reset to zero (OSQP would otherwise start from its previous solution). OSQP's rows
+    are ``[A_eq; A_in; I]`` with ``l <= A d <= u`` and the two-sided multiplier
+    convention of :class:`QPData` (y > 0 at an upper bound), so y splits into y, z and
+    z_box unchanged.
+    """
+
+    name = "osqp"
+    BIG = 1e30
+    """What OSQP reads as an infinite bound (its OSQP_INFTY)."""
+    SETTINGS: dict[str, Any] = {
+        "polishing": True, "polish_refine_iter": 10, "verbose": False,
+        # check every 5 iterations (default 25): a warm-started QP often converges in fewer
+        "check_termination": 5,
+        # rho fixed at OSQP's default 0.1: adaptive rho solved fewer of the 450 QPs above
+        # (427 against 437) and needed 2.5x the mean iterations (measured here)
+        "adaptive_rho": False, "rho": 0.1,
+    }
+    STAGES = OSQP_STAGES
+
+    def __init__(self) -> None:
+        import osqp  # noqa: F401  (fail here if the extra is missing)
+
+        self._solvers: dict[tuple[int, int, int], tuple[Any, _Pattern, _Pattern]] = {}
+
+    def solve(self, data: QPData, warm: QPResult | None = None) -> QPResult:
+        """Solve one QP (see class docstring)."""
+        import osqp
+
+        n, me, mi = data.n, data.b_eq.size, data.l_in.size
+        m = me + mi
+        A = np.vstack([data.A_eq, data.A_in, np.eye(n)])
+        P = np.triu(data.B)
+        l = np.maximum(np.concatenate([data.b_eq, data.l_in, data.l_box]), -self.BIG)
+        u = np.minimum(np.concatenate([data.b_eq, data.u_in, data.u_box]), self.BIG)
+        key = (n, me, mi)
+        t0 = time.perf_counter()
+        entry = self._solvers.get(key)
+        if entry is not None and entry[1].covers(P) and entry[2].covers(A):
+            solver, pp, pa = entry
+            solver.update(q=data.q, l=l, u=u, Px=pp.data(P), Ax=pa.data(A))
+        else:
+            if entry is None:
+                pp, pa = _Pattern(P, np.eye(n, dtype=bool)), _Pattern(A, np.zeros(A.shape, bool))
+            else:
+                pp, pa = entry[1], entry[2]
+                pp.grow(P)
+                pa.grow(A)
+            solver = osqp.OSQP()
+            eps, cap = self.STAGES[0]
+            solver.setup(pp.csc(P), data.q, pa.csc(A), l, u, eps_abs=eps, eps_rel=eps,
+                         max_iter=cap, **self.SETTINGS)
+            self._solvers[key] = (solver, pp, pa)
+        if (warm is not None and warm.d.size == n and warm.y.size == me
+                and warm.z.size == mi and np.all(np.isfinite(warm.d))):
+            solver.warm_start(x=warm.d, y=np.concatenate([warm.y, warm.z, warm.z_box]))
+        else:
+            solver.warm_start(x=np.zeros(n), y=np.zeros(m + n))
+        iters = 0
+        for k, (eps, cap) in enumerate(self.STAGES):
+            if k or entry is not None:
+                solver.update_settings(eps_abs=eps, eps_rel=eps, max_iter=cap)
+            r = solver.solve(raise_error=False)
+            info = r.info
+            iters += int(info.iter)
+            x = np.asarray(r.x, float) if r.x is not None else np.full(n, np.nan)
+            y = np.asarray(r.y, float) if r.y is not None else np.full(m + n, np.nan)
+            solved = info.status_val == osqp.SolverStatus.OSQP_SOLVED
+            res = _finish(data, QPResult(x, y[:me], y[me:m], y[m:], bool(solved), info.status,
+                                         iters, 0.0))
+            if res.ok or info.status_val in (osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
+                                             osqp.SolverStatus.OSQP_DUAL_INFEASIBLE):
+                break
+        else:
+            # rescue: the qpsolvers path's configuration (adaptive rho, OSQP_EPS,
+            # OSQP_MAX_ITER) on a fresh object from the last iterate. A fixed rho crawls
+            # towards far-away solutions (a step reaching STEP_CAP on an unbounded NLP).
+            rescue = osqp.OSQP()
+            settings = {**self.SETTINGS, "adaptive_rho": True, "check_termination": 25}
+            rescue.setup(pp.csc(P), data.q, pa.csc(A), l, u, eps_abs=OSQP_EPS,
+                         eps_rel=OSQP_EPS, max_iter=OSQP_MAX_ITER, **settings)
+            if np.all(np.isfinite(x)) and np.all(np.isfinite(y)):
+                rescue.warm_start(x=x, y=y)
+            r = rescue.solve(raise_error=False)
+            iters += int(r.info.iter)
+            if r.x is not None and r.y is not None:
+                res = _finish(data, QPResult(
+                    np.asarray(r.x, float), r.y[:me], r.y[me:m], r.y[m:],
+                    r.info.status_val == osqp.SolverStatus.OSQP_SOLVED, r.info.status,
+                    iters, 0.0))
+        res.time = time.perf_counter() - t0
+        return res
+
+
+def qp_backend(name: str) -> QpsolversBackend | ProxqpDirect | OsqpDirect:
+    """A QP back-end by name (``proxqp`` and ``osqp`` are the direct adapters,
+    ``proxqp-qpsolvers`` and ``osqp-qpsolvers`` the plain qpsolvers paths, any other
+    qpsolvers name goes through qpsolvers)."""
     import qpsolvers
 
     if name == "proxqp":
         if "proxqp" not in qpsolvers.available_solvers:
             raise SolverError("QP back-end 'proxqp' needs proxsuite: pip install proxsuite")
         return ProxqpDirect()
+    if name == "osqp":
+        if "osqp" not in qpsolvers.available_solvers:
+            raise SolverError("QP back-end 'osqp' needs osqp: pip install osqp")
+        return OsqpDirect()
     base = name.removesuffix("-qpsolvers")
     if base not in qpsolvers.available_solvers:
         raise SolverError(f"QP back-end '{base}' is not installed; qpsolvers has "

@@ -144,7 +144,33 @@ class SQPSettings:
 
 
 def _merit_viol(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> float:
-    return float(np.sum(np.maximum(0.0, lbg - g)) + np.sum(np.maximum(0.0, g - ubg)))
+    return float(np.maximum(lbg - g, 0.0).sum() + np.maximum(g - ubg, 0.0).sum())
+
+
+class _Buffered:
+    """A CasADi Function evaluated in place on preallocated numpy arrays
+    (``Function.buffer``): the plain call converts every output to a DM and then to
+    numpy, which took 150 of 190 us per evaluation of the QSS problem (measured here).
+    Outputs must be dense; each call returns copies, so results may be kept."""
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.outs = [np.zeros((fn.size1_out(i), fn.size2_out(i)), order="F")
+                     for i in range(fn.n_out())]
+        for i in range(fn.n_out()):
+            if fn.nnz_out(i) != fn.numel_out(i):
+                raise ValueError(f"output {i} of {fn.name()} is not dense")
+        self.buf, self.trigger = fn.buffer()
+        for i, a in enumerate(self.ins):
+            self.buf.set_arg(i, memoryview(a))
+        for i, o in enumerate(self.outs):
+            self.buf.set_res(i, memoryview(o.reshape(-1, order="F")))
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        for a, v in zip(self.ins, args, strict=True):
+            a[:] = v
+        self.trigger()
+        return [o.copy() for o in self.outs]
 
 
 class SQP:
@@ -159,19 +185,22 @@ class SQP:
             lam = ca.SX.sym("lam", nlp.ng)
             lag = nlp.f + ca.dot(lam, nlp.g)
             h = ca.hessian(lag, nlp.x)[0]
+            dense = ca.densify
             fns = (
                 ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
-                            [nlp.f, nlp.g, ca.gradient(nlp.f, nlp.x),
-                             ca.jacobian(nlp.g, nlp.x), h]),
-                ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p], [nlp.f, nlp.g]),
+                            [dense(nlp.f), dense(nlp.g), dense(ca.gradient(nlp.f, nlp.x)),
+                             dense(ca.jacobian(nlp.g, nlp.x)), dense(h)]),
+                ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p],
+                            [dense(nlp.f), dense(nlp.g)]),
                 ca.Function(f"{nlp.name}_sqp_grad", [nlp.x, nlp.p],
-                            [ca.gradient(nlp.f, nlp.x), ca.jacobian(nlp.g, nlp.x)]),
+                            [dense(ca.gradient(nlp.f, nlp.x)),
+                             dense(ca.jacobian(nlp.g, nlp.x))]),
             )
             if settings.jit:
                 from sbtv.solvers.jit import compiled_many
 
                 fns = tuple(compiled_many(list(fns)))
-            nlp._cache[key] = fns
+            nlp._cache[key] = tuple(_Buffered(f) for f in fns)
         self.f_all, self.f_fg, self.f_grad = nlp._cache[key]
 
     # ------------------------------------------------------------------ pieces
@@ -383,7 +412,7 @@ class SQP:
                                    b: dict[str, np.ndarray]) -> np.ndarray:
         """Initial equality multipliers min ||grad f + J_eq^T lam|| (a cold start with
         lam = 0 gives the Hessian of f alone, which is zero for a linear objective)."""
-        gf, J = (np.asarray(v, float) for v in self.f_grad(x, p))
+        gf, J = self.f_grad(x, p)
         gf = gf.ravel()
         lam = np.zeros(self.nlp.ng)
         eq = b["lbg"] == b["ubg"]
@@ -412,12 +441,11 @@ class SQP:
     def _eval_all(self, x: np.ndarray, p: np.ndarray, lam: np.ndarray
                   ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         f, g, gf, J, H = self.f_all(x, p, lam)
-        return (float(f), np.asarray(g, float).ravel(), np.asarray(gf, float).ravel(),
-                np.asarray(J, float), np.asarray(H, float))
+        return float(f[0, 0]), g.ravel(), gf.ravel(), J, H
 
     def _eval_fg(self, x: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray]:
         f, g = self.f_fg(x, p)
-        return float(f), np.asarray(g, float).ravel()
+        return float(f[0, 0]), g.ravel()
 
     @staticmethod
     def _kkt(x: np.ndarray, g: np.ndarray, gf: np.ndarray, J: np.ndarray, lam_g: np.ndarray,
