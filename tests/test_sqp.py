@@ -45,18 +45,19 @@ def test_hock_schittkowski(prob: RefProblem, solver):
     assert kkt.max() <= KKT_TOL
 
 
+@pytest.mark.parametrize("soc_method", ["least_squares", "qp"])
 @pytest.mark.parametrize("solver", SQP_SOLVERS)
-def test_maratos_full_steps_with_second_order_correction(solver):
+def test_maratos_full_steps_with_second_order_correction(solver, soc_method):
     pr = maratos()
     # start near x* = (1, 0) with the optimal multiplier (CasADi sign: lam = -3/2)
     res = solve(pr.nlp, pr.x0, np.zeros(0), solver=solver, lam_g0=np.array([-1.5]),
-                lam_x0=np.zeros(2))
+                lam_x0=np.zeros(2), options={"soc_method": soc_method})
     assert res.success and res.f == pytest.approx(-1.0, abs=1e-9)
     assert all(row["alpha"] == 1.0 for row in res.log)      # never backtracked
     assert any(row["soc"] for row in res.log)              # thanks to the correction
     assert res.iterations <= 8
     off = solve(pr.nlp, pr.x0, np.zeros(0), solver=solver, lam_g0=np.array([-1.5]),
-                lam_x0=np.zeros(2), options={"soc": False})
+                lam_x0=np.zeros(2), options={"soc": False, "nonmonotone": 1})
     assert any(row["alpha"] < 1.0 for row in off.log)       # the Maratos effect itself
 
 
@@ -129,3 +130,27 @@ def test_jit_twin_matches_interpreted(tmp_path, monkeypatch):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-14)
     monkeypatch.setattr(jit.shutil, "which", lambda name: None)
     assert jit.compiled(fn) is fn and "no C compiler" in jit.LAST_FALLBACK["tiny"]
+
+
+def test_sqp_kkt_matches_nlp_kkt():
+    """The SQP's per-solve KKT evaluator gives NLP.kkt's residuals, including multipliers
+    on missing bounds and points outside their bounds."""
+    from sbtv.solvers.sqp import _KKT
+
+    pr = next(p for p in hs_problems() if p.name == "hs071")
+    nlp = pr.nlp
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        b = {"lbx": np.where(rng.random(nlp.nx) < 0.3, -INF, rng.normal(size=nlp.nx)),
+             "ubx": np.where(rng.random(nlp.nx) < 0.3, INF, 2 + rng.normal(size=nlp.nx)),
+             "lbg": np.where(rng.random(nlp.ng) < 0.3, -INF, rng.normal(size=nlp.ng)),
+             "ubg": np.where(rng.random(nlp.ng) < 0.3, INF, 30 + rng.normal(size=nlp.ng))}
+        x = rng.normal(size=nlp.nx) * 2
+        lam_g = rng.normal(size=nlp.ng) * (rng.random(nlp.ng) < 0.6)
+        lam_x = rng.normal(size=nlp.nx) * (rng.random(nlp.nx) < 0.6)
+        f, g, gf, J = (np.asarray(v, float) for v in nlp.derivatives()(x, np.zeros(0)))
+        got = _KKT(b)(x, g.ravel(), gf.ravel(), J, lam_g, lam_x)
+        ref = nlp.kkt(x, np.zeros(0), lam_g, lam_x, **b)
+        assert got.primal == pytest.approx(ref.primal, rel=1e-12, abs=1e-14)
+        assert got.stationarity == pytest.approx(ref.stationarity, rel=1e-12, abs=1e-14)
+        assert got.complementarity == pytest.approx(ref.complementarity, rel=1e-12, abs=1e-14)

@@ -59,6 +59,8 @@ fails our residual check does ADMM go on, from where it stopped, to the next tol
 On 450 QSS subproblems (SQP iterates of cold and warm solves) one stage at 1e-6 and
 50000 iterations solved 425 with mean / median 1903 / 100 ADMM iterations; these
 stages with rho fixed at 0.1 solved 437 with 209 / 20 (measured here)."""
+OSQP_RESCUE_ITER = 5000
+"""Iteration cap of the direct adapter's rescue solve (adaptive rho, see OsqpDirect)."""
 PROXQP_EPS_ABS = 1e-10
 """ProxQP's absolute tolerance: at QP_TOL its multipliers limited the SQP's stationarity to
 ~2e-6 on HS 40 and 71 (measured); ProxQP has no polishing step like OSQP's."""
@@ -403,7 +405,7 @@ class OsqpDirect:
             rescue = osqp.OSQP()
             settings = {**self.SETTINGS, "adaptive_rho": True, "check_termination": 25}
             rescue.setup(pp.csc(P), data.q, pa.csc(A), l, u, eps_abs=OSQP_EPS,
-                         eps_rel=OSQP_EPS, max_iter=OSQP_MAX_ITER, **settings)
+                         eps_rel=OSQP_EPS, max_iter=OSQP_RESCUE_ITER, **settings)
             if np.all(np.isfinite(x)) and np.all(np.isfinite(y)):
                 rescue.warm_start(x=x, y=y)
             r = rescue.solve(raise_error=False)

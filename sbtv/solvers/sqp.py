@@ -23,13 +23,17 @@ the Lagrangian L = f + lam_g^T g):
    with nu >= PENALTY_FACTOR * ||lam_QP||_inf, which makes the QP step a descent
    direction (N&W Theorem 18.2).
 4. **Line search**: backtracking Armijo on phi with the directional derivative
-   bound D = grad f^T d - nu ||viol||_1 (N&W 18.29, Algorithm 18.3). If the full
-   step is rejected, a **second-order correction** (N&W 18.3, "Maratos effect")
-   re-solves the QP with the constraints evaluated at x + d.
+   bound D = grad f^T d - nu ||viol||_1 (N&W 18.29, Algorithm 18.3), against a
+   nonmonotone reference (the largest merit of the last few iterates, see
+   ``SQPSettings.nonmonotone``). If the full step is rejected, a **second-order
+   correction** against the Maratos effect: the minimum-norm step back onto the QP's
+   active constraints evaluated at x + d (N&W eq. 15.36), or (``soc_method="qp"``)
+   the QP re-solved with the constraints evaluated at x + d (N&W §18.3).
 5. Multipliers: lam <- lam + alpha (lam_QP - lam); a cold start takes least-squares
    equality multipliers.
-6. Recovery: if no accurate QP solution exists even in elastic mode, a primal-feasible
-   inexact one (dual residual <= QP_INEXACT) is tried; if the line search fails, the
+6. Recovery: a QP that fails the accuracy check but is primal feasible with a dual
+   residual <= QP_INEXACT is used as an inexact direction; otherwise the elastic QP is
+   tried, and failing that an inexact elastic solution; if the line search fails, the
    iteration is repeated with more Levenberg damping (STALL_RETRIES times) before the
    solve ends as stalled; infeasibility is declared only after INFEASIBLE_STREAK accurate
    elastic steps that cannot reduce the violation, with growing damping in between.
@@ -46,6 +50,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 
 from sbtv.errors import SolverError
 from sbtv.solvers.base import (
@@ -55,8 +60,6 @@ from sbtv.solvers.base import (
     SolutionStatus,
     SolveResult,
     TerminationCondition,
-    _complementarity,
-    _violation,
 )
 from sbtv.solvers.qp import QPData, QPResult, qp_backend
 
@@ -135,8 +138,28 @@ class SQPSettings:
     """``exact`` (convexified, see module docstring) or ``bfgs`` (damped)."""
     soc: bool = True
     """Second-order correction against the Maratos effect."""
+    soc_method: str = "least_squares"
+    """``least_squares``: the minimum-norm correction on the QP's active set (N&W eq.
+    15.36), one small least-squares solve; ``qp``: re-solve the QP with the constraints
+    evaluated at x + d (N&W §18.3). On 88 cold QSS points the QP form was 37 % of the
+    SQP's time: 129 of its 443 QPs were infeasible or ran to the iteration cap, the
+    mean one took 0.98 ms against 0.24 ms for a step's QP (ProxQP, measured here)."""
     eig_floor_rel: float = EIG_FLOOR_REL
     """Relative eigenvalue floor of the convexified Hessian (see EIG_FLOOR_REL)."""
+    nonmonotone: int = 8
+    """Armijo reference: the largest merit (at the current penalty) of the last
+    ``nonmonotone`` iterates, the nonmonotone rule of Grippo, Lampariello & Lucidi (SIAM J.
+    Numer. Anal. 23, 1986) as used in SQP by Panier & Tits (1991); 1 is the monotone
+    N&W Algorithm 18.3. On 88 cold QSS points the monotone search took full steps in
+    61 % of the iterations, mean / p90 20 / 54 ms per point; with 8, mean 10 iterations
+    and p90 25 ms, with the same points solved (ProxQP, measured here)."""
+    damp_after_backtrack: bool = True
+    """Raise the Levenberg damping tau after a backtracked step (see TAU_UP)."""
+    inexact_first: bool = True
+    """When a QP fails the accuracy check but is primal feasible with a small dual residual
+    (:attr:`QPResult.usable_inexact`: ADMM stopped short), take it as the search direction
+    before trying the elastic QP; an elastic QP that OSQP cannot solve either cost up to
+    120 ms here. Infeasible QPs still go to elastic mode."""
     jit: bool = True
     """Evaluate with compiled, disk-cached CasADi Functions (sbtv.solvers.jit); falls back
     to the interpreted ones without a C compiler."""
@@ -206,25 +229,36 @@ class SQP:
     # ------------------------------------------------------------------ pieces
     @staticmethod
     def convexify(h: np.ndarray, floor_rel: float = EIG_FLOOR_REL) -> np.ndarray:
-        """Eigenvalue modification B = V diag(max(|w|, delta)) V^T."""
-        h = 0.5 * (h + h.T)
-        w, v = np.linalg.eigh(h)
+        """Eigenvalue modification B = V diag(max(|w|, delta)) V^T (``h`` symmetric, as
+        CasADi's Hessian is; only its lower triangle is read)."""
+        w, v = scipy.linalg.eigh(h, check_finite=False)
         delta = max(EIG_FLOOR_ABS, floor_rel * float(np.max(np.abs(w), initial=0.0)))
         return (v * np.maximum(np.abs(w), delta)) @ v.T
 
-    def _qp_data(self, B: np.ndarray, gf: np.ndarray, g: np.ndarray, J: np.ndarray,
-                 x: np.ndarray, b: dict[str, np.ndarray]) -> tuple[QPData, np.ndarray,
-                                                                    np.ndarray]:
+    @staticmethod
+    def _rows(b: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Per-solve row bookkeeping of the QP: equality rows (lbg == ubg), inequality
+        rows (one finite side at least), their bounds with +-inf for missing ones, and
+        the variable bounds likewise."""
         lbg, ubg = b["lbg"], b["ubg"]
-        eq = (lbg == ubg)
+        eq = lbg == ubg
         inq = ~eq & ((lbg > -INF) | (ubg < INF))
-        lo = np.where(lbg[inq] > -INF, lbg[inq] - g[inq], -np.inf)
-        up = np.where(ubg[inq] < INF, ubg[inq] - g[inq], np.inf)
-        lbx = np.where(b["lbx"] > -INF, b["lbx"] - x, -np.inf)
-        ubx = np.where(b["ubx"] < INF, b["ubx"] - x, np.inf)
-        data = QPData(B=B, q=gf, A_eq=J[eq], b_eq=lbg[eq] - g[eq], A_in=J[inq], l_in=lo,
-                      u_in=up, l_box=np.maximum(lbx, -STEP_CAP), u_box=np.minimum(ubx, STEP_CAP))
-        return data, eq, inq
+        return {"eq": eq, "inq": inq, "b_eq": lbg[eq],
+                "l_in": np.where(lbg[inq] > -INF, lbg[inq], -np.inf),
+                "u_in": np.where(ubg[inq] < INF, ubg[inq], np.inf),
+                "lbx": np.where(b["lbx"] > -INF, b["lbx"], -np.inf),
+                "ubx": np.where(b["ubx"] < INF, b["ubx"], np.inf)}
+
+    @staticmethod
+    def _qp_data(B: np.ndarray, gf: np.ndarray, g: np.ndarray, J: np.ndarray,
+                 x: np.ndarray, rows: dict[str, np.ndarray]) -> QPData:
+        """The QP at x: constraints linearised, bounds shifted by x, step box STEP_CAP."""
+        eq, inq = rows["eq"], rows["inq"]
+        gi = g[inq]
+        return QPData(B=B, q=gf, A_eq=J[eq], b_eq=rows["b_eq"] - g[eq], A_in=J[inq],
+                      l_in=rows["l_in"] - gi, u_in=rows["u_in"] - gi,
+                      l_box=np.maximum(rows["lbx"] - x, -STEP_CAP),
+                      u_box=np.minimum(rows["ubx"] - x, STEP_CAP))
 
     def _elastic(self, data: QPData, nu: float) -> QPResult:
         """Sl1QP: slacks v, w >= 0 on every row, penalty rho * sum(v + w)."""
@@ -268,6 +302,10 @@ class SQP:
         log: list[dict[str, float]] = []
         cap_streak = infeas_streak = stall_retries = 0
         tau = 0.0
+        hist: list[tuple[float, float]] = []
+        kkt_of = _KKT(b)
+        rows = self._rows(b)
+        eq, inq = rows["eq"], rows["inq"]
         term = TerminationCondition.ITERATION_LIMIT
         key = "iteration_limit"
         it = 0
@@ -275,7 +313,7 @@ class SQP:
             print(f"{'iter':>4} {'objective':>14} {'primal':>9} {'stat':>9} {'compl':>9} "
                   f"{'alpha':>8} {'penalty':>9} {'qp it':>6}  flags")
         for it in range(s.max_iter + 1):
-            kkt = self._kkt(x, g, gf, J, lam_g, lam_x, b)
+            kkt = kkt_of(x, g, gf, J, lam_g, lam_x)
             if (kkt.primal <= s.tol_primal and kkt.stationarity <= s.tol_stationarity
                     and kkt.complementarity <= s.tol_complementarity):
                 term, key = TerminationCondition.CONVERGED, "converged"
@@ -288,14 +326,17 @@ class SQP:
             B = self.convexify(H, s.eig_floor_rel) if s.hessian == "exact" else B_bfgs
             if tau > 0:
                 B = B + tau * np.eye(nx)
-            data, eq, inq = self._qp_data(B, gf, g, J, x, b)
+            data = self._qp_data(B, gf, g, J, x, rows)
             qp = self.backend.solve(data, warm)
             flags = ""
             if not qp.ok:
                 first = qp
-                qp = self._elastic(data, nu)
-                flags += "e"
-                if not qp.ok:
+                if s.inexact_first and first.usable_inexact:
+                    qp, flags = first, "i"
+                else:
+                    qp = self._elastic(data, nu)
+                    flags += "e"
+                if not qp.ok and "i" not in flags:
                     # an inexact but primal-feasible direction is still worth a line search
                     for cand, flag in ((first, "i"), (qp, "i")):
                         if cand.usable_inexact:
@@ -321,6 +362,9 @@ class SQP:
             nu = max(nu, PENALTY_FACTOR * float(np.max(np.abs(lam_qp), initial=0.0)))
             viol0 = _merit_viol(g, lbg, ubg)
             phi0 = f + nu * viol0
+            hist.append((f, viol0))
+            del hist[:-s.nonmonotone]
+            phi_ref = max(fj + nu * vj for fj, vj in hist)
             # directional derivative of the l1 merit along d (N&W 18.29), with the
             # violation the linearisation keeps (nonzero only for an elastic step)
             reduction = viol0 - _merit_viol(g + J @ d, lbg, ubg)
@@ -332,15 +376,19 @@ class SQP:
                 xt = np.clip(x + alpha * d, lbx, ubx)
                 ft, gt = self._eval_fg(xt, p)
                 phit = ft + nu * _merit_viol(gt, lbg, ubg)
-                if phit <= phi0 + ARMIJO * alpha * min(dd, 0.0) or (
+                if phit <= phi_ref + ARMIJO * alpha * min(dd, 0.0) or (
                         dd > -1e-14 and phit <= phi0 + 1e-14 * max(1.0, abs(phi0))):
                     accepted, x_new = True, xt
                     break
                 if alpha == 1.0 and s.soc and ng:
-                    xs = self._second_order_correction(data, eq, inq, d, gt, g, J, x, b, warm)
+                    if s.soc_method == "qp":
+                        xs = self._second_order_correction(data, eq, inq, d, gt, g, J, x, b,
+                                                           warm)
+                    else:
+                        xs = self._soc_least_squares(qp, eq, inq, d, gt, J, x, b)
                     if xs is not None:
                         fs, gs = self._eval_fg(xs, p)
-                        if fs + nu * _merit_viol(gs, lbg, ubg) <= phi0 + ARMIJO * min(dd, 0.0):
+                        if fs + nu * _merit_viol(gs, lbg, ubg) <= phi_ref + ARMIJO * min(dd, 0.0):
                             accepted, x_new = True, xs
                             flags += "s"
                             break
@@ -364,7 +412,7 @@ class SQP:
             else:
                 infeas_streak = 0
             # Levenberg-type damping of the model: short steps -> more curvature
-            if alpha < 1.0:
+            if alpha < 1.0 and s.damp_after_backtrack:
                 tau = max(TAU_MIN, tau * TAU_UP)
             else:
                 tau = tau / TAU_DOWN if tau > TAU_MIN else 0.0
@@ -393,7 +441,7 @@ class SQP:
             if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > DIVERGENCE:
                 term, key = TerminationCondition.UNBOUNDED, "diverging"
                 break
-        kkt = self._kkt(x, g, gf, J, lam_g, lam_x, b)
+        kkt = kkt_of(x, g, gf, J, lam_g, lam_x)
         if term is TerminationCondition.CONVERGED:
             status = SolutionStatus.OPTIMAL
         elif term in (TerminationCondition.INFEASIBLE,):
@@ -421,6 +469,33 @@ class SQP:
             lam[eq] = np.clip(sol, -LS_MULTIPLIER_CAP, LS_MULTIPLIER_CAP)
         return lam
 
+    @staticmethod
+    def _soc_least_squares(qp: QPResult, eq: np.ndarray, inq: np.ndarray, d: np.ndarray,
+                           g_trial: np.ndarray, J: np.ndarray, x: np.ndarray,
+                           b: dict[str, np.ndarray]) -> np.ndarray | None:
+        """Minimum-norm second-order correction (N&W eq. 15.36): ``d_s`` solves
+        ``J_A d_s = -c_A(x + d)`` in the least-squares sense over the free variables, with
+        A the equality rows and the inequality rows and bounds active in the QP (nonzero
+        multiplier); the bounds active there stay fixed."""
+        lbg, ubg = b["lbg"], b["ubg"]
+        rows = np.flatnonzero(eq)
+        target = lbg[eq]
+        iin = np.flatnonzero(inq)
+        up, lo = qp.z > 0, qp.z < 0
+        rows = np.concatenate([rows, iin[up], iin[lo]])
+        target = np.concatenate([target, ubg[iin[up]], lbg[iin[lo]]])
+        if rows.size == 0:
+            return None
+        free = qp.z_box == 0
+        if not free.any():
+            return None
+        ds = np.zeros_like(d)
+        # gelsy (QR with column pivoting): half the time of numpy's SVD-based gelsd here
+        ds[free] = scipy.linalg.lstsq(J[np.ix_(rows, np.flatnonzero(free))],
+                                      -(g_trial[rows] - target), check_finite=False,
+                                      lapack_driver="gelsy")[0]
+        return np.clip(x + d + ds, b["lbx"], b["ubx"])
+
     def _second_order_correction(self, data: QPData, eq: np.ndarray, inq: np.ndarray,
                                  d: np.ndarray, g_trial: np.ndarray, g: np.ndarray,
                                  J: np.ndarray, x: np.ndarray, b: dict[str, np.ndarray],
@@ -447,16 +522,33 @@ class SQP:
         f, g = self.f_fg(x, p)
         return float(f[0, 0]), g.ravel()
 
-    @staticmethod
-    def _kkt(x: np.ndarray, g: np.ndarray, gf: np.ndarray, J: np.ndarray, lam_g: np.ndarray,
-             lam_x: np.ndarray, b: dict[str, np.ndarray]) -> KKTResiduals:
+class _KKT:
+    """The scaled KKT residuals of :class:`KKTResiduals` (as ``NLP.kkt`` computes them),
+    with the bound bookkeeping done once per solve: x and g share one stacked array."""
+
+    def __init__(self, b: dict[str, np.ndarray]) -> None:
+        self.lb = np.concatenate([b["lbx"], b["lbg"]])
+        self.ub = np.concatenate([b["ubx"], b["ubg"]])
+        self.no_lb = self.lb <= -INF
+        self.no_ub = self.ub >= INF
+
+    def __call__(self, x: np.ndarray, g: np.ndarray, gf: np.ndarray, J: np.ndarray,
+                 lam_g: np.ndarray, lam_x: np.ndarray) -> KKTResiduals:
+        v = np.concatenate([x, g])
+        lam = np.concatenate([lam_x, lam_g])
+        primal = max(float((self.lb - v).max(initial=0.0)),
+                     float((v - self.ub).max(initial=0.0)))
         stat = gf + J.T @ lam_g + lam_x
-        sc = max(1.0, float(np.max(np.abs(gf), initial=0.0)))
+        pos, neg = lam > 0, lam < 0
+        alam = np.abs(lam)
+        val = alam * np.abs(np.where(pos, self.ub - v, v - self.lb))
+        missing = (pos & self.no_ub) | (neg & self.no_lb)  # a multiplier on no bound
+        val = np.where(missing, alam * 1e3, np.where(pos | neg, val, 0.0))
         return KKTResiduals(
-            primal=max(_violation(x, b["lbx"], b["ubx"]), _violation(g, b["lbg"], b["ubg"])),
-            stationarity=float(np.max(np.abs(stat), initial=0.0)) / sc,
-            complementarity=max(_complementarity(x, lam_x, b["lbx"], b["ubx"]),
-                                _complementarity(g, lam_g, b["lbg"], b["ubg"])))
+            primal=primal,
+            stationarity=float(np.abs(stat).max(initial=0.0))
+            / max(1.0, float(np.abs(gf).max(initial=0.0))),
+            complementarity=float(val.max(initial=0.0)))
 
 
 def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
