@@ -86,6 +86,11 @@ class QPData:
     u_in: np.ndarray
     l_box: np.ndarray
     u_box: np.ndarray
+    B_pattern: np.ndarray | None = None
+    """Optional boolean mask of the entries of B that may be nonzero in this and later QPs
+    of the same shape (sparse back-ends keep one pattern; None: dense)."""
+    A_pattern: np.ndarray | None = None
+    """Likewise for ``[A_eq; A_in]`` (None: the nonzeros of this QP)."""
 
     @property
     def n(self) -> int:
@@ -325,11 +330,15 @@ class OsqpDirect:
     B, which the SQP's damping changes), so that a later QP of the same shape whose
     nonzeros fit is only a numeric :meth:`osqp.OSQP.update` (OSQP keeps its ordering and
     symbolic factorisation); a nonzero outside the pattern grows it and sets the solver
-    up again. The warm start passes primal and dual values; without one the iterate is
-    reset to zero (OSQP would otherwise start from its previous solution). OSQP's rows
-    are ``[A_eq; A_in; I]`` with ``l <= A d <= u`` and the two-sided multiplier
-    convention of :class:`QPData` (y > 0 at an upper bound), so y splits into y, z and
-    z_box unchanged.
+    up again. The SQP passes the structural patterns (:attr:`QPData.B_pattern`,
+    :attr:`QPData.A_pattern`: entries of the constraint Jacobian that are zero at one
+    iterate and not at the next forced a new setup in 2 of 3 QPs otherwise). The
+    adapter is kept with the NLP (:class:`sbtv.solvers.sqp.SQP`), so later solves of the
+    same NLP reuse the solver objects too. The warm start passes primal and dual values;
+    without one the iterate is reset to zero (OSQP would otherwise start from its
+    previous solution). OSQP's rows are ``[A_eq; A_in; I]`` with ``l <= A d <= u`` and
+    the two-sided multiplier convention of :class:`QPData` (y > 0 at an upper bound),
+    so y splits into y, z and z_box unchanged.
     """
 
     name = "osqp"
@@ -368,7 +377,12 @@ class OsqpDirect:
             solver.update(q=data.q, l=l, u=u, Px=pp.data(P), Ax=pa.data(A))
         else:
             if entry is None:
-                pp, pa = _Pattern(P, np.eye(n, dtype=bool)), _Pattern(A, np.zeros(A.shape, bool))
+                bp = (np.ones((n, n), bool) if data.B_pattern is None
+                      else data.B_pattern.astype(bool)) | np.eye(n, dtype=bool)
+                ap = np.zeros(A.shape, bool)
+                if data.A_pattern is not None:
+                    ap[:m] = data.A_pattern
+                pp, pa = _Pattern(P, np.triu(bp)), _Pattern(A, ap)
             else:
                 pp, pa = entry[1], entry[2]
                 pp.grow(P)

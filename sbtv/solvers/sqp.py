@@ -202,7 +202,15 @@ class SQP:
     def __init__(self, nlp: NLP, settings: SQPSettings) -> None:
         self.nlp = nlp
         self.s = settings
-        self.backend = qp_backend(settings.qp)
+        # the back-end lives with the NLP: adapters that keep solver objects (OSQP's)
+        # reuse them across solves of the same NLP
+        if f"qp_backend:{settings.qp}" not in nlp._cache:
+            nlp._cache[f"qp_backend:{settings.qp}"] = qp_backend(settings.qp)
+        self.backend = nlp._cache[f"qp_backend:{settings.qp}"]
+        if "jac_pattern" not in nlp._cache:
+            sp = ca.jacobian(nlp.g, nlp.x).sparsity()
+            nlp._cache["jac_pattern"] = np.array(ca.DM(sp, 1)).astype(bool)
+        self.jac_pattern = nlp._cache["jac_pattern"]
         key = "sqp_fun_jit" if settings.jit else "sqp_fun"
         if key not in nlp._cache:
             lam = ca.SX.sym("lam", nlp.ng)
@@ -236,7 +244,7 @@ class SQP:
         return (v * np.maximum(np.abs(w), delta)) @ v.T
 
     @staticmethod
-    def _rows(b: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _rows(b: dict[str, np.ndarray], pattern: np.ndarray) -> dict[str, np.ndarray]:
         """Per-solve row bookkeeping of the QP: equality rows (lbg == ubg), inequality
         rows (one finite side at least), their bounds with +-inf for missing ones, and
         the variable bounds likewise."""
@@ -244,6 +252,7 @@ class SQP:
         eq = lbg == ubg
         inq = ~eq & ((lbg > -INF) | (ubg < INF))
         return {"eq": eq, "inq": inq, "b_eq": lbg[eq],
+                "A_pattern": np.vstack([pattern[eq], pattern[inq]]),
                 "l_in": np.where(lbg[inq] > -INF, lbg[inq], -np.inf),
                 "u_in": np.where(ubg[inq] < INF, ubg[inq], np.inf),
                 "lbx": np.where(b["lbx"] > -INF, b["lbx"], -np.inf),
@@ -258,7 +267,8 @@ class SQP:
         return QPData(B=B, q=gf, A_eq=J[eq], b_eq=rows["b_eq"] - g[eq], A_in=J[inq],
                       l_in=rows["l_in"] - gi, u_in=rows["u_in"] - gi,
                       l_box=np.maximum(rows["lbx"] - x, -STEP_CAP),
-                      u_box=np.minimum(rows["ubx"] - x, STEP_CAP))
+                      u_box=np.minimum(rows["ubx"] - x, STEP_CAP),
+                      A_pattern=rows["A_pattern"])
 
     def _elastic(self, data: QPData, nu: float) -> QPResult:
         """Sl1QP: slacks v, w >= 0 on every row, penalty rho * sum(v + w)."""
@@ -272,9 +282,15 @@ class SQP:
         eye = np.eye(m)
         Aeq = np.hstack([data.A_eq, eye[:me], -eye[:me]]) if me else np.zeros((0, n + 2 * m))
         Ain = np.hstack([data.A_in, eye[me:], -eye[me:]]) if mi else np.zeros((0, n + 2 * m))
+        bp = np.zeros((n + 2 * m, n + 2 * m), bool)
+        bp[:n, :n] = True if data.B_pattern is None else data.B_pattern
+        ap = None
+        if data.A_pattern is not None:
+            ap = np.hstack([data.A_pattern, np.eye(m, dtype=bool), np.eye(m, dtype=bool)])
         el = QPData(B=B, q=q, A_eq=Aeq, b_eq=data.b_eq, A_in=Ain, l_in=data.l_in,
                     u_in=data.u_in, l_box=np.concatenate([data.l_box, np.zeros(2 * m)]),
-                    u_box=np.concatenate([data.u_box, np.full(2 * m, np.inf)]))
+                    u_box=np.concatenate([data.u_box, np.full(2 * m, np.inf)]),
+                    B_pattern=bp | np.eye(n + 2 * m, dtype=bool), A_pattern=ap)
         res = self.backend.solve(el)
         out = QPResult(d=res.d[:n], y=res.y, z=res.z, z_box=res.z_box[:n], found=res.found,
                        status=res.status, iterations=res.iterations, time=res.time,
@@ -304,7 +320,7 @@ class SQP:
         tau = 0.0
         hist: list[tuple[float, float]] = []
         kkt_of = _KKT(b)
-        rows = self._rows(b)
+        rows = self._rows(b, self.jac_pattern)
         eq, inq = rows["eq"], rows["inq"]
         term = TerminationCondition.ITERATION_LIMIT
         key = "iteration_limit"
