@@ -358,6 +358,7 @@ class OsqpDirect:
         import osqp  # noqa: F401  (fail here if the extra is missing)
 
         self._solvers: dict[tuple[int, int, int], tuple[Any, _Pattern, _Pattern]] = {}
+        self._stage: dict[tuple[int, int, int], int] = {}  # the stage a solver is set to
 
     def solve(self, data: QPData, warm: QPResult | None = None) -> QPResult:
         """Solve one QP (see class docstring)."""
@@ -392,6 +393,7 @@ class OsqpDirect:
             solver.setup(pp.csc(P), data.q, pa.csc(A), l, u, eps_abs=eps, eps_rel=eps,
                          max_iter=cap, **self.SETTINGS)
             self._solvers[key] = (solver, pp, pa)
+            self._stage[key] = 0
         if (warm is not None and warm.d.size == n and warm.y.size == me
                 and warm.z.size == mi and np.all(np.isfinite(warm.d))):
             solver.warm_start(x=warm.d, y=np.concatenate([warm.y, warm.z, warm.z_box]))
@@ -399,8 +401,9 @@ class OsqpDirect:
             solver.warm_start(x=np.zeros(n), y=np.zeros(m + n))
         iters = 0
         for k, (eps, cap) in enumerate(self.STAGES):
-            if k or entry is not None:
+            if self._stage[key] != k:
                 solver.update_settings(eps_abs=eps, eps_rel=eps, max_iter=cap)
+                self._stage[key] = k
             r = solver.solve(raise_error=False)
             info = r.info
             iters += int(info.iter)
