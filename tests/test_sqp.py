@@ -154,3 +154,16 @@ def test_sqp_kkt_matches_nlp_kkt():
         assert got.primal == pytest.approx(ref.primal, rel=1e-12, abs=1e-14)
         assert got.stationarity == pytest.approx(ref.stationarity, rel=1e-12, abs=1e-14)
         assert got.complementarity == pytest.approx(ref.complementarity, rel=1e-12, abs=1e-14)
+
+
+def test_jit_switch_off_by_environment(tmp_path, monkeypatch):
+    """SBTV_JIT=0 keeps every Function interpreted and says why."""
+    import sbtv.solvers.jit as jit
+
+    monkeypatch.setenv("SBTV_CACHE", str(tmp_path))
+    monkeypatch.setenv("SBTV_JIT", "0")
+    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("tiny_off", [x], [x[0] * x[1]])
+    assert jit.compiled(fn) is fn and jit.LAST_FALLBACK["tiny_off"] == "SBTV_JIT=0"
+    assert not list(tmp_path.glob("*.so"))

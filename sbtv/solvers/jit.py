@@ -2,12 +2,15 @@
 
 The SQP evaluates f, g, their derivatives and the Hessian of the Lagrangian in one
 CasADi call per iteration; on the QSS problem that call takes 0.8 ms in CasADi's
-SX virtual machine and 0.24 ms compiled (measured here, gcc -O1). Compiling takes
-~25 s, so the shared library is cached under ``$SBTV_CACHE`` (default
+SX virtual machine and 0.04 ms compiled and evaluated in place (measured here, gcc -O1,
+``Function.buffer``). IPOPT and sqpmethod get compiled derivatives too
+(:meth:`sbtv.solvers.base.NLP.oracle`). Compiling takes ~20 s per Function (misses
+compile in parallel), so the shared library is cached under ``$SBTV_CACHE`` (default
 ``~/.cache/sbtv``), keyed by a hash of the serialised Function and the compiler
 flags: the cost is paid once per machine and vehicle structure. If there is no C
 compiler, or compiling or loading fails, the interpreted Function is used and the
-reason is kept in :data:`LAST_FALLBACK`.
+reason is kept in :data:`LAST_FALLBACK`. ``SBTV_JIT=0`` in the environment switches
+compilation off (every Function runs interpreted). A compilation is announced on stderr.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -46,6 +50,10 @@ def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
     """Compiled twins of several Functions; cache misses compile in parallel (one gcc
     process per Function, at most ``os.cpu_count()`` at a time)."""
     out = list(fns)
+    if os.environ.get("SBTV_JIT", "1") == "0":
+        for fn in fns:
+            LAST_FALLBACK[fn.name()] = "SBTV_JIT=0"
+        return out
     cc = shutil.which("gcc") or shutil.which("cc")
     todo: list[tuple[int, Path]] = []
     for i, fn in enumerate(fns):
@@ -58,6 +66,11 @@ def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
                              ).hexdigest()[:20]
         todo.append((i, cache_dir() / f"{fn.name()}_{key}.so"))
     missing = [(i, lib) for i, lib in todo if not lib.exists()]
+    if missing:
+        names = ", ".join(fns[i].name() for i, _ in missing)
+        print(f"sbtv: compiling {names} (once per machine and vehicle structure, about 20 s "
+              f"each; cached in {cache_dir()}; SBTV_JIT=0 skips this)", file=sys.stderr,
+              flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         running: list[tuple[int, Path, Path, subprocess.Popen[bytes]]] = []
         queue = list(missing)
