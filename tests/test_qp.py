@@ -70,3 +70,20 @@ def test_residual_check_rejects_garbage():
     assert prim < 1e-12 and dual < 1e-12
     prim, dual = data.residuals(d + 0.1, y, z, zb)
     assert prim > 1e-3
+
+
+@pytest.mark.parametrize("direct", ["proxqp", "osqp"])
+def test_direct_adapter_answer_is_a_qpsolvers_solution(direct):
+    """qpsolvers' Problem/Solution are the exchange format: a direct adapter's answer,
+    converted with QPResult.to_solution, passes qpsolvers' own optimality check on
+    QPData.to_problem(), and from_solution maps it back unchanged."""
+    if direct not in installed_qp_backends():
+        pytest.skip(f"{direct} not installed")
+    data, d, y, z, zb = _hand_qp()
+    res = qp_backend(direct).solve(data)
+    sol = res.to_solution(data)
+    assert sol.primal_residual() < 1e-7 and sol.dual_residual() < 1e-7
+    assert abs(sol.duality_gap()) < 1e-7 and sol.is_optimal(1e-7)
+    back = type(res).from_solution(data, sol, 0.0)
+    for u, v in ((back.d, res.d), (back.y, res.y), (back.z, res.z), (back.z_box, res.z_box)):
+        np.testing.assert_allclose(u, v, atol=1e-12)

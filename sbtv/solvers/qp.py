@@ -20,7 +20,18 @@ Back-ends:
 * ``proxqp`` directly through ``proxsuite.proxqp.dense.QP``, because qpsolvers
   cannot set ProxSuite's infeasibility threshold ``eps_primal_inf`` (at its
   default 1e-4 it declared feasible SQP subproblems infeasible here) nor pass a
-  dual warm start to the object API. It uses the same two-sided form natively.
+  dual warm start to the object API. It uses the same two-sided form natively;
+* ``osqp`` directly through ``osqp.OSQP`` (:class:`OsqpDirect`), because qpsolvers sets
+  OSQP up from scratch for every QP and warm-starts the primal only; the adapter keeps
+  one solver object per QP shape (numeric updates), warm-starts primal and dual, and
+  stages its tolerances. ``proxqp-qpsolvers`` and ``osqp-qpsolvers`` are the plain
+  qpsolvers paths, against which ``tests/test_qp.py`` checks both adapters.
+
+qpsolvers' :class:`qpsolvers.Problem` / :class:`qpsolvers.Solution` are the exchange
+format: :meth:`QPData.to_problem` and :meth:`QPResult.from_solution` /
+:meth:`QPResult.to_solution` convert losslessly (tested), the SQP keeps the two-sided
+form internally because its bookkeeping (SOC, elastic rows, multiplier updates) is
+row by row.
 
 Every result's residuals are recomputed here (qpsolvers returns ``x`` even when
 ``found`` is False): a QP counts as solved only if they are small.
@@ -115,6 +126,30 @@ class QPData:
         return prim / self.rhs_scale(), float(np.abs(r).max(initial=0.0)) / max(
             1.0, float(np.abs(self.q).max(initial=0.0)))
 
+    def to_problem(self, sparse: bool = False) -> Any:
+        """This QP as a :class:`qpsolvers.Problem` (one-sided rows ``G d <= h``: the
+        finite upper sides of A_in, then the negated finite lower sides); ``sparse``
+        gives scipy CSC matrices. :meth:`QPResult.from_solution` maps its
+        :class:`qpsolvers.Solution` back."""
+        from qpsolvers import Problem
+
+        keep_u = self.u_in < np.inf
+        keep_l = self.l_in > -np.inf
+        G = h = None
+        if keep_u.any() or keep_l.any():
+            G = np.vstack([self.A_in[keep_u], -self.A_in[keep_l]])
+            h = np.concatenate([self.u_in[keep_u], -self.l_in[keep_l]])
+        A = self.A_eq if self.b_eq.size else None
+        b = self.b_eq if self.b_eq.size else None
+        P = self.B
+        if sparse:
+            import scipy.sparse as sp
+
+            P = sp.csc_matrix(P)
+            G = None if G is None else sp.csc_matrix(G)
+            A = None if A is None else sp.csc_matrix(A)
+        return Problem(P, self.q, G, h, A, b, self.l_box, self.u_box)
+
     def rhs_scale(self) -> float:
         """max(1, largest finite |b_eq|, |l_in|, |u_in|, |l_box|, |u_box|)."""
         v = np.abs(np.concatenate([self.b_eq, self.l_in, self.u_in, self.l_box, self.u_box]))
@@ -136,6 +171,45 @@ class QPResult:
     primal_residual: float = np.inf
     dual_residual: float = np.inf
     extras: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_solution(cls, data: QPData, sol: Any, elapsed: float) -> QPResult:
+        """The two-sided result of a :class:`qpsolvers.Solution` of ``data.to_problem()``:
+        ``z = z_upper - z_lower`` row by row; y and z_box carry over (same signs), with
+        the residuals recomputed."""
+        n, me, mi = data.n, data.b_eq.size, data.l_in.size
+        d = np.asarray(sol.x, float) if sol.x is not None else np.full(n, np.nan)
+        y = np.asarray(sol.y, float) if sol.y is not None and me else np.zeros(me)
+        z = np.zeros(mi)
+        if sol.z is not None and mi:
+            keep_u, keep_l = data.u_in < np.inf, data.l_in > -np.inf
+            zz = np.asarray(sol.z, float)
+            nu = int(keep_u.sum())
+            z[keep_u] += zz[:nu]
+            z[keep_l] -= zz[nu:]
+        z_box = np.asarray(sol.z_box, float) if sol.z_box is not None else np.zeros(n)
+        extras = sol.extras if isinstance(sol.extras, dict) else {}
+        info = extras.get("info")
+        iters = int(getattr(info, "iter", 0) or 0)
+        status = str(getattr(info, "status", "found" if sol.found else "not found"))
+        return _finish(data, cls(d, y, z, z_box, bool(sol.found), status, iters, elapsed))
+
+    def to_solution(self, data: QPData) -> Any:
+        """This result as a :class:`qpsolvers.Solution` of ``data.to_problem()`` (the
+        inverse of :meth:`from_solution`), e.g. to hand a direct adapter's answer to
+        qpsolvers tooling."""
+        from qpsolvers import Solution
+
+        keep_u, keep_l = data.u_in < np.inf, data.l_in > -np.inf
+        sol = Solution(data.to_problem())
+        sol.found = self.found
+        sol.x = self.d
+        sol.y = self.y if data.b_eq.size else np.zeros(0)
+        sol.z = np.concatenate([np.maximum(self.z[keep_u], 0.0),
+                                np.maximum(-self.z[keep_l], 0.0)])
+        sol.z_box = self.z_box
+        sol.extras = {"status": self.status, "iterations": self.iterations}
+        return sol
 
     @property
     def ok(self) -> bool:
@@ -182,24 +256,9 @@ class QpsolversBackend:
 
     def solve(self, data: QPData, warm: QPResult | None = None) -> QPResult:
         """Solve one QP; multipliers are converted to the two-sided convention."""
-        from qpsolvers import Problem, solve_problem
+        from qpsolvers import solve_problem
 
-        keep_u = data.u_in < np.inf
-        keep_l = data.l_in > -np.inf
-        G = np.vstack([data.A_in[keep_u], -data.A_in[keep_l]]) if data.l_in.size else None
-        h = np.concatenate([data.u_in[keep_u], -data.l_in[keep_l]]) if data.l_in.size else None
-        if G is not None and G.shape[0] == 0:
-            G = h = None
-        A = data.A_eq if data.b_eq.size else None
-        b = data.b_eq if data.b_eq.size else None
-        P = data.B
-        if self.name in _sparse_first():
-            import scipy.sparse as sp
-
-            P = sp.csc_matrix(P)
-            G = None if G is None else sp.csc_matrix(G)
-            A = None if A is None else sp.csc_matrix(A)
-        prob = Problem(P, data.q, G, h, A, b, data.l_box, data.u_box)
+        prob = data.to_problem(sparse=self.name in _sparse_first())
         t0 = time.perf_counter()
         try:
             with warnings.catch_warnings():  # statuses are judged by our residual check
@@ -212,23 +271,7 @@ class QpsolversBackend:
             return QPResult(np.full(n, np.nan), np.zeros(data.b_eq.size),
                             np.zeros(data.l_in.size), np.zeros(n), False,
                             f"error: {exc}", 0, time.perf_counter() - t0)
-        elapsed = time.perf_counter() - t0
-        n = data.n
-        d = np.asarray(sol.x, float) if sol.x is not None else np.full(n, np.nan)
-        y = np.asarray(sol.y, float) if sol.y is not None and data.b_eq.size else np.zeros(
-            data.b_eq.size)
-        z = np.zeros(data.l_in.size)
-        if G is not None and sol.z is not None:
-            zz = np.asarray(sol.z, float)
-            nu = int(keep_u.sum())
-            z[keep_u] += zz[:nu]
-            z[keep_l] -= zz[nu:]
-        z_box = np.asarray(sol.z_box, float) if sol.z_box is not None else np.zeros(n)
-        extras = sol.extras if isinstance(sol.extras, dict) else {}
-        info = extras.get("info")
-        iters = int(getattr(info, "iter", 0) or 0)
-        status = str(getattr(info, "status", "found" if sol.found else "not found"))
-        return _finish(data, QPResult(d, y, z, z_box, bool(sol.found), status, iters, elapsed))
+        return QPResult.from_solution(data, sol, time.perf_counter() - t0)
 
 
 def _sparse_first() -> set[str]:
