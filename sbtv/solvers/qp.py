@@ -442,39 +442,41 @@ class OsqpDirect:
             solver.warm_start(x=warm.d, y=np.concatenate([warm.y, warm.z, warm.z_box]))
         else:
             solver.warm_start(x=np.zeros(n), y=np.zeros(m + n))
+        def result(r: Any, iters: int) -> QPResult:
+            x = np.asarray(r.x, float) if r.x is not None else np.full(n, np.nan)
+            y = np.asarray(r.y, float) if r.y is not None else np.full(m + n, np.nan)
+            solved = r.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+            return _finish(data, QPResult(x, y[:me], y[me:m], y[m:], bool(solved),
+                                          r.info.status, iters, 0.0))
+
         iters = 0
         for k, (eps, cap) in enumerate(self.STAGES):
             if self._stage[key] != k:
                 solver.update_settings(eps_abs=eps, eps_rel=eps, max_iter=cap)
                 self._stage[key] = k
             r = solver.solve(raise_error=False)
-            info = r.info
-            iters += int(info.iter)
-            x = np.asarray(r.x, float) if r.x is not None else np.full(n, np.nan)
-            y = np.asarray(r.y, float) if r.y is not None else np.full(m + n, np.nan)
-            solved = info.status_val == osqp.SolverStatus.OSQP_SOLVED
-            res = _finish(data, QPResult(x, y[:me], y[me:m], y[m:], bool(solved), info.status,
-                                         iters, 0.0))
-            if res.ok or info.status_val in (osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
-                                             osqp.SolverStatus.OSQP_DUAL_INFEASIBLE):
+            iters += int(r.info.iter)
+            res = result(r, iters)
+            if res.ok or r.info.status_val in (osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
+                                               osqp.SolverStatus.OSQP_DUAL_INFEASIBLE):
                 break
         else:
-            # rescue: the qpsolvers path's configuration (adaptive rho, OSQP_EPS,
-            # OSQP_MAX_ITER) on a fresh object from the last iterate. A fixed rho crawls
-            # towards far-away solutions (a step reaching STEP_CAP on an unbounded NLP).
+            # rescue: adaptive rho at OSQP_EPS (the qpsolvers path's settings) for up to
+            # OSQP_RESCUE_ITER iterations, on a fresh object from the last iterate. A fixed
+            # rho crawls towards far-away solutions (a step reaching STEP_CAP on an
+            # unbounded NLP); the rescue's answer is kept only if it is the better one
             rescue = osqp.OSQP()
             settings = {**self.SETTINGS, "adaptive_rho": True, "check_termination": 25}
             rescue.setup(pp.csc(P), data.q, pa.csc(A), l, u, eps_abs=OSQP_EPS,
                          eps_rel=OSQP_EPS, max_iter=OSQP_RESCUE_ITER, **settings)
-            if np.all(np.isfinite(x)) and np.all(np.isfinite(y)):
-                rescue.warm_start(x=x, y=y)
+            if np.all(np.isfinite(res.d)) and np.all(np.isfinite(res.y)):
+                rescue.warm_start(x=res.d, y=np.concatenate([res.y, res.z, res.z_box]))
             r = rescue.solve(raise_error=False)
             iters += int(r.info.iter)
-            if r.x is not None and r.y is not None:
-                res = _finish(data, QPResult(
-                    np.asarray(r.x, float), r.y[:me], r.y[me:m], r.y[m:],
-                    r.info.status_val == osqp.SolverStatus.OSQP_SOLVED, r.info.status,
-                    iters, 0.0))
+            again = result(r, iters)
+            if again.ok or not res.usable_inexact:
+                res = again
+            res.iterations = iters
         res.time = time.perf_counter() - t0
         return res
 
