@@ -167,3 +167,21 @@ def test_jit_switch_off_by_environment(tmp_path, monkeypatch):
     fn = ca.Function("tiny_off", [x], [x[0] * x[1]])
     assert jit.compiled(fn) is fn and jit.LAST_FALLBACK["tiny_off"] == "SBTV_JIT=0"
     assert not list(tmp_path.glob("*.so"))
+
+
+def test_threads_do_not_share_osqp_solver_objects():
+    """Solves of one NLP in several threads at once agree with a serial solve (each thread
+    gets its own QP back-end, whose OSQP objects are not safe to share)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    pr = next(p for p in hs_problems() if p.name == "hs071")
+    ref = solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-osqp")
+    with ThreadPoolExecutor(4) as ex:
+        out = list(ex.map(lambda _: solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-osqp"),
+                          range(16)))
+    for r in out:
+        # a kept OSQP object keeps the scaling of its first setup, so the ADMM path (and x
+        # within the KKT tolerance) depends on the solve history; as in the HS tests above
+        assert r.success and r.f == pytest.approx(ref.f, rel=1e-9)
+        np.testing.assert_allclose(r.x, ref.x, atol=2e-5)
+    assert sum(k.startswith("qp_backend:osqp:") for k in pr.nlp._cache) >= 2

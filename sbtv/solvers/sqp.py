@@ -44,6 +44,7 @@ and time limits; an iteration table is printed at ``verbosity >= 1``.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -203,10 +204,12 @@ class SQP:
         self.nlp = nlp
         self.s = settings
         # the back-end lives with the NLP: adapters that keep solver objects (OSQP's)
-        # reuse them across solves of the same NLP
-        if f"qp_backend:{settings.qp}" not in nlp._cache:
-            nlp._cache[f"qp_backend:{settings.qp}"] = qp_backend(settings.qp)
-        self.backend = nlp._cache[f"qp_backend:{settings.qp}"]
+        # reuse them across solves of the same NLP; one per thread, as those objects
+        # are not safe to share (a Dask worker may run several threads)
+        bkey = f"qp_backend:{settings.qp}:{threading.get_ident()}"
+        if bkey not in nlp._cache:
+            nlp._cache[bkey] = qp_backend(settings.qp)
+        self.backend = nlp._cache[bkey]
         if "jac_pattern" not in nlp._cache:
             sp = ca.jacobian(nlp.g, nlp.x).sparsity()
             nlp._cache["jac_pattern"] = np.array(ca.DM(sp, 1)).astype(bool)
