@@ -185,3 +185,17 @@ def test_threads_do_not_share_osqp_solver_objects():
         assert r.success and r.f == pytest.approx(ref.f, rel=1e-9)
         np.testing.assert_allclose(r.x, ref.x, atol=2e-5)
     assert sum(k.startswith("qp_backend:osqp:") for k in pr.nlp._cache) >= 2
+
+
+def test_jit_unwritable_cache_falls_back(tmp_path, monkeypatch):
+    """A cache directory that cannot be created is a clean fallback with its reason."""
+    import sbtv.solvers.jit as jit
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("SBTV_CACHE", str(blocker / "cache"))
+    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("tiny_ro", [x], [x[0] * x[1]])
+    assert jit.compiled(fn) is fn
+    assert "Error" in jit.LAST_FALLBACK["tiny_ro"]

@@ -82,6 +82,8 @@ def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
                                                             Path(tmp))))
                 except (OSError, RuntimeError) as exc:
                     LAST_FALLBACK[fns[i].name()] = f"{type(exc).__name__}: {exc}"
+            if not running:  # every remaining start failed
+                continue
             i, lib, out_so, proc = running.pop(0)
             try:
                 _, err = proc.communicate(timeout=COMPILE_TIMEOUT)
