@@ -170,8 +170,10 @@ def test_jit_switch_off_by_environment(tmp_path, monkeypatch):
 
 
 def test_threads_do_not_share_osqp_solver_objects():
-    """Solves of one NLP in several threads at once agree with a serial solve (each thread
-    gets its own QP back-end, whose OSQP objects are not safe to share)."""
+    """Solves of one NLP in several threads at once give the serial solve's answer: each
+    thread has its own QP back-end (OSQP objects are not safe to share) and its own
+    evaluation buffers (shared ones let threads overwrite each other's inputs: x off by
+    up to 3e-2 before they were per thread)."""
     from concurrent.futures import ThreadPoolExecutor
 
     pr = next(p for p in hs_problems() if p.name == "hs071")
@@ -180,11 +182,10 @@ def test_threads_do_not_share_osqp_solver_objects():
         out = list(ex.map(lambda _: solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-osqp"),
                           range(16)))
     for r in out:
-        # a kept OSQP object keeps the scaling of its first setup, so the ADMM path (and x
-        # within the KKT tolerance) depends on the solve history; as in the HS tests above
-        assert r.success and r.f == pytest.approx(ref.f, rel=1e-9)
-        np.testing.assert_allclose(r.x, ref.x, atol=2e-5)
+        assert r.success and r.f == pytest.approx(ref.f, rel=1e-12)
+        np.testing.assert_allclose(r.x, ref.x, atol=1e-9)
     assert sum(k.startswith("qp_backend:osqp:") for k in pr.nlp._cache) >= 2
+    assert sum(":buffers:" in k for k in pr.nlp._cache) >= 2
 
 
 def test_jit_unwritable_cache_falls_back(tmp_path, monkeypatch):

@@ -381,10 +381,7 @@ class OsqpDirect:
     without one the iterate is reset to zero (OSQP would otherwise start from its
     previous solution). OSQP's rows are ``[A_eq; A_in; I]`` with ``l <= A d <= u`` and
     the two-sided multiplier convention of :class:`QPData` (y > 0 at an upper bound),
-    so y splits into y, z and z_box unchanged. A kept object keeps the Ruiz scaling of its
-    first setup, so the same QP can take a slightly different ADMM path depending on the
-    solves before it: answers agree to the SQP's tolerances, not bit for bit (HS 71: x
-    within 1e-6).
+    so y splits into y, z and z_box unchanged.
     """
 
     name = "osqp"

@@ -234,8 +234,13 @@ class SQP:
                 from sbtv.solvers.jit import compiled_many
 
                 fns = tuple(compiled_many(list(fns)))
-            nlp._cache[key] = tuple(_Buffered(f) for f in fns)
-        self.f_all, self.f_fg, self.f_grad = nlp._cache[key]
+            nlp._cache[key] = fns
+        # evaluation buffers are per thread: threads sharing them overwrite each other's
+        # inputs between writing and evaluating
+        bufkey = f"{key}:buffers:{threading.get_ident()}"
+        if bufkey not in nlp._cache:
+            nlp._cache[bufkey] = tuple(_Buffered(f) for f in nlp._cache[key])
+        self.f_all, self.f_fg, self.f_grad = nlp._cache[bufkey]
 
     # ------------------------------------------------------------------ pieces
     @staticmethod
