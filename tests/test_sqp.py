@@ -132,10 +132,11 @@ def test_jit_twin_matches_interpreted(tmp_path, monkeypatch):
     assert jit.compiled(fn) is fn and "no C compiler" in jit.LAST_FALLBACK["tiny"]
 
 
-def test_sqp_kkt_matches_nlp_kkt():
-    """The SQP's per-solve KKT evaluator gives NLP.kkt's residuals, including multipliers
-    on missing bounds and points outside their bounds."""
-    from sbtv.solvers.sqp import _KKT
+def test_kkt_residuals_follow_their_definition():
+    """KKTEvaluator (the SQP's per-solve residuals, and NLP.kkt) against the definition of
+    KKTResiduals written out component by component: bound violation, scaled stationarity,
+    |lam| x distance to the bound the multiplier's sign names (1e3 |lam| without one)."""
+    from sbtv.solvers.base import KKTEvaluator
 
     pr = next(p for p in hs_problems() if p.name == "hs071")
     nlp = pr.nlp
@@ -149,11 +150,21 @@ def test_sqp_kkt_matches_nlp_kkt():
         lam_g = rng.normal(size=nlp.ng) * (rng.random(nlp.ng) < 0.6)
         lam_x = rng.normal(size=nlp.nx) * (rng.random(nlp.nx) < 0.6)
         f, g, gf, J = (np.asarray(v, float) for v in nlp.derivatives()(x, np.zeros(0)))
-        got = _KKT(b)(x, g.ravel(), gf.ravel(), J, lam_g, lam_x)
-        ref = nlp.kkt(x, np.zeros(0), lam_g, lam_x, **b)
-        assert got.primal == pytest.approx(ref.primal, rel=1e-12, abs=1e-14)
-        assert got.stationarity == pytest.approx(ref.stationarity, rel=1e-12, abs=1e-14)
-        assert got.complementarity == pytest.approx(ref.complementarity, rel=1e-12, abs=1e-14)
+        g, gf = g.ravel(), gf.ravel()
+        prim, comp = 0.0, 0.0
+        for v, lam, lb, ub in ((x, lam_x, b["lbx"], b["ubx"]), (g, lam_g, b["lbg"], b["ubg"])):
+            for vi, li, lo, up in zip(v, lam, lb, ub, strict=True):
+                prim = max(prim, lo - vi, vi - up)
+                if li > 0:
+                    comp = max(comp, li * abs(up - vi) if up < INF else 1e3 * li)
+                elif li < 0:
+                    comp = max(comp, -li * abs(vi - lo) if lo > -INF else -1e3 * li)
+        stat = np.max(np.abs(gf + J.T @ lam_g + lam_x)) / max(1.0, np.max(np.abs(gf)))
+        for got in (KKTEvaluator(**b)(x, g, gf, J, lam_g, lam_x),
+                    nlp.kkt(x, np.zeros(0), lam_g, lam_x, **b)):
+            assert got.primal == pytest.approx(prim, rel=1e-12, abs=1e-14)
+            assert got.stationarity == pytest.approx(stat, rel=1e-12, abs=1e-14)
+            assert got.complementarity == pytest.approx(comp, rel=1e-12, abs=1e-14)
 
 
 def test_jit_switch_off_by_environment(tmp_path, monkeypatch):

@@ -166,29 +166,42 @@ class NLP:
             ) -> KKTResiduals:
         """Scaled KKT residuals of a primal-dual point (CasADi sign convention)."""
         _, g, gf, jg = (np.asarray(v, dtype=float) for v in self.derivatives()(x, p))
-        g, gf = g.ravel(), gf.ravel()
-        stat = gf + jg.T @ lam_g + lam_x
-        s = float(np.max(np.abs(stat), initial=0.0) / max(1.0, np.max(np.abs(gf), initial=0.0)))
-        prim = max(_violation(x, lbx, ubx), _violation(g, lbg, ubg))
-        comp = max(_complementarity(x, lam_x, lbx, ubx), _complementarity(g, lam_g, lbg, ubg))
-        return KKTResiduals(primal=prim, stationarity=s, complementarity=comp)
+        return KKTEvaluator(lbx, ubx, lbg, ubg)(np.asarray(x, float), g.ravel(), gf.ravel(),
+                                                jg, np.asarray(lam_g, float),
+                                                np.asarray(lam_x, float))
 
 
-def _violation(v: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> float:
-    if v.size == 0:
-        return 0.0
-    return float(max(np.max(lb - v, initial=0.0), np.max(v - ub, initial=0.0), 0.0))
+class KKTEvaluator:
+    """The scaled residuals of :class:`KKTResiduals` for fixed bounds, with the bound
+    bookkeeping done once (the SQP builds one per solve; :meth:`NLP.kkt` one per call).
+    A multiplier on a missing bound (or at a non-finite distance) counts as
+    ``1e3 * |lam|``."""
 
+    def __init__(self, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray, ubg: np.ndarray
+                 ) -> None:
+        self.lb = np.concatenate([lbx, lbg])
+        self.ub = np.concatenate([ubx, ubg])
+        self.no_lb = self.lb <= -INF
+        self.no_ub = self.ub >= INF
 
-def _complementarity(v: np.ndarray, lam: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> float:
-    if v.size == 0:
-        return 0.0
-    up = np.where(lam > 0, np.where(ub < INF, ub - v, np.inf), 0.0)
-    lo = np.where(lam < 0, np.where(lb > -INF, v - lb, np.inf), 0.0)
-    dist = np.where(lam > 0, up, np.where(lam < 0, lo, 0.0))
-    val = np.abs(lam) * np.abs(dist)
-    val = np.where(np.isfinite(val), val, np.abs(lam) * 1e3)  # multiplier on a missing bound
-    return float(np.max(val, initial=0.0))
+    def __call__(self, x: np.ndarray, g: np.ndarray, gf: np.ndarray, J: np.ndarray,
+                 lam_g: np.ndarray, lam_x: np.ndarray) -> KKTResiduals:
+        """Residuals at x with g = g(x), gf = grad f(x), J = jac g(x) (CasADi signs)."""
+        v = np.concatenate([x, g])
+        lam = np.concatenate([lam_x, lam_g])
+        primal = max(float((self.lb - v).max(initial=0.0)),
+                     float((v - self.ub).max(initial=0.0)))
+        stat = gf + J.T @ lam_g + lam_x
+        pos, neg = lam > 0, lam < 0
+        alam = np.abs(lam)
+        val = alam * np.abs(np.where(pos, self.ub - v, v - self.lb))
+        missing = (pos & self.no_ub) | (neg & self.no_lb) | ~np.isfinite(val)
+        val = np.where(pos | neg, np.where(missing, alam * 1e3, val), 0.0)
+        return KKTResiduals(
+            primal=primal,
+            stationarity=float(np.abs(stat).max(initial=0.0))
+            / max(1.0, float(np.abs(gf).max(initial=0.0))),
+            complementarity=float(val.max(initial=0.0)))
 
 
 def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarray,

@@ -57,7 +57,7 @@ from sbtv.errors import SolverError
 from sbtv.solvers.base import (
     INF,
     NLP,
-    KKTResiduals,
+    KKTEvaluator,
     SolutionStatus,
     SolveResult,
     TerminationCondition,
@@ -327,7 +327,7 @@ class SQP:
         cap_streak = infeas_streak = stall_retries = 0
         tau = 0.0
         hist: list[tuple[float, float]] = []
-        kkt_of = _KKT(b)
+        kkt_of = KKTEvaluator(b["lbx"], b["ubx"], b["lbg"], b["ubg"])
         rows = self._rows(b, self.jac_pattern)
         eq, inq = rows["eq"], rows["inq"]
         term = TerminationCondition.ITERATION_LIMIT
@@ -545,35 +545,6 @@ class SQP:
     def _eval_fg(self, x: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray]:
         f, g = self.f_fg(x, p)
         return float(f[0, 0]), g.ravel()
-
-class _KKT:
-    """The scaled KKT residuals of :class:`KKTResiduals` (as ``NLP.kkt`` computes them),
-    with the bound bookkeeping done once per solve: x and g share one stacked array."""
-
-    def __init__(self, b: dict[str, np.ndarray]) -> None:
-        self.lb = np.concatenate([b["lbx"], b["lbg"]])
-        self.ub = np.concatenate([b["ubx"], b["ubg"]])
-        self.no_lb = self.lb <= -INF
-        self.no_ub = self.ub >= INF
-
-    def __call__(self, x: np.ndarray, g: np.ndarray, gf: np.ndarray, J: np.ndarray,
-                 lam_g: np.ndarray, lam_x: np.ndarray) -> KKTResiduals:
-        v = np.concatenate([x, g])
-        lam = np.concatenate([lam_x, lam_g])
-        primal = max(float((self.lb - v).max(initial=0.0)),
-                     float((v - self.ub).max(initial=0.0)))
-        stat = gf + J.T @ lam_g + lam_x
-        pos, neg = lam > 0, lam < 0
-        alam = np.abs(lam)
-        val = alam * np.abs(np.where(pos, self.ub - v, v - self.lb))
-        missing = (pos & self.no_ub) | (neg & self.no_lb)  # a multiplier on no bound
-        val = np.where(missing, alam * 1e3, np.where(pos | neg, val, 0.0))
-        return KKTResiduals(
-            primal=primal,
-            stationarity=float(np.abs(stat).max(initial=0.0))
-            / max(1.0, float(np.abs(gf).max(initial=0.0))),
-            complementarity=float(val.max(initial=0.0)))
-
 
 def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Powell-damped BFGS update (N&W Procedure 18.2); keeps B positive definite."""
