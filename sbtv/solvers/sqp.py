@@ -224,8 +224,6 @@ class SQP:
                 ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
                             [dense(nlp.f), dense(nlp.g), dense(ca.gradient(nlp.f, nlp.x)),
                              dense(ca.jacobian(nlp.g, nlp.x)), dense(h)]),
-                ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p],
-                            [dense(nlp.f), dense(nlp.g)]),
                 ca.Function(f"{nlp.name}_sqp_grad", [nlp.x, nlp.p],
                             [dense(ca.gradient(nlp.f, nlp.x)),
                              dense(ca.jacobian(nlp.g, nlp.x))]),
@@ -240,14 +238,14 @@ class SQP:
         bufkey = f"{key}:buffers:{threading.get_ident()}"
         if bufkey not in nlp._cache:
             nlp._cache[bufkey] = tuple(_Buffered(f) for f in nlp._cache[key])
-        self.f_all, self.f_fg, self.f_grad = nlp._cache[bufkey]
+        self.f_all, self.f_grad = nlp._cache[bufkey]
 
     # ------------------------------------------------------------------ pieces
     @staticmethod
     def convexify(h: np.ndarray, floor_rel: float = EIG_FLOOR_REL) -> np.ndarray:
         """Eigenvalue modification B = V diag(max(|w|, delta)) V^T (``h`` symmetric, as
         CasADi's Hessian is; only its lower triangle is read)."""
-        w, v = scipy.linalg.eigh(h, check_finite=False)
+        w, v = np.linalg.eigh(h)  # 13 us against scipy.linalg.eigh's 27 at n = 19 here
         delta = max(EIG_FLOOR_ABS, floor_rel * float(np.max(np.abs(w), initial=0.0)))
         return (v * np.maximum(np.abs(w), delta)) @ v.T
 
@@ -394,26 +392,32 @@ class SQP:
             reduction = viol0 - _merit_viol(g + J @ d, lbg, ubg)
             dd = float(gf @ d) - nu * reduction
             alpha, accepted, x_new = 1.0, False, x
+            # trial points are evaluated with derivatives and the multipliers they would
+            # get (lam + alpha (lam_QP - lam)): the accepted one's evaluation is the next
+            # iteration's, which saves a separate f, g evaluation (38 of 46 us here)
+            new_ev = None
             if float(np.max(np.abs(d), initial=0.0)) <= 1e-14 * max(1.0, np.max(np.abs(x))):
                 accepted, x_new = True, x  # zero step: only the multipliers move
             while not accepted and alpha >= MIN_STEP:
                 xt = np.clip(x + alpha * d, lbx, ubx)
-                ft, gt = self._eval_fg(xt, p)
-                phit = ft + nu * _merit_viol(gt, lbg, ubg)
+                ev = self._eval_all(xt, p, lam_g + alpha * (lam_qp - lam_g))
+                phit = ev[0] + nu * _merit_viol(ev[1], lbg, ubg)
                 if phit <= phi_ref + ARMIJO * alpha * min(dd, 0.0) or (
                         dd > -1e-14 and phit <= phi0 + 1e-14 * max(1.0, abs(phi0))):
-                    accepted, x_new = True, xt
+                    accepted, x_new, new_ev = True, xt, ev
                     break
                 if alpha == 1.0 and s.soc and ng:
+                    gt = ev[1]
                     if s.soc_method == "qp":
                         xs = self._second_order_correction(data, eq, inq, d, gt, g, J, x, b,
                                                            warm)
                     else:
                         xs = self._soc_least_squares(qp, eq, inq, d, gt, J, x, b)
                     if xs is not None:
-                        fs, gs = self._eval_fg(xs, p)
-                        if fs + nu * _merit_viol(gs, lbg, ubg) <= phi_ref + ARMIJO * min(dd, 0.0):
-                            accepted, x_new = True, xs
+                        evs = self._eval_all(xs, p, lam_qp)
+                        if evs[0] + nu * _merit_viol(evs[1], lbg, ubg) <= (
+                                phi_ref + ARMIJO * min(dd, 0.0)):
+                            accepted, x_new, new_ev = True, xs, evs
                             flags += "s"
                             break
                 alpha *= BACKTRACK
@@ -447,7 +451,7 @@ class SQP:
             if s.hessian == "bfgs":
                 gl_old = gf + J.T @ lam_g
             x = x_new
-            f, g, gf, J, H = self._eval_all(x, p, lam_g)
+            f, g, gf, J, H = new_ev if new_ev is not None else self._eval_all(x, p, lam_g)
             if s.hessian == "bfgs" and gl_old is not None:
                 B_bfgs = _damped_bfgs(B_bfgs, step, gf + J.T @ lam_g - gl_old)
             row = {"iter": it, "f": f, "primal": kkt.primal, "stationarity": kkt.stationarity,
@@ -542,9 +546,6 @@ class SQP:
         f, g, gf, J, H = self.f_all(x, p, lam)
         return float(f[0, 0]), g.ravel(), gf.ravel(), J, H
 
-    def _eval_fg(self, x: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray]:
-        f, g = self.f_fg(x, p)
-        return float(f[0, 0]), g.ravel()
 
 def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Powell-damped BFGS update (N&W Procedure 18.2); keeps B positive definite."""
