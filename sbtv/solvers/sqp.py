@@ -25,7 +25,8 @@ the Lagrangian L = f + lam_g^T g):
 4. **Line search**: backtracking Armijo on phi with the directional derivative
    bound D = grad f^T d - nu ||viol||_1 (N&W 18.29, Algorithm 18.3), against a
    nonmonotone reference (the largest merit of the last few iterates, see
-   ``SQPSettings.nonmonotone``). If the full step is rejected, a **second-order
+   ``SQPSettings.nonmonotone``). If the full step is rejected in the local phase
+   (the previous step was full, ``SQPSettings.soc_local``), a **second-order
    correction** against the Maratos effect: the minimum-norm step back onto the QP's
    active constraints evaluated at x + d (N&W eq. 15.36), or (``soc_method="qp"``)
    the QP re-solved with the constraints evaluated at x + d (N&W §18.3).
@@ -145,6 +146,12 @@ class SQPSettings:
     evaluated at x + d (N&W §18.3). On 88 cold QSS points the QP form was 37 % of the
     SQP's time: 129 of its 443 QPs were infeasible or ran to the iteration cap, the
     mean one took 0.98 ms against 0.24 ms for a step's QP (ProxQP, measured here)."""
+    soc_local: bool = True
+    """Try the correction only when the previous step was a full one, i.e. in the local
+    phase where the Maratos effect occurs. Far from a solution it rarely helped: on 131
+    cold QSS points 42 of 730 corrections were accepted, and those failed attempts cost a
+    tenth of the time. Restricted, the median cold time fell from 1.47 to 1.36 times
+    IPOPT's with the same points solved (two interleaved runs, ProxQP, measured here)."""
     eig_floor_rel: float = EIG_FLOOR_REL
     """Relative eigenvalue floor of the convexified Hessian (see EIG_FLOOR_REL)."""
     nonmonotone: int = 8
@@ -324,6 +331,7 @@ class SQP:
         log: list[dict[str, float]] = []
         cap_streak = infeas_streak = stall_retries = 0
         tau = 0.0
+        last_alpha = 1.0
         hist: list[tuple[float, float]] = []
         kkt_of = KKTEvaluator(b["lbx"], b["ubx"], b["lbg"], b["ubg"])
         rows = self._rows(b, self.jac_pattern)
@@ -406,7 +414,7 @@ class SQP:
                         dd > -1e-14 and phit <= phi0 + 1e-14 * max(1.0, abs(phi0))):
                     accepted, x_new, new_ev = True, xt, ev
                     break
-                if alpha == 1.0 and s.soc and ng:
+                if alpha == 1.0 and s.soc and ng and (last_alpha == 1.0 or not s.soc_local):
                     gt = ev[1]
                     if s.soc_method == "qp":
                         xs = self._second_order_correction(data, eq, inq, d, gt, g, J, x, b,
@@ -432,6 +440,7 @@ class SQP:
                 warm = None
                 continue
             stall_retries = 0
+            last_alpha = alpha
             # a stationary point of the violation: even the elastic QP cannot reduce it
             if ("e" in flags and "i" not in flags and viol0 > s.tol_primal
                     and reduction <= INFEASIBLE_REDUCTION * max(1.0, viol0)):
