@@ -93,13 +93,17 @@ INFEASIBLE_STREAK = 3
 INFEASIBLE_REDUCTION = 1e-6
 """Relative first-order violation reduction below which an elastic step makes no progress."""
 """Iterations in elastic mode with slacks left and no progress before declaring infeasible."""
-TAU_MIN = 1e-4
-TAU_UP = 10.0
+TAU_MIN = 0.1
+TAU_UP = 3.0
 TAU_DOWN = 10.0
 """Levenberg-type damping tau I added to B (scaled units): started at TAU_MIN and raised
 TAU_UP-fold after a backtracked step, lowered TAU_DOWN-fold (to zero) after a full one. On
 the QSS straight-line problem the undamped model gave steps cut to 1/16 for tens of
-iterations in low-curvature directions (measured here)."""
+iterations in low-curvature directions (measured here). On all 262 cold QSS points of the
+solver comparison, (1e-4, 10) took mean 12.2 iterations and a median 1.46 times IPOPT's;
+(0.1, 3) takes 10.4 and 1.18, with the warm points unchanged (4 per point median) and the
+same points solved; (0.1, 10), (0.03, 3), (1, 10) and raising tau by 1/alpha were between
+(ProxQP, interleaved runs, measured here)."""
 STALL_RETRIES = 3
 TAU_STALL = 100.0
 """After a failed line search the iteration is retried up to STALL_RETRIES times with tau
