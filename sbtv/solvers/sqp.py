@@ -25,8 +25,7 @@ the Lagrangian L = f + lam_g^T g):
 4. **Line search**: backtracking Armijo on phi with the directional derivative
    bound D = grad f^T d - nu ||viol||_1 (N&W 18.29, Algorithm 18.3), against a
    nonmonotone reference (the largest merit of the last few iterates, see
-   ``SQPSettings.nonmonotone``). If the full step is rejected in the local phase
-   (the previous step was full, ``SQPSettings.soc_local``), a **second-order
+   ``SQPSettings.nonmonotone``). If the full step is rejected, a **second-order
    correction** against the Maratos effect: the minimum-norm step back onto the QP's
    active constraints evaluated at x + d (N&W eq. 15.36), or (``soc_method="qp"``)
    the QP re-solved with the constraints evaluated at x + d (N&W §18.3).
@@ -110,6 +109,9 @@ TAU_STALL = 100.0
 raised TAU_STALL-fold (on QSS points, OSQP's inexact directions stalled otherwise)."""
 LS_MULTIPLIER_CAP = 1e3
 """Bound on the least-squares initial multipliers (scaled units)."""
+ACTIVE_TOL = 1e-8
+"""A linearised row or a variable within ACTIVE_TOL (scaled units, the QP's accuracy) of
+a bound counts as active in the second-order correction."""
 BFGS_DAMPING = 0.2
 """Powell's damping threshold (N&W Procedure 18.2)."""
 
@@ -150,12 +152,6 @@ class SQPSettings:
     evaluated at x + d (N&W §18.3). On 88 cold QSS points the QP form was 37 % of the
     SQP's time: 129 of its 443 QPs were infeasible or ran to the iteration cap, the
     mean one took 0.98 ms against 0.24 ms for a step's QP (ProxQP, measured here)."""
-    soc_local: bool = True
-    """Try the correction only when the previous step was a full one, i.e. in the local
-    phase where the Maratos effect occurs. Far from a solution it rarely helped: on 131
-    cold QSS points 42 of 730 corrections were accepted, and those failed attempts cost a
-    tenth of the time. Restricted, the median cold time fell from 1.47 to 1.36 times
-    IPOPT's with the same points solved (two interleaved runs, ProxQP, measured here)."""
     eig_floor_rel: float = EIG_FLOOR_REL
     """Relative eigenvalue floor of the convexified Hessian (see EIG_FLOOR_REL)."""
     nonmonotone: int = 8
@@ -335,7 +331,6 @@ class SQP:
         log: list[dict[str, float]] = []
         cap_streak = infeas_streak = stall_retries = 0
         tau = 0.0
-        last_alpha = 1.0
         hist: list[tuple[float, float]] = []
         kkt_of = KKTEvaluator(b["lbx"], b["ubx"], b["lbg"], b["ubg"])
         rows = self._rows(b, self.jac_pattern)
@@ -418,13 +413,13 @@ class SQP:
                         dd > -1e-14 and phit <= phi0 + 1e-14 * max(1.0, abs(phi0))):
                     accepted, x_new, new_ev = True, xt, ev
                     break
-                if alpha == 1.0 and s.soc and ng and (last_alpha == 1.0 or not s.soc_local):
+                if alpha == 1.0 and s.soc and ng:
                     gt = ev[1]
                     if s.soc_method == "qp":
                         xs = self._second_order_correction(data, eq, inq, d, gt, g, J, x, b,
                                                            warm)
                     else:
-                        xs = self._soc_least_squares(qp, eq, inq, d, gt, J, x, b)
+                        xs = self._soc_least_squares(g + J @ d, eq, inq, d, gt, J, x, b)
                     if xs is not None:
                         evs = self._eval_all(xs, p, lam_qp)
                         if evs[0] + nu * _merit_viol(evs[1], lbg, ubg) <= (
@@ -444,7 +439,6 @@ class SQP:
                 warm = None
                 continue
             stall_retries = 0
-            last_alpha = alpha
             # a stationary point of the violation: even the elastic QP cannot reduce it
             if ("e" in flags and "i" not in flags and viol0 > s.tol_primal
                     and reduction <= INFEASIBLE_REDUCTION * max(1.0, viol0)):
@@ -511,31 +505,33 @@ class SQP:
         return lam
 
     @staticmethod
-    def _soc_least_squares(qp: QPResult, eq: np.ndarray, inq: np.ndarray, d: np.ndarray,
-                           g_trial: np.ndarray, J: np.ndarray, x: np.ndarray,
+    def _soc_least_squares(g_lin: np.ndarray, eq: np.ndarray, inq: np.ndarray,
+                           d: np.ndarray, g_trial: np.ndarray, J: np.ndarray, x: np.ndarray,
                            b: dict[str, np.ndarray]) -> np.ndarray | None:
         """Minimum-norm second-order correction (N&W eq. 15.36): ``d_s`` solves
         ``J_A d_s = -c_A(x + d)`` in the least-squares sense over the free variables, with
-        A the equality rows and the inequality rows and bounds active in the QP (nonzero
-        multiplier); the bounds active there stay fixed."""
+        A the equality rows and the inequality rows active at the QP step (their
+        linearisation ``g_lin = g + J d`` within ACTIVE_TOL of a bound); the variables at a
+        bound after the step stay fixed. Activity is read off the primal values: the QP
+        back-ends' multipliers of inactive rows are small but not zero, and counting those
+        rows made the system overdetermined (on 131 cold QSS points 17 of 297 corrections
+        were accepted that way, measured here)."""
         lbg, ubg = b["lbg"], b["ubg"]
-        rows = np.flatnonzero(eq)
-        target = lbg[eq]
-        iin = np.flatnonzero(inq)
-        up, lo = qp.z > 0, qp.z < 0
-        rows = np.concatenate([rows, iin[up], iin[lo]])
-        target = np.concatenate([target, ubg[iin[up]], lbg[iin[lo]]])
+        up = inq & (g_lin >= ubg - ACTIVE_TOL)
+        lo = inq & ~up & (g_lin <= lbg + ACTIVE_TOL)
+        rows = np.flatnonzero(eq | up | lo)
         if rows.size == 0:
             return None
-        free = qp.z_box == 0
-        if not free.any():
+        target = np.where(up, ubg, lbg)[rows]
+        xd = x + d
+        free = np.flatnonzero((xd > b["lbx"] + ACTIVE_TOL) & (xd < b["ubx"] - ACTIVE_TOL))
+        if free.size == 0:
             return None
         ds = np.zeros_like(d)
         # gelsy (QR with column pivoting): half the time of numpy's SVD-based gelsd here
-        ds[free] = scipy.linalg.lstsq(J[np.ix_(rows, np.flatnonzero(free))],
-                                      -(g_trial[rows] - target), check_finite=False,
-                                      lapack_driver="gelsy")[0]
-        return np.clip(x + d + ds, b["lbx"], b["ubx"])
+        ds[free] = scipy.linalg.lstsq(J[np.ix_(rows, free)], -(g_trial[rows] - target),
+                                      check_finite=False, lapack_driver="gelsy")[0]
+        return np.clip(xd + ds, b["lbx"], b["ubx"])
 
     def _second_order_correction(self, data: QPData, eq: np.ndarray, inq: np.ndarray,
                                  d: np.ndarray, g_trial: np.ndarray, g: np.ndarray,
