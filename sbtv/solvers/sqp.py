@@ -51,7 +51,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from sbtv.errors import SolverError
 from sbtv.solvers.base import (
@@ -109,6 +108,9 @@ TAU_STALL = 100.0
 raised TAU_STALL-fold (on QSS points, OSQP's inexact directions stalled otherwise)."""
 LS_MULTIPLIER_CAP = 1e3
 """Bound on the least-squares initial multipliers (scaled units)."""
+SOC_DAMPING = 1e-10
+"""Relative Tikhonov damping of the minimum-norm second-order correction
+(:func:`_damped_min_norm`)."""
 ACTIVE_TOL = 1e-8
 """A linearised row or a variable within ACTIVE_TOL (scaled units, the QP's accuracy) of
 a bound counts as active in the second-order correction."""
@@ -528,9 +530,7 @@ class SQP:
         if free.size == 0:
             return None
         ds = np.zeros_like(d)
-        # gelsy (QR with column pivoting): half the time of numpy's SVD-based gelsd here
-        ds[free] = scipy.linalg.lstsq(J[np.ix_(rows, free)], -(g_trial[rows] - target),
-                                      check_finite=False, lapack_driver="gelsy")[0]
+        ds[free] = _damped_min_norm(J[np.ix_(rows, free)], -(g_trial[rows] - target))
         return np.clip(xd + ds, b["lbx"], b["ubx"])
 
     def _second_order_correction(self, data: QPData, eq: np.ndarray, inq: np.ndarray,
@@ -554,6 +554,22 @@ class SQP:
                   ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         f, g, gf, J, H = self.f_all(x, p, lam)
         return float(f[0, 0]), g.ravel(), gf.ravel(), J, H
+
+
+def _damped_min_norm(a: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The least-squares, minimum-norm solution of ``a s = r`` with Tikhonov damping
+    SOC_DAMPING * (1 + largest diagonal of the Gram matrix), through the smaller of the two
+    Gram systems: ``s = a^T (a a^T + eps I)^-1 r`` or ``(a^T a + eps I)^-1 a^T r``. The
+    damping keeps nearly dependent rows from producing a huge correction. Inside the SQP
+    this took 44 us per correction against 110 us for ``scipy.linalg.lstsq`` (gelsy, whose
+    wrapper adds a LAPACK workspace query), line-profiled on 131 cold QSS points here."""
+    m, n = a.shape
+    gram = a @ a.T if m <= n else a.T @ a
+    diag = gram.reshape(-1)[::gram.shape[0] + 1]  # a view: matmul results are contiguous
+    diag += SOC_DAMPING * (1.0 + float(diag.max()))
+    if m <= n:
+        return a.T @ np.linalg.solve(gram, r)
+    return np.linalg.solve(gram, a.T @ r)
 
 
 def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
