@@ -211,3 +211,23 @@ def test_jit_unwritable_cache_falls_back(tmp_path, monkeypatch):
     fn = ca.Function("tiny_ro", [x], [x[0] * x[1]])
     assert jit.compiled(fn) is fn
     assert "Error" in jit.LAST_FALLBACK["tiny_ro"]
+
+
+def test_second_order_correction_solve_is_the_minimum_norm_least_squares_solution():
+    """_damped_min_norm matches numpy's least-squares (minimum-norm) solution on under- and
+    overdetermined systems, and stays bounded when two rows are almost dependent (where
+    the undamped minimum-norm solution is of order 1 / 1e-14)."""
+    from sbtv.solvers.sqp import _damped_min_norm
+
+    rng = np.random.default_rng(3)
+    for m, n in ((5, 9), (9, 5), (7, 7)):
+        a, r = rng.normal(size=(m, n)), rng.normal(size=m)
+        # the damping 1e-10 * (1 + max diag) perturbs by about that times cond(gram)
+        np.testing.assert_allclose(_damped_min_norm(a, r),
+                                   np.linalg.lstsq(a, r, rcond=None)[0], rtol=1e-5, atol=1e-9)
+    a = rng.normal(size=(4, 8))
+    a[3] = a[2] + 1e-14 * rng.normal(size=8)
+    r = rng.normal(size=4)  # rows 2 and 3 ask for different values: inconsistent
+    s = _damped_min_norm(a, r)
+    assert np.all(np.isfinite(s)) and np.abs(s).max() < 1e6
+    np.testing.assert_allclose((a @ s)[:2], r[:2], atol=1e-6)
