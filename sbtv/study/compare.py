@@ -13,7 +13,8 @@ A point counts as solved when its KKT residuals (recomputed here, scaled, as in
 :class:`sbtv.solvers.KKTResiduals`) are below ``KKT_TOL`` and its objective is
 within ``OBJ_RTOL`` (relative) of the best any solver found on that point; anything
 else is a failure with its reason. Rows are keyed by (point, solver, regime), like
-qpbenchmark's results, and written to HDF5.
+qpbenchmark's results, and written to HDF5. The solves of each point run in a seeded
+random order, so that no solver always runs on caches another solver left cold.
 """
 
 from __future__ import annotations
@@ -99,10 +100,19 @@ def collect_points(grid: dict[str, list[Any]] | None = None, vehicle: str = "x5_
 
 
 def compare(points: list[PointInstance], prob: Any, solvers: list[str],
-            regimes: tuple[str, ...] = ("warm", "cold"), progress: bool = True
-            ) -> list[dict[str, Any]]:
-    """Solve every point with every solver in every regime; classify success."""
+            regimes: tuple[str, ...] = ("warm", "cold"), progress: bool = True,
+            seed: int = 0) -> list[dict[str, Any]]:
+    """Solve every point with every solver in every regime; classify success.
+
+    The solves of one point run in a random order (``seed``): a solver run right after
+    another one's code pays for the cold instruction and data caches, which made the same
+    solver 5-16 % slower behind IPOPT than behind itself in a fixed order (measured here).
+    Rows come back in the fixed order point, solver, regime."""
     from sbtv.solvers import solve
+
+    rng = np.random.default_rng(seed)
+    order = {(s, r): k for k, (s, r) in enumerate(
+        (s, r) for s in solvers for r in regimes)}
 
     rows: list[dict[str, Any]] = []
     bar = None
@@ -112,43 +122,46 @@ def compare(points: list[PointInstance], prob: Any, solvers: list[str],
         bar = tqdm(total=len(points) * len(solvers) * len(regimes), unit="solve")
     for pt in points:
         nlp = prob.full.nlp if pt.nlp == "full" else prob.straight.nlp
-        for solver in solvers:
-            for regime in regimes:
-                if regime == "warm":
-                    start = pt.warm
-                else:
-                    start = {"x0": pt.cold_x0, "lam_g0": None, "lam_x0": None}
-                t0 = time.perf_counter()
-                try:
-                    res = solve(nlp, start["x0"], pt.p, solver=solver, lam_g0=start["lam_g0"],
-                                lam_x0=start["lam_x0"], bounds=pt.bounds)
-                    wall = time.perf_counter() - t0
-                    kkt = nlp.kkt(res.x, pt.p, res.lam_g, res.lam_x, **pt.bounds) if np.all(
-                        np.isfinite(res.x)) else None
-                    rows.append({
-                        "point_id": pt.point_id, "mode": pt.mode, "speed_kph": pt.speed_kph,
-                        "mu": pt.mu, "kind": pt.kind, "ax_target": pt.ax_target,
-                        "solver": solver, "regime": regime, "status": res.status.value,
-                        "termination": res.termination.value, "message": res.message,
-                        "iterations": res.iterations, "time": res.solve_time,
-                        "wall_time": wall, "objective": res.f,
-                        "primal": np.nan if kkt is None else kkt.primal,
-                        "stationarity": np.nan if kkt is None else kkt.stationarity,
-                        "complementarity": np.nan if kkt is None else kkt.complementarity,
-                    })
-                except Exception as exc:  # a crashing solver is a failure with its reason
-                    rows.append({
-                        "point_id": pt.point_id, "mode": pt.mode, "speed_kph": pt.speed_kph,
-                        "mu": pt.mu, "kind": pt.kind, "ax_target": pt.ax_target,
-                        "solver": solver, "regime": regime, "status": "error",
-                        "termination": "error", "message": f"{type(exc).__name__}: {exc}",
-                        "iterations": 0, "time": np.nan,
-                        "wall_time": time.perf_counter() - t0, "objective": np.nan,
-                        "primal": np.nan, "stationarity": np.nan, "complementarity": np.nan})
-                if bar is not None:
-                    bar.update(1)
+        pairs = list(order)
+        rng.shuffle(pairs)
+        for solver, regime in pairs:
+            if regime == "warm":
+                start = pt.warm
+            else:
+                start = {"x0": pt.cold_x0, "lam_g0": None, "lam_x0": None}
+            t0 = time.perf_counter()
+            try:
+                res = solve(nlp, start["x0"], pt.p, solver=solver, lam_g0=start["lam_g0"],
+                            lam_x0=start["lam_x0"], bounds=pt.bounds)
+                wall = time.perf_counter() - t0
+                kkt = nlp.kkt(res.x, pt.p, res.lam_g, res.lam_x, **pt.bounds) if np.all(
+                    np.isfinite(res.x)) else None
+                rows.append({
+                    "point_id": pt.point_id, "mode": pt.mode, "speed_kph": pt.speed_kph,
+                    "mu": pt.mu, "kind": pt.kind, "ax_target": pt.ax_target,
+                    "solver": solver, "regime": regime, "status": res.status.value,
+                    "termination": res.termination.value, "message": res.message,
+                    "iterations": res.iterations, "time": res.solve_time,
+                    "wall_time": wall, "objective": res.f,
+                    "primal": np.nan if kkt is None else kkt.primal,
+                    "stationarity": np.nan if kkt is None else kkt.stationarity,
+                    "complementarity": np.nan if kkt is None else kkt.complementarity,
+                })
+            except Exception as exc:  # a crashing solver is a failure with its reason
+                rows.append({
+                    "point_id": pt.point_id, "mode": pt.mode, "speed_kph": pt.speed_kph,
+                    "mu": pt.mu, "kind": pt.kind, "ax_target": pt.ax_target,
+                    "solver": solver, "regime": regime, "status": "error",
+                    "termination": "error", "message": f"{type(exc).__name__}: {exc}",
+                    "iterations": 0, "time": np.nan,
+                    "wall_time": time.perf_counter() - t0, "objective": np.nan,
+                    "primal": np.nan, "stationarity": np.nan, "complementarity": np.nan})
+            if bar is not None:
+                bar.update(1)
     if bar is not None:
         bar.close()
+    pos = {pt.point_id: k for k, pt in enumerate(points)}
+    rows.sort(key=lambda r: (pos[r["point_id"]], order[(r["solver"], r["regime"])]))
     classify(rows)
     return rows
 
