@@ -187,16 +187,18 @@ class KKTEvaluator:
     def __call__(self, x: np.ndarray, g: np.ndarray, gf: np.ndarray, J: np.ndarray,
                  lam_g: np.ndarray, lam_x: np.ndarray) -> KKTResiduals:
         """Residuals at x with g = g(x), gf = grad f(x), J = jac g(x) (CasADi signs)."""
+        # few, whole-vector numpy calls: this runs once per SQP iteration
         v = np.concatenate([x, g])
         lam = np.concatenate([lam_x, lam_g])
-        primal = max(float((self.lb - v).max(initial=0.0)),
-                     float((v - self.ub).max(initial=0.0)))
+        primal = max(float(np.maximum(self.lb - v, v - self.ub).max(initial=0.0)), 0.0)
         stat = gf + J.T @ lam_g + lam_x
-        pos, neg = lam > 0, lam < 0
+        pos = lam > 0
         alam = np.abs(lam)
-        val = alam * np.abs(np.where(pos, self.ub - v, v - self.lb))
-        missing = (pos & self.no_ub) | (neg & self.no_lb) | ~np.isfinite(val)
-        val = np.where(pos | neg, np.where(missing, alam * 1e3, val), 0.0)
+        with np.errstate(invalid="ignore"):  # 0 * inf where lam = 0: replaced below
+            val = alam * np.abs(np.where(pos, self.ub - v, v - self.lb))
+        # lam = 0 gives 1e3 * 0 = 0 here, whatever the bound
+        val = np.where(np.where(pos, self.no_ub, self.no_lb) | ~np.isfinite(val),
+                       alam * 1e3, val)
         return KKTResiduals(
             primal=primal,
             stationarity=float(np.abs(stat).max(initial=0.0))

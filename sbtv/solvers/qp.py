@@ -102,6 +102,7 @@ class QPData:
     of the same shape (sparse back-ends keep one pattern; None: dense)."""
     A_pattern: np.ndarray | None = None
     """Likewise for ``[A_eq; A_in]`` (None: the nonzeros of this QP)."""
+    _rhs_scale: float | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def n(self) -> int:
@@ -114,16 +115,15 @@ class QPData:
         constraint violation over max(1, largest finite |right-hand side|), and the
         largest stationarity residual over max(1, |q|_inf)."""
         r = self.B @ d + self.q + z_box
-        prim = max(float((self.l_box - d).max(initial=0.0)),
-                   float((d - self.u_box).max(initial=0.0)))
+        prim = float(np.maximum(self.l_box - d, d - self.u_box).max(initial=0.0))
         if self.b_eq.size:
             prim = max(prim, float(np.abs(self.A_eq @ d - self.b_eq).max()))
             r += self.A_eq.T @ y
         if self.l_in.size:
             ad = self.A_in @ d
-            prim = max(prim, float((self.l_in - ad).max()), float((ad - self.u_in).max()))
+            prim = max(prim, float(np.maximum(self.l_in - ad, ad - self.u_in).max()))
             r += self.A_in.T @ z
-        return prim / self.rhs_scale(), float(np.abs(r).max(initial=0.0)) / max(
+        return max(prim, 0.0) / self.rhs_scale(), float(np.abs(r).max(initial=0.0)) / max(
             1.0, float(np.abs(self.q).max(initial=0.0)))
 
     def to_problem(self, sparse: bool = False) -> Any:
@@ -151,9 +151,13 @@ class QPData:
         return Problem(P, self.q, G, h, A, b, self.l_box, self.u_box)
 
     def rhs_scale(self) -> float:
-        """max(1, largest finite |b_eq|, |l_in|, |u_in|, |l_box|, |u_box|)."""
-        v = np.abs(np.concatenate([self.b_eq, self.l_in, self.u_in, self.l_box, self.u_box]))
-        return max(1.0, float(v[v < np.inf].max(initial=0.0)))
+        """max(1, largest finite |b_eq|, |l_in|, |u_in|, |l_box|, |u_box|), computed once
+        (the data are not changed after construction)."""
+        if self._rhs_scale is None:
+            v = np.abs(np.concatenate([self.b_eq, self.l_in, self.u_in, self.l_box,
+                                       self.u_box]))
+            self._rhs_scale = max(1.0, float(v[v < np.inf].max(initial=0.0)))
+        return self._rhs_scale
 
 
 @dataclass

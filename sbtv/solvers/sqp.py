@@ -233,9 +233,6 @@ class SQP:
                 ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
                             [dense(nlp.f), dense(nlp.g), dense(ca.gradient(nlp.f, nlp.x)),
                              dense(ca.jacobian(nlp.g, nlp.x)), dense(h)]),
-                ca.Function(f"{nlp.name}_sqp_grad", [nlp.x, nlp.p],
-                            [dense(ca.gradient(nlp.f, nlp.x)),
-                             dense(ca.jacobian(nlp.g, nlp.x))]),
             )
             if settings.jit:
                 from sbtv.solvers.jit import compiled_many
@@ -247,7 +244,7 @@ class SQP:
         bufkey = f"{key}:buffers:{threading.get_ident()}"
         if bufkey not in nlp._cache:
             nlp._cache[bufkey] = tuple(_Buffered(f) for f in nlp._cache[key])
-        self.f_all, self.f_grad = nlp._cache[bufkey]
+        (self.f_all,) = nlp._cache[bufkey]
 
     # ------------------------------------------------------------------ pieces
     @staticmethod
@@ -496,13 +493,13 @@ class SQP:
     def _least_squares_multipliers(self, x: np.ndarray, p: np.ndarray,
                                    b: dict[str, np.ndarray]) -> np.ndarray:
         """Initial equality multipliers min ||grad f + J_eq^T lam|| (a cold start with
-        lam = 0 gives the Hessian of f alone, which is zero for a linear objective)."""
-        gf, J = self.f_grad(x, p)
-        gf = gf.ravel()
+        lam = 0 gives the Hessian of f alone, which is zero for a linear objective),
+        through the damped Gram solve of the second-order correction."""
+        _, _, gf, J, _ = self._eval_all(x, p, np.zeros(self.nlp.ng))
         lam = np.zeros(self.nlp.ng)
         eq = b["lbg"] == b["ubg"]
         if eq.any():
-            sol = np.linalg.lstsq(J[eq].T, -gf, rcond=None)[0]
+            sol = _damped_min_norm(J[eq].T, -gf)
             lam[eq] = np.clip(sol, -LS_MULTIPLIER_CAP, LS_MULTIPLIER_CAP)
         return lam
 
