@@ -102,6 +102,9 @@ class QPData:
     of the same shape (sparse back-ends keep one pattern; None: dense)."""
     A_pattern: np.ndarray | None = None
     """Likewise for ``[A_eq; A_in]`` (None: the nonzeros of this QP)."""
+    accept: float = QP_ACCEPT
+    """Relative primal and dual residual at which a solution of this QP is accepted
+    (:attr:`QPResult.ok`); the SQP loosens it far from a solution (inexact SQP)."""
     _rhs_scale: float | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
@@ -175,6 +178,8 @@ class QPResult:
     primal_residual: float = np.inf
     dual_residual: float = np.inf
     extras: dict[str, Any] = field(default_factory=dict)
+    accept: float = QP_ACCEPT
+    """The accepting residual of the QP solved (:attr:`QPData.accept`)."""
 
     @classmethod
     def from_solution(cls, data: QPData, sol: Any, elapsed: float) -> QPResult:
@@ -217,9 +222,10 @@ class QPResult:
 
     @property
     def ok(self) -> bool:
-        """Usable: finite, and residuals below :data:`QP_ACCEPT`."""
-        return bool(np.all(np.isfinite(self.d)) and self.primal_residual <= QP_ACCEPT
-                    and self.dual_residual <= QP_ACCEPT)
+        """Usable: finite, and residuals below the QP's :attr:`accept` (default
+        :data:`QP_ACCEPT`)."""
+        return bool(np.all(np.isfinite(self.d)) and self.primal_residual <= self.accept
+                    and self.dual_residual <= self.accept)
 
     @property
     def usable_inexact(self) -> bool:
@@ -231,6 +237,7 @@ class QPResult:
 
 def _finish(data: QPData, res: QPResult) -> QPResult:
     """Record the residuals of a result (left at inf when it has non-finite entries)."""
+    res.accept = data.accept
     prim, dual = data.residuals(res.d, res.y, res.z, res.z_box)
     if np.isfinite(prim) and np.isfinite(dual):
         res.primal_residual, res.dual_residual = prim, dual

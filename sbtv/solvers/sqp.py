@@ -61,7 +61,7 @@ from sbtv.solvers.base import (
     SolveResult,
     TerminationCondition,
 )
-from sbtv.solvers.qp import QPData, QPResult, qp_backend
+from sbtv.solvers.qp import QP_ACCEPT, QPData, QPResult, qp_backend
 
 EIG_FLOOR_ABS = 1e-10
 """Smallest eigenvalue of the convexified Hessian (absolute)."""
@@ -114,6 +114,9 @@ SOC_DAMPING = 1e-10
 ACTIVE_TOL = 1e-8
 """A linearised row or a variable within ACTIVE_TOL (scaled units, the QP's accuracy) of
 a bound counts as active in the second-order correction."""
+QP_LOOSE = 1e-3
+"""Loosest QP acceptance of the inexact SQP (``SQPSettings.qp_forcing``): OSQP's first
+stage tolerance (sbtv.solvers.qp.OSQP_STAGES)."""
 BFGS_DAMPING = 0.2
 """Powell's damping threshold (N&W Procedure 18.2)."""
 
@@ -170,6 +173,16 @@ class SQPSettings:
     (:attr:`QPResult.usable_inexact`: ADMM stopped short), take it as the search direction
     before trying the elastic QP; an elastic QP that OSQP cannot solve either cost up to
     120 ms here. Infeasible QPs still go to elastic mode."""
+    qp_forcing: float = 0.1
+    """Inexact SQP: a QP solution is accepted at relative residuals of ``qp_forcing`` times
+    the current (largest scaled) KKT residual, between QP_ACCEPT and QP_LOOSE (0: always
+    QP_ACCEPT), a forcing term in the sense of inexact Newton methods (Dembo, Eisenstat &
+    Steihaug, SIAM J. Numer. Anal. 19, 1982); the merit line search still vets every step
+    and termination still needs the full tolerances. It lets OSQP's adapter stop after
+    its first, loose stage far from a solution: on 131 QSS points OSQP's total time fell
+    by 17 % cold and 27 % warm with 0.1 and 0.01 alike, iterations +2 %; ProxQP, which
+    solves to its fixed eps anyway, is unchanged (measured here). Loosening ProxQP's own
+    eps with it cost iterations (8.8 -> 9.9 cold) and was not kept."""
     jit: bool = True
     """Evaluate with compiled, disk-cached CasADi Functions (sbtv.solvers.jit); falls back
     to the interpreted ones without a C compiler."""
@@ -302,7 +315,8 @@ class SQP:
         el = QPData(B=B, q=q, A_eq=Aeq, b_eq=data.b_eq, A_in=Ain, l_in=data.l_in,
                     u_in=data.u_in, l_box=np.concatenate([data.l_box, np.zeros(2 * m)]),
                     u_box=np.concatenate([data.u_box, np.full(2 * m, np.inf)]),
-                    B_pattern=bp | np.eye(n + 2 * m, dtype=bool), A_pattern=ap)
+                    B_pattern=bp | np.eye(n + 2 * m, dtype=bool), A_pattern=ap,
+                    accept=data.accept)
         res = self.backend.solve(el)
         out = QPResult(d=res.d[:n], y=res.y, z=res.z, z_box=res.z_box[:n], found=res.found,
                        status=res.status, iterations=res.iterations, time=res.time,
@@ -355,6 +369,9 @@ class SQP:
             if tau > 0:
                 B = B + tau * np.eye(nx)
             data = self._qp_data(B, gf, g, J, x, rows)
+            if s.qp_forcing > 0:
+                data.accept = min(QP_LOOSE, max(QP_ACCEPT, s.qp_forcing * max(
+                    kkt.primal, kkt.stationarity, kkt.complementarity)))
             qp = self.backend.solve(data, warm)
             flags = ""
             if not qp.ok:
