@@ -343,35 +343,43 @@ class ProxqpDirect:
 
 
 class _Pattern:
-    """A CSC sparsity pattern that only grows: the nonzeros seen so far (plus ``always``),
-    with the column-major gather index that fills its data array from a dense matrix."""
+    """A CSC sparsity pattern that only grows: the nonzeros seen so far (plus ``always``)
+    within ``region`` (entries outside it are ignored: the lower triangle for OSQP's
+    upper-triangular P, so the symmetric B is read without a ``numpy.triu`` copy), with
+    the gather index that fills its data array from a dense matrix."""
 
-    def __init__(self, dense: np.ndarray, always: np.ndarray) -> None:
-        self.mask = (dense != 0) | always
+    def __init__(self, dense: np.ndarray, always: np.ndarray,
+                 region: np.ndarray | None = None) -> None:
         self.shape = dense.shape
-        self.idx = np.flatnonzero(self.mask.ravel(order="F"))
+        self.region = np.ones(self.shape, bool) if region is None else region
+        self.mask = ((dense != 0) | always) & self.region
+        self._index()
+
+    def _index(self) -> None:
+        idx = np.flatnonzero(self.mask.ravel(order="F"))  # CSC order of the entries
+        self.rows, self.cols = idx % self.shape[0], idx // self.shape[0]
+        self.take = self.rows * self.shape[1] + self.cols  # their C-order positions
+        self.outside = np.flatnonzero((self.region & ~self.mask).ravel())
 
     def covers(self, dense: np.ndarray) -> bool:
-        """Whether every nonzero of ``dense`` lies in the pattern."""
-        return not np.any(dense[~self.mask])
+        """Whether every nonzero of ``dense`` in the region lies in the pattern."""
+        return not dense.reshape(-1)[self.outside].any()
 
     def grow(self, dense: np.ndarray) -> None:
-        """Add the nonzeros of ``dense``."""
-        self.mask |= dense != 0
-        self.idx = np.flatnonzero(self.mask.ravel(order="F"))
+        """Add the nonzeros of ``dense`` in the region."""
+        self.mask |= (dense != 0) & self.region
+        self._index()
 
     def csc(self, dense: np.ndarray) -> Any:
         """The scipy CSC matrix on this pattern (explicit zeros kept)."""
         import scipy.sparse as sp
 
-        rows = self.idx % self.shape[0]
-        cols = self.idx // self.shape[0]
-        indptr = np.searchsorted(cols, np.arange(self.shape[1] + 1))
-        return sp.csc_matrix((self.data(dense), rows, indptr), shape=self.shape)
+        indptr = np.searchsorted(self.cols, np.arange(self.shape[1] + 1))
+        return sp.csc_matrix((self.data(dense), self.rows, indptr), shape=self.shape)
 
     def data(self, dense: np.ndarray) -> np.ndarray:
         """The data array of ``dense`` on this pattern."""
-        return dense.ravel(order="F")[self.idx]
+        return dense.reshape(-1)[self.take]
 
 
 class OsqpDirect:
@@ -421,7 +429,7 @@ class OsqpDirect:
         n, me, mi = data.n, data.b_eq.size, data.l_in.size
         m = me + mi
         A = np.vstack([data.A_eq, data.A_in, np.eye(n)])
-        P = np.triu(data.B)
+        P = data.B  # read on the upper triangle only (the patterns' region)
         l = np.maximum(np.concatenate([data.b_eq, data.l_in, data.l_box]), -self.BIG)
         u = np.minimum(np.concatenate([data.b_eq, data.u_in, data.u_box]), self.BIG)
         key = (n, me, mi)
@@ -437,7 +445,8 @@ class OsqpDirect:
                 ap = np.zeros(A.shape, bool)
                 if data.A_pattern is not None:
                     ap[:m] = data.A_pattern
-                pp, pa = _Pattern(P, np.triu(bp)), _Pattern(A, ap)
+                upper = np.triu(np.ones((n, n), bool))
+                pp, pa = _Pattern(P, bp & upper, upper), _Pattern(A, ap)
             else:
                 pp, pa = entry[1], entry[2]
                 pp.grow(P)
