@@ -76,7 +76,12 @@ MIN_STEP = 1e-10
 PENALTY_FACTOR = 1.5
 """nu >= PENALTY_FACTOR * ||lam_QP||_inf (> 1 as N&W Theorem 18.2 requires)."""
 ELASTIC_PENALTY = 1e4
-"""Penalty on the elastic slacks (scaled units); also at least 10 nu."""
+"""Penalty on the elastic slacks (scaled units), at least the merit's nu, which then becomes
+at least ELASTIC_PENALTY: the elastic QP and the merit share one penalty, as in Fletcher's
+Sl1QP (N&W §18.5). With the slack penalty at 10 nu and nu updated from the elastic
+multipliers (which sit at that penalty), nu grew 15-fold per elastic step: 1.4e4 to 2.5e6
+in three steps and a failed QP on the warm point sbtv_50kph_mu1_05, which now converges
+in 13 iterations as IPOPT does (measured here)."""
 ELASTIC_SLACK_CURVATURE = 1e-2
 """Small quadratic term on the elastic slacks. It keeps the elastic QP strictly convex; at
 1e-6 OSQP's ADMM hit its iteration cap on it (dual residual 7e-2, measured here), while the
@@ -299,7 +304,7 @@ class SQP:
         """Sl1QP: slacks v, w >= 0 on every row, penalty rho * sum(v + w)."""
         n, me, mi = data.n, data.b_eq.size, data.l_in.size
         m = me + mi
-        rho = max(ELASTIC_PENALTY, 10.0 * nu)
+        rho = max(ELASTIC_PENALTY, nu)
         B = np.zeros((n + 2 * m, n + 2 * m))
         B[:n, :n] = data.B
         B[n:, n:] = np.eye(2 * m) * ELASTIC_SLACK_CURVATURE
@@ -404,7 +409,12 @@ class SQP:
                 term, key = TerminationCondition.UNBOUNDED, "unbounded"
                 break
             # penalty (N&W Thm 18.2) and merit
-            nu = max(nu, PENALTY_FACTOR * float(np.max(np.abs(lam_qp), initial=0.0)))
+            if "e" in flags:
+                # Sl1QP: the merit takes the elastic QP's own penalty (its multipliers are
+                # bounded by it and carry no information on nu)
+                nu = max(nu, ELASTIC_PENALTY)
+            else:
+                nu = max(nu, PENALTY_FACTOR * float(np.max(np.abs(lam_qp), initial=0.0)))
             viol0 = _merit_viol(g, lbg, ubg)
             phi0 = f + nu * viol0
             hist.append((f, viol0))
