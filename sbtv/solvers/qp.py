@@ -307,6 +307,7 @@ class ProxqpDirect:
         self._dense = proxsuite.proxqp.dense.QP
         self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         self._warm = proxsuite.proxqp.InitialGuess.WARM_START
+        self._eye: dict[int, np.ndarray] = {}
 
     def solve(self, data: QPData, warm: QPResult | None = None) -> QPResult:
         """Solve one QP."""
@@ -322,7 +323,10 @@ class ProxqpDirect:
         st.max_iter_in = PROXQP_MAX_ITER
         st.verbose = False
         t0 = time.perf_counter()
-        C = np.vstack([data.A_in, np.eye(n)]) if m_in else np.eye(n)
+        eye = self._eye.get(n)
+        if eye is None:
+            eye = self._eye[n] = np.eye(n)
+        C = np.vstack([data.A_in, eye]) if m_in else eye
         qp.init(data.B, data.q, data.A_eq if n_eq else None, data.b_eq if n_eq else None, C,
                 np.maximum(np.concatenate([data.l_in, data.l_box]), -big),
                 np.minimum(np.concatenate([data.u_in, data.u_box]), big))

@@ -195,7 +195,8 @@ class SQPSettings:
 
 
 def _merit_viol(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> float:
-    return float(np.maximum(lbg - g, 0.0).sum() + np.maximum(g - ubg, 0.0).sum())
+    """||viol(g)||_1 (lbg <= ubg: at most one side of a row is violated)."""
+    return float(np.maximum(np.maximum(lbg - g, g - ubg), 0.0).sum())
 
 
 class _Buffered:
@@ -352,6 +353,7 @@ class SQP:
         hist: list[tuple[float, float]] = []
         kkt_of = KKTEvaluator(b["lbx"], b["ubx"], b["lbg"], b["ubg"])
         rows = self._rows(b, self.jac_pattern)
+        no_ub, no_lb = ubx >= INF, lbx <= -INF
         eq, inq = rows["eq"], rows["inq"]
         term = TerminationCondition.ITERATION_LIMIT
         key = "iteration_limit"
@@ -401,9 +403,10 @@ class SQP:
             lam_qp[eq] = qp.y
             lam_qp[inq] = qp.z
             lamx_qp = qp.z_box.copy()  # a multiplier on the step cap is no bound's
-            lamx_qp[((lamx_qp > 0) & (ubx >= INF)) | ((lamx_qp < 0) & (lbx <= -INF))] = 0.0
+            lamx_qp[np.where(lamx_qp > 0, no_ub, no_lb)] = 0.0
             # step-cap bookkeeping: an unbounded objective drives d to the cap
-            capped = bool(np.any(np.abs(d) >= 0.999 * STEP_CAP))
+            d_max = float(np.abs(d).max(initial=0.0))
+            capped = d_max >= 0.999 * STEP_CAP
             cap_streak = cap_streak + 1 if capped else 0
             if cap_streak >= UNBOUNDED_STREAK:
                 term, key = TerminationCondition.UNBOUNDED, "unbounded"
@@ -429,7 +432,7 @@ class SQP:
             # get (lam + alpha (lam_QP - lam)): the accepted one's evaluation is the next
             # iteration's, which saves a separate f, g evaluation (38 of 46 us here)
             new_ev = None
-            if float(np.max(np.abs(d), initial=0.0)) <= 1e-14 * max(1.0, np.max(np.abs(x))):
+            if d_max <= 1e-14 * max(1.0, float(np.abs(x).max())):
                 accepted, x_new = True, x  # zero step: only the multipliers move
             while not accepted and alpha >= MIN_STEP:
                 xt = np.clip(x + alpha * d, lbx, ubx)
@@ -499,7 +502,7 @@ class SQP:
             if infeas_streak >= INFEASIBLE_STREAK:
                 term, key = TerminationCondition.INFEASIBLE, "infeasible"
                 break
-            if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > DIVERGENCE:
+            if not float(np.abs(x).max()) <= DIVERGENCE:  # also catches nan
                 term, key = TerminationCondition.UNBOUNDED, "diverging"
                 break
         kkt = kkt_of(x, g, gf, J, lam_g, lam_x)
