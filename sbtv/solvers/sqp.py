@@ -106,7 +106,10 @@ iterations in low-curvature directions (measured here). On all 262 cold QSS poin
 solver comparison, (1e-4, 10) took mean 12.2 iterations and a median 1.46 times IPOPT's;
 (0.1, 3) takes 10.4 and 1.18, with the warm points unchanged (4 per point median) and the
 same points solved; (0.1, 10), (0.03, 3), (1, 10) and raising tau by 1/alpha were between
-(ProxQP, interleaved runs, measured here)."""
+(ProxQP, interleaved runs, measured here). The first iteration is damped too (tau = TAU_MIN;
+it had been undamped, whose first step was cut to 1/32-1/256 on most cold points): mean
+cold iterations 9.1 -> 8.6 and total cold time -14 % (ProxQP) and -17 % (OSQP), warm
+unchanged; a first tau of 1.0 was worse (9.7 iterations)."""
 STALL_RETRIES = 3
 TAU_STALL = 100.0
 """After a failed line search the iteration is retried up to STALL_RETRIES times with tau
@@ -349,7 +352,7 @@ class SQP:
         warm: QPResult | None = None
         log: list[dict[str, float]] = []
         cap_streak = infeas_streak = stall_retries = 0
-        tau = 0.0
+        tau = TAU_MIN  # the first model is damped (see TAU_MIN)
         hist: list[tuple[float, float]] = []
         kkt_of = KKTEvaluator(b["lbx"], b["ubx"], b["lbg"], b["ubg"])
         rows = self._rows(b, self.jac_pattern)
