@@ -74,6 +74,12 @@ def test_inconsistent_linearisation_recovers(solver):
     res = solve(pr.nlp, pr.x0, np.zeros(0), solver=solver)
     assert res.success and res.x[0] == pytest.approx(2.0, abs=1e-7)
     assert res.log[0]["elastic"] == 1.0
+    # the elastic QP and the merit share one penalty (Sl1QP): the elastic multipliers,
+    # which sit at that penalty, must not raise it further (they had raised it 1.5-fold
+    # per elastic step, and 15-fold with the slacks at 10 nu)
+    from sbtv.solvers.sqp import ELASTIC_PENALTY
+
+    assert max(row["penalty"] for row in res.log) == ELASTIC_PENALTY
 
 
 @pytest.mark.parametrize("solver", SQP_SOLVERS)

@@ -405,6 +405,11 @@ class OsqpDirect:
     previous solution). OSQP's rows are ``[A_eq; A_in; I]`` with ``l <= A d <= u`` and
     the two-sided multiplier convention of :class:`QPData` (y > 0 at an upper bound),
     so y splits into y, z and z_box unchanged.
+
+    Known upstream issue: OSQP 1.x prints "Polishing not needed - no active set detected
+    at optimal point" on stdout whatever ``verbose`` says, once per QP with no active row
+    (osqp/osqp#785, open). The QSS subproblems always have equality rows, so it does not
+    print there; small test problems without active rows do.
     """
 
     name = "osqp"
