@@ -29,8 +29,9 @@ the Lagrangian L = f + lam_g^T g):
    nonmonotone reference (the largest merit of the last few iterates, see
    ``SQPSettings.nonmonotone``). If the full step is rejected, a **second-order
    correction** against the Maratos effect: the minimum-norm step back onto the
-   constraints active at the QP step, evaluated at x + d (N&W eq. 15.36), or (``soc_method="qp"``)
-   the QP re-solved with the constraints evaluated at x + d (N&W §18.3).
+   constraints active at the QP step, evaluated at x + d (N&W eq. 15.36), or
+   (``soc_method="qp"``) the QP re-solved with the constraints evaluated at x + d
+   (N&W §18.3).
 5. Multipliers: lam <- lam + alpha (lam_QP - lam); a cold start takes least-squares
    equality multipliers.
 6. Recovery: a QP that fails the accuracy check but is primal feasible with a dual
@@ -95,9 +96,9 @@ UNBOUNDED_STREAK = 3
 DIVERGENCE = 1e12
 """|x|_inf beyond which the iterates count as diverging (scaled problems: x = O(1))."""
 INFEASIBLE_STREAK = 3
+"""Iterations in elastic mode with slacks left and no progress before declaring infeasible."""
 INFEASIBLE_REDUCTION = 1e-6
 """Relative first-order violation reduction below which an elastic step makes no progress."""
-"""Iterations in elastic mode with slacks left and no progress before declaring infeasible."""
 TAU_MIN = 0.1
 TAU_UP = 3.0
 TAU_DOWN = 10.0

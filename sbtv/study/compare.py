@@ -111,8 +111,8 @@ def compare(points: list[PointInstance], prob: Any, solvers: list[str],
     from sbtv.solvers import solve
 
     rng = np.random.default_rng(seed)
-    order = {(s, r): k for k, (s, r) in enumerate(
-        (s, r) for s in solvers for r in regimes)}
+    runs = [(s, r) for s in solvers for r in regimes]
+    order = {run: k for k, run in enumerate(runs)}
 
     rows: list[dict[str, Any]] = []
     bar = None
@@ -122,9 +122,9 @@ def compare(points: list[PointInstance], prob: Any, solvers: list[str],
         bar = tqdm(total=len(points) * len(solvers) * len(regimes), unit="solve")
     for pt in points:
         nlp = prob.full.nlp if pt.nlp == "full" else prob.straight.nlp
-        pairs = list(order)
-        rng.shuffle(pairs)
-        for solver, regime in pairs:
+        shuffled = list(runs)
+        rng.shuffle(shuffled)
+        for solver, regime in shuffled:
             if regime == "warm":
                 start = pt.warm
             else:
