@@ -39,9 +39,12 @@ def test_sqp_matches_ipopt_on_envelope_points(pairs, mode, solver):
             assert (a.ax, a.ay) == pytest.approx((b.ax, b.ay), rel=1e-6, abs=1e-6)
 
 
-def test_proxqp_sqp_solves_every_point(pairs):
+@pytest.mark.parametrize("solver", ["sqp-proxqp", "sqp-osqp"])
+def test_sqp_solves_every_point_and_gives_ipopts_pi(pairs, solver):
     for mode in ("sbw", "sbtv"):
-        assert pairs[mode]["sqp-proxqp"].complete
+        env = pairs[mode][solver]
+        assert env.complete
+        assert env.pi == pytest.approx(pairs[mode]["ipopt"].pi, rel=1e-6)
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "casadi-sqpmethod"])
