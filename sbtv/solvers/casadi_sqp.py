@@ -1,4 +1,11 @@
-"""CasADi's own ``sqpmethod`` (with its built-in active-set QP solver ``qrqp``) as a peer."""
+"""CasADi's own ``sqpmethod`` (with its built-in active-set QP solver ``qrqp``) as a peer.
+
+It runs with CasADi's defaults apart from tolerances and printing. Its option
+``convexify_strategy`` was measured on 131 comparison points (CasADi 3.8.2): ``regularize``
+cut the cold failures from 77 to 40 but raised the warm ones from 73 to 81 and doubled the
+warm time, so the default (no convexification) stays; ``eigen-reflect`` and ``eigen-clip``
+stopped after ~0.8 ms with a solution on 2 of 53 points, and ``stats()`` then raised
+("basic_string: construction from null")."""
 
 from __future__ import annotations
 
