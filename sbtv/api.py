@@ -9,26 +9,20 @@ from typing import Any
 from sbtv.errors import ConfigError
 from sbtv.model.params import Vehicle, load_vehicle
 from sbtv.problem.envelope import Envelope, EnvelopeComputer, EnvelopeSettings
-from sbtv.problem.qss import MODES, QSSProblem, build_qss_problem, slip_limits
+from sbtv.problem.qss import MODES, ProblemCache, QSSProblem, slip_limits
 from sbtv.problem.steering import FIT_FRACTION, SteeringCharacteristic, compute_steering
 from sbtv.units import kph_to_mps
 
-_PROBLEMS: dict[tuple[str, ...], QSSProblem] = {}
+PROBLEMS = ProblemCache()
+"""The process's compiled QSS problems, keyed by :class:`sbtv.problem.qss.QSSStructure`."""
 MIN_STEER_POINTS = 4
 """Fewest rack positions of a steering characteristic (SI needs >= 3 in the fit range)."""
 
 
-def structure_key(vehicle: Vehicle) -> tuple[str, ...]:
-    """What fixes the NLP structure of a vehicle (all numeric values are parameters)."""
-    return (vehicle.powertrain.driven_axle,)
-
-
-def get_problem(vehicle: Vehicle) -> QSSProblem:
-    """The compiled QSS problem of ``vehicle``'s structure, built once per process."""
-    key = structure_key(vehicle)
-    if key not in _PROBLEMS:
-        _PROBLEMS[key] = build_qss_problem(vehicle)
-    return _PROBLEMS[key]
+def get_problem(vehicle: Vehicle, problems: ProblemCache | None = None) -> QSSProblem:
+    """The compiled QSS problem of ``vehicle``'s structure from ``problems`` (default: the
+    process's :data:`PROBLEMS`), built on first use."""
+    return (problems or PROBLEMS).get(vehicle)
 
 
 def resolve_vehicle(vehicle: str | Vehicle, overrides: Mapping[str, Any] | None = None
@@ -52,8 +46,8 @@ def _check(mode: str, speed_kph: float, mu: float, slip: Any) -> None:
 def envelope(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = "sbtv",
              speed_kph: float = 50.0, mu: float = 1.0, slip_limits: Any = "drivable",
              solver: str = "ipopt", settings: EnvelopeSettings | None = None,
-             overrides: Mapping[str, Any] | None = None, accelerating_only: bool = False
-             ) -> Envelope:
+             overrides: Mapping[str, Any] | None = None, accelerating_only: bool = False,
+             problems: ProblemCache | None = None) -> Envelope:
     """Compute a performance envelope.
 
     Parameters
@@ -76,6 +70,8 @@ def envelope(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = "sbtv",
         Vehicle parameter overrides (dotted paths, SI units).
     accelerating_only : bool
         Compute only the a_x >= 0 side (thesis chapter 8).
+    problems : ProblemCache, optional
+        Where the compiled problem comes from (default: the process's ``PROBLEMS``).
 
     Returns
     -------
@@ -88,13 +84,13 @@ def envelope(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = "sbtv",
     if accelerating_only:
         st.accelerating_only = True
     t0 = time.perf_counter()
-    prob = get_problem(veh)
+    prob = get_problem(veh, problems)
     build = time.perf_counter() - t0
     comp = EnvelopeComputer(prob, veh, mode, kph_to_mps(speed_kph), mu, slip_limits, st)
     pts = comp.run()
     return Envelope(mode=mode, speed=comp.speed, mu=mu, slip_limits=slip_limits, settings=st,
                     points=pts, build_time=build, wall_time=time.perf_counter() - t0,
-                    vehicle_name=veh.name)
+                    vehicle_name=veh.name, vehicle=veh)
 
 
 def steering_characteristic(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = "sbtv",
@@ -102,7 +98,8 @@ def steering_characteristic(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = 
                             slip_limits: Any = "drivable", solver: str = "ipopt",
                             n_points: int = 10, fit_fraction: float = FIT_FRACTION,
                             overrides: Mapping[str, Any] | None = None,
-                            envelope_result: Envelope | None = None) -> SteeringCharacteristic:
+                            envelope_result: Envelope | None = None,
+                            problems: ProblemCache | None = None) -> SteeringCharacteristic:
     """Compute the steering characteristic, SI and v_crit (thesis ch. 6).
 
     ``envelope_result`` (same vehicle, mode and operating point) supplies the
@@ -113,7 +110,7 @@ def steering_characteristic(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = 
         raise ConfigError("<arguments>", "n_points", f"an integer >= {MIN_STEER_POINTS}",
                           n_points)
     veh = resolve_vehicle(vehicle, overrides)
-    prob = get_problem(veh)
+    prob = get_problem(veh, problems)
     st = EnvelopeSettings(solver=solver)
     comp = EnvelopeComputer(prob, veh, mode, kph_to_mps(speed_kph), mu, slip_limits, st)
     ax0 = None

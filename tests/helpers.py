@@ -36,7 +36,7 @@ def solve_square(model: QSSModel, speed: float, fixed: dict[str, float],
     """
     names = STATE_NAMES + INPUT_NAMES
     z = ca.SX.sym("z", len(names))
-    pv = model.param_vector() if p is None else p
+    pv = model.param_vector(model.template) if p is None else p
     r, o = model.function(z[: len(STATE_NAMES)], z[len(STATE_NAMES):], [speed, mu], pv)
     outs = {n: o[k] for k, n in enumerate(model.output_names)}
     ins = {n: z[k] for k, n in enumerate(names)}
@@ -55,7 +55,8 @@ def solve_square(model: QSSModel, speed: float, fixed: dict[str, float],
     assert g.numel() == len(free), (g.numel(), len(free))
     fun = ca.Function("f", [zf], [g, ca.jacobian(g, zf)])
     start = np.zeros(len(names))
-    start[: len(STATE_NAMES)] = model.design_state(speed) if x0 is None else x0[: len(STATE_NAMES)]
+    start[: len(STATE_NAMES)] = (model.design_state(speed, model.template) if x0 is None
+                                 else x0[: len(STATE_NAMES)])
     if x0 is not None:
         start[len(STATE_NAMES):] = x0[len(STATE_NAMES):]
     sol = so.root(lambda v: np.asarray(fun(v)[0]).ravel(), start[free],
@@ -65,6 +66,7 @@ def solve_square(model: QSSModel, speed: float, fixed: dict[str, float],
     zfull[free] = sol.x
     for n, v in fixed.items():
         zfull[names.index(n)] = v
-    res, out = model.evaluate(zfull[: len(STATE_NAMES)], zfull[len(STATE_NAMES):], speed, mu)
+    res, out = model.evaluate(zfull[: len(STATE_NAMES)], zfull[len(STATE_NAMES):], speed, mu,
+                              model.template)
     assert max(abs(v) for v in res.values()) < 1e-6, res
     return zfull, res, out

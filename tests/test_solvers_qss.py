@@ -56,13 +56,14 @@ def test_nlpsol_compiled_oracle_matches_interpreted(solver):
     from sbtv.api import get_problem, resolve_vehicle
     from sbtv.solvers import solve
 
-    prob = get_problem(resolve_vehicle("x5_e70_sbtv"))
+    veh = resolve_vehicle("x5_e70_sbtv")
+    prob = get_problem(veh)
     nlp = prob.full.nlp
     assert set(nlp.oracle(True)) == {"grad_f", "jac_g", "hess_lag"} and nlp.oracle(False) == {}
     assert set(nlp.oracle(True, "sqpmethod")) == {"jac_fg", "hess_lag"}
-    design = prob.model.design_state(50 / 3.6)
+    design = prob.model.design_state(50 / 3.6, veh)
     x0 = prob.full.x0({"state": design})
-    p = prob.full.p({})
+    p = prob.params(veh, 50 / 3.6, 1.0)
     res = [solve(nlp, x0, p, solver=solver, options={"jit": j}) for j in (True, False)]
     assert res[0].iterations == res[1].iterations
     np.testing.assert_allclose(res[0].x, res[1].x, rtol=1e-9, atol=1e-9)

@@ -29,19 +29,19 @@ def _straight(model, speed, a_x, use_brakes=False):
     sl = model.straight_line()
     xs, tq = ca.SX.sym("xs", 7), ca.SX.sym("tq")
     us = ca.vertcat(0, tq) if use_brakes else ca.vertcat(tq, 0)
-    r, o = sl.function(xs, us, [speed, 1.0], model.param_vector())
+    r, o = sl.function(xs, us, [speed, 1.0], model.param_vector(model.template))
     g = ca.vertcat(r, o[model.output_names.index("ax")] - a_x)
     unknown = ca.vertcat(xs, tq)
     fun = ca.Function("f", [unknown], [g, ca.jacobian(g, unknown)])
     z0 = np.zeros(8)
-    z0[4:6] = model.design_state(speed)[[8, 10]]
+    z0[4:6] = model.design_state(speed, model.template)[[8, 10]]
     sol = so.root(lambda v: np.asarray(fun(v)[0]).ravel(), z0,
                   jac=lambda v: np.asarray(fun(v)[1]), options={"xtol": 1e-12})
     assert sol.success, sol.message
     x_full = sl.expand_state(sol.x[:7])
     t = sol.x[7]
     u = [0.0, 0.0, t, 0.0] if use_brakes else [t, t, 0.0, 0.0]
-    res, out = model.evaluate(x_full, u, speed)
+    res, out = model.evaluate(x_full, u, speed, 1.0, model.template)
     assert max(abs(v) for v in res.values()) < 1e-6
     return x_full, u, out
 
@@ -112,7 +112,7 @@ def test_lateral_load_transfer_split_by_roll_stiffness(vehicle):
     def extra(z, o):
         return [o["ax"], z["motor_torque_left"] - z["motor_torque_right"]]
 
-    z, _, out = solve_steady(model, speed, fixed, extra, p=model.param_vector())
+    z, _, out = solve_steady(model, speed, fixed, extra, p=model.param_vector(model.template))
     assert 2.0 < out["ay"] < 6.0
     stiff = {}
     for axle in ("front", "rear"):
@@ -156,7 +156,7 @@ def _mirror_r(r):
 
 
 def _random_state(model, rng, speed):
-    x = model.design_state(speed)
+    x = model.design_state(speed, model.template)
     x[:8] += rng.uniform(-1, 1, 8) * np.array([0.01, 0.04, 0.01, 0.03, 0.03, 0.03, 0.03, 0.03])
     x[8:12] *= 1 + rng.uniform(-0.08, 0.08, 4)
     x[12:] = rng.uniform(-1, 1, 3) * np.array([0.05, 0.5, 3.0])
@@ -169,8 +169,8 @@ def test_mirrored_states_give_mirrored_residuals(model):
     rng = np.random.default_rng(4)
     for _ in range(20):
         x, u = _random_state(model, rng, 15.0)
-        r, o = model.evaluate(x, u, 15.0)
-        rm, om = model.evaluate(_mirror_x(x), _mirror_u(u), 15.0)
+        r, o = model.evaluate(x, u, 15.0, 1.0, model.template)
+        rm, om = model.evaluate(_mirror_x(x), _mirror_u(u), 15.0, 1.0, model.template)
         expect = _mirror_r(r)
         scale = max(abs(v) for v in r.values())
         for k in RESIDUAL_NAMES:
@@ -182,7 +182,7 @@ def test_mirrored_states_give_mirrored_residuals(model):
 def test_jacobians_match_finite_differences(model):
     rng = np.random.default_rng(5)
     z = ca.SX.sym("z", 19)
-    p = model.param_vector()
+    p = model.param_vector(model.template)
     r, _ = model.function(z[:15], z[15:], [15.0, 1.0], ca.SX.sym("p", len(p)))
     pz = ca.SX.sym("pp", len(p))
     r, _ = model.function(z[:15], z[15:], [15.0, 1.0], pz)
@@ -270,6 +270,6 @@ def test_rack_row_equals_kingpin_torque_balance(model):
     rng = np.random.default_rng(6)
     for _ in range(10):
         x, u = _random_state(model, rng, 15.0)
-        r, o = model.evaluate(x, u, 15.0)
+        r, o = model.evaluate(x, u, 15.0, 1.0, model.template)
         balance = sum(o[f"kingpin_torque_total{i}"] * o[f"steer_rate{i}"] for i in (1, 2))
         assert r["rack"] - u[3] == pytest.approx(balance, rel=1e-9, abs=1e-6)

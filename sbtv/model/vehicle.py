@@ -125,7 +125,9 @@ class QSSModel:
         ``RESIDUAL_NAMES`` and ``output_names``.
     """
 
-    vehicle: Vehicle
+    template: Vehicle
+    """The vehicle the graph was built from: only its structure counts; no method takes
+    its values as a default."""
     function: ca.Function
     param_names: list[str]
     output_names: list[str]
@@ -134,26 +136,27 @@ class QSSModel:
     input_names: list[str] = field(default_factory=lambda: list(INPUT_NAMES))
     residual_names: list[str] = field(default_factory=lambda: list(RESIDUAL_NAMES))
 
-    def param_vector(self, veh: Vehicle | None = None) -> np.ndarray:
-        """Numeric parameter vector of ``veh`` (default: the build vehicle)."""
-        veh = veh or self.vehicle
+    def param_vector(self, veh: Vehicle) -> np.ndarray:
+        """Numeric parameter vector of ``veh`` (a vehicle of this model's structure; the
+        template's values are never a default)."""
         return np.array([float(veh.get(p)) for p in self.param_names])
 
-    def evaluate(self, x: Any, u: Any, speed: float, mu: float = 1.0,
-                 veh: Vehicle | None = None) -> tuple[dict[str, float], dict[str, float]]:
-        """Residuals and outputs by name at a numeric point (for inspection and tests)."""
+    def evaluate(self, x: Any, u: Any, speed: float, mu: float, veh: Vehicle
+                 ) -> tuple[dict[str, float], dict[str, float]]:
+        """Residuals and outputs by name at a numeric point of ``veh``."""
         r, o = self.function(x, u, [speed, mu], self.param_vector(veh))
         r, o = np.asarray(r).ravel(), np.asarray(o).ravel()
         return dict(zip(self.residual_names, r, strict=True)), dict(
             zip(self.output_names, o, strict=True))
 
-    def design_state(self, speed: float) -> np.ndarray:
-        """Design-position straight-running state at ``speed`` (free rolling guess)."""
+    def design_state(self, speed: float, veh: Vehicle) -> np.ndarray:
+        """Design-position straight-running state of ``veh`` at ``speed`` (free rolling
+        guess)."""
         x = np.zeros(len(STATE_NAMES))
         for i in WHEELS:
             axle = _CORNERS[i][0]
-            r_s = float(design_loaded_radius(self.vehicle, axle))
-            r0 = getattr(self.vehicle, axle).tyre.unloaded_radius
+            r_s = float(design_loaded_radius(veh, axle))
+            r0 = getattr(veh, axle).tyre.unloaded_radius
             x[STATE_NAMES.index(f"omega{i}")] = speed / ((2 * r0 + r_s) / 3)
         return x
 
@@ -389,7 +392,7 @@ def build_qss_model(vehicle: Vehicle) -> QSSModel:
     out_expr = ca.substitute(ca.vertcat(*[outputs[n][0] for n in out_names]), q, q_actual)
     fn = ca.Function("qss", [x, u_in, op, p], [residual, out_expr],
                      ["x", "u", "op", "p"], ["residual", "out"])
-    return QSSModel(vehicle=vehicle, function=fn, param_names=names, output_names=out_names,
+    return QSSModel(template=vehicle, function=fn, param_names=names, output_names=out_names,
                     output_units=[outputs[n][1] for n in out_names])
 
 

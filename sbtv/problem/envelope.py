@@ -127,6 +127,8 @@ class Envelope:
     build_time: float
     wall_time: float
     vehicle_name: str
+    vehicle: Vehicle | None = field(default=None, repr=False)
+    """The vehicle as computed (the exact sensitivities rebuild its bounds)."""
 
     @property
     def solved(self) -> list[PointResult]:
@@ -212,6 +214,7 @@ class EnvelopeComputer:
     def __init__(self, problem: QSSProblem, vehicle: Vehicle, mode: str, speed: float,
                  mu: float, slip: Any, settings: EnvelopeSettings) -> None:
         settings.validate()
+        problem.check_vehicle(vehicle)
         self.prob = problem
         self.veh = vehicle
         self.mode = mode
@@ -223,7 +226,7 @@ class EnvelopeComputer:
         self.points: list[PointResult] = []
         self.blocks = problem.blocks(mode)
         self.blocks_free = problem.blocks(mode, ax_imposed=False)
-        self.slip_bounds = problem.slip_bounds(slip, mu)
+        self.slip_bounds = problem.slip_bounds(vehicle, slip, mu)
         self.rack_limit = problem.rack_force_limit(vehicle, mode)
 
     # ------------------------------------------------------------------ primitives
@@ -231,9 +234,11 @@ class EnvelopeComputer:
         v = self.full.model.variables[name]
         return v.lb.copy(), v.ub.copy()
 
-    def _full_bounds(self, ax_free: bool = False, rack: float | None = None
-                     ) -> dict[str, np.ndarray]:
-        lo, hi = self._var_default("inputs")
+    def full_bounds(self, ax_free: bool = False, rack: float | None = None
+                    ) -> dict[str, np.ndarray]:
+        """Scaled bounds of a full-model point: the mode's blocks, the call vehicle's torque
+        box and rack force limit, the slip limits at this mu; ``rack`` imposes the rack."""
+        lo, hi = self.prob.input_bounds(self.veh)
         k = INPUT_NAMES.index("rack_force")
         lo[k], hi[k] = -self.rack_limit, self.rack_limit
         var_b = {"inputs": (lo, hi)}
@@ -254,7 +259,7 @@ class EnvelopeComputer:
         """Solve one full-model point from a neighbour point or a named initial guess."""
         ax_free = ax_target is None
         p = self.prob.params(self.veh, self.speed, self.mu, ax_target or 0.0, self.mode)
-        bounds = self._full_bounds(ax_free=ax_free, rack=rack)
+        bounds = self.full_bounds(ax_free=ax_free, rack=rack)
         if isinstance(start, PointResult) and start.full_model:
             x0, lg, lx = start.x_scaled, start.lam_g, start.lam_x
         else:
@@ -265,7 +270,7 @@ class EnvelopeComputer:
                               options=self.s.solver_options or None)
         pt = self._record(sol, kind, ax_target, full_model=True)
         pt.problem = {"nlp": "full", "p": p, "bounds": bounds, "x0": x0, "lam_g0": lg,
-                      "lam_x0": lx}
+                      "lam_x0": lx, "ax_free": ax_free, "rack": rack}
         return pt
 
     def solve_straight(self, weight: float, start: PointResult | None, kind: str,
@@ -273,11 +278,9 @@ class EnvelopeComputer:
         """Solve a straight-line point (equilibrium, a_x,max or a_x,min)."""
         st = self.prob.straight
         p = self.prob.straight_params(self.veh, self.speed, self.mu, weight)
-        var_b = {} if brake_free else {"brake_torque": (0.0, 0.0)}
-        blocks = ["ax_imposed"] if weight == 0 else []
-        bounds = st.bounds(blocks, var_b, self.prob.slip_bounds(self.slip, self.mu, straight=True))
+        bounds = self.straight_bounds(weight, brake_free)
         if start is None:
-            xs = self.prob.model.design_state(self.speed)
+            xs = self.prob.model.design_state(self.speed, self.veh)
             init = {"state": xs[[STATE_NAMES.index(n) for n in
                                  ("heave", "pitch", "z1", "z3", "omega1", "omega3",
                                   "speed_rate")]]}
@@ -289,8 +292,36 @@ class EnvelopeComputer:
                        options=self.s.solver_options or None)
         pt = self._record(sol, kind, None, full_model=False)
         pt.problem = {"nlp": "straight", "p": p, "bounds": bounds, "x0": x0, "lam_g0": lg,
-                      "lam_x0": lx}
+                      "lam_x0": lx, "weight": weight, "brake_free": brake_free}
         return pt
+
+    def straight_bounds(self, weight: float, brake_free: bool = True) -> dict[str, np.ndarray]:
+        """Scaled bounds of a straight-line point (``weight`` 0: the equilibrium, a_x
+        imposed; ``brake_free`` False holds the brake torque at zero)."""
+        t_box = self.prob.torque_box(self.veh)
+        var_b: dict[str, tuple[Any, Any]] = {"motor_torque": (-t_box, t_box)}
+        if not brake_free:
+            var_b["brake_torque"] = (0.0, 0.0)
+        blocks = ["ax_imposed"] if weight == 0 else []
+        return self.prob.straight.bounds(
+            blocks, var_b, self.prob.slip_bounds(self.veh, self.slip, self.mu, straight=True))
+
+    def point_bounds(self, pt: PointResult) -> dict[str, np.ndarray]:
+        """The bounds ``pt`` was solved with, rebuilt for this computer's vehicle and
+        operating point (the sensitivities differentiate them)."""
+        spec = pt.problem
+        if spec["nlp"] == "full":
+            return self.full_bounds(ax_free=spec["ax_free"], rack=spec["rack"])
+        return self.straight_bounds(spec["weight"], spec["brake_free"])
+
+    def point_params(self, pt: PointResult) -> np.ndarray:
+        """The parameter vector of ``pt``'s NLP for this computer's vehicle and operating
+        point."""
+        spec = pt.problem
+        if spec["nlp"] == "full":
+            return self.prob.params(self.veh, self.speed, self.mu,
+                                    pt.ax_target if pt.ax_target is not None else 0.0)
+        return self.prob.straight_params(self.veh, self.speed, self.mu, spec["weight"])
 
     def _record(self, sol: Solution, kind: str, ax_target: float | None, full_model: bool
                 ) -> PointResult:

@@ -27,6 +27,8 @@ equilibrium).
 
 from __future__ import annotations
 
+import threading
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -79,6 +81,31 @@ _STATE_BOUNDS = {"heave": (-0.15, 0.15), "roll": (-0.25, 0.25), "pitch": (-0.15,
                  "speed_rate": (-30.0, 30.0)}
 _RESIDUAL_SCALE = 1e3
 """Residual rows are forces (N) and moments (N m) of order 1e3-1e4."""
+TORQUE_SCALE = 300.0
+"""Scale of the motor-torque variables (N m): a structural constant (the order of a
+passenger-car motor's peak torque, the default's 305 N m), never a vehicle's value, so the
+compiled NLP does not depend on which vehicle built it."""
+TORQUE_BOX = 3.0
+"""Motor-torque variable bounds as a multiple of the call vehicle's motor_torque_max: a
+box well outside the torque rows (which hold |T| <= T_max), only to keep iterates finite."""
+
+
+@dataclass(frozen=True)
+class QSSStructure:
+    """What is baked into a compiled QSS problem: everything else is an NLP parameter or a
+    bound supplied per call from the vehicle being solved.
+
+    Two vehicles with equal structures share one compiled problem and get identical
+    results whichever of them was built first.
+    """
+
+    driven_axle: str
+    """``front`` or ``rear``: which wheels the two motors drive (fixes the model's graph)."""
+
+    @classmethod
+    def of(cls, vehicle: Vehicle) -> QSSStructure:
+        """The structure of ``vehicle``."""
+        return cls(driven_axle=vehicle.powertrain.driven_axle)
 
 
 def slip_limits(preset: str | dict[str, float]) -> dict[str, float]:
@@ -96,9 +123,13 @@ def slip_limits(preset: str | dict[str, float]) -> dict[str, float]:
 
 @dataclass
 class QSSProblem:
-    """Compiled full and straight-line QSS problems of one vehicle structure."""
+    """Compiled full and straight-line QSS problems of one vehicle structure.
 
-    vehicle: Vehicle
+    Holds no vehicle values: every parameter vector, bound and initial guess is made from
+    the vehicle passed to the call.
+    """
+
+    structure: QSSStructure
     model: QSSModel
     full: CompiledProblem
     straight: CompiledProblem
@@ -132,8 +163,26 @@ class QSSProblem:
         st = vehicle.steering
         return st.rack_friction_max + (0.0 if mode == "sbtv" else st.actuator_force_max)
 
-    def slip_bounds(self, preset: str | dict[str, float], mu: float, straight: bool = False
-                    ) -> dict[str, tuple[Any, Any]]:
+    def check_vehicle(self, vehicle: Vehicle) -> None:
+        """Refuse a vehicle of another structure (its graph is not this problem's)."""
+        if QSSStructure.of(vehicle) != self.structure:
+            raise ConfigError("<vehicle>", "powertrain.driven_axle",
+                              f"a vehicle of structure {self.structure}",
+                              QSSStructure.of(vehicle))
+
+    @staticmethod
+    def torque_box(vehicle: Vehicle) -> float:
+        """Half-width of the motor-torque variable box of ``vehicle`` (N m)."""
+        return TORQUE_BOX * float(vehicle.powertrain.motor_torque_max)
+
+    def input_bounds(self, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
+        """Physical bounds of the full problem's ``inputs`` (motor torques, brake torque,
+        rack force) for ``vehicle``; the rack force is bounded per mode elsewhere."""
+        t = self.torque_box(vehicle)
+        return np.array([-t, -t, 0.0, -INF]), np.array([t, t, INF, INF])
+
+    def slip_bounds(self, vehicle: Vehicle, preset: str | dict[str, float], mu: float,
+                    straight: bool = False) -> dict[str, tuple[Any, Any]]:
         """Constraint bounds of the slip rows for a preset at road friction ``mu``.
 
         Limits are stated at the tyres' reference friction mu_0 and scale with mu/mu_0,
@@ -142,7 +191,7 @@ class QSSProblem:
         """
         lim = dict(slip_limits(preset))
         for axle in ("front", "rear"):
-            tp = getattr(self.vehicle, axle).tyre
+            tp = getattr(vehicle, axle).tyre
             if not lim.get(f"sx_{axle}"):
                 lim[f"sx_{axle}"] = OFF_GUARD * max(tp.sxm_n, tp.sxm_2n)
                 lim[f"sy_{axle}"] = OFF_GUARD * max(tp.sym_n, tp.sym_2n)
@@ -158,18 +207,47 @@ class QSSProblem:
 
 
 def build_qss_problem(vehicle: Vehicle) -> QSSProblem:
-    """Build (once per vehicle structure) the full and the straight-line QSS problems."""
-    import time
+    """Build the full and the straight-line QSS problems of ``vehicle``'s structure.
 
+    Only the structure (:class:`QSSStructure`) of ``vehicle`` is used; prefer
+    :class:`ProblemCache` to build each structure once.
+    """
     t0 = time.perf_counter()
     qm = build_qss_model(vehicle)
     full = _build_full(qm, vehicle)
     straight = _build_straight(qm, vehicle)
-    return QSSProblem(vehicle=vehicle, model=qm, full=full, straight=straight,
-                      build_time=time.perf_counter() - t0)
+    return QSSProblem(structure=QSSStructure.of(vehicle), model=qm, full=full,
+                      straight=straight, build_time=time.perf_counter() - t0)
 
 
-def _state_scale_bounds(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+class ProblemCache:
+    """Compiled QSS problems, one per :class:`QSSStructure` (the key), built on first use.
+
+    Thread-safe; one instance serves a process (``sbtv.api.PROBLEMS``), and a fresh
+    instance gives a fresh build (tests of build-order independence use that).
+    """
+
+    def __init__(self) -> None:
+        self._problems: dict[QSSStructure, QSSProblem] = {}
+        self._lock = threading.Lock()
+
+    def get(self, vehicle: Vehicle) -> QSSProblem:
+        """The compiled problem of ``vehicle``'s structure."""
+        key = QSSStructure.of(vehicle)
+        with self._lock:
+            if key not in self._problems:
+                self._problems[key] = build_qss_problem(vehicle)
+            return self._problems[key]
+
+    def __len__(self) -> int:
+        return len(self._problems)
+
+    def structures(self) -> list[QSSStructure]:
+        """Structures built so far."""
+        return list(self._problems)
+
+
+def _state_scale_bounds() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     sc, lb, ub = [], [], []
     for n in STATE_NAMES:
         if n.startswith("z"):
@@ -190,14 +268,15 @@ def _state_scale_bounds(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.nd
 
 def _build_full(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
     m = Model("qss_full")
-    sc, lb, ub = _state_scale_bounds(vehicle)
+    sc, lb, ub = _state_scale_bounds()
     x = m.variable("state", len(STATE_NAMES), lb=lb, ub=ub, scale=sc, labels=STATE_NAMES,
                    unit=",".join(STATE_UNITS), doc="QSS state (sbtv.model.vehicle.STATE_NAMES)")
-    tmax = vehicle.powertrain.motor_torque_max
-    u = m.variable("inputs", 4, lb=[-3 * tmax, -3 * tmax, 0.0, -INF],
-                   ub=[3 * tmax, 3 * tmax, INF, INF], scale=[tmax, tmax, 3000.0, 3000.0],
+    # bounds of the torques come per call from the vehicle (QSSProblem.input_bounds)
+    u = m.variable("inputs", 4, lb=[-INF, -INF, 0.0, -INF], ub=INF,
+                   scale=[TORQUE_SCALE, TORQUE_SCALE, 3000.0, 3000.0],
                    labels=INPUT_NAMES, unit=",".join(INPUT_UNITS))
-    p_veh = m.parameter("vehicle", len(qm.param_names), qm.param_vector(),
+    # no default values: a parameter vector is always made from the call's vehicle
+    p_veh = m.parameter("vehicle", len(qm.param_names), np.nan,
                         labels=qm.param_names, doc="numeric vehicle parameters")
     speed = m.parameter("speed", 1, 13.9, "m/s")
     mu = m.parameter("mu", 1, 1.0, "-")
@@ -247,16 +326,14 @@ def _drive_limits(m: Model, vehicle: Vehicle, pv: dict[str, Any], out: dict[str,
 def _build_straight(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
     slm = qm.straight_line()
     m = Model("qss_straight")
-    sc_full, lb_full, ub_full = _state_scale_bounds(vehicle)
+    sc_full, lb_full, ub_full = _state_scale_bounds()
     idx = [STATE_NAMES.index(n) for n in ("heave", "pitch", "z1", "z3", "omega1", "omega3",
                                          "speed_rate")]
     x = m.variable("state", 7, lb=lb_full[idx], ub=ub_full[idx], scale=sc_full[idx],
                    labels=slm.state_names)
-    tmax = vehicle.powertrain.motor_torque_max
-    t = m.variable("motor_torque", 1, -3 * tmax, 3 * tmax, scale=tmax, unit="N m")
+    t = m.variable("motor_torque", 1, scale=TORQUE_SCALE, unit="N m")  # box per call
     b = m.variable("brake_torque", 1, 0.0, INF, scale=3000.0, unit="N m")
-    p_veh = m.parameter("vehicle", len(qm.param_names), qm.param_vector(),
-                        labels=qm.param_names)
+    p_veh = m.parameter("vehicle", len(qm.param_names), np.nan, labels=qm.param_names)
     speed = m.parameter("speed", 1, 13.9, "m/s")
     mu = m.parameter("mu", 1, 1.0, "-")
     w = m.parameter("ax_weight", 1, 0.0, "-")

@@ -10,9 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from sbtv.errors import SolverError
+from sbtv.errors import ProblemError, SolverError
 from sbtv.solvers.base import (
     INF,
+    KKT_TOL,
     NLP,
     KKTResiduals,
     SolutionStatus,
@@ -21,8 +22,9 @@ from sbtv.solvers.base import (
 )
 from sbtv.solvers.ipopt import solve_ipopt
 
-__all__ = ["INF", "NLP", "KKTResiduals", "SolutionStatus", "SolveResult",
-           "TerminationCondition", "available_solvers", "register", "solve"]
+__all__ = ["INF", "KKT_TOL", "NLP", "KKTResiduals", "SolutionStatus", "SolveResult",
+           "TerminationCondition", "available_solvers", "check_problem_data", "register", "solve",
+           "verify"]
 
 SolverFn = Callable[..., SolveResult]
 _REGISTRY: dict[str, SolverFn] = {"ipopt": solve_ipopt}
@@ -65,6 +67,75 @@ def sanitize_multipliers(lam: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.
     return lam
 
 
+def _check_vector(nlp: str, name: str, v: np.ndarray, n: int, allow_inf: bool) -> None:
+    if v.shape != (n,):
+        raise ProblemError(f"NLP '{nlp}': {name} has shape {v.shape}, expected ({n},)")
+    bad = np.flatnonzero(np.isnan(v) if allow_inf else ~np.isfinite(v))
+    if bad.size:
+        raise ProblemError(f"NLP '{nlp}': {name}[{bad[0]}] = {v[bad[0]]!r}: expected a "
+                           + ("number (+-inf for no bound)" if allow_inf else "finite number")
+                           + f" ({bad.size} such entries)")
+
+
+def check_problem_data(nlp: NLP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
+                       lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None
+                       ) -> None:
+    """Refuse inconsistent solve data before any solver runs (one error for every solver).
+
+    Raises
+    ------
+    ProblemError
+        A vector of the wrong size, NaN (or inf) in ``x0``, ``p`` or a warm start, NaN in a
+        bound, or a lower bound above its upper bound (``lbx > ubx``, ``lbg > ubg``); the
+        message names the vector and the first offending index.
+    """
+    _check_vector(nlp.name, "x0", x0, nlp.nx, False)
+    _check_vector(nlp.name, "p", p, int(nlp.p.numel()), False)
+    for k, n in (("lbx", nlp.nx), ("ubx", nlp.nx), ("lbg", nlp.ng), ("ubg", nlp.ng)):
+        _check_vector(nlp.name, k, b[k], n, True)
+    if lam_g0 is not None:
+        _check_vector(nlp.name, "lam_g0", lam_g0, nlp.ng, False)
+    if lam_x0 is not None:
+        _check_vector(nlp.name, "lam_x0", lam_x0, nlp.nx, False)
+    for lo, hi in (("lbx", "ubx"), ("lbg", "ubg")):
+        bad = np.flatnonzero(b[lo] > b[hi])
+        if bad.size:
+            i = bad[0]
+            raise ProblemError(f"NLP '{nlp.name}': inconsistent bounds {lo}[{i}] = "
+                               f"{b[lo][i]:g} > {hi}[{i}] = {b[hi][i]:g} ({bad.size} such rows)")
+
+
+def verify(nlp: NLP, res: SolveResult, p: np.ndarray, b: dict[str, np.ndarray],
+           tol: float = KKT_TOL) -> SolveResult:
+    """Recompute the scaled KKT residuals of ``res`` and keep OPTIMAL only where they hold.
+
+    A back-end's "optimal" whose residuals fail ``tol`` becomes FEASIBLE (primal residual
+    within ``tol``) or NO_SOLUTION, with the failing residual in the message; a result
+    with non-finite values is NO_SOLUTION. Other statuses pass unchanged, with the
+    recomputed residuals.
+    """
+    finite = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.lam_g))
+                  and np.all(np.isfinite(res.lam_x)))
+    if finite:
+        res.kkt = nlp.kkt(res.x, p, res.lam_g, res.lam_x, **b)
+    if res.status is not SolutionStatus.OPTIMAL:
+        return res
+    if not finite or not np.isfinite(res.f):
+        res.status = SolutionStatus.NO_SOLUTION
+        res.message = f"{res.message}; not verified: non-finite solution"
+        return res
+    k = res.kkt
+    failed = [(n, v) for n, v in (("primal", k.primal), ("stationarity", k.stationarity),
+                                  ("complementarity", k.complementarity)) if not v <= tol]
+    if failed:
+        res.status = (SolutionStatus.FEASIBLE if k.primal <= tol
+                      else SolutionStatus.NO_SOLUTION)
+        res.message = (f"{res.message}; not verified: "
+                       + ", ".join(f"{n} residual {v:.1e}" for n, v in failed)
+                       + f" > {tol:g}")
+    return res
+
+
 def solve(nlp: NLP, x0: np.ndarray, p: np.ndarray, solver: str = "ipopt",
           lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
           bounds: dict[str, np.ndarray] | None = None,
@@ -85,6 +156,17 @@ def solve(nlp: NLP, x0: np.ndarray, p: np.ndarray, solver: str = "ipopt",
         ``lbx``, ``ubx``, ``lbg``, ``ubg`` overriding the NLP's defaults.
     options : dict, optional
         Solver-specific options.
+
+    Returns
+    -------
+    SolveResult
+        ``success`` (status OPTIMAL) only when the back-end converged and the scaled KKT
+        residuals recomputed here are within :data:`KKT_TOL` (see :func:`verify`).
+
+    Raises
+    ------
+    ProblemError
+        Inconsistent data, before any solver runs (see :func:`check_problem_data`).
     """
     if solver not in _REGISTRY:
         raise SolverError(f"unknown solver '{solver}'; available: {', '.join(available_solvers())}"
@@ -92,10 +174,16 @@ def solve(nlp: NLP, x0: np.ndarray, p: np.ndarray, solver: str = "ipopt",
                           "pip install 'qpsolvers[osqp,proxqp]')")
     b = {"lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": nlp.ubg}
     b.update(bounds or {})
-    b = {k: np.asarray(v, dtype=float) for k, v in b.items()}
+    b = {k: np.asarray(v, dtype=float).ravel() for k, v in b.items()}
+    x0 = np.asarray(x0, dtype=float).ravel()
+    p = np.asarray(p, dtype=float).ravel()
+    lam_g0 = None if lam_g0 is None else np.asarray(lam_g0, dtype=float).ravel()
+    lam_x0 = None if lam_x0 is None else np.asarray(lam_x0, dtype=float).ravel()
+    check_problem_data(nlp, x0, p, b, lam_g0, lam_x0)
     if lam_g0 is not None:
         lam_g0 = sanitize_multipliers(lam_g0, b["lbg"], b["ubg"])
     if lam_x0 is not None:
         lam_x0 = sanitize_multipliers(lam_x0, b["lbx"], b["ubx"])
-    return _REGISTRY[solver](nlp, np.asarray(x0, dtype=float), np.asarray(p, dtype=float), b,
-                             lam_g0=lam_g0, lam_x0=lam_x0, options=options, name=solver)
+    res = _REGISTRY[solver](nlp, x0, p, b, lam_g0=lam_g0, lam_x0=lam_x0, options=options,
+                            name=solver)
+    return verify(nlp, res, p, b)

@@ -18,6 +18,12 @@ import numpy as np
 
 INF = 1e20
 """What CasADi solvers read as an infinite bound."""
+KKT_TOL = 1e-6
+"""The one tolerance of a verified solution: a result is OPTIMAL only when its back-end
+converged *and* each scaled KKT residual of :class:`KKTResiduals`, recomputed by sbtv
+from the returned primal and dual values, is at most this (the envelope, the solver
+comparison and the report all use it). 1e-6 is IPOPT's default ``dual_inf_tol``-level
+accuracy on these scaled NLPs; every back-end's own stopping test is tighter."""
 
 
 class TerminationCondition(enum.Enum):

@@ -30,9 +30,8 @@ import h5py
 import numpy as np
 
 from sbtv.model.vehicle import STATE_NAMES
+from sbtv.solvers import KKT_TOL
 
-KKT_TOL = 1e-6
-"""Largest scaled KKT residual of a solved point."""
 OBJ_RTOL = 1e-4
 """Objective tolerance (relative to the best found) of a solved point."""
 SHIFT = 1e-3
@@ -80,7 +79,7 @@ def collect_points(grid: dict[str, list[Any]] | None = None, vehicle: str = "x5_
                     spec = p.problem
                     if not spec:
                         continue
-                    design = prob.model.design_state(env.speed)
+                    design = prob.model.design_state(env.speed, veh)
                     if spec["nlp"] == "full":
                         cold = prob.full.x0({"state": design})
                     else:
