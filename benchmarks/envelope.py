@@ -1,11 +1,15 @@
-"""Envelope benchmark: wall time per mode, NLP build time, and the gain of compiling once.
+"""Envelope benchmark: wall time and discretisation error per mode, NLP build time, and
+the gain of compiling once.
 
-Run:  python benchmarks/envelope.py [--points 25] [--rebuild-mode sbtv]
+Run:  python benchmarks/envelope.py [--rebuild-mode sbtv] [--no-accuracy]
 
-For each mode, one full envelope of the default vehicle at 50 km/h, mu = 1 (at least
-``--points`` points) with the NLP compiled once per vehicle structure (as sbtv does),
-then the same envelope with the NLP and the IPOPT instance rebuilt for every point,
-reported as a ratio measured in the same process.
+1. For each mode, one envelope of the default vehicle at 50 km/h, mu = 1, at the default
+   settings, with the NLP compiled once per vehicle structure (as sbtv does), then the
+   same envelope with the NLP and the IPOPT instance rebuilt for every point, reported
+   as a ratio measured in the same process.
+2. Accuracy: PI and PI_acc at the default settings against a 300-point adaptive
+   reference (100 initial points, refine_tol 1e-7, min_spacing 0.002) for the three
+   modes at 50 and 100 km/h, mu 1 and 0.33; the goal is 0.2 %.
 """
 
 from __future__ import annotations
@@ -39,22 +43,47 @@ class RebuildEveryPoint(EnvelopeComputer):
         return super().solve_straight(*a, **k)
 
 
-def settings_for(points: int) -> EnvelopeSettings:
-    return EnvelopeSettings(n_initial=points - 4, max_points=points + 6)
+REFERENCE = EnvelopeSettings(n_initial=100, max_points=300, min_spacing=0.002,
+                             refine_tol=1e-7)
+GOAL = 0.2  # per cent
 
 
-def run(cls: type, prob, veh, mode: str, st: EnvelopeSettings) -> tuple[Envelope, float]:
+def run(cls: type, prob, veh, mode: str, st: EnvelopeSettings, speed: float = SPEED,
+        mu: float = 1.0) -> tuple[Envelope, float]:
     t0 = time.perf_counter()
-    comp = cls(prob, veh, mode, SPEED, 1.0, "drivable", st)
+    comp = cls(prob, veh, mode, speed, mu, "drivable", st)
     pts = comp.run()
     wall = time.perf_counter() - t0
-    return Envelope(mode, SPEED, 1.0, "drivable", st, pts, 0.0, wall, veh.name), wall
+    return Envelope(mode, speed, mu, "drivable", st, pts, 0.0, wall, veh.name, veh), wall
+
+
+def accuracy(prob, veh) -> None:
+    """PI and PI_acc error of the default settings against the reference."""
+    print(f"\naccuracy against a {REFERENCE.max_points}-point adaptive reference "
+          f"(goal {GOAL} %):")
+    print(f"{'mode':<9} {'km/h':>5} {'mu':>5} {'points':>6} {'wall [s]':>8} {'PI':>8} "
+          f"{'err [%]':>8} {'PI_acc':>8} {'err [%]':>8} {'ref pts':>7}")
+    worst = 0.0
+    for mode in ("sbw", "sbtv", "combined"):
+        for kph in (50, 100):
+            for mu in (1.0, 0.33):
+                env, wall = run(EnvelopeComputer, prob, veh, mode, EnvelopeSettings(),
+                                kph / 3.6, mu)
+                ref, _ = run(EnvelopeComputer, prob, veh, mode, REFERENCE, kph / 3.6, mu)
+                e1 = 100 * (env.pi - ref.pi) / ref.pi
+                e2 = 100 * (env.pi_acc - ref.pi_acc) / ref.pi_acc
+                worst = max(worst, abs(e1), abs(e2))
+                print(f"{mode:<9} {kph:5d} {mu:5.2f} {len(env.points):6d} {wall:8.3f} "
+                      f"{env.pi:8.3f} {e1:+8.3f} {env.pi_acc:8.3f} {e2:+8.3f} "
+                      f"{len(ref.points):7d}")
+    print(f"worst error {worst:.3f} % ({'meets' if worst <= GOAL else 'misses'} the "
+          f"{GOAL} % goal)")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--points", type=int, default=25)
     ap.add_argument("--rebuild-mode", default="sbtv")
+    ap.add_argument("--no-accuracy", action="store_true", help="skip the reference runs")
     args = ap.parse_args()
     veh = default_vehicle()
     t0 = time.perf_counter()
@@ -66,7 +95,7 @@ def main() -> None:
     first = time.perf_counter() - t0
     print(f"NLP build (model + compile): {build:.3f} s; first solves incl. IPOPT set-up: "
           f"{first:.3f} s")
-    st = settings_for(args.points)
+    st = EnvelopeSettings()
     print(f"{'mode':<9} {'points':>6} {'failed':>6} {'wall [s]':>9} {'per point [ms]':>15} "
           f"{'PI':>8} {'PI_acc':>8}")
     walls = {}
@@ -80,6 +109,8 @@ def main() -> None:
     ref, n = walls[mode]
     print(f"{mode} with the NLP rebuilt for every point: {wall:.3f} s for {len(env.points)} "
           f"points -> {wall / ref:.1f}x the compile-once time ({ref:.3f} s, {n} points)")
+    if not args.no_accuracy:
+        accuracy(prob, veh)
 
 
 if __name__ == "__main__":

@@ -57,18 +57,24 @@ def cmd_steering(args: argparse.Namespace) -> int:
                                       mu=args.mu, slip_limits=args.slip_limits,
                                       solver=args.solver, n_points=args.points,
                                       overrides=_parse_set(args.set or []))
-    print(f"{'rack[mm]':>9} {'a_y':>8} {'af-ar[deg]':>11}  status")
+    from sbtv.problem.steering import NEUTRAL_SI, critical_speed_text
+
+    print(f"steering characteristic: {args.vehicle}, {args.mode}, {args.speed:g} km/h, "
+          f"mu = {args.mu:g}, slip limits {args.slip_limits}")
+    print(f"{'a_y[m/s^2]':>10} {'rack[mm]':>9} {'af-ar[deg]':>11}  status")
     for p in sc.points:
-        print(f"{p.state['rack'] * 1e3:9.2f} {p.ay:8.3f} "
+        print(f"{p.ay:10.3f} {p.state['rack'] * 1e3:9.2f} "
               f"{math.degrees(sc.slip_angle_difference(p)):11.4f}  {p.status}")
-    vc = sc.critical_speed
-    print(f"SI = {sc.steering_index:.5g} rad/(m/s^2) over a_y in "
-          f"[{sc.fit_range[0]:.2f}, {sc.fit_range[1]:.2f}] m/s^2 ({sc.fit_points} points); "
-          f"v_crit = {'none (understeer)' if math.isinf(vc) else f'{vc * 3.6:.1f} km/h'}")
+    print(f"SI = {sc.steering_index:.5g} rad/(m/s^2) (fit over a_y in "
+          f"[{sc.fit_range[0]:.2f}, {sc.fit_range[1]:.2f}] m/s^2, {sc.fit_points} points); "
+          f"SI at a_y -> 0 = {sc.steering_index_linear:.5g} rad/(m/s^2)")
+    print(f"{sc.word} (neutral band |SI| <= {NEUTRAL_SI:g}); v_crit = "
+          f"{critical_speed_text(sc.steering_index, sc.wheelbase)}"
+          + (f"; {sc.reason}" if sc.reason else ""))
     if args.plot:
         sc.plot(args.plot)
         print(f"plot written to {args.plot}")
-    return 0
+    return 0 if sc.word != "not determined" else 1
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -98,18 +104,23 @@ def cmd_run(args: argparse.Namespace) -> int:
                         scheduler=args.scheduler, resume=args.resume, overwrite=args.overwrite,
                         quiet=args.quiet)
     print(f"{summary.computed} cases computed, {summary.skipped} already in the file, "
-          f"{summary.failed} failed; {summary.wall_time:.1f} s -> {summary.path}")
+          f"{summary.failed} failed, {summary.warnings} with a rating not determined "
+          f"(status 'warning'); {summary.wall_time:.1f} s -> {summary.path}")
+    from sbtv.problem.steering import steering_word
     from sbtv.store.hdf5 import open_results
 
     res = open_results(out)
-    print(f"{'case':<40} {'PI':>8} {'PI_acc':>8} {'ay_max':>7} {'SI':>10} {'v_crit':>8}  status")
+    print(f"{'case':<40} {'PI':>8} {'PI_acc':>8} {'ay_max':>7} {'SI':>10} {'':<14} "
+          f"{'v_crit':>8}  status")
     for c in res.cases.values():
         a = c.attrs
         vc = a.get("critical_speed", float("nan"))
-        vc_s = "-" if not vc == vc or vc == float("inf") else f"{vc * 3.6:.0f}km/h"
+        vc_s = "-" if not vc == vc else f"{vc * 3.6:.0f}km/h"
+        si = a.get("steering_index", float("nan"))
+        word = steering_word(si) if c.steering is not None else "-"
         print(f"{c.label:<40} {a.get('performance_index', float('nan')):8.2f} "
               f"{a.get('performance_index_acc', float('nan')):8.2f} "
-              f"{a.get('ay_max', float('nan')):7.3f} {a.get('steering_index', float('nan')):10.5f}"
+              f"{a.get('ay_max', float('nan')):7.3f} {si:10.5f} {word:<14}"
               f" {vc_s:>8}  {a.get('status')}")
     return 0 if summary.failed == 0 else 1
 

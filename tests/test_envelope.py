@@ -7,7 +7,7 @@ import sbtv
 from sbtv.errors import ConfigError
 from sbtv.model.tyre import load_dependence
 from sbtv.problem.envelope import EnvelopeSettings, envelope_area
-from sbtv.problem.steering import critical_speed, fit_steering_index
+from sbtv.problem.steering import NEUTRAL_SI, critical_speed, fit_steering_index, steering_word
 
 
 @pytest.fixture(scope="module")
@@ -129,13 +129,15 @@ def test_steering_index_signs_and_critical_speed(envs, vehicle):
     sbw = sbtv.steering_characteristic(mode="sbw", envelope_result=envs["sbw"])
     tv = sbtv.steering_characteristic(mode="sbtv", envelope_result=envs["sbtv"])
     assert sbw.complete and tv.complete
-    assert sbw.steering_index > 0          # understeer (thesis fig. 7.3)
-    assert tv.steering_index < 0           # oversteer in SbTV
-    assert np.isinf(sbw.critical_speed)
+    assert sbw.steering_index > 0 and sbw.word == "understeer"   # thesis fig. 7.3
+    assert tv.steering_index < 0 and tv.word == "oversteer"      # oversteer in SbTV
+    assert np.isnan(sbw.critical_speed)    # none: NaN, never inf
     assert tv.critical_speed == pytest.approx(np.sqrt(vehicle.wheelbase / -tv.steering_index))
     lo, hi = tv.fit_range
     assert lo >= -1e-6 and hi <= 0.5 * max(p.ay for p in tv.points) + 1e-9
     assert tv.fit_points >= 3
+    # the linearisation at a_y -> 0 has the same sign and order as the fit
+    assert sbw.steering_index_linear > 0 and tv.steering_index_linear < 0
 
 
 def test_steering_index_follows_the_weight_distribution():
@@ -156,4 +158,54 @@ def test_fit_and_critical_speed_helpers():
     assert si == pytest.approx(-0.004) and icpt == pytest.approx(0.0, abs=1e-12)
     assert rng == (0.0, 4.0) and n == 5
     assert critical_speed(-0.004, 2.933) == pytest.approx(np.sqrt(2.933 / 0.004))
-    assert critical_speed(0.001, 2.933) == float("inf")
+    assert np.isnan(critical_speed(0.001, 2.933))          # understeer: no v_crit
+    assert np.isnan(critical_speed(-0.5 * NEUTRAL_SI, 2.933))  # neutral: none either
+    assert np.isnan(critical_speed(float("nan"), 2.933))
+    assert [steering_word(v) for v in (0.002, 0.5 * NEUTRAL_SI, -0.5 * NEUTRAL_SI, -0.002,
+                                       float("nan"))] == [
+        "understeer", "neutral", "neutral", "oversteer", "not determined"]
+
+
+@pytest.mark.parametrize("mode,speed,mu", [("combined", 50, 1.0), ("sbtv", 75, 0.66),
+                                           ("sbw", 30, 1.0)])
+def test_steering_index_is_determined_where_it_was_nan(mode, speed, mu):
+    """These gave SI = nan with exit code 0 (combined 50 km/h; SbTV 75 km/h, mu 0.66) or a
+    v_crit of 443-1994 km/h from SI ~ -1e-5 (SbW 30 km/h): points at imposed a_y sample
+    the linear range whatever the rack travel it needs."""
+    sc = sbtv.steering_characteristic(mode=mode, speed_kph=speed, mu=mu)
+    assert sc.complete and sc.fit_points >= 5
+    assert np.isfinite(sc.steering_index) and sc.word != "not determined"
+    lo, hi = sc.fit_range
+    assert hi == pytest.approx(0.5 * sc.points[-1].ay, rel=1e-9)
+    if mode == "sbw":
+        assert sc.word == "understeer" and np.isnan(sc.critical_speed)
+
+
+def test_not_determined_is_a_warning_case(tmp_path, monkeypatch):
+    """A steering index that cannot be computed is a recorded 'warning' case, counted in
+    the run summary, never 'ok'."""
+    import textwrap
+
+    import sbtv.problem.steering as st
+    from sbtv.store import open_results
+    from sbtv.study import load_study
+    from sbtv.study.runner import run_study
+
+    monkeypatch.setattr(st, "MIN_FIT_POINTS", 1000)  # no fit can succeed
+    p = tmp_path / "s.toml"
+    p.write_text(textwrap.dedent("""
+        [study]
+        name = "nd"
+        [cases]
+        modes = ["sbtv"]
+        steering = true
+        steering_points = 5
+        [envelope]
+        n_initial = 3
+        max_points = 8
+        """))
+    summary = run_study(load_study(p), tmp_path / "nd.h5", executor="serial", quiet=True)
+    assert summary.warnings == 1 and summary.failed == 0
+    case = next(iter(open_results(tmp_path / "nd.h5").cases.values()))
+    assert case.attrs["status"] == "warning"
+    assert np.isnan(case.attrs["steering_index"]) and np.isnan(case.attrs["critical_speed"])

@@ -5,69 +5,108 @@ import pytest
 
 import sbtv
 from sbtv.api import get_problem
-from sbtv.problem.sensitivity import envelope_gradients, gradient_check
+from sbtv.problem.sensitivity import envelope_gradients, frozen_mesh_areas, gradient_check
 
-PARAMS = ["front.kingpin.caster_trail", "front.kingpin.kingpin_offset", "front.spacer_width",
-          "front.anti_roll_bar_rate", "rear.anti_roll_bar_rate"]
-STEP = {"front.kingpin.caster_trail": 1e-3, "front.kingpin.kingpin_offset": 1e-3,
-        "front.spacer_width": 1e-3, "front.anti_roll_bar_rate": 500.0,
-        "rear.anti_roll_bar_rate": 500.0}
+# every parameter of studies/sensitivity.toml
+STUDY_PARAMS = ["front.kingpin.caster_trail", "front.kingpin.kingpin_offset",
+                "front.kingpin.caster_angle", "front.kingpin.kingpin_inclination",
+                "front.anti_roll_bar_rate", "rear.anti_roll_bar_rate", "front.spring_rate",
+                "rear.spring_rate", "chassis.cog_height", "chassis.total_mass", "mu"]
+# parameters acting through bounds (rack force band, slip limits via mu_0, torque box)
+BOUND_PARAMS = ["steering.rack_friction_max", "steering.actuator_force_max",
+                "front.tyre.friction_ref", "powertrain.motor_torque_max"]
 
 
 @pytest.fixture(scope="module")
 def envs(vehicle):
-    return {m: sbtv.envelope(vehicle, mode=m) for m in ("sbw", "sbtv")}
+    # a non-zero rack friction, so that its derivative is two-sided
+    veh = vehicle.with_overrides({"steering.rack_friction_max": 150.0})
+    return {m: sbtv.envelope(veh, mode=m) for m in ("sbw", "sbtv")}
+
+
+def _value(env, name):
+    return env.mu if name == "mu" else env.vehicle.get(name)
 
 
 @pytest.mark.parametrize("mode", ["sbw", "sbtv"])
-@pytest.mark.parametrize("name", PARAMS)
-def test_point_gradients_match_re_solved_points(envs, vehicle, mode, name):
-    """d a_y/dp of every point = central difference of the same point re-solved."""
-    chk = gradient_check(get_problem(vehicle), envs[mode], name, STEP[name] * 1e-2)
+def test_exact_equals_frozen_mesh_differences(envs, mode):
+    """At a frozen mesh (every point keeps its kind and imposed value and is re-solved),
+    the exact derivative equals the central difference of the discrete areas to 1e-4
+    relative: the envelope theorem with bound terms plus the corner term of the points
+    whose a_x is free. The step (1e-4 relative) keeps every active set unchanged; the
+    solves' KKT tolerance then bounds the difference's error far below 1e-4."""
+    env = envs[mode]
+    prob = get_problem(env.vehicle)
+    names = STUDY_PARAMS + BOUND_PARAMS
+    ex = envelope_gradients(prob, env, names, frozen=True)
+    checked = 0
+    for name in names:
+        v0 = _value(env, name)
+        h = 1e-4 * abs(v0)
+        plus = frozen_mesh_areas(prob, env, name, v0 + h)
+        minus = frozen_mesh_areas(prob, env, name, v0 - h)
+        for j, metric in enumerate(("pi", "pi_acc")):
+            fd = (plus[j] - minus[j]) / (2 * h)
+            scale = abs(getattr(env, metric)) / abs(v0)   # d metric/d theta at elasticity 1
+            assert ex[name][metric] == pytest.approx(fd, rel=1e-4, abs=1e-7 * scale), (
+                name, metric, ex[name][metric], fd)
+            checked += abs(fd) > 1e-3 * scale
+    assert checked >= 20  # most of these derivatives are far from zero
+
+
+@pytest.mark.parametrize("mode", ["sbw", "sbtv"])
+def test_exact_equals_whole_envelope_differences(envs, mode):
+    """Against central differences of whole, re-refined envelopes (step 0.1 %), within
+    0.5 % for every parameter of studies/sensitivity.toml. The exact value follows the
+    mesh as the algorithm builds it (grid points move with a_x,min/a_x,max, refined points
+    with their parents); holding it instead was 1-4 % off on the small-elasticity rows.
+    Rows whose elasticity is below 1e-3 (PI hardly depends on the parameter) are compared
+    in elasticity within 1e-5."""
+    env = envs[mode]
+    prob = get_problem(env.vehicle)
+    ex = envelope_gradients(prob, env, STUDY_PARAMS)
+    for name in STUDY_PARAMS:
+        v0 = _value(env, name)
+        h = 1e-3 * abs(v0)
+        kw = [({"mu": v0 + s * h} if name == "mu" else {"overrides": {name: v0 + s * h}})
+              for s in (1, -1)]
+        ep, em = (sbtv.envelope(env.vehicle, mode=mode, **k) for k in kw)
+        for metric in ("pi", "pi_acc", "ay_max"):
+            fd = (getattr(ep, metric) - getattr(em, metric)) / (2 * h)
+            e = ex[name][metric]
+            el = fd * v0 / getattr(env, metric)
+            if abs(el) < 1e-3:
+                assert abs((e - fd) * v0 / getattr(env, metric)) < 1e-5, (name, metric, e, fd)
+            else:
+                assert e == pytest.approx(fd, rel=5e-3), (name, metric, e, fd)
+
+
+def test_bound_only_parameters_have_exact_derivatives(envs):
+    """The rack friction enters the SbTV problem only as the bound of the rack force:
+    its derivative comes from that bound's multiplier (it was 0 before); the SbW rack
+    actuator is not limiting at 50 km/h, so its derivative is zero there."""
+    env = envs["sbtv"]
+    prob = get_problem(env.vehicle)
+    g = envelope_gradients(prob, env, ["steering.rack_friction_max"])
+    assert g["steering.rack_friction_max"]["pi"] > 1e-3  # friction helps to hold the rack
+    g_sbw = envelope_gradients(prob, envs["sbw"], ["steering.actuator_force_max"])
+    assert abs(g_sbw["steering.actuator_force_max"]["pi"]) < 1e-9
+
+
+@pytest.mark.parametrize("mode", ["sbw", "sbtv"])
+@pytest.mark.parametrize("name", ["front.kingpin.caster_trail", "mu"])
+def test_point_gradients_match_re_solved_points(envs, mode, name):
+    """d a_y/dp of every full point at imposed a_x = central difference of the same point
+    re-solved."""
+    env = envs[mode]
+    v0 = _value(env, name)
+    chk = gradient_check(get_problem(env.vehicle), env, name, 1e-4 * v0)
     ok = np.isfinite(chk["finite_difference"])
+    ok &= np.array([p.ay_target is None for p in env.points])
     assert ok.sum() >= 10
     ex, fd = chk["exact"][ok], chk["finite_difference"][ok]
     scale = np.max(np.abs(ex)) + 1e-12
-    np.testing.assert_allclose(ex, fd, rtol=2e-3, atol=2e-3 * scale)
-
-
-def _fd(vehicle, mode, name, h):
-    p0 = vehicle.get(name)
-    lo = max(p0 - h, 0.0) if name == "front.spacer_width" else p0 - h
-    hi = p0 + h
-    ep = sbtv.envelope(vehicle, mode=mode, overrides={name: hi})
-    em = sbtv.envelope(vehicle, mode=mode, overrides={name: lo})
-    return {m: (getattr(ep, m) - getattr(em, m)) / (hi - lo) for m in ("pi", "pi_acc", "ay_max")}
-
-
-@pytest.mark.parametrize("mode", ["sbw", "sbtv"])
-def test_envelope_gradients_match_finite_differences(envs, vehicle, mode):
-    """dPI/dp, dPI_acc/dp, d a_y,max/dp against central differences of whole envelopes.
-
-    Tolerances: a_y,max 0.5 %; PI 2 %; PI_acc 5 % -- documented exception: on the
-    accelerating side the exact value is systematically 2-4 % below the envelope
-    difference for the SbTV steering geometry (measured with 11, 21 and 41 initial points
-    alike), which we have not explained yet. Parameters whose effect is tiny (the bars:
-    elasticity ~0.03) are compared by elasticity within 0.01, because the re-refined
-    envelopes' discretisation noise is of that size. spacer_width sits on its lower
-    bound 0, so its difference is one-sided, with an O(h) error: tolerances doubled.
-    """
-    prob = get_problem(vehicle)
-    env = envs[mode]
-    ex = envelope_gradients(prob, env, PARAMS)
-    for name in PARAMS:
-        fd = _fd(vehicle, mode, name, STEP[name])
-        p0 = vehicle.get(name) or 0.05  # spacer_width is 0: use 50 mm as the scale
-        one_sided = 2.0 if name == "front.spacer_width" else 1.0
-        for metric, rtol in (("ay_max", 5e-3 * one_sided), ("pi", 2e-2 * one_sided),
-                             ("pi_acc", 5e-2 * one_sided)):
-            e, f = ex[name][metric], fd[metric]
-            value = getattr(env, metric)
-            elast_e, elast_f = e * p0 / value, f * p0 / value
-            if abs(elast_f) < 0.05:
-                assert abs(elast_e - elast_f) < 0.01, (name, metric, e, f)
-            else:
-                assert e == pytest.approx(f, rel=rtol), (name, metric, e, f)
+    np.testing.assert_allclose(ex, fd, rtol=1e-4, atol=1e-6 * scale)
 
 
 def test_exact_sensitivity_in_a_study(tmp_path):
@@ -102,39 +141,24 @@ method = "exact"
 
 @pytest.mark.parametrize("mode", ["sbw", "sbtv"])
 def test_exact_steering_index_gradient(vehicle, mode):
-    """dSI/dp through the points' solution sensitivities (implicit-function theorem, with
-    the rack grid moving with u_max) against central differences of whole steering
-    characteristics. Documented exception: SbW and the caster trail, 8 % apart (SI
-    hardly depends on it there; the difference has the size of the curvature of
-    alpha_f - alpha_r inside the fit range)."""
-    from sbtv.problem.sensitivity import solution_sensitivity, steering_index_gradient
+    """dSI/dp through the points' solution sensitivities (implicit-function theorem, the
+    imposed a_y moving with a_y,end) against central differences (0.1 %) of whole
+    steering characteristics, within 0.5 %."""
+    from sbtv.problem.sensitivity import steering_index_gradient
 
     prob = get_problem(vehicle)
     names = ["front.kingpin.caster_trail", "front.kingpin.kingpin_offset",
              "front.anti_roll_bar_rate", "rear.anti_roll_bar_rate", "chassis.cog_x"]
     env = sbtv.envelope(vehicle, mode=mode)
     sc = sbtv.steering_characteristic(vehicle, mode=mode, envelope_result=env)
-    end = next(p for p in env.points if p.kind == "ay_at_ax0")
-    g = steering_index_gradient(prob, sc.points, names, 0.5, end)
-    pt = next(p for p in sc.points[3:] if p.full_model and p.success)
-    ift_ay = solution_sensitivity(prob, pt, names)[0]
-    np.testing.assert_allclose(ift_ay, point_gradients_of(prob, pt, names), rtol=1e-6,
-                               atol=1e-9)  # IFT and envelope theorem agree on a_y
+    g = steering_index_gradient(prob, env, sc.points, names, 0.5)
     for name in names:
         p0 = vehicle.get(name)
-        h = 0.01 * abs(p0)
+        h = 1e-3 * abs(p0)
         sp = sbtv.steering_characteristic(vehicle, mode=mode, overrides={name: p0 + h})
         sm = sbtv.steering_characteristic(vehicle, mode=mode, overrides={name: p0 - h})
         fd = (sp.steering_index - sm.steering_index) / (2 * h)
-        rtol = 0.10 if (mode, name) == ("sbw", "front.kingpin.caster_trail") else 0.03
-        assert g[name] == pytest.approx(fd, rel=rtol), (name, g[name], fd)
-
-
-def point_gradients_of(prob, pt, names):
-    from sbtv.problem.sensitivity import OBJECTIVE_SCALE, _dldp, parameter_indices
-
-    d = np.asarray(_dldp(prob)(pt.x_scaled, pt.problem["p"], pt.lam_g), float).ravel()
-    return -OBJECTIVE_SCALE * d[parameter_indices(prob, names)]
+        assert g[name] == pytest.approx(fd, rel=5e-3), (name, g[name], fd)
 
 
 def test_exact_si_in_a_study(tmp_path):

@@ -9,13 +9,13 @@ Order of computation:
 3. ``n_initial`` equidistant a_x points between the limits, solved outward from
    a_x = 0, each warm-started (primal and multipliers) from its nearest solved
    neighbour;
-4. adaptive refinement (5.5): where the slopes of neighbouring envelope segments
-   differ most, the midpoints of both segments are added, until ``max_points``,
-   no slope difference above ``slope_tol`` or no segment longer than
-   ``2 * min_spacing`` is left to split.
+4. adaptive refinement (5.5) in normalised arc length, splitting the segment whose
+   length times turning angle is largest (bends and kinks where a limit switches
+   on); steep segments near the a_x ends are split at imposed a_y with a_x
+   maximised or minimised (:meth:`EnvelopeComputer._refine`).
 
 A point that fails is retried from its second-nearest neighbour, then by a
-homotopy in a_x from the nearest one; if it still fails it is kept with its
+homotopy in the imposed a_x (or a_y) from the nearest one; if it still fails it is kept with its
 solver status (never dropped, never interpolated) and PI is flagged incomplete.
 """
 
@@ -29,7 +29,7 @@ import numpy as np
 from sbtv.model.params import Vehicle
 from sbtv.model.vehicle import INPUT_NAMES, STATE_NAMES, StraightLineModel
 from sbtv.problem.declare import Solution
-from sbtv.problem.qss import QSSProblem
+from sbtv.problem.qss import ENVELOPE_WEIGHTS, QSSProblem
 from sbtv.solvers import INF
 
 CRITERION_NAMES = {
@@ -49,14 +49,18 @@ HOMOTOPY_STEPS = 4
 class EnvelopeSettings:
     """Settings of the envelope algorithm (thesis 5.5)."""
 
-    n_initial: int = 11
+    n_initial: int = 9
     """Equidistant a_x points between the limits (thesis: 'a fixed amount')."""
-    max_points: int = 29
-    """Upper limit of envelope points including the characteristic points."""
-    slope_tol: float = 0.25
-    """No refinement where neighbouring segment slopes da_y/da_x differ by less (-)."""
-    min_spacing: float = 0.2
-    """No point closer than this to a neighbour in a_x (m/s^2)."""
+    max_points: int = 41
+    """Upper limit of envelope points including the characteristic points. With 9 initial
+    points, 41 keep PI and PI_acc within 0.17 % of a 300-point adaptive reference on the
+    default vehicle (3 modes x 50/100 km/h x mu 1/0.33; ``benchmarks/envelope.py``)."""
+    refine_tol: float = 1e-5
+    """No refinement of a segment whose score (squared normalised length times turning
+    angle, of the order of its area error relative to the a_x range times a_y,max; see
+    :meth:`EnvelopeComputer._refine`) is below this (-)."""
+    min_spacing: float = 0.02
+    """No split closer than this to a neighbour, in a_x or (at the ends) a_y (m/s^2)."""
     accelerating_only: bool = False
     """Only the a_x >= 0 side, as thesis chapter 8 does."""
     solver: str = "ipopt"
@@ -73,8 +77,9 @@ class EnvelopeSettings:
         if self.max_points < self.n_initial + 5:
             raise ConfigError("<envelope settings>", "max_points",
                               f"at least n_initial + 5 = {self.n_initial + 5}", self.max_points)
-        if self.min_spacing <= 0 or self.slope_tol <= 0:
-            raise ConfigError("<envelope settings>", "min_spacing/slope_tol", "positive values")
+        if self.min_spacing <= 0 or self.refine_tol <= 0:
+            raise ConfigError("<envelope settings>", "min_spacing/refine_tol",
+                              "positive values")
 
 
 @dataclass
@@ -104,6 +109,13 @@ class PointResult:
     lam_g: np.ndarray = field(repr=False)
     lam_x: np.ndarray = field(repr=False)
     full_model: bool = True
+    ay_target: float | None = None
+    """Imposed a_y (m/s^2) of an end-cap envelope point or a steering point, else None."""
+    mesh: tuple[Any, ...] = ()
+    """How the imposed value was chosen (the exact sensitivities follow it): ``("grid",
+    t, i_lo, i_hi)``: a_x = lo + t (hi - lo) with lo, hi the a_x of points i_lo, i_hi
+    (i_lo None: lo = 0); ``("mid", i, j)``: the mean of points i and j's a_x (or a_y at
+    imposed a_y); empty: a characteristic point or a fixed value."""
     problem: dict[str, Any] = field(default_factory=dict, repr=False)
     """The NLP instance as solved (which NLP, parameters, bounds, start): lets the solver
     comparison re-solve exactly this point."""
@@ -234,11 +246,17 @@ class EnvelopeComputer:
         v = self.full.model.variables[name]
         return v.lb.copy(), v.ub.copy()
 
-    def full_bounds(self, ax_free: bool = False, rack: float | None = None
+    def full_bounds(self, ax_free: bool = False, rack: float | None = None,
+                    ay_imposed: bool = False, left_hand: bool = True, brake: bool = True
                     ) -> dict[str, np.ndarray]:
         """Scaled bounds of a full-model point: the mode's blocks, the call vehicle's torque
-        box and rack force limit, the slip limits at this mu; ``rack`` imposes the rack."""
+        box and rack force limit, the slip limits at this mu; ``rack`` imposes the rack,
+        ``ay_imposed`` switches on the a_y = a_y,des row, ``left_hand`` False drops the
+        a_y >= 0 row (a steering point at a_y = 0 would otherwise hold it twice), ``brake``
+        False holds the brake torque at zero."""
         lo, hi = self.prob.input_bounds(self.veh)
+        if not brake:
+            hi[INPUT_NAMES.index("brake_torque")] = 0.0
         k = INPUT_NAMES.index("rack_force")
         lo[k], hi[k] = -self.rack_limit, self.rack_limit
         var_b = {"inputs": (lo, hi)}
@@ -248,20 +266,33 @@ class EnvelopeComputer:
             lo[k] = hi[k] = rack
             var_b["state"] = (lo, hi)
         con_b = dict(self.slip_bounds)
-        blocks = self.blocks_free if ax_free else self.blocks
+        if not left_hand:
+            con_b["left_hand"] = (-INF, INF)
+        blocks = list(self.blocks_free if ax_free else self.blocks)
         if ax_free and self.s.accelerating_only:  # a_x free, but on the a_x >= 0 side
             con_b["ax"] = (0.0, INF)
-            blocks = self.blocks
+            blocks = list(self.blocks)
+        if ay_imposed:
+            blocks.append("ay_imposed")
         return self.full.bounds(blocks, var_b, con_b)
 
     def solve_full(self, ax_target: float | None, start: PointResult | dict[str, Any],
-                   kind: str, rack: float | None = None) -> PointResult:
-        """Solve one full-model point from a neighbour point or a named initial guess."""
+                   kind: str, rack: float | None = None, ay_target: float | None = None,
+                   weights: tuple[float, float, float] = ENVELOPE_WEIGHTS,
+                   left_hand: bool = True, brake: bool = True) -> PointResult:
+        """Solve one full-model point from a neighbour point or a named initial guess.
+
+        ``ax_target`` None leaves a_x free; ``ay_target`` imposes a_y; ``weights`` are
+        the objective's (w_ay, w_ax, w_rack) (:mod:`sbtv.problem.qss`)."""
         ax_free = ax_target is None
-        p = self.prob.params(self.veh, self.speed, self.mu, ax_target or 0.0, self.mode)
-        bounds = self.full_bounds(ax_free=ax_free, rack=rack)
+        p = self.prob.params(self.veh, self.speed, self.mu, ax_target or 0.0,
+                             ay_target or 0.0, weights)
+        bounds = self.full_bounds(ax_free=ax_free, rack=rack, ay_imposed=ay_target is not None,
+                                  left_hand=left_hand, brake=brake)
         if isinstance(start, PointResult) and start.full_model:
             x0, lg, lx = start.x_scaled, start.lam_g, start.lam_x
+            if start.problem.get("weights", ENVELOPE_WEIGHTS) != tuple(weights):
+                lg = lx = None  # multipliers of another objective mislead the warm start
         else:
             init = start if isinstance(start, dict) else _as_full_init(start)
             x0, lg, lx = self.full.x0(init), None, None
@@ -269,8 +300,11 @@ class EnvelopeComputer:
         sol = self.full.solve(x0, p, bounds, solver=self.s.solver, lam_g0=lg, lam_x0=lx,
                               options=self.s.solver_options or None)
         pt = self._record(sol, kind, ax_target, full_model=True)
+        pt.ay_target = ay_target
         pt.problem = {"nlp": "full", "p": p, "bounds": bounds, "x0": x0, "lam_g0": lg,
-                      "lam_x0": lx, "ax_free": ax_free, "rack": rack}
+                      "lam_x0": lx, "ax_free": ax_free, "rack": rack,
+                      "ay_target": ay_target, "weights": tuple(weights),
+                      "left_hand": left_hand, "brake": brake}
         return pt
 
     def solve_straight(self, weight: float, start: PointResult | None, kind: str,
@@ -311,7 +345,9 @@ class EnvelopeComputer:
         operating point (the sensitivities differentiate them)."""
         spec = pt.problem
         if spec["nlp"] == "full":
-            return self.full_bounds(ax_free=spec["ax_free"], rack=spec["rack"])
+            return self.full_bounds(ax_free=spec["ax_free"], rack=spec["rack"],
+                                    ay_imposed=spec["ay_target"] is not None,
+                                    left_hand=spec["left_hand"], brake=spec["brake"])
         return self.straight_bounds(spec["weight"], spec["brake_free"])
 
     def point_params(self, pt: PointResult) -> np.ndarray:
@@ -320,7 +356,8 @@ class EnvelopeComputer:
         spec = pt.problem
         if spec["nlp"] == "full":
             return self.prob.params(self.veh, self.speed, self.mu,
-                                    pt.ax_target if pt.ax_target is not None else 0.0)
+                                    pt.ax_target if pt.ax_target is not None else 0.0,
+                                    spec["ay_target"] or 0.0, spec["weights"])
         return self.prob.straight_params(self.veh, self.speed, self.mu, spec["weight"])
 
     def _record(self, sol: Solution, kind: str, ax_target: float | None, full_model: bool
@@ -355,22 +392,38 @@ class EnvelopeComputer:
             full_model=full_model)
 
     # ------------------------------------------------------------------ strategy
-    def _solve_with_retries(self, ax: float, kind: str) -> PointResult:
-        neighbours = sorted([q for q in self.points if q.success and q.full_model],
-                            key=lambda q: abs(q.ax - ax))
-        if not neighbours:
+    def _solve_target(self, target: tuple[str, float, float], start: PointResult | dict,
+                      kind: str) -> PointResult:
+        """Solve at ``("ax", a_x, 0)`` (max a_y) or ``("ay", a_y, side)`` (a_y imposed,
+        max a_x for side +1, min a_x for side -1)."""
+        if target[0] == "ax":
+            return self.solve_full(target[1], start, kind)
+        return self.solve_full(None, start, kind, ay_target=target[1],
+                               weights=(0.0, float(target[2]), 0.0))
+
+    def _solve_with_retries(self, target: tuple[str, float, float], kind: str,
+                            near: list[PointResult] | None = None) -> PointResult:
+        """A point from its nearest solved neighbour, then the second nearest, then by a
+        homotopy in the imposed value from the nearest one."""
+        axis, value, _ = target
+        if near is None:
+            near = sorted([q for q in self.points if q.success and q.full_model],
+                          key=lambda q: abs(q.ax - value))
+        if not near:
             raise RuntimeError("no solved full-model point to start from")
-        pt = self.solve_full(ax, neighbours[0], kind)
+        pt = self._solve_target(target, near[0], kind)
         attempts = 1
-        if not pt.success and len(neighbours) > 1:
+        if not pt.success and len(near) > 1:
             attempts += 1
-            pt2 = self.solve_full(ax, neighbours[1], kind)
+            pt2 = self._solve_target(target, near[1], kind)
             pt = pt2 if pt2.success else pt
         if not pt.success:
             attempts += 1
-            base = cur = neighbours[0]
+            base = cur = near[0]
+            v0 = base.ax if axis == "ax" else base.ay
             for k in range(1, HOMOTOPY_STEPS + 1):
-                trial = self.solve_full(base.ax + (ax - base.ax) * k / HOMOTOPY_STEPS, cur, kind)
+                sub = (axis, v0 + (value - v0) * k / HOMOTOPY_STEPS, target[2])
+                trial = self._solve_target(sub, cur, kind)
                 if not trial.success:
                     break
                 cur = trial
@@ -421,45 +474,87 @@ class EnvelopeComputer:
         hi = self._limit("ax_max")
         if not (np.isfinite(lo) and np.isfinite(hi)):
             return self.points
-        grid = np.linspace(lo, hi, self.s.n_initial + 2)[1:-1]
-        grid = [a for a in grid if abs(a) > self.s.min_spacing / 2]
-        for a in sorted(grid, key=abs):
-            self.points.append(self._solve_with_retries(float(a), "grid"))
+        i_lo = None if self.s.accelerating_only else self._index("ax_min")
+        i_hi = self._index("ax_max")
+        ts = np.linspace(0.0, 1.0, self.s.n_initial + 2)[1:-1]
+        grid = [(t, lo + t * (hi - lo)) for t in ts if abs(lo + t * (hi - lo))
+                > self.s.min_spacing / 2]
+        for t, a in sorted(grid, key=lambda ta: abs(ta[1])):
+            pt = self._solve_with_retries(("ax", float(a), 0.0), "grid")
+            pt.mesh = ("grid", float(t), i_lo, i_hi)
+            self.points.append(pt)
         self._refine()
         return self.points
+
+    def _index(self, kind: str) -> int:
+        return next(k for k, q in enumerate(self.points) if q.kind == kind)
 
     def _limit(self, kind: str) -> float:
         p = next(q for q in self.points if q.kind == kind)
         return p.ax if p.success else float("nan")
 
     def _refine(self) -> None:
+        """Adaptive refinement (thesis 5.5) in normalised arc length.
+
+        The envelope is a polyline in (a_x / (a_x,max - a_x,min), a_y / a_y,max). Each
+        segment scores its squared length times the larger turning angle at its two ends
+        (at the straight-line ends against the vertical tangent of the mirrored curve):
+        the area between a chord of length L and an arc turning by theta is about
+        L^2 theta / 12, and a kink at a fraction t of a segment loses
+        t (1 - t) L^2 theta / 2, so the score is the trapezoid's error up to a factor.
+        The worst segment is split, at its mid-a_x with a_y maximised or, where it is
+        steeper than 45 degrees in normalised units (the ends at a_x,max and a_x,min,
+        where a_y(a_x) turns vertical), at its mid-a_y with a_x maximised (right of the
+        a_y,max point) or minimised (left of it), until no score exceeds
+        ``refine_tol``, ``max_points`` are used, or every remaining split would be
+        closer than ``min_spacing``.
+        """
+        tried: set[tuple[str, float, float]] = set()
         while len(self.points) < self.s.max_points:
             pts = sorted([p for p in self.points if p.success], key=lambda p: p.ax)
-            tried = {round(p.ax_target, 9) for p in self.points if p.ax_target is not None}
+            if len(pts) < 3:
+                return
             ax = np.array([p.ax for p in pts])
             ay = np.array([p.ay for p in pts])
-            if ax.size < 3:
-                return
-            slope = np.diff(ay) / np.maximum(np.diff(ax), 1e-12)
-            jump = np.abs(np.diff(slope))
-            for k in np.argsort(-jump):
-                if jump[k] < self.s.slope_tol:
+            sx = max(float(ax[-1] - ax[0]), 1e-9)
+            sy = max(float(ay.max()), 1e-9)
+            dx, dy = np.diff(ax) / sx, np.diff(ay) / sy
+            length = np.hypot(dx, dy)
+            heading = np.arctan2(dy, dx)
+            turn = np.abs(np.angle(np.exp(1j * np.diff(heading))))
+            # at a straight-line end (a_y = 0) the mirror image a_y -> -a_y continues the
+            # envelope, so its tangent there is vertical: the end node turns by the angle
+            # between the end chord and the vertical
+            first = abs(heading[0] - np.pi / 2) if pts[0].ay == 0.0 else 0.0
+            last = abs(heading[-1] + np.pi / 2) if pts[-1].ay == 0.0 else 0.0
+            node = np.concatenate([[first], turn, [last]])
+            score = length ** 2 * np.maximum(node[:-1], node[1:])
+            ax_peak = ax[int(np.argmax(ay))]
+            for k in np.argsort(-score, kind="stable"):
+                if score[k] < self.s.refine_tol:
                     return
-                # segments k and k+1 meet at point k+1; split both if long enough
-                new = []
-                for seg in (k, k + 1):
-                    if ax[seg + 1] - ax[seg] >= 2 * self.s.min_spacing:
-                        mid = 0.5 * (ax[seg] + ax[seg + 1])
-                        if round(mid, 9) not in tried:
-                            new.append(mid)
-                if not new:
+                target: tuple[str, float, float]
+                if abs(dy[k]) > abs(dx[k]):
+                    if abs(ay[k + 1] - ay[k]) < 2 * self.s.min_spacing:
+                        continue
+                    side = 1.0 if 0.5 * (ax[k] + ax[k + 1]) >= ax_peak else -1.0
+                    target = ("ay", round(0.5 * (ay[k] + ay[k + 1]), 9), side)
+                else:
+                    if ax[k + 1] - ax[k] < 2 * self.s.min_spacing:
+                        continue
+                    target = ("ax", round(0.5 * (ax[k] + ax[k + 1]), 9), 0.0)
+                if target in tried:
                     continue
-                for mid in new:
-                    if len(self.points) >= self.s.max_points:
-                        return
-                    self.points.append(self._solve_with_retries(float(mid), "refined"))
+                tried.add(target)
+                near = sorted([pts[k], pts[k + 1]],
+                              key=lambda q: (not q.full_model, abs(q.ay - target[1])
+                                             if target[0] == "ay" else abs(q.ax - target[1])))
+                new = self._solve_with_retries(target, "refined", near)
+                pos = {id(q): i for i, q in enumerate(self.points)}
+                new.mesh = ("mid", pos[id(pts[k])], pos[id(pts[k + 1])])
+                self.points.append(new)
                 break
-            else:  # no segment pair left to split
+            else:  # no segment left to split
                 return
 
 

@@ -162,8 +162,8 @@ def optimise(spec: OptimisationSpec, vehicle: Any,
                 end = next((q for q in env.points if q.kind == "ay_at_ax0" and q.success),
                            None)
                 if end is not None and np.isfinite(si):
-                    si_grad = steering_index_gradient(get_problem(vehicle), ch.points, names,
-                                                      FIT_FRACTION, end)
+                    si_grad = steering_index_gradient(get_problem(vehicle), env, ch.points,
+                                                      names, FIT_FRACTION)
             ev = Evaluation(len(evals), ov, float(value), grad, env.complete, len(env.points),
                             len(env.failed), si=si, si_gradient=si_grad)
             cache[key] = ev

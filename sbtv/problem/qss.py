@@ -4,10 +4,15 @@ One compiled NLP per vehicle *structure* serves every mode, point type and
 parameter value: vehicle parameters, speed, road friction and the imposed a_x are
 NLP parameters; modes and point types only change bounds (blocks).
 
-Full problem, ``maximise a_y`` subject to
+Full problem, ``maximise w_ay a_y + w_ax a_x - w_rack (u / RACK_REF)^2 10 m/s^2`` (weights
+are NLP parameters: (1, 0, 0) for an envelope point, thesis 5.4; (0, +-1, 0) for an
+envelope point at imposed a_y near the a_x ends, where a_y(a_x) is nearly vertical;
+(0, 0, 1) for a steering-characteristic point, least squared rack travel at imposed a_y)
+subject to
 
 * the 15 QSS residuals of :mod:`sbtv.model.vehicle` (= 0);
 * block ``ax_imposed``: a_x = a_x,des (eq. 5.2; off for the absolute a_y,max point);
+* block ``ay_imposed``: a_y = a_y,des (end-cap envelope points, steering characteristic);
 * block ``equal_drive_torque`` (SbW): T_left = T_right, as with a differential;
 * rack force bounds (variable bounds, set per mode by :meth:`rack_force_limit`):
   |F_rack| <= F_fr + w F_act, with w = 0 in SbTV (only static rack friction can
@@ -79,6 +84,11 @@ _STATE_SCALE = {"heave": 0.01, "roll": 0.05, "pitch": 0.01, "rack": 0.01,
 _STATE_BOUNDS = {"heave": (-0.15, 0.15), "roll": (-0.25, 0.25), "pitch": (-0.15, 0.15),
                  "rack": (-0.2, 0.2), "sideslip": (-0.5, 0.5), "yaw_rate": (-3.0, 3.0),
                  "speed_rate": (-30.0, 30.0)}
+RACK_REF = 0.01
+"""Rack travel (m) that weighs as much as 10 m/s^2 of a_y in the objective (the rack's
+variable scale)."""
+ENVELOPE_WEIGHTS = (1.0, 0.0, 0.0)
+"""Objective weights (w_ay, w_ax, w_rack) of an envelope point: maximise a_y."""
 _RESIDUAL_SCALE = 1e3
 """Residual rows are forces (N) and moments (N m) of order 1e3-1e4."""
 TORQUE_SCALE = 300.0
@@ -137,10 +147,13 @@ class QSSProblem:
 
     # ------------------------------------------------------------------ parameters
     def params(self, vehicle: Vehicle, speed: float, mu: float, ax_des: float = 0.0,
-               mode: str = "sbw") -> np.ndarray:
-        """Full-problem parameter vector."""
+               ay_des: float = 0.0, weights: tuple[float, float, float] = ENVELOPE_WEIGHTS
+               ) -> np.ndarray:
+        """Full-problem parameter vector (``weights`` = (w_ay, w_ax, w_rack), see module
+        docstring)."""
         return self.full.p({"vehicle": self.model.param_vector(vehicle), "speed": speed,
-                            "mu": mu, "ax_des": ax_des})
+                            "mu": mu, "ax_des": ax_des, "ay_des": ay_des,
+                            "weights": np.asarray(weights, float)})
 
     def straight_params(self, vehicle: Vehicle, speed: float, mu: float, weight: float,
                         ax_des: float = 0.0) -> np.ndarray:
@@ -148,11 +161,14 @@ class QSSProblem:
         return self.straight.p({"vehicle": self.model.param_vector(vehicle), "speed": speed,
                                 "mu": mu, "ax_weight": weight, "ax_des": ax_des})
 
-    def blocks(self, mode: str, ax_imposed: bool = True) -> list[str]:
+    def blocks(self, mode: str, ax_imposed: bool = True, ay_imposed: bool = False
+               ) -> list[str]:
         """Active blocks of the full problem for a steering mode."""
         if mode not in MODES:
             raise ConfigError("<mode>", "mode", f"one of {list(MODES)}", mode)
         out = ["ax_imposed"] if ax_imposed else []
+        if ay_imposed:
+            out.append("ay_imposed")
         if mode == "sbw":
             out.append("equal_drive_torque")
         return out
@@ -281,6 +297,9 @@ def _build_full(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
     speed = m.parameter("speed", 1, 13.9, "m/s")
     mu = m.parameter("mu", 1, 1.0, "-")
     ax_des = m.parameter("ax_des", 1, 0.0, "m/s^2")
+    ay_des = m.parameter("ay_des", 1, 0.0, "m/s^2")
+    w = m.parameter("weights", 3, ENVELOPE_WEIGHTS, "-", labels=["w_ay", "w_ax", "w_rack"],
+                    doc="objective weights (see module docstring)")
     r, o = qm.function(x, u, ca.vertcat(speed, mu), p_veh)
     out = {n: o[k] for k, n in enumerate(qm.output_names)}
     pv = {n: p_veh[k] for k, n in enumerate(qm.param_names)}
@@ -288,6 +307,8 @@ def _build_full(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
     m.equal("residual", r, 0.0, scale=_RESIDUAL_SCALE, labels=RESIDUAL_NAMES)
     with m.block("ax_imposed"):
         m.equal("ax", out["ax"] - ax_des, 0.0, unit="m/s^2")
+    with m.block("ay_imposed"):
+        m.equal("ay", out["ay"] - ay_des, 0.0, unit="m/s^2")
     # envelopes are computed for left-hand corners (thesis ch. 5); this also keeps the
     # solver off the mirrored right-hand branch of the same problem
     m.at_least("left_hand", out["ay"], 0.0, unit="m/s^2")
@@ -303,7 +324,9 @@ def _build_full(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
                                         -x[STATE_NAMES.index("rack")]
                                         - pv["steering.rack_travel_max"]), 0.0, scale=0.01,
               labels=["rack+", "rack-"], unit="m")
-    m.maximize(out["ay"], scale=10.0)
+    rack = x[STATE_NAMES.index("rack")]
+    m.maximize(w[0] * out["ay"] + w[1] * out["ax"] - w[2] * 10.0 * (rack / RACK_REF) ** 2,
+               scale=10.0)
     return m.compile()
 
 

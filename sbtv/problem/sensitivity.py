@@ -1,123 +1,311 @@
 """Exact sensitivities of the ratings from the solved envelope (no extra solve).
 
-Envelope theorem: at a KKT point of ``min f(x, p) s.t. g(x, p) in [lbg, ubg]`` with
-multipliers lam (CasADi convention, L = f + lam^T g), the optimal value obeys
-``d f*/dp = dL/dp = df/dp + lam^T dg/dp``, provided the bounds do not depend on p.
-Each full-model envelope point maximises a_y (scaled: f = -a_y / 10), so
+**Points.** At a KKT point of ``min f(x, p) s.t. lb(p) <= (x, g(x, p)) <= ub(p)`` with
+multipliers lam (CasADi convention, L = f + lam^T g + lam_x^T x; lam > 0 at an active upper
+bound, < 0 at an active lower one) the optimal value obeys the envelope theorem
 
-    d a_y*/dp (at fixed a_x) = -10 (df/dp + lam^T dg/dp).
+    d f*/d theta = dL/d theta - sum_j lam_j d b_j/d theta,
 
-PI = integral of a_y over a_x from a_x,min to a_x,max (eq. 4.1). Differentiating
-under the integral sign, the moving end points contribute a_y(a_x,max) d a_x,max/dp
-- a_y(a_x,min) d a_x,min/dp, which is zero because a_y = 0 there (straight line), so
+where b_j is the bound that row (or variable) j is held at. The second term covers
+parameters that act through bounds only or also: the rack friction and actuator force
+limits (variable bounds of the rack force), the slip limits and their scaling with
+mu / mu_0 (bounds of the slip rows), the motor-torque box. The bounds' derivatives are
+taken by a central difference of the bound construction itself (no solve: the bounds are
+linear or rational in the parameters, so this is exact to ~1e-10). A fixed variable or
+an equality row (lb = ub) gives -lam d b/d theta with the sign of lam, so for the
+zero rack-force band of SbTV without friction the derivative with respect to the
+friction is the one-sided -|lam| (the band opens to both sides).
 
-    dPI/dp = integral of (d a_y/dp)(a_x) da_x,
+Full-model points maximise a_y (scaled: f = -a_y / 10): d a_y*/d theta = -10 d f*/d theta.
+Straight-line points and the end-cap points at imposed a_y maximise w a_x (w = +-1):
+d a_x*/d theta = -10 d f*/d theta / w.
+Where a_x is not imposed (the absolute a_y,max point, a_x,max, a_x,min) a_x moves with
+theta; for the a_y,max point its rate comes from the implicit-function theorem on that
+point's KKT system with the active set held (:func:`solution_sensitivity`).
 
-evaluated with the same trapezoidal rule and points as PI itself; PI_acc likewise
-over a_x >= 0, and d a_y,max/dp is the envelope theorem at the a_y,max point.
+**Areas.** PI is the trapezoid area over the solved points sorted by a_x (eq. 4.1,
+:func:`sbtv.problem.envelope.envelope_area`). Its exact derivative at a frozen mesh (the
+imposed a_x of grid and refined points held) is
 
-Scope: parameters that enter the NLP as parameters (every numeric vehicle
-parameter, since they are the NLP's ``vehicle`` vector). Quantities that enter
-only through variable bounds (rack friction and actuator force limits) and the
-slip limits' scaling with mu are not covered.
+    dPI/d theta = sum_k (dA/d a_y,k  d a_y,k/d theta + dA/d a_x,k  d a_x,k/d theta),
+    dA/d a_y,k = (a_x,k+1 - a_x,k-1) / 2,  dA/d a_x,k = (a_y,k-1 - a_y,k+1) / 2
+
+(one-sided at the ends). The second sum is the corner term: dropping it made dPI/d theta
+of the SbTV steering geometry 2-4 % low. PI_acc likewise over the points with a_x >= 0;
+d a_y,max/d theta is the envelope theorem at the a_y,max point.
+
+The envelope algorithm places its mesh from the solution itself (grid points at fixed
+fractions of [a_x,min, a_x,max], refined points at their parents' means), so the
+discrete PI it reports moves with theta also through the mesh. :func:`point_rates`
+follows that chain by default; holding the mesh (``frozen``) differs from it by up to
+1-4 % on parameters of small elasticity (|e| ~ 0.02, measured on the default vehicle),
+because the trapezoid's own error moves with the mesh. A change of the refinement's
+decisions (which segment it splits) is a jump, not covered by any derivative.
+
+**Parameters** are dotted vehicle paths (every numeric vehicle parameter is in the NLPs'
+``vehicle`` vector) or ``mu`` (an NLP parameter that also scales the slip limits).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from sbtv.errors import ProblemError
-from sbtv.problem.envelope import Envelope, envelope_area
+from sbtv.problem.declare import CompiledProblem
+from sbtv.problem.envelope import Envelope, EnvelopeComputer, PointResult
 from sbtv.problem.qss import QSSProblem
 
 STATE_RACK = 7
 """Index of the rack position in the QSS state (sbtv.model.vehicle.STATE_NAMES)."""
 OBJECTIVE_SCALE = 10.0
 """The full QSS problem maximises a_y / OBJECTIVE_SCALE (see sbtv.problem.qss)."""
+BOUND_STEP = 1e-6
+"""Relative step of the central difference of the bound construction (see module
+docstring); the bounds are smooth in the parameters, so the error is ~BOUND_STEP^2."""
+
+_DLDP: dict[int, ca.Function] = {}
 
 
-def _dldp(prob: QSSProblem) -> ca.Function:
-    nlp = prob.full.nlp
-    key = "dL_dp"
-    if key not in nlp._cache:
+def _dldp(cp: CompiledProblem) -> ca.Function:
+    """(x, p, lam_g) -> dL/dp of a compiled problem (built once per NLP)."""
+    key = id(cp.nlp)
+    if key not in _DLDP:
+        nlp = cp.nlp
         lam = ca.SX.sym("lam", nlp.ng)
         lag = nlp.f + ca.dot(lam, nlp.g)
-        nlp._cache[key] = ca.Function("dLdp", [nlp.x, nlp.p, lam],
-                                      [ca.jacobian(lag, nlp.p)])
-    return nlp._cache[key]
+        _DLDP[key] = ca.Function("dLdp", [nlp.x, nlp.p, lam], [ca.jacobian(lag, nlp.p)])
+    return _DLDP[key]
 
 
-def parameter_indices(prob: QSSProblem, names: list[str]) -> list[int]:
-    """Indices of vehicle parameters in the full problem's parameter vector."""
-    s = prob.full.par_slices["vehicle"]
+def parameter_indices(prob: QSSProblem, names: Sequence[str], straight: bool = False
+                      ) -> list[int]:
+    """Indices of parameters (vehicle paths or ``mu``) in a QSS problem's parameter vector."""
+    cp = prob.straight if straight else prob.full
+    s = cp.par_slices["vehicle"]
     labels = prob.model.param_names
     out = []
     for n in names:
-        if n not in labels:
-            raise ProblemError(f"'{n}' is not a numeric vehicle parameter of the NLP")
-        out.append(s.start + labels.index(n))
+        if n == "mu":
+            out.append(cp.par_slices["mu"].start)
+        elif n in labels:
+            out.append(s.start + labels.index(n))
+        else:
+            raise ProblemError(f"'{n}' is not a numeric vehicle parameter of the NLP nor 'mu'")
     return out
 
 
-def point_gradients(prob: QSSProblem, env: Envelope, names: list[str]) -> np.ndarray:
-    """d a_y/dp of every point of ``env`` (rows) for the parameters ``names`` (columns).
+def _perturbed(env: Envelope, prob: QSSProblem, name: str, value: float,
+               validate: bool = False) -> EnvelopeComputer:
+    """An envelope computer for ``env``'s case with one parameter changed (no solve).
 
-    Straight-line points have a_y = 0 for every p (their row is zero); failed points are
-    NaN (they take no part in PI either).
+    Without ``validate`` the value is set as it is (the bound differences step just past
+    a parameter's range, e.g. below a zero rack friction; the bounds are smooth there)."""
+    veh, mu = env.vehicle, env.mu
+    if name == "mu":
+        mu = value
+    elif validate:
+        veh = veh.with_overrides({name: value})
+    else:
+        veh = veh.replace_numeric({name: value})
+    return EnvelopeComputer(prob, veh, env.mode, env.speed, mu, env.slip_limits, env.settings)
+
+
+def _base_value(env: Envelope, name: str) -> float:
+    return float(env.mu if name == "mu" else env.vehicle.get(name))
+
+
+def bound_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
+                points: Sequence[PointResult] | None = None) -> list[dict[str, np.ndarray]]:
+    """d(bounds)/d theta of every point of ``env`` (or of ``points`` of the same case) for
+    each parameter (scaled units), as {"lbx", "ubx", "lbg", "ubg"} arrays with a trailing
+    parameter axis."""
+    pts = list(env.points if points is None else points)
+    out: list[dict[str, Any]] = [{k: [] for k in ("lbx", "ubx", "lbg", "ubg")} for _ in pts]
+    for name in names:
+        v0 = _base_value(env, name)
+        h = BOUND_STEP * max(abs(v0), 1e-3)
+        cm, cp = _perturbed(env, prob, name, v0 - h), _perturbed(env, prob, name, v0 + h)
+        for k, pt in enumerate(pts):
+            if not pt.problem:
+                for key in out[k]:
+                    out[k][key].append(np.zeros(0))
+                continue
+            bm, bp = cm.point_bounds(pt), cp.point_bounds(pt)
+            for key in out[k]:
+                lo, hi = bm[key], bp[key]
+                rate = np.where(lo == hi, 0.0, (hi - lo) / (2 * h))
+                out[k][key].append(np.where(np.isfinite(rate), rate, 0.0))
+    return [{key: np.stack(v, axis=-1) if v and v[0].size else np.zeros((0, len(names)))
+             for key, v in d.items()} for d in out]
+
+
+def _bound_term(pt: PointResult, rates: dict[str, np.ndarray]) -> np.ndarray:
+    """sum_j lam_j d b_j/d theta over the bounds each multiplier belongs to."""
+    lg, lx = pt.lam_g, pt.lam_x
+    tg = np.where(lg[:, None] > 0, rates["ubg"], rates["lbg"]) * lg[:, None]
+    tx = np.where(lx[:, None] > 0, rates["ubx"], rates["lbx"]) * lx[:, None]
+    return tg.sum(axis=0) + tx.sum(axis=0)
+
+
+def point_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
+                frozen: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(d a_x/d theta, d a_y/d theta) of every point of ``env`` (rows) for each parameter
+    (columns). Failed points are NaN.
+
+    With ``frozen`` the imposed a_x (a_y) of grid and refined points are held; otherwise
+    they follow the mesh as the envelope algorithm builds it (:attr:`PointResult.mesh`):
+    a grid point at lo + t (hi - lo) moves with a_x,min and a_x,max, a refined point with
+    the mean of its two parents, and the imposed value's rate enters through the point's
+    own d f*/d(a_x,des) (or a_y,des), the envelope theorem in that NLP parameter.
     """
-    f = _dldp(prob)
-    idx = parameter_indices(prob, names)
-    rows = []
-    for pt in env.points:
+    n = len(names)
+    rates = bound_rates(prob, env, names)
+    dax = np.zeros((len(env.points), n))
+    day = np.zeros((len(env.points), n))
+    i_axd = prob.full.par_slices["ax_des"].start
+    i_ayd = prob.full.par_slices["ay_des"].start
+    for k, pt in enumerate(env.points):
         if not pt.success:
-            rows.append(np.full(len(names), np.nan))
-        elif not pt.full_model:
-            rows.append(np.zeros(len(names)))
+            dax[k] = day[k] = np.nan
+            continue
+        full = pt.full_model
+        cp = prob.full if full else prob.straight
+        idx = parameter_indices(prob, names, straight=not full)
+        dl = np.asarray(_dldp(cp)(pt.x_scaled, pt.problem["p"], pt.lam_g), float).ravel()
+        dfdt = dl[idx] - _bound_term(pt, rates[k])
+        move = np.zeros(n)  # rate of the imposed a_x (or a_y) along the mesh
+        if not frozen and pt.mesh:
+            axis = dax if pt.ay_target is None else day
+            if pt.mesh[0] == "grid":
+                _, t, i_lo, i_hi = pt.mesh
+                lo = np.zeros(n) if i_lo is None else axis[i_lo]
+                move = lo + t * (axis[i_hi] - lo)
+            else:
+                move = 0.5 * (axis[pt.mesh[1]] + axis[pt.mesh[2]])
+            move = np.nan_to_num(move)
+        if full and pt.problem["ay_target"] is not None:
+            # an end-cap point: a_y imposed, a_x maximised (w_ax = +1) or minimised (-1):
+            # f = -w_ax a_x / 10
+            w = pt.problem["weights"][1]
+            dax[k] = -OBJECTIVE_SCALE * (dfdt + dl[i_ayd] * move) / w
+            day[k] = move
+        elif full:
+            day[k] = -OBJECTIVE_SCALE * (dfdt + (0.0 if pt.ax_target is None
+                                                  else dl[i_axd]) * move)
+            if pt.problem.get("ax_free"):
+                dax[k] = solution_sensitivity(prob, pt, names, bound_rates_of_point=rates[k]
+                                              )[OUT_AX]
+            else:
+                dax[k] = move
         else:
-            g = np.asarray(f(pt.x_scaled, pt.problem["p"], pt.lam_g), float).ravel()
-            rows.append(-OBJECTIVE_SCALE * g[idx])
-    return np.array(rows).reshape(len(env.points), len(names))
+            dax[k] = -OBJECTIVE_SCALE * dfdt / pt.problem["weight"]
+    return dax, day
 
 
-def envelope_gradients(prob: QSSProblem, env: Envelope, names: list[str]
-                       ) -> dict[str, dict[str, float]]:
-    """Exact dPI/dp, dPI_acc/dp and d a_y,max/dp for each parameter (see module docstring)."""
-    grads = point_gradients(prob, env, names)
+def area_partials(ax: np.ndarray, ay: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(dA/d a_x,k, dA/d a_y,k) of the trapezoid area A over points sorted by a_x."""
+    n = ax.size
+    dx, dy = np.zeros(n), np.zeros(n)
+    if n < 2:
+        return dx, dy
+    # A = sum_i (y_i + y_i+1)/2 (x_i+1 - x_i)
+    seg = np.diff(ax)
+    mid = 0.5 * (ay[1:] + ay[:-1])
+    dy[:-1] += 0.5 * seg
+    dy[1:] += 0.5 * seg
+    dx[:-1] -= mid
+    dx[1:] += mid
+    return dx, dy
+
+
+def _area_rate(ax: np.ndarray, ay: np.ndarray, dax: np.ndarray, day: np.ndarray
+               ) -> np.ndarray:
+    order = np.argsort(ax, kind="stable")
+    px, py = area_partials(ax[order], ay[order])
+    return px @ dax[order] + py @ day[order]
+
+
+def envelope_gradients(prob: QSSProblem, env: Envelope, names: Sequence[str],
+                       frozen: bool = False) -> dict[str, dict[str, float]]:
+    """Exact dPI/d theta, dPI_acc/d theta and d a_y,max/d theta for each parameter (see
+    module docstring): of the discrete PI as the envelope algorithm computes it, or with
+    ``frozen`` at the envelope's frozen mesh."""
+    if env.vehicle is None:
+        raise ProblemError("envelope_gradients needs an Envelope that carries its vehicle")
+    dax, day = point_rates(prob, env, names, frozen=frozen)
     ok = [k for k, p in enumerate(env.points) if p.success]
     ax = np.array([env.points[k].ax for k in ok])
-    out: dict[str, dict[str, float]] = {}
+    ay = np.array([env.points[k].ay for k in ok])
     acc = ax >= -1e-9
+    d_pi = _area_rate(ax, ay, dax[ok], day[ok])
+    # PI_acc integrates over max(a_x, 0): a point held at a_x = 0 does not move
+    axa = np.maximum(ax[acc], 0.0)
+    dax_acc = np.where((ax[acc] > 0)[:, None], dax[ok][acc], 0.0)
+    d_acc = _area_rate(axa, ay[acc], dax_acc, day[ok][acc])
     ay_max_k = next((k for k, p in enumerate(env.points) if p.kind == "ay_max"), None)
+    out: dict[str, dict[str, float]] = {}
     for j, name in enumerate(names):
-        d = grads[ok, j]
         out[name] = {
-            "pi": float("nan") if env.settings.accelerating_only else envelope_area(ax, d),
-            "pi_acc": envelope_area(np.maximum(ax[acc], 0.0), d[acc]),
-            "ay_max": float(grads[ay_max_k, j]) if ay_max_k is not None else float("nan"),
+            "pi": float("nan") if env.settings.accelerating_only else float(d_pi[j]),
+            "pi_acc": float(d_acc[j]),
+            "ay_max": float(day[ay_max_k, j]) if ay_max_k is not None else float("nan"),
         }
     return out
 
 
-def gradient_check(prob: QSSProblem, env: Envelope, name: str, h: float) -> dict[str, Any]:
-    """Exact d a_y/dp of each full point against a central difference re-solve of that
-    same point (same bounds, warm-started), for diagnosing the integral check."""
+def frozen_mesh_areas(prob: QSSProblem, env: Envelope, name: str, value: float
+                      ) -> tuple[float, float]:
+    """(PI, PI_acc) of ``env``'s mesh re-solved with one parameter at ``value``: every point
+    keeps its kind and imposed a_x and is warm-started from its own solution, so the
+    difference quotient of this is what :func:`envelope_gradients` differentiates (the
+    check of the exact derivative)."""
+    from sbtv.problem.envelope import envelope_area
     from sbtv.solvers import solve
 
-    j = parameter_indices(prob, [name])[0]
-    exact = point_gradients(prob, env, [name])[:, 0]
+    comp = _perturbed(env, prob, name, value, validate=True)
+    ax, ay = [], []
+    for pt in env.points:
+        if not pt.success:
+            continue
+        cp = prob.full if pt.full_model else prob.straight
+        r = solve(cp.nlp, pt.x_scaled, comp.point_params(pt), solver=env.settings.solver,
+                  lam_g0=pt.lam_g, lam_x0=pt.lam_x, bounds=comp.point_bounds(pt))
+        if not r.success:
+            raise ProblemError(f"frozen-mesh re-solve of a {pt.kind} point failed: {r.message}")
+        phys = cp.unpack_x(r.x)
+        if pt.full_model:
+            _, o = prob.model.evaluate(phys["state"], phys["inputs"], comp.speed, comp.mu,
+                                       comp.veh)
+            ax.append(o["ax"] if pt.ax_target is None else pt.ax_target)
+            ay.append(o["ay"] if pt.ay_target is None else pt.ay_target)
+        else:
+            ax.append(-OBJECTIVE_SCALE * r.f / pt.problem["weight"])
+            ay.append(0.0)
+    a, b = np.array(ax), np.array(ay)
+    acc = a >= -1e-9
+    return envelope_area(a, b), envelope_area(np.maximum(a[acc], 0.0), b[acc])
+
+
+def gradient_check(prob: QSSProblem, env: Envelope, name: str, h: float) -> dict[str, Any]:
+    """Exact d a_y/dp of each full point against a central difference re-solve of that
+    same point (same mesh, warm-started), for diagnosing the integral check."""
+    from sbtv.solvers import solve
+
+    exact = point_rates(prob, env, [name], frozen=True)[1][:, 0]
     fd = np.full(len(env.points), np.nan)
+    v0 = _base_value(env, name)
+    comps = [_perturbed(env, prob, name, v0 + s * h) for s in (-1, 1)]
     for k, pt in enumerate(env.points):
         if not (pt.success and pt.full_model):
             continue
         vals = []
-        for sign in (-1, 1):
-            p = pt.problem["p"].copy()
-            p[j] += sign * h
-            r = solve(prob.full.nlp, pt.x_scaled, p, lam_g0=pt.lam_g, lam_x0=pt.lam_x,
-                      bounds=pt.problem["bounds"])
+        for comp in comps:
+            r = solve(prob.full.nlp, pt.x_scaled, comp.point_params(pt), lam_g0=pt.lam_g,
+                      lam_x0=pt.lam_x, bounds=comp.point_bounds(pt))
             vals.append(-OBJECTIVE_SCALE * r.f if r.success else np.nan)
         fd[k] = (vals[1] - vals[0]) / (2 * h)
     return {"exact": exact, "finite_difference": fd}
@@ -127,16 +315,19 @@ def gradient_check(prob: QSSProblem, env: Envelope, name: str, h: float) -> dict
 ACTIVE_TOL = 1e-7
 """Scaled distance to a bound below which a constraint or variable bound counts as active
 in the implicit-function system."""
+OUT_AY, OUT_DALPHA, OUT_RACK, OUT_AX = range(4)
+"""Rows of :func:`solution_sensitivity`: a_y, alpha_f - alpha_r, rack position, a_x."""
+
+_IFT: dict[tuple[int, tuple[int, ...]], ca.Function] = {}
 
 
-def _ift_functions(prob: QSSProblem, names: list[str]) -> ca.Function:
-    """(x, p, lam_g, lam_x) -> H, d(grad L)/dq, J, dg/dq, d out/dx, d out/dq with
-    q = the requested vehicle parameters and out = (a_y, alpha_f - alpha_r)."""
+def _ift_functions(prob: QSSProblem, idx: Sequence[int]) -> ca.Function:
+    """(x, p, lam_g) -> H, d(grad L)/dq, J, dg/dq, d out/dx, d out/dq with q = p[idx] and
+    out = (a_y, alpha_f - alpha_r, rack, a_x)."""
     nlp = prob.full.nlp
-    key = ("ift", tuple(names))
-    if key in nlp._cache:
-        return nlp._cache[key]
-    idx = parameter_indices(prob, names)
+    key = (id(nlp), tuple(idx))
+    if key in _IFT:
+        return _IFT[key]
     q = ca.vertcat(*[nlp.p[i] for i in idx])
     lam = ca.SX.sym("lam", nlp.ng)
     lag = nlp.f + ca.dot(lam, nlp.g)
@@ -151,36 +342,45 @@ def _ift_functions(prob: QSSProblem, names: list[str]) -> ca.Function:
     on = prob.model.output_names
     da = 0.5 * (o[on.index("slip_angle1")] + o[on.index("slip_angle2")]) - 0.5 * (
         o[on.index("slip_angle3")] + o[on.index("slip_angle4")])
-    out = ca.vertcat(o[on.index("ay")], da, state[STATE_RACK])
+    out = ca.vertcat(o[on.index("ay")], da, state[STATE_RACK], o[on.index("ax")])
     fn = ca.Function("ift", [nlp.x, nlp.p, lam],
                      [ca.hessian(lag, nlp.x)[0], ca.jacobian(grad_l, q),
                       ca.jacobian(nlp.g, nlp.x), ca.jacobian(nlp.g, q),
                       ca.jacobian(out, nlp.x), ca.jacobian(out, q)])
-    nlp._cache[key] = fn
+    _IFT[key] = fn
     return fn
 
 
-def solution_sensitivity(prob: QSSProblem, pt: Any, names: list[str],
-                         rack_rate: np.ndarray | None = None) -> np.ndarray:
-    """d(a_y, alpha_f - alpha_r, rack)/dq of one solved full-model point (3 x len(names)).
+def solution_sensitivity(prob: QSSProblem, pt: Any, names: Sequence[str],
+                         rack_rate: np.ndarray | None = None,
+                         bound_rates_of_point: dict[str, np.ndarray] | None = None,
+                         p_index: Sequence[int] | None = None) -> np.ndarray:
+    """d(a_y, alpha_f - alpha_r, rack, a_x)/dq of one solved full-model point
+    (4 x len(names)).
 
     Implicit-function theorem on the KKT system with the active set held fixed:
-    ``[H J_A^T E_B^T; J_A 0 0; E_B 0 0] [dx; dlam_A; dlam_B] = -[L_xq; g_A,q; 0]``,
-    where A are the equality rows and the active inequality rows, and B the variables at
-    a bound (fixed ones included). ``rack_rate`` (d rack/dq) replaces the zero on the
-    rack's row when the rack is imposed and its imposed value itself moves with q.
-    Solved in the least-squares sense, which also covers a degenerate active set.
+    ``[H J_A^T E_B^T; J_A 0 0; E_B 0 0] [dx; dlam_A; dlam_B] = -[L_xq; g_A,q - b_A,q;
+    -b_B,q]``, where A are the equality rows and the active inequality rows, B the
+    variables at a bound (fixed ones included) and b the bounds they are held at
+    (``bound_rates_of_point``, from :func:`bound_rates`). ``rack_rate`` (d rack/dq, m)
+    is the rate of an imposed rack position that moves with q. ``p_index`` gives the
+    parameters as indices of the NLP's parameter vector instead of names. Solved in the
+    least-squares sense, which also covers a degenerate active set.
     """
-    fn = _ift_functions(prob, names)
+    idx = list(p_index) if p_index is not None else parameter_indices(prob, names)
+    nq = len(idx)
+    fn = _ift_functions(prob, idx)
     p = pt.problem["p"]
     b = pt.problem["bounds"]
     h, lxq, jac, gq, ox, oq = (np.asarray(v, float) for v in fn(pt.x_scaled, p, pt.lam_g))
     g = np.asarray(prob.full._eval(pt.x_scaled, p), float).ravel()
     x = pt.x_scaled
-    act_g = (b["lbg"] == b["ubg"]) | (np.abs(g - b["lbg"]) <= ACTIVE_TOL) | (
-        np.abs(g - b["ubg"]) <= ACTIVE_TOL)
-    act_x = (b["lbx"] == b["ubx"]) | (np.abs(x - b["lbx"]) <= ACTIVE_TOL) | (
-        np.abs(x - b["ubx"]) <= ACTIVE_TOL)
+    at_lo_g = np.abs(g - b["lbg"]) <= ACTIVE_TOL
+    at_up_g = (np.abs(g - b["ubg"]) <= ACTIVE_TOL) & ~at_lo_g
+    at_lo_x = np.abs(x - b["lbx"]) <= ACTIVE_TOL
+    at_up_x = (np.abs(x - b["ubx"]) <= ACTIVE_TOL) & ~at_lo_x
+    act_g = (b["lbg"] == b["ubg"]) | at_lo_g | at_up_g
+    act_x = (b["lbx"] == b["ubx"]) | at_lo_x | at_up_x
     nx, na, nb = x.size, int(act_g.sum()), int(act_x.sum())
     e_b = np.eye(nx)[act_x]
     kkt = np.zeros((nx + na + nb, nx + na + nb))
@@ -189,50 +389,84 @@ def solution_sensitivity(prob: QSSProblem, pt: Any, names: list[str],
     kkt[:nx, nx + na:] = e_b.T
     kkt[nx:nx + na, :nx] = jac[act_g]
     kkt[nx + na:, :nx] = e_b
-    fixed_rhs = np.zeros((nb, len(names)))
+    bg = np.zeros((g.size, nq))
+    bx = np.zeros((nx, nq))
+    if bound_rates_of_point is not None and bound_rates_of_point["lbg"].size:
+        r = bound_rates_of_point
+        bg = np.where(at_up_g[:, None], r["ubg"], r["lbg"])
+        bx = np.where(at_up_x[:, None], r["ubx"], r["lbx"])
     if rack_rate is not None:
         k = prob.full.var_slices["state"].start + STATE_RACK
         if act_x[k]:
-            row = int(np.flatnonzero(np.flatnonzero(act_x) == k)[0])
-            fixed_rhs[row] = -np.asarray(rack_rate) / prob.full.x_scale[k]
-    rhs = -np.vstack([lxq, gq[act_g], fixed_rhs])
+            bx[k] = np.asarray(rack_rate) / prob.full.x_scale[k]
+    rhs = -np.vstack([lxq, gq[act_g] - bg[act_g], -bx[act_x]])
     sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
     dx = sol[:nx]
     return ox @ dx + oq
 
 
-def steering_index_gradient(prob: QSSProblem, points: list[Any], names: list[str],
-                            fit_fraction: float, end_point: Any) -> dict[str, float]:
-    """Exact dSI/dq (eq. 4.5) through the solution sensitivities of the fit points.
+def steering_index_gradient(prob: QSSProblem, env: Envelope, points: Sequence[PointResult],
+                            names: Sequence[str], fit_fraction: float) -> dict[str, float]:
+    """Exact dSI/d theta (eq. 4.5) of a steering characteristic ``points`` of ``env``'s case.
 
-    The imposed rack positions are u_k = (k/n) u_max with u_max the rack of the
-    a_y-at-a_x=0 point ``end_point``, so they move with q too: d u_k/dq = (u_k/u_max)
-    d u_max/dq enters each point's system. The set of fit points (a_y <= fit_fraction
-    a_y,max) is held fixed: SI jumps when a point crosses that threshold, and there
-    it has no derivative.
+    The points sit at imposed a_y,k = c_k a_y,end (:mod:`sbtv.problem.steering`), and
+    a_y,end (the a_y-at-a_x=0 point, the last one) moves with theta, so
+
+        d a_y,k/d theta = c_k d a_y,end/d theta  (envelope theorem at the end point),
+        d da_k/d theta = S_theta + S_ay,des c_k d a_y,end/d theta,
+
+    with S the implicit-function sensitivities of alpha_f - alpha_r at each point (bound
+    terms included); the end point's own da rate is its IFT sensitivity. The fit set
+    (c_k <= fit_fraction) does not depend on theta. SI is the least-squares slope
+    sum((a - am)(y - ym)) / sum((a - am)^2), differentiated in closed form.
     """
     from sbtv.problem.steering import SteeringCharacteristic
 
-    u_max = end_point.state["rack"]
-    du_max = solution_sensitivity(prob, end_point, names)[2]
     ok = [p for p in points if p.success]
+    end = ok[-1]
+    if end.kind != "ay_at_ax0":
+        raise ProblemError("a steering characteristic ends at its a_y-at-a_x=0 point")
+    n = len(names)
+    idx = parameter_indices(prob, names) + [prob.full.par_slices["ay_des"].start]
+    rates = bound_rates(prob, env, names, ok)
+    end_rates = point_rates(prob, _Case(env, [end]), names)[1][0]  # d a_y,end/d theta
     ay = np.array([p.ay for p in ok])
     da = np.array([SteeringCharacteristic.slip_angle_difference(p) for p in ok])
-    sel = ay <= fit_fraction * ay.max() + 1e-12
-    d = np.zeros((len(ok), 2, len(names)))
+    top = fit_fraction * ay.max()
+    sel = ay <= top * (1 + 1e-9) + 1e-12
+    dA = np.zeros((len(ok), n))
+    dY = np.zeros((len(ok), n))
     for k, p in enumerate(ok):
-        if p.full_model and sel[k]:
-            rate = du_max * (p.state["rack"] / u_max) if u_max else None
-            d[k] = solution_sensitivity(prob, p, names, rate)[:2]
+        if not p.full_model or not sel[k]:
+            continue  # the origin: a_y = 0 and da = 0 for every theta
+        r = rates[k]
+        r_ext = {key: np.concatenate([v, np.zeros((v.shape[0], 1))], axis=1)
+                 for key, v in r.items()}
+        sens = solution_sensitivity(prob, p, names, bound_rates_of_point=r_ext, p_index=idx)
+        if p is end:
+            dA[k] = end_rates
+            dY[k] = sens[OUT_DALPHA, :n]
+        else:
+            c = p.ay_target / end.ay
+            dA[k] = c * end_rates
+            dY[k] = sens[OUT_DALPHA, :n] + sens[OUT_DALPHA, n] * c * end_rates
     a, y = ay[sel], da[sel]
-    dA, dY = d[sel, 0, :], d[sel, 1, :]
+    dA, dY = dA[sel], dY[sel]
     am, ym = a.mean(), y.mean()
     saa = np.sum((a - am) ** 2)
     slope = np.sum((a - am) * (y - ym)) / saa
     out = {}
-    for j, n in enumerate(names):
+    for j, name in enumerate(names):
         dam, dym = dA[:, j].mean(), dY[:, j].mean()
         dsay = np.sum((dA[:, j] - dam) * (y - ym) + (a - am) * (dY[:, j] - dym))
         dsaa = 2 * np.sum((a - am) * (dA[:, j] - dam))
-        out[n] = float(dsay / saa - slope * dsaa / saa)
+        out[name] = float(dsay / saa - slope * dsaa / saa)
     return out
+
+
+class _Case:
+    """An Envelope's case (vehicle, mode, operating point, settings) with other points."""
+
+    def __init__(self, env: Envelope, points: list[PointResult]) -> None:
+        self.__dict__.update(env.__dict__)
+        self.points = points

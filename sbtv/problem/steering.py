@@ -1,14 +1,32 @@
 """Steering characteristic, steering index and critical speed (thesis ch. 4.2 and 6).
 
-At a_x = 0 (eq. 6.2) the rack position is imposed (eq. 6.3) at ``n_points``
-equidistant values in [0, u_max] (eq. 6.4), u_max being the rack position of the
-a_y-at-a_x=0 envelope point, and each point maximises a_y like an envelope point.
-The first point (u = 0) is the straight-line equilibrium. The slip-angle
-difference alpha_f - alpha_r (eq. 4.2, axle means of the wheel slip angles) is
-plotted over a_y; the steering index SI (eq. 4.5) is the slope of a least-squares
-line through the points with ``a_y <= fit_fraction * a_y,end`` (the linear range;
-the fraction is a setting and the range used is stored). The critical speed
-follows eq. (4.11), v_crit = sqrt(l / -SI), for SI < 0 only.
+At a_x = 0 (eq. 6.2) the characteristic is sampled at imposed lateral accelerations
+a_y,k = (k / n) a_y,end, k = 1 .. n-1, with a_y,end that of the a_y-at-a_x=0 envelope
+point (5.4.3), which is the n-th point; the first point is the straight-line
+equilibrium (a_y = 0, no slip-angle difference, thesis 6.2). The thesis imposes rack
+positions instead (eqs. 6.3, 6.4); near a critical speed that put every point at
+a_y < 0.1 m/s^2 and missed the linear range, while imposed a_y always samples it.
+
+At imposed a_y the point is a square system in SbW (rack position and actuator force
+free) and SbTV (rack free, torque difference free, rack force held by friction only)
+once the brake torque is held at zero (steady cornering at constant speed is driven by
+the motors, not braked against them). Combined mode keeps one redundant freedom; its
+point is the one with the least squared rack travel that reaches a_y, which is the
+inverse of the thesis' definition (largest a_y at imposed rack) wherever that is
+monotone in the rack, and keeps the rack centred where torque vectoring alone reaches
+a_y. The objective is a parameter of the one compiled NLP (:mod:`sbtv.problem.qss`).
+
+The slip-angle difference alpha_f - alpha_r (eq. 4.2, axle means of the wheel slip
+angles) is plotted over a_y. Two steering indices (eq. 4.5) are reported:
+
+* ``steering_index``: the slope of a least-squares line through the points with
+  a_y <= fit_fraction a_y,end (the linear range; the range used is stored);
+* ``steering_index_linear``: d(alpha_f - alpha_r)/d a_y at a_y -> 0, by the
+  implicit-function theorem on the point at imposed a_y = 0.
+
+The word (:func:`steering_word`) and v_crit = sqrt(l / -SI) (eq. 4.11) follow from the
+fitted SI: |SI| <= :data:`NEUTRAL_SI` is neutral (no v_crit); v_crit exists only for an
+oversteering SI beyond that band; a SI that could not be computed is "not determined".
 """
 
 from __future__ import annotations
@@ -24,6 +42,35 @@ FIT_FRACTION = 0.5
 """Default upper end of the SI fit range as a fraction of the end point's a_y."""
 MIN_FIT_POINTS = 3
 """Fewest points a steering-index fit accepts."""
+NEUTRAL_SI = 1e-4
+"""Half-width of the neutral band of SI, rad/(m/s^2) (0.056 deg/g). The thesis gives no
+threshold; this is an engineering estimate: an order of magnitude below the smallest
+understeer gradients of road cars (about 1 deg/g = 1.7e-3 rad/(m/s^2), Gillespie,
+*Fundamentals of Vehicle Dynamics*, ch. 6), and for an oversteering SI at its edge
+eq. (4.11) gives v_crit = 171 m/s (616 km/h) at a 2.93 m wheelbase, far above any road
+car's top speed, so a v_crit inside the band would only be a number from noise."""
+WORDS = ("understeer", "neutral", "oversteer", "not determined")
+"""The words of :func:`steering_word`, used by the CLI, the HDF5 attributes and the
+report alike."""
+
+
+def steering_word(si: float) -> str:
+    """Understeer / neutral / oversteer / not determined for a steering index (eqs. 4.6,
+    4.7, with the neutral band :data:`NEUTRAL_SI`)."""
+    if not np.isfinite(si):
+        return "not determined"
+    if abs(si) <= NEUTRAL_SI:
+        return "neutral"
+    return "understeer" if si > 0 else "oversteer"
+
+
+def critical_speed_text(si: float, wheelbase: float) -> str:
+    """v_crit for people: "123.4 km/h", "none (understeer)", "none (neutral)" or
+    "not determined"."""
+    word = steering_word(si)
+    if word == "oversteer":
+        return f"{critical_speed(si, wheelbase) * 3.6:.1f} km/h"
+    return "not determined" if word == "not determined" else f"none ({word})"
 
 
 @dataclass
@@ -36,11 +83,20 @@ class SteeringCharacteristic:
     wheelbase: float
     points: list[PointResult]
     steering_index: float
-    """SI (rad per m/s^2); > 0 understeer, < 0 oversteer (eqs. 4.6, 4.7)."""
+    """SI (rad per m/s^2) of the fit; > 0 understeer, < 0 oversteer (eqs. 4.6, 4.7)."""
     fit_intercept: float
     fit_range: tuple[float, float]
     """(a_y,min, a_y,max) of the points used in the fit (m/s^2)."""
     fit_points: int
+    steering_index_linear: float = float("nan")
+    """d(alpha_f - alpha_r)/d a_y at a_y -> 0 (rad per m/s^2), implicit-function theorem."""
+    reason: str = ""
+    """Why SI is not determined (empty when it is)."""
+
+    @property
+    def word(self) -> str:
+        """understeer / neutral / oversteer / not determined (:func:`steering_word`)."""
+        return steering_word(self.steering_index)
 
     @staticmethod
     def slip_angle_difference(p: PointResult) -> float:
@@ -51,7 +107,8 @@ class SteeringCharacteristic:
 
     @property
     def critical_speed(self) -> float:
-        """v_crit = sqrt(l / -SI) (m/s) for an oversteering vehicle, eq. (4.11); inf else."""
+        """v_crit = sqrt(l / -SI) (m/s) for an oversteering SI beyond the neutral band,
+        eq. (4.11); NaN otherwise (see :attr:`word` for why)."""
         return critical_speed(self.steering_index, self.wheelbase)
 
     @property
@@ -67,9 +124,10 @@ class SteeringCharacteristic:
 
 
 def critical_speed(si: float, wheelbase: float) -> float:
-    """Eq. (4.11): sqrt(l / -SI) for SI < 0 (m/s), ``inf`` for SI >= 0."""
-    if not np.isfinite(si) or si >= 0:
-        return float("inf")
+    """Eq. (4.11): sqrt(l / -SI) (m/s) for an oversteering SI (below -NEUTRAL_SI); NaN for
+    understeer, neutral or an undetermined SI (there is no critical speed to give)."""
+    if steering_word(si) != "oversteer":
+        return float("nan")
     return float(np.sqrt(wheelbase / -si))
 
 
@@ -84,38 +142,57 @@ def fit_steering_index(ay: np.ndarray, dalpha: np.ndarray, fit_fraction: float =
     if ay.size == 0:
         return float("nan"), float("nan"), (float("nan"), float("nan")), 0
     top = fit_fraction * np.max(ay)
-    sel = ay <= top + 1e-12
+    sel = ay <= top * (1 + 1e-9) + 1e-12  # a point placed at the threshold is in the range
     if sel.sum() < MIN_FIT_POINTS:
         return float("nan"), float("nan"), (float("nan"), float("nan")), int(sel.sum())
     slope, icpt = np.polyfit(ay[sel], da[sel], 1)
     return float(slope), float(icpt), (float(ay[sel].min()), float(ay[sel].max())), int(sel.sum())
 
 
+STEERING_WEIGHTS = (0.0, 0.0, 1.0)
+"""Objective weights (w_ay, w_ax, w_rack) of a steering point: least squared rack travel."""
+
+
 def compute_steering(comp: EnvelopeComputer, ax0: PointResult, n_points: int = 10,
                      fit_fraction: float = FIT_FRACTION) -> SteeringCharacteristic:
-    """Steering characteristic continued from an a_y-at-a_x=0 point ``ax0``."""
-    u_max = ax0.state["rack"]
-    # the first point is trivial (thesis 6.2): straight running, a_y = 0 and no slip
-    # angle difference; it is the straight-line equilibrium, not an optimisation
-    # (maximising a_y with the rack centred has the single feasible value a_y = 0)
+    """Steering characteristic ending at an a_y-at-a_x=0 point ``ax0`` (module docstring)."""
+    from sbtv.problem.sensitivity import OUT_DALPHA, solution_sensitivity
+
+    ay_end = ax0.ay
     origin = comp.solve_straight(0.0, None, "steering", brake_free=False)
     pts: list[PointResult] = [origin]
     cur = origin
-    for k in range(1, n_points + 1):
-        u = u_max * k / n_points
-        p = comp.solve_full(0.0, cur, "steering", rack=u)
-        if not p.success and cur is not ax0:
-            p2 = comp.solve_full(0.0, ax0, "steering", rack=u)
+    for k in range(1, n_points):
+        target = ay_end * k / n_points
+        p = comp.solve_full(0.0, cur, "steering", ay_target=target, weights=STEERING_WEIGHTS,
+                            brake=False)
+        if not p.success and cur is not origin:
+            p2 = comp.solve_full(0.0, origin, "steering", ay_target=target,
+                                 weights=STEERING_WEIGHTS, brake=False)
             if p2.success:
                 p2.attempts = 2
                 p = p2
         pts.append(p)
         if p.success:
             cur = p
+    pts.append(ax0)
     ok = [p for p in pts if p.success]
     si, icpt, rng, n = fit_steering_index(
         np.array([p.ay for p in ok]),
         np.array([SteeringCharacteristic.slip_angle_difference(p) for p in ok]), fit_fraction)
+    reason = ""
+    if not np.isfinite(si):
+        reason = (f"{n} of the fit range's points converged; the fit needs "
+                  f"{MIN_FIT_POINTS}")
+    # linearisation at a_y -> 0: the point at imposed a_y = 0 (the a_y >= 0 row dropped,
+    # it would hold a_y twice) and the implicit-function theorem in a_y,des
+    si_lin = float("nan")
+    zero = comp.solve_full(0.0, origin, "steering_linear", ay_target=0.0,
+                           weights=STEERING_WEIGHTS, left_hand=False, brake=False)
+    if zero.success:
+        idx = comp.prob.full.par_slices["ay_des"].start
+        si_lin = float(solution_sensitivity(comp.prob, zero, [], p_index=[idx])[OUT_DALPHA, 0])
     return SteeringCharacteristic(mode=comp.mode, speed=comp.speed, mu=comp.mu,
                                   wheelbase=comp.veh.wheelbase, points=pts, steering_index=si,
-                                  fit_intercept=icpt, fit_range=rng, fit_points=n)
+                                  fit_intercept=icpt, fit_range=rng, fit_points=n,
+                                  steering_index_linear=si_lin, reason=reason)

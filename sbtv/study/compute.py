@@ -17,8 +17,10 @@ import numpy as np
 from sbtv.model.vehicle import INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS
 
 SCALAR_KEYS = ("performance_index", "performance_index_acc", "steering_index",
-               "critical_speed", "ay_max", "ay_at_ax0", "ax_min", "ax_max")
-"""Case scalars stored as attributes (SI units; NaN when not defined or failed)."""
+               "steering_index_linear", "critical_speed", "ay_max", "ay_at_ax0", "ax_min",
+               "ax_max")
+"""Case scalars stored as attributes (SI units; NaN when not defined or failed; the
+critical speed is NaN unless the SI word is "oversteer")."""
 
 
 def points_table(points: list[Any], output_names: list[str]) -> dict[str, Any]:
@@ -94,7 +96,7 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
     sc = {"performance_index": env.pi, "performance_index_acc": env.pi_acc,
           "ay_max": env.ay_max, "ay_at_ax0": env.ay_at_ax0, "ax_min": env.ax_min,
           "ax_max": env.ax_max, "steering_index": float("nan"),
-          "critical_speed": float("nan")}
+          "steering_index_linear": float("nan"), "critical_speed": float("nan")}
     meta = {"n_points": len(env.points), "n_failed": len(env.failed),
             "envelope_complete": env.complete}
     if inputs["steering"] and not inputs["accelerating_only"]:
@@ -110,9 +112,14 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
         out["steering"] = tab
         out["steering_fit"] = {"fit_ay_min": ch.fit_range[0], "fit_ay_max": ch.fit_range[1],
                                "fit_points": ch.fit_points, "fit_intercept": ch.fit_intercept,
-                               "steering_complete": ch.complete}
+                               "steering_complete": ch.complete,
+                               "steering_word": ch.word, "steering_reason": ch.reason}
         sc["steering_index"] = ch.steering_index
+        sc["steering_index_linear"] = ch.steering_index_linear
         sc["critical_speed"] = ch.critical_speed
+        if ch.word == "not determined":  # recorded, counted, never "ok"
+            out["status"] = "warning"
+            out["error"] = f"steering index not determined: {ch.reason}"
     if inputs.get("gradients"):
         from sbtv.problem.sensitivity import envelope_gradients, steering_index_gradient
 
@@ -124,8 +131,8 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
         si = np.full(len(names_g), np.nan)
         end = next((p for p in env.points if p.kind == "ay_at_ax0" and p.success), None)
         if "steering" in out and end is not None and np.isfinite(sc["steering_index"]):
-            g_si = steering_index_gradient(get_problem(veh), ch.points, names_g,
-                                           FIT_FRACTION, end)
+            g_si = steering_index_gradient(get_problem(veh), env, ch.points, names_g,
+                                           FIT_FRACTION)
             si = np.array([g_si[p] for p in names_g], float)
         out["gradients"]["si"] = si
     out["scalars"] = {k: float(v) for k, v in sc.items()}

@@ -41,6 +41,9 @@ class RunSummary:
     skipped: int
     failed: int
     wall_time: float
+    warnings: int = 0
+    """Cases stored with status "warning" (computed, but a rating is not determined, e.g.
+    SI); they are not failures and do not change the exit code."""
 
 
 def _failed(error: str) -> dict[str, Any]:
@@ -169,10 +172,12 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
             from tqdm import tqdm
 
             bar = tqdm(total=len(todo), unit="case", desc=study.name, dynamic_ncols=True)
-        points = failed = 0
+        points = failed = warnings = 0
         for case, res in _EXEC[executor](todo, workers, scheduler):
             writer.write_case(case, res)
-            if res["status"] != "ok":
+            if res["status"] == "warning":
+                warnings += 1
+            elif res["status"] != "ok":
                 failed += 1
             points += int(res.get("meta", {}).get("n_points", 0))
             if bar is not None:
@@ -187,7 +192,8 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
         writer.write_tables(tables, grid_index(study))
         for spec in study.optimisations:
             failed += run_optimisation(study, spec, writer, quiet)
-    return RunSummary(str(out), len(todo), skipped, failed, time.perf_counter() - t0)
+    return RunSummary(str(out), len(todo), skipped, failed, time.perf_counter() - t0,
+                      warnings)
 
 
 def _history_cache(rec: dict[str, Any] | None, spec: Any) -> dict[tuple[float, ...], Any]:

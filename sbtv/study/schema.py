@@ -71,7 +71,7 @@ _STUDY = {"name", "description"}
 _VEHICLE = {"name", "path", "overrides"}
 _CASES = {"modes", "speeds_kph", "mu", "slip_limits", "solver", "steering", "steering_points",
           "accelerating_only"}
-_ENVELOPE = {"n_initial", "max_points", "slope_tol", "min_spacing"}
+_ENVELOPE = {"n_initial", "max_points", "refine_tol", "min_spacing"}
 _GRID = {"combine", "parameters"}
 _SENS = {"name", "parameters", "relative_step", "absolute_step", "method", "modes", "metrics"}
 _OPT = {"name", "objective", "method", "mode", "speed_kph", "mu", "slip_limits",

@@ -1,0 +1,55 @@
+"""Golden values of the default vehicle (x5_e70_sbtv) at the default envelope settings.
+
+A change to the model, the envelope algorithm or the steering characteristic that moves
+any of these must change this file in the same commit and say why in its message.
+
+Computed 2026-12-16 (IPOPT, default settings: 9 initial points, 41 at most) and checked:
+every point converged; PI and PI_acc are within 0.17 % of a 300-point adaptive reference
+(``python benchmarks/envelope.py``); SbW understeers and SbTV oversteers as in thesis
+figs. 7.1-7.3; SbTV's v_crit = sqrt(l / -SI) (eq. 4.11) with l = 2.933 m.
+
+Tolerances: the points are verified to scaled KKT residuals <= 1e-6, which bounds each
+a_y to ~1e-5 m/s^2 and so PI, PI_acc and a_y,max to ~1e-6 relative; the mesh is chosen
+deterministically from the solutions, so 1e-5 relative leaves an order of magnitude of
+room while catching any change of the model or the mesh (the smallest such change seen,
+one refinement decision, moves PI by ~1e-4). SI is a slope of slip-angle differences of
+~1e-3 rad over ~3 m/s^2, accurate to ~1e-7 rad per point: 1e-4 relative; v_crit follows.
+"""
+
+import math
+
+import pytest
+
+import sbtv
+
+# (mode, km/h, mu): (PI, PI_acc, a_y,max, SI, v_crit [m/s] or nan, word)
+GOLDEN = {
+    ("sbw", 50, 1.0): (68.21024364531952, 16.66742072886623, 8.038891902190704,
+                       0.0006414360520083875, math.nan, "understeer"),
+    ("sbtv", 50, 1.0): (40.54723596355397, 8.34993789757112, 5.180553612776207,
+                        -0.0051364325219500195, 23.896001559604024, "oversteer"),
+    ("combined", 50, 1.0): (77.5937052282553, 19.903654258439325, 8.050329759193586,
+                            -0.007614334685578289, 19.62637309195356, "oversteer"),
+    ("sbtv", 100, 0.33): (7.631444240971199, 2.157271961955619, 2.321010666000656,
+                          -0.005161599462281818, 23.83767428079829, "oversteer"),
+}
+REL = 1e-5
+REL_SI = 1e-4
+
+
+@pytest.mark.parametrize("case", list(GOLDEN), ids=lambda c: f"{c[0]}-{c[1]}kph-mu{c[2]}")
+def test_golden_values(case):
+    mode, speed, mu = case
+    pi, pi_acc, ay_max, si, v_crit, word = GOLDEN[case]
+    env = sbtv.envelope(mode=mode, speed_kph=speed, mu=mu)
+    sc = sbtv.steering_characteristic(mode=mode, speed_kph=speed, mu=mu, envelope_result=env)
+    assert env.complete and sc.complete
+    assert env.pi == pytest.approx(pi, rel=REL)
+    assert env.pi_acc == pytest.approx(pi_acc, rel=REL)
+    assert env.ay_max == pytest.approx(ay_max, rel=REL)
+    assert sc.steering_index == pytest.approx(si, rel=REL_SI)
+    assert sc.word == word
+    if math.isnan(v_crit):
+        assert math.isnan(sc.critical_speed)
+    else:
+        assert sc.critical_speed == pytest.approx(v_crit, rel=REL_SI)
