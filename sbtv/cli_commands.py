@@ -117,7 +117,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         vc = a.get("critical_speed", float("nan"))
         vc_s = "-" if not vc == vc else f"{vc * 3.6:.0f}km/h"
         si = a.get("steering_index", float("nan"))
-        word = steering_word(si) if c.steering is not None else "-"
+        word = steering_word(si) if c.steering else "-"
         print(f"{c.label:<40} {a.get('performance_index', float('nan')):8.2f} "
               f"{a.get('performance_index_acc', float('nan')):8.2f} "
               f"{a.get('ay_max', float('nan')):7.3f} {si:10.5f} {word:<14}"

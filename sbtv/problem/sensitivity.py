@@ -129,16 +129,25 @@ def bound_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
         v0 = _base_value(env, name)
         h = BOUND_STEP * max(abs(v0), 1e-3)
         cm, cp = _perturbed(env, prob, name, v0 - h), _perturbed(env, prob, name, v0 + h)
+        memo: dict[tuple[Any, ...], dict[str, np.ndarray]] = {}  # a few recipes serve all
         for k, pt in enumerate(pts):
             if not pt.problem:
                 for key in out[k]:
                     out[k][key].append(np.zeros(0))
                 continue
-            bm, bp = cm.point_bounds(pt), cp.point_bounds(pt)
+            spec = pt.problem
+            recipe = tuple(spec.get(f) for f in ("nlp", "ax_free", "rack", "left_hand",
+                                                 "brake", "weight", "brake_free")) + (
+                spec.get("ay_target") is not None,)
+            if recipe not in memo:
+                bm, bp = cm.point_bounds(pt), cp.point_bounds(pt)
+                memo[recipe] = {}
+                for key in out[k]:
+                    lo, hi = bm[key], bp[key]
+                    rate = np.where(lo == hi, 0.0, (hi - lo) / (2 * h))
+                    memo[recipe][key] = np.where(np.isfinite(rate), rate, 0.0)
             for key in out[k]:
-                lo, hi = bm[key], bp[key]
-                rate = np.where(lo == hi, 0.0, (hi - lo) / (2 * h))
-                out[k][key].append(np.where(np.isfinite(rate), rate, 0.0))
+                out[k][key].append(memo[recipe][key])
     return [{key: np.stack(v, axis=-1) if v and v[0].size else np.zeros((0, len(names)))
              for key, v in d.items()} for d in out]
 

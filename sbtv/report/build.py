@@ -14,6 +14,7 @@ import h5py
 import numpy as np
 
 from sbtv.problem.plotting import MARKERS
+from sbtv.problem.steering import steering_word
 
 
 def _plt() -> Any:
@@ -164,7 +165,7 @@ def _steering_figure(rep: _Report, cases: list[Any], name: str) -> str:
         a = c.attrs
         si = a.get("steering_index", float("nan"))
         vc = a.get("critical_speed", float("nan"))
-        lab = f"{c.label}: SI={si:.4g} rad/(m/s²)"
+        lab = f"{c.label}: SI={si:.4g} rad/(m/s²) ({steering_word(si)})"
         if isinstance(vc, float) and math.isfinite(vc):
             lab += f", v_crit={vc * 3.6:.0f} km/h"
         line, = ax.plot(s["ay"][ok], np.degrees(s["slip_angle_difference"][ok]), "o-", ms=3,
@@ -263,6 +264,8 @@ def _case_rows(cases: list[Any]) -> list[dict[str, Any]]:
                      "speed_kph": a.get("speed_kph"), "mu": a.get("mu"),
                      "PI": a.get("performance_index"), "PI_acc": a.get("performance_index_acc"),
                      "ay_max": a.get("ay_max"), "SI": a.get("steering_index"),
+                     "SI_word": (steering_word(a.get("steering_index", float("nan")))
+                                 if c.steering else "-"),
                      "v_crit_kph": vc * 3.6 if isinstance(vc, float) else vc,
                      "points": a.get("n_points"), "failed_points": a.get("n_failed"),
                      "status": a.get("status"), "case_id": c.case_id})
