@@ -190,13 +190,20 @@ class KKTEvaluator:
         self.no_lb = self.lb <= -INF
         self.no_ub = self.ub >= INF
 
+    def _primal(self, v: np.ndarray) -> float:
+        return max(float(np.maximum(self.lb - v, v - self.ub).max(initial=0.0)), 0.0)
+
+    def primal(self, x: np.ndarray, g: np.ndarray) -> float:
+        """The primal residual alone: largest bound violation of x and g = g(x)."""
+        return self._primal(np.concatenate([x, g]))
+
     def __call__(self, x: np.ndarray, g: np.ndarray, gf: np.ndarray, J: np.ndarray,
                  lam_g: np.ndarray, lam_x: np.ndarray) -> KKTResiduals:
         """Residuals at x with g = g(x), gf = grad f(x), J = jac g(x) (CasADi signs)."""
         # few, whole-vector numpy calls: this runs once per SQP iteration
         v = np.concatenate([x, g])
         lam = np.concatenate([lam_x, lam_g])
-        primal = max(float(np.maximum(self.lb - v, v - self.ub).max(initial=0.0)), 0.0)
+        primal = self._primal(v)
         stat = gf + J.T @ lam_g + lam_x
         pos = lam > 0
         alam = np.abs(lam)
@@ -223,9 +230,12 @@ def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarra
 
     With ``jit`` the plugin evaluates the compiled derivatives of :meth:`NLP.oracle`.
     The native return status maps through ``status_map``; a point whose status is in
-    ``promote`` and whose primal violation is below ``feasible_tol`` counts as feasible;
-    KKT residuals are recomputed here. A plugin that raises gives a NO_SOLUTION result
-    with its message.
+    ``promote`` and whose primal violation is below ``feasible_tol`` counts as feasible.
+    Only the primal residual is computed here (from the returned g): the result's
+    stationarity and complementarity are NaN until :func:`sbtv.solvers.verify`, which
+    :func:`sbtv.solvers.solve` runs on every result, recomputes all three (computing them
+    here as well cost a second derivative evaluation, ~0.4 ms, per solve). A plugin that
+    raises gives a NO_SOLUTION result with its message.
     """
     import casadi as ca
 
@@ -247,17 +257,20 @@ def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarra
         try:
             sol = solver(**args)
         except RuntimeError as exc:
-            x = np.asarray(x0, float)
-            kkt = nlp.kkt(x, p, np.zeros(nlp.ng), np.zeros(nlp.nx), **bounds)
-            return SolveResult(solver=name, x=x, lam_g=np.zeros(nlp.ng), lam_x=np.zeros(nlp.nx),
-                               f=float("nan"), termination=TerminationCondition.ERROR,
+            nan = float("nan")
+            return SolveResult(solver=name, x=np.asarray(x0, float), lam_g=np.zeros(nlp.ng),
+                               lam_x=np.zeros(nlp.nx), f=nan,
+                               termination=TerminationCondition.ERROR,
                                status=SolutionStatus.NO_SOLUTION, iterations=0,
-                               build_time=build, solve_time=0.0, kkt=kkt, message=str(exc))
+                               build_time=build, solve_time=0.0,
+                               kkt=KKTResiduals(nan, nan, nan), message=str(exc))
     stats = solver.stats()
     x = np.asarray(sol["x"]).ravel()
     lam_g = np.asarray(sol["lam_g"]).ravel()
     lam_x = np.asarray(sol["lam_x"]).ravel()
-    kkt = nlp.kkt(x, p, lam_g, lam_x, **bounds)
+    g = np.asarray(sol["g"]).ravel()
+    primal = KKTEvaluator(bounds["lbx"], bounds["ubx"], bounds["lbg"], bounds["ubg"]).primal(x, g)
+    kkt = KKTResiduals(primal, float("nan"), float("nan"))
     ret = stats.get("return_status", "unknown")
     term, status = status_map.get(ret, (TerminationCondition.ERROR, SolutionStatus.NO_SOLUTION))
     if status in promote and kkt.primal < feasible_tol:
