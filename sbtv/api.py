@@ -16,7 +16,7 @@ from sbtv.units import kph_to_mps
 PROBLEMS = ProblemCache()
 """The process's compiled QSS problems, keyed by :class:`sbtv.problem.qss.QSSStructure`."""
 MIN_STEER_POINTS = 4
-"""Fewest rack positions of a steering characteristic (SI needs >= 3 in the fit range)."""
+"""Fewest points of a steering characteristic (SI needs >= 3 in the fit range)."""
 
 
 def get_problem(vehicle: Vehicle, problems: ProblemCache | None = None) -> QSSProblem:
@@ -124,5 +124,7 @@ def steering_characteristic(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = 
         return SteeringCharacteristic(mode=mode, speed=comp.speed, mu=mu,
                                       wheelbase=veh.wheelbase, points=[ax0],
                                       steering_index=nan, fit_intercept=nan,
-                                      fit_range=(nan, nan), fit_points=0)
+                                      fit_range=(nan, nan), fit_points=0,
+                                      reason="the a_y-at-a_x=0 end point did not converge: "
+                                             f"{ax0.status} ({ax0.message})")
     return compute_steering(comp, ax0, n_points, fit_fraction)

@@ -1,14 +1,24 @@
-"""Shared test helpers: square equilibrium solves of the QSS model (scipy + CasADi Jacobian)."""
+"""Shared test helpers: study files, square equilibrium solves of the QSS model (scipy +
+CasADi Jacobian)."""
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import scipy.optimize as so
 
 from sbtv.model.vehicle import INPUT_NAMES, STATE_NAMES, QSSModel
+
+
+def write_study(directory: Path, text: str, name: str = "s.toml") -> Path:
+    """Write a (dedented) study file into ``directory``; its path."""
+    p = directory / name
+    p.write_text(textwrap.dedent(text))
+    return p
 
 
 def solve_steady(model: QSSModel, speed: float, fixed: dict[str, float],

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from helpers import write_study
 
 import sbtv
 from sbtv.errors import ConfigError
@@ -184,16 +185,13 @@ def test_steering_index_is_determined_where_it_was_nan(mode, speed, mu):
 def test_not_determined_is_a_warning_case(tmp_path, monkeypatch):
     """A steering index that cannot be computed is a recorded 'warning' case, counted in
     the run summary, never 'ok'."""
-    import textwrap
-
     import sbtv.problem.steering as st
     from sbtv.store import open_results
     from sbtv.study import load_study
     from sbtv.study.runner import run_study
 
     monkeypatch.setattr(st, "MIN_FIT_POINTS", 1000)  # no fit can succeed
-    p = tmp_path / "s.toml"
-    p.write_text(textwrap.dedent("""
+    p = write_study(tmp_path, """
         [study]
         name = "nd"
         [cases]
@@ -203,7 +201,7 @@ def test_not_determined_is_a_warning_case(tmp_path, monkeypatch):
         [envelope]
         n_initial = 3
         max_points = 8
-        """))
+        """)
     summary = run_study(load_study(p), tmp_path / "nd.h5", executor="serial", quiet=True)
     assert summary.warnings == 1 and summary.failed == 0
     case = next(iter(open_results(tmp_path / "nd.h5").cases.values()))

@@ -1,10 +1,9 @@
 """The compiled QSS problem holds only the structure: results never depend on which vehicle
 a process built first (issue: order-independent problems)."""
 
-import textwrap
-
 import numpy as np
 import pytest
+from helpers import write_study
 
 import sbtv
 from sbtv.problem.envelope import EnvelopeSettings
@@ -71,8 +70,7 @@ def test_processes_equal_serial_bit_for_bit_on_a_tyre_and_motor_grid(tmp_path):
     from sbtv.study import load_study
     from sbtv.study.runner import run_study
 
-    p = tmp_path / "grid.toml"
-    p.write_text(textwrap.dedent("""
+    p = write_study(tmp_path, """
         [study]
         name = "order"
         [cases]
@@ -85,7 +83,7 @@ def test_processes_equal_serial_bit_for_bit_on_a_tyre_and_motor_grid(tmp_path):
         [grid.parameters]
         "front.tyre.friction_ref" = [0.8, 1.0]
         "powertrain.motor_torque_max" = [200.0, 305.0]
-        """))
+        """, "grid.toml")
     st = load_study(p)
     run_study(st, tmp_path / "serial.h5", executor="serial", quiet=True)
     run_study(st, tmp_path / "proc.h5", executor="processes", workers=2, quiet=True)

@@ -11,6 +11,7 @@ import time
 import h5py
 import numpy as np
 import pytest
+from helpers import write_study
 
 from sbtv.errors import ConfigError, SbtvError
 from sbtv.store.hdf5 import ResultsWriter, open_results
@@ -32,14 +33,8 @@ max_points = 8
 """
 
 
-def _write(tmp_path, text, name="s.toml"):
-    p = tmp_path / name
-    p.write_text(textwrap.dedent(text))
-    return p
-
-
 def _err(tmp_path, text, *fragments):
-    p = _write(tmp_path, text)
+    p = write_study(tmp_path, text)
     with pytest.raises(ConfigError) as exc:
         load_study(p)
     msg = str(exc.value)
@@ -95,18 +90,18 @@ def test_grid_expansion_counts(tmp_path):
     text = SMALL.replace('["sbtv"]', '["sbw", "sbtv"]').replace("[50.0]", "[50.0, 100.0]")
     text += ('[grid]\nparameters = { "front.spacer_width" = [0.0, 0.05, 0.1], '
              '"front.wheel_x_offset" = { start = -0.02, stop = 0.02, num = 2 } }\n')
-    st = load_study(_write(tmp_path, text))
+    st = load_study(write_study(tmp_path, text))
     assert len(st.cases) == 2 * 2 * 3 * 2
     assert len({c.case_id for c in st.cases}) == len(st.cases)
     zipped = text.replace("[grid]", '[grid]\ncombine = "zip"').replace(
         '[0.0, 0.05, 0.1]', '[0.0, 0.05]')
-    assert len(load_study(_write(tmp_path, zipped, "z.toml")).cases) == 2 * 2 * 2
+    assert len(load_study(write_study(tmp_path, zipped, "z.toml")).cases) == 2 * 2 * 2
 
 
 def test_sensitivity_expansion_shares_the_base_case(tmp_path):
     text = SMALL + ('[[sensitivity]]\nname = "geo"\nparameters = ["front.kingpin.caster_trail",'
                     ' "front.anti_roll_bar_rate"]\nrelative_step = 0.1\n')
-    st = load_study(_write(tmp_path, text))
+    st = load_study(write_study(tmp_path, text))
     assert len(st.cases) == 1 + 2 * 2          # base + (minus, plus) per parameter
     entries = st.sensitivity_cases["geo"]["entries"]
     assert entries[0]["step"] == pytest.approx(0.003)
@@ -114,8 +109,8 @@ def test_sensitivity_expansion_shares_the_base_case(tmp_path):
 
 
 def test_case_ids_are_stable(tmp_path):
-    a = load_study(_write(tmp_path, SMALL, "a.toml"))
-    b = load_study(_write(tmp_path, SMALL, "b.toml"))
+    a = load_study(write_study(tmp_path, SMALL, "a.toml"))
+    b = load_study(write_study(tmp_path, SMALL, "b.toml"))
     assert [c.case_id for c in a.cases] == [c.case_id for c in b.cases]
 
 
@@ -263,14 +258,14 @@ def test_dask_local_cluster_equals_serial(serial_result, tmp_path):
 
 
 def test_cli_dry_run_lists_cases(tmp_path):
-    p = _write(tmp_path, SMALL.replace('["sbtv"]', '["sbw", "sbtv"]'))
+    p = write_study(tmp_path, SMALL.replace('["sbtv"]', '["sbw", "sbtv"]'))
     out = subprocess.run([sys.executable, "-m", "sbtv.cli", "run", str(p), "--dry-run"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "2 cases" in out.stdout and "sbw_50kph_mu1" in out.stdout
 
 
 def test_cli_bad_study_fails_before_work(tmp_path):
-    p = _write(tmp_path, SMALL.replace("speeds_kph", "speeds"))
+    p = write_study(tmp_path, SMALL.replace("speeds_kph", "speeds"))
     out = subprocess.run([sys.executable, "-m", "sbtv.cli", "run", str(p)],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "cases.speeds" in out.stderr
@@ -291,7 +286,7 @@ def test_dead_worker_is_a_failed_case(serial_result, tmp_path, monkeypatch):
 
 def test_road_friction_sensitivity_perturbs_the_case_mu(tmp_path):
     text = SMALL + ('[[sensitivity]]\nname = "road"\nparameters = ["mu"]\nrelative_step = 0.1\n')
-    st = load_study(_write(tmp_path, text))
+    st = load_study(write_study(tmp_path, text))
     e = st.sensitivity_cases["road"]["entries"][0]
     mus = {c.case_id: c.inputs["mu"] for c in st.cases}
     assert (mus[e["minus"]], mus[e["base"]], mus[e["plus"]]) == pytest.approx((0.9, 1.0, 1.1))
@@ -309,7 +304,7 @@ def test_vehicle_file_relative_to_the_study(tmp_path, vehicle):
     (tmp_path / "veh").mkdir()
     (tmp_path / "veh" / "mine.toml").write_text(tomli_w.dumps(data))
     text = SMALL.replace("[cases]", '[vehicle]\npath = "veh/mine.toml"\n[cases]')
-    st = load_study(_write(tmp_path, text))
+    st = load_study(write_study(tmp_path, text))
     assert st.vehicle.front.spacer_width == 0.02
     assert st.cases[0].inputs["vehicle"].endswith("veh/mine.toml")
     bad = SMALL.replace("[cases]", '[vehicle]\npath = "veh/missing.toml"\n[cases]')

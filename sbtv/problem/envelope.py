@@ -10,13 +10,13 @@ Order of computation:
    a_x = 0, each warm-started (primal and multipliers) from its nearest solved
    neighbour;
 4. adaptive refinement (5.5) in normalised arc length, splitting the segment whose
-   length times turning angle is largest (bends and kinks where a limit switches
-   on); steep segments near the a_x ends are split at imposed a_y with a_x
-   maximised or minimised (:meth:`EnvelopeComputer._refine`).
+   squared length times turning angle (its trapezoid error) is largest (bends and
+   kinks where a limit switches on); steep segments near the a_x ends are split at
+   imposed a_y with a_x maximised or minimised (:meth:`EnvelopeComputer._refine`).
 
 A point that fails is retried from its second-nearest neighbour, then by a
-homotopy in the imposed a_x (or a_y) from the nearest one; if it still fails it is kept with its
-solver status (never dropped, never interpolated) and PI is flagged incomplete.
+homotopy in the imposed a_x (or a_y) from the nearest one; if it still fails it is
+kept with its solver status (never dropped, never interpolated) and PI is flagged incomplete.
 """
 
 from __future__ import annotations
@@ -340,15 +340,25 @@ class EnvelopeComputer:
         return self.prob.straight.bounds(
             blocks, var_b, self.prob.slip_bounds(self.veh, self.slip, self.mu, straight=True))
 
+    @staticmethod
+    def bounds_key(pt: PointResult) -> tuple[Any, ...]:
+        """What ``pt``'s bounds were built from, besides the vehicle and the operating
+        point: points with equal keys have equal bounds."""
+        spec = pt.problem
+        if spec["nlp"] == "full":
+            return ("full", spec["ax_free"], spec["rack"], spec["ay_target"] is not None,
+                    spec["left_hand"], spec["brake"])
+        return ("straight", spec["weight"], spec["brake_free"])
+
     def point_bounds(self, pt: PointResult) -> dict[str, np.ndarray]:
         """The bounds ``pt`` was solved with, rebuilt for this computer's vehicle and
         operating point (the sensitivities differentiate them)."""
-        spec = pt.problem
-        if spec["nlp"] == "full":
-            return self.full_bounds(ax_free=spec["ax_free"], rack=spec["rack"],
-                                    ay_imposed=spec["ay_target"] is not None,
-                                    left_hand=spec["left_hand"], brake=spec["brake"])
-        return self.straight_bounds(spec["weight"], spec["brake_free"])
+        key = self.bounds_key(pt)
+        if key[0] == "full":
+            _, ax_free, rack, ay_imposed, left_hand, brake = key
+            return self.full_bounds(ax_free=ax_free, rack=rack, ay_imposed=ay_imposed,
+                                    left_hand=left_hand, brake=brake)
+        return self.straight_bounds(key[1], key[2])
 
     def point_params(self, pt: PointResult) -> np.ndarray:
         """The parameter vector of ``pt``'s NLP for this computer's vehicle and operating
@@ -490,7 +500,7 @@ class EnvelopeComputer:
         return next(k for k, q in enumerate(self.points) if q.kind == kind)
 
     def _limit(self, kind: str) -> float:
-        p = next(q for q in self.points if q.kind == kind)
+        p = self.points[self._index(kind)]
         return p.ax if p.success else float("nan")
 
     def _refine(self) -> None:
@@ -511,7 +521,9 @@ class EnvelopeComputer:
         """
         tried: set[tuple[str, float, float]] = set()
         while len(self.points) < self.s.max_points:
-            pts = sorted([p for p in self.points if p.success], key=lambda p: p.ax)
+            order = sorted((i for i, p in enumerate(self.points) if p.success),
+                           key=lambda i: self.points[i].ax)
+            pts = [self.points[i] for i in order]
             if len(pts) < 3:
                 return
             ax = np.array([p.ax for p in pts])
@@ -550,8 +562,7 @@ class EnvelopeComputer:
                               key=lambda q: (not q.full_model, abs(q.ay - target[1])
                                              if target[0] == "ay" else abs(q.ax - target[1])))
                 new = self._solve_with_retries(target, "refined", near)
-                pos = {id(q): i for i, q in enumerate(self.points)}
-                new.mesh = ("mid", pos[id(pts[k])], pos[id(pts[k + 1])])
+                new.mesh = ("mid", order[k], order[k + 1])
                 self.points.append(new)
                 break
             else:  # no segment left to split

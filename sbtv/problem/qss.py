@@ -161,14 +161,12 @@ class QSSProblem:
         return self.straight.p({"vehicle": self.model.param_vector(vehicle), "speed": speed,
                                 "mu": mu, "ax_weight": weight, "ax_des": ax_des})
 
-    def blocks(self, mode: str, ax_imposed: bool = True, ay_imposed: bool = False
-               ) -> list[str]:
-        """Active blocks of the full problem for a steering mode."""
+    def blocks(self, mode: str, ax_imposed: bool = True) -> list[str]:
+        """Active blocks of the full problem for a steering mode (``ay_imposed`` is added
+        per point, :meth:`sbtv.problem.envelope.EnvelopeComputer.full_bounds`)."""
         if mode not in MODES:
             raise ConfigError("<mode>", "mode", f"one of {list(MODES)}", mode)
         out = ["ax_imposed"] if ax_imposed else []
-        if ay_imposed:
-            out.append("ay_imposed")
         if mode == "sbw":
             out.append("equal_drive_torque")
         return out
@@ -257,10 +255,6 @@ class ProblemCache:
 
     def __len__(self) -> int:
         return len(self._problems)
-
-    def structures(self) -> list[QSSStructure]:
-        """Structures built so far."""
-        return list(self._problems)
 
 
 def _state_scale_bounds() -> tuple[np.ndarray, np.ndarray, np.ndarray]:

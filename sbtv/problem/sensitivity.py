@@ -67,18 +67,15 @@ BOUND_STEP = 1e-6
 """Relative step of the central difference of the bound construction (see module
 docstring); the bounds are smooth in the parameters, so the error is ~BOUND_STEP^2."""
 
-_DLDP: dict[int, ca.Function] = {}
-
-
 def _dldp(cp: CompiledProblem) -> ca.Function:
-    """(x, p, lam_g) -> dL/dp of a compiled problem (built once per NLP)."""
-    key = id(cp.nlp)
-    if key not in _DLDP:
-        nlp = cp.nlp
+    """(x, p, lam_g) -> dL/dp of a compiled problem (built once per NLP, kept with it)."""
+    nlp = cp.nlp
+    key = "dL_dp"
+    if key not in nlp._cache:
         lam = ca.SX.sym("lam", nlp.ng)
         lag = nlp.f + ca.dot(lam, nlp.g)
-        _DLDP[key] = ca.Function("dLdp", [nlp.x, nlp.p, lam], [ca.jacobian(lag, nlp.p)])
-    return _DLDP[key]
+        nlp._cache[key] = ca.Function("dLdp", [nlp.x, nlp.p, lam], [ca.jacobian(lag, nlp.p)])
+    return nlp._cache[key]
 
 
 def parameter_indices(prob: QSSProblem, names: Sequence[str], straight: bool = False
@@ -135,10 +132,7 @@ def bound_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
                 for key in out[k]:
                     out[k][key].append(np.zeros(0))
                 continue
-            spec = pt.problem
-            recipe = tuple(spec.get(f) for f in ("nlp", "ax_free", "rack", "left_hand",
-                                                 "brake", "weight", "brake_free")) + (
-                spec.get("ay_target") is not None,)
+            recipe = EnvelopeComputer.bounds_key(pt)
             if recipe not in memo:
                 bm, bp = cm.point_bounds(pt), cp.point_bounds(pt)
                 memo[recipe] = {}
@@ -160,6 +154,30 @@ def _bound_term(pt: PointResult, rates: dict[str, np.ndarray]) -> np.ndarray:
     return tg.sum(axis=0) + tx.sum(axis=0)
 
 
+def _point_rate(prob: QSSProblem, pt: PointResult, names: Sequence[str],
+                rates: dict[str, np.ndarray], move: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(d a_x/d theta, d a_y/d theta) of one solved point whose imposed a_x (or a_y, at an
+    end-cap point) moves at ``move`` (zero at a frozen mesh); ``rates`` are its bound
+    rates (:func:`bound_rates`)."""
+    full = pt.full_model
+    cp = prob.full if full else prob.straight
+    dl = np.asarray(_dldp(cp)(pt.x_scaled, pt.problem["p"], pt.lam_g), float).ravel()
+    dfdt = dl[parameter_indices(prob, names, straight=not full)] - _bound_term(pt, rates)
+    if not full:  # f = -w a_x / 10
+        return -OBJECTIVE_SCALE * dfdt / pt.problem["weight"], np.zeros(len(names))
+    if pt.problem["ay_target"] is not None:
+        # an end-cap point: a_y imposed, a_x maximised (w_ax = +1) or minimised (-1):
+        # f = -w_ax a_x / 10
+        i_ayd = prob.full.par_slices["ay_des"].start
+        return -OBJECTIVE_SCALE * (dfdt + dl[i_ayd] * move) / pt.problem["weights"][1], move
+    if pt.ax_target is None:  # a_x free: its rate by the implicit-function theorem
+        dax = solution_sensitivity(prob, pt, names, bound_rates_of_point=rates)[OUT_AX]
+        return dax, -OBJECTIVE_SCALE * dfdt
+    i_axd = prob.full.par_slices["ax_des"].start
+    return move, -OBJECTIVE_SCALE * (dfdt + dl[i_axd] * move)
+
+
 def point_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
                 frozen: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(d a_x/d theta, d a_y/d theta) of every point of ``env`` (rows) for each parameter
@@ -175,17 +193,10 @@ def point_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
     rates = bound_rates(prob, env, names)
     dax = np.zeros((len(env.points), n))
     day = np.zeros((len(env.points), n))
-    i_axd = prob.full.par_slices["ax_des"].start
-    i_ayd = prob.full.par_slices["ay_des"].start
-    for k, pt in enumerate(env.points):
+    for k, pt in enumerate(env.points):  # creation order: parents before children
         if not pt.success:
             dax[k] = day[k] = np.nan
             continue
-        full = pt.full_model
-        cp = prob.full if full else prob.straight
-        idx = parameter_indices(prob, names, straight=not full)
-        dl = np.asarray(_dldp(cp)(pt.x_scaled, pt.problem["p"], pt.lam_g), float).ravel()
-        dfdt = dl[idx] - _bound_term(pt, rates[k])
         move = np.zeros(n)  # rate of the imposed a_x (or a_y) along the mesh
         if not frozen and pt.mesh:
             axis = dax if pt.ay_target is None else day
@@ -196,22 +207,7 @@ def point_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
             else:
                 move = 0.5 * (axis[pt.mesh[1]] + axis[pt.mesh[2]])
             move = np.nan_to_num(move)
-        if full and pt.problem["ay_target"] is not None:
-            # an end-cap point: a_y imposed, a_x maximised (w_ax = +1) or minimised (-1):
-            # f = -w_ax a_x / 10
-            w = pt.problem["weights"][1]
-            dax[k] = -OBJECTIVE_SCALE * (dfdt + dl[i_ayd] * move) / w
-            day[k] = move
-        elif full:
-            day[k] = -OBJECTIVE_SCALE * (dfdt + (0.0 if pt.ax_target is None
-                                                  else dl[i_axd]) * move)
-            if pt.problem.get("ax_free"):
-                dax[k] = solution_sensitivity(prob, pt, names, bound_rates_of_point=rates[k]
-                                              )[OUT_AX]
-            else:
-                dax[k] = move
-        else:
-            dax[k] = -OBJECTIVE_SCALE * dfdt / pt.problem["weight"]
+        dax[k], day[k] = _point_rate(prob, pt, names, rates[k], move)
     return dax, day
 
 
@@ -327,16 +323,14 @@ in the implicit-function system."""
 OUT_AY, OUT_DALPHA, OUT_RACK, OUT_AX = range(4)
 """Rows of :func:`solution_sensitivity`: a_y, alpha_f - alpha_r, rack position, a_x."""
 
-_IFT: dict[tuple[int, tuple[int, ...]], ca.Function] = {}
-
-
 def _ift_functions(prob: QSSProblem, idx: Sequence[int]) -> ca.Function:
     """(x, p, lam_g) -> H, d(grad L)/dq, J, dg/dq, d out/dx, d out/dq with q = p[idx] and
-    out = (a_y, alpha_f - alpha_r, rack, a_x)."""
+    out = (a_y, alpha_f - alpha_r, rack, a_x); built once per NLP and q, kept with the
+    NLP."""
     nlp = prob.full.nlp
-    key = (id(nlp), tuple(idx))
-    if key in _IFT:
-        return _IFT[key]
+    key = f"ift:{tuple(idx)}"
+    if key in nlp._cache:
+        return nlp._cache[key]
     q = ca.vertcat(*[nlp.p[i] for i in idx])
     lam = ca.SX.sym("lam", nlp.ng)
     lag = nlp.f + ca.dot(lam, nlp.g)
@@ -356,12 +350,11 @@ def _ift_functions(prob: QSSProblem, idx: Sequence[int]) -> ca.Function:
                      [ca.hessian(lag, nlp.x)[0], ca.jacobian(grad_l, q),
                       ca.jacobian(nlp.g, nlp.x), ca.jacobian(nlp.g, q),
                       ca.jacobian(out, nlp.x), ca.jacobian(out, q)])
-    _IFT[key] = fn
+    nlp._cache[key] = fn
     return fn
 
 
 def solution_sensitivity(prob: QSSProblem, pt: Any, names: Sequence[str],
-                         rack_rate: np.ndarray | None = None,
                          bound_rates_of_point: dict[str, np.ndarray] | None = None,
                          p_index: Sequence[int] | None = None) -> np.ndarray:
     """d(a_y, alpha_f - alpha_r, rack, a_x)/dq of one solved full-model point
@@ -371,8 +364,7 @@ def solution_sensitivity(prob: QSSProblem, pt: Any, names: Sequence[str],
     ``[H J_A^T E_B^T; J_A 0 0; E_B 0 0] [dx; dlam_A; dlam_B] = -[L_xq; g_A,q - b_A,q;
     -b_B,q]``, where A are the equality rows and the active inequality rows, B the
     variables at a bound (fixed ones included) and b the bounds they are held at
-    (``bound_rates_of_point``, from :func:`bound_rates`). ``rack_rate`` (d rack/dq, m)
-    is the rate of an imposed rack position that moves with q. ``p_index`` gives the
+    (``bound_rates_of_point``, from :func:`bound_rates`). ``p_index`` gives the
     parameters as indices of the NLP's parameter vector instead of names. Solved in the
     least-squares sense, which also covers a degenerate active set.
     """
@@ -404,10 +396,6 @@ def solution_sensitivity(prob: QSSProblem, pt: Any, names: Sequence[str],
         r = bound_rates_of_point
         bg = np.where(at_up_g[:, None], r["ubg"], r["lbg"])
         bx = np.where(at_up_x[:, None], r["ubx"], r["lbx"])
-    if rack_rate is not None:
-        k = prob.full.var_slices["state"].start + STATE_RACK
-        if act_x[k]:
-            bx[k] = np.asarray(rack_rate) / prob.full.x_scale[k]
     rhs = -np.vstack([lxq, gq[act_g] - bg[act_g], -bx[act_x]])
     sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
     dx = sol[:nx]
@@ -438,7 +426,7 @@ def steering_index_gradient(prob: QSSProblem, env: Envelope, points: Sequence[Po
     n = len(names)
     idx = parameter_indices(prob, names) + [prob.full.par_slices["ay_des"].start]
     rates = bound_rates(prob, env, names, ok)
-    end_rates = point_rates(prob, _Case(env, [end]), names)[1][0]  # d a_y,end/d theta
+    end_rates = _point_rate(prob, end, names, rates[-1], np.zeros(n))[1]  # d a_y,end/d theta
     ay = np.array([p.ay for p in ok])
     da = np.array([SteeringCharacteristic.slip_angle_difference(p) for p in ok])
     top = fit_fraction * ay.max()
@@ -472,10 +460,3 @@ def steering_index_gradient(prob: QSSProblem, env: Envelope, points: Sequence[Po
         out[name] = float(dsay / saa - slope * dsaa / saa)
     return out
 
-
-class _Case:
-    """An Envelope's case (vehicle, mode, operating point, settings) with other points."""
-
-    def __init__(self, env: Envelope, points: list[PointResult]) -> None:
-        self.__dict__.update(env.__dict__)
-        self.points = points

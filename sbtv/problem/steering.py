@@ -49,14 +49,10 @@ understeer gradients of road cars (about 1 deg/g = 1.7e-3 rad/(m/s^2), Gillespie
 *Fundamentals of Vehicle Dynamics*, ch. 6), and for an oversteering SI at its edge
 eq. (4.11) gives v_crit = 171 m/s (616 km/h) at a 2.93 m wheelbase, far above any road
 car's top speed, so a v_crit inside the band would only be a number from noise."""
-WORDS = ("understeer", "neutral", "oversteer", "not determined")
-"""The words of :func:`steering_word`, used by the CLI, the HDF5 attributes and the
-report alike."""
-
-
 def steering_word(si: float) -> str:
     """Understeer / neutral / oversteer / not determined for a steering index (eqs. 4.6,
-    4.7, with the neutral band :data:`NEUTRAL_SI`)."""
+    4.7, with the neutral band :data:`NEUTRAL_SI`): the one source of these words for the
+    CLI, the HDF5 attributes and the report."""
     if not np.isfinite(si):
         return "not determined"
     if abs(si) <= NEUTRAL_SI:
