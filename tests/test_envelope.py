@@ -124,6 +124,8 @@ def test_bad_arguments_fail_before_work():
         sbtv.envelope(slip_limits="loose")
     with pytest.raises(ConfigError, match="max_points"):
         sbtv.envelope(settings=EnvelopeSettings(n_initial=20, max_points=10))
+    with pytest.raises(ConfigError, match="refine_tol.*positive"):
+        sbtv.envelope(settings=EnvelopeSettings(refine_tol=0.0))
 
 
 def test_steering_index_signs_and_critical_speed(envs, vehicle):

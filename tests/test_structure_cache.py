@@ -31,6 +31,17 @@ def test_structure_is_hashable_and_holds_no_values(vehicle):
     assert cache.get(vehicle) is cache.get(other) and len(cache) == 1
 
 
+def test_a_vehicle_of_another_structure_is_refused(vehicle):
+    from sbtv.errors import ConfigError
+    from sbtv.problem.envelope import EnvelopeComputer
+
+    rear = vehicle.with_overrides({"powertrain.driven_axle": "rear"})
+    with pytest.raises(ConfigError, match=r"powertrain\.driven_axle.*driven_axle='front'.*"
+                                          r"got .*driven_axle='rear'"):
+        EnvelopeComputer(ProblemCache().get(vehicle), rear, "sbtv", 13.9, 1.0, "drivable",
+                         SMALL)
+
+
 @pytest.mark.parametrize("slip", ["drivable", "off"])
 def test_slip_bounds_come_from_the_call_vehicle(vehicle, slip):
     other = vehicle.with_overrides(OTHER)

@@ -54,6 +54,11 @@ def test_wrong_type(tmp_path):
          "true or false")
 
 
+def test_retired_envelope_key_names_the_known_ones(tmp_path):
+    # slope_tol went with the arc-length refinement; refine_tol replaces it
+    _err(tmp_path, SMALL + "slope_tol = 0.25\n", "envelope.slope_tol", "refine_tol")
+
+
 def test_out_of_range(tmp_path):
     _err(tmp_path, SMALL.replace("[50.0]", "[500.0]"), "cases.speeds_kph", "[5, 300] km/h")
 

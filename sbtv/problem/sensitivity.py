@@ -206,7 +206,8 @@ def point_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
                 move = lo + t * (axis[i_hi] - lo)
             else:
                 move = 0.5 * (axis[pt.mesh[1]] + axis[pt.mesh[2]])
-            move = np.nan_to_num(move)
+            # parents are converged points, so their rates are finite; were one NaN, the
+            # rate of every point built on it (and so of PI) would rightly be NaN too
         dax[k], day[k] = _point_rate(prob, pt, names, rates[k], move)
     return dax, day
 
