@@ -57,7 +57,7 @@ def main() -> None:
         print(f"{name:<32} {ex[name]['pi']:14.5g} {fd[name]:12.5g}")
     if args.no_optimisation:
         return
-    from sbtv.problem.optimize import OptimisationSpec, optimise
+    from sbtv.study.optimise import OptimisationSpec, optimise
 
     print("table 8-1 optimisation (SbTV PI_acc, 50 km/h):")
     for method in ("slsqp", "nelder-mead"):

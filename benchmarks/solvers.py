@@ -18,7 +18,8 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from sbtv.solvers import available_solvers  # noqa: E402
-from sbtv.study.compare import collect_points, compare, summary  # noqa: E402
+from sbtv.store.comparison import summary  # noqa: E402
+from sbtv.study.compare import collect_points, compare  # noqa: E402
 
 HOLDOUT_GRID = {"modes": ["sbw", "sbtv", "combined"], "speeds_kph": [30.0, 75.0, 130.0],
                 "mu": [0.66]}

@@ -6,10 +6,11 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
+from sbtv.conventions import DEFAULT_VEHICLE, MODES, MU_RANGE, SPEED_RANGE_KPH, in_range
 from sbtv.errors import ConfigError
 from sbtv.model.params import Vehicle, load_vehicle
 from sbtv.problem.envelope import Envelope, EnvelopeComputer, EnvelopeSettings
-from sbtv.problem.qss import MODES, ProblemCache, QSSProblem, slip_limits
+from sbtv.problem.qss import ProblemCache, QSSProblem, slip_limits
 from sbtv.problem.steering import FIT_FRACTION, SteeringCharacteristic, compute_steering
 from sbtv.units import kph_to_mps
 
@@ -36,14 +37,16 @@ def resolve_vehicle(vehicle: str | Vehicle, overrides: Mapping[str, Any] | None 
 def _check(mode: str, speed_kph: float, mu: float, slip: Any) -> None:
     if mode not in MODES:
         raise ConfigError("<arguments>", "mode", f"one of {list(MODES)}", mode)
-    if not 5.0 <= speed_kph <= 300.0:
-        raise ConfigError("<arguments>", "speed_kph", "a speed in [5, 300] km/h", speed_kph)
-    if not 0.05 <= mu <= 2.0:
-        raise ConfigError("<arguments>", "mu", "a friction coefficient in [0.05, 2]", mu)
+    if not in_range(speed_kph, SPEED_RANGE_KPH):
+        raise ConfigError("<arguments>", "speed_kph",
+                          "a speed in [{:g}, {:g}] km/h".format(*SPEED_RANGE_KPH), speed_kph)
+    if not in_range(mu, MU_RANGE):
+        raise ConfigError("<arguments>", "mu",
+                          "a friction coefficient in [{:g}, {:g}]".format(*MU_RANGE), mu)
     slip_limits(slip)
 
 
-def envelope(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = "sbtv",
+def envelope(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str = "sbtv",
              speed_kph: float = 50.0, mu: float = 1.0, slip_limits: Any = "drivable",
              solver: str = "ipopt", settings: EnvelopeSettings | None = None,
              overrides: Mapping[str, Any] | None = None, accelerating_only: bool = False,
@@ -93,7 +96,7 @@ def envelope(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = "sbtv",
                     vehicle_name=veh.name, vehicle=veh)
 
 
-def steering_characteristic(vehicle: str | Vehicle = "x5_e70_sbtv", mode: str = "sbtv",
+def steering_characteristic(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str = "sbtv",
                             speed_kph: float = 50.0, mu: float = 1.0,
                             slip_limits: Any = "drivable", solver: str = "ipopt",
                             n_points: int = 10, fit_fraction: float = FIT_FRACTION,

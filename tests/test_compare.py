@@ -3,17 +3,14 @@
 import numpy as np
 import pytest
 
-from sbtv.study.compare import (
-    KKT_TOL,
-    classify,
-    collect_points,
-    compare,
+from sbtv.solvers import KKT_TOL
+from sbtv.store.comparison import (
     performance_profile,
     read_comparison,
     shifted_geometric_mean,
     summary,
-    write_comparison,
 )
+from sbtv.study.compare import classify, collect_points, compare, write_comparison
 
 
 def _row(pid, solver, obj, kkt=1e-9, time=0.01, regime="warm"):

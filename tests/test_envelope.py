@@ -8,7 +8,8 @@ import sbtv
 from sbtv.errors import ConfigError
 from sbtv.model.tyre import load_dependence
 from sbtv.problem.envelope import EnvelopeSettings, envelope_area
-from sbtv.problem.steering import NEUTRAL_SI, critical_speed, fit_steering_index, steering_word
+from sbtv.problem.steering import fit_steering_index
+from sbtv.ratings import NEUTRAL_SI, critical_speed, steering_word
 
 
 @pytest.fixture(scope="module")

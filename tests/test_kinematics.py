@@ -4,8 +4,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from sbtv.model.kinematics import contact_geometry, corner_pose, geometry_at_design, steer_angle
-from sbtv.model.params import design_loaded_radius
+from sbtv.model.kinematics import (
+    contact_geometry,
+    corner_pose,
+    design_loaded_radius,
+    geometry_at_design,
+    steer_angle,
+)
 
 
 def _np(v):

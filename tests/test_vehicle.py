@@ -6,8 +6,7 @@ import pytest
 import scipy.optimize as so
 from helpers import solve_steady
 
-from sbtv.model.kinematics import contact_geometry, corner_pose, rot_x, rot_y
-from sbtv.model.params import design_loaded_radius
+from sbtv.model.kinematics import contact_geometry, corner_pose, design_loaded_radius, rot_x, rot_y
 from sbtv.model.vehicle import (
     RESIDUAL_NAMES,
     STATE_NAMES,

@@ -39,6 +39,8 @@ from typing import Any
 
 import casadi as ca
 
+from sbtv.model.params import static_wheel_load
+
 E_N = ca.DM([0.0, 0.0, 1.0])
 """Road normal of a flat, level road."""
 
@@ -119,13 +121,18 @@ class CornerPose:
     """Unit kingpin axis direction, pointing up."""
 
 
+def design_loaded_radius(veh: Any, axle: str) -> Any:
+    """Loaded tyre radius at the static design load of ``axle`` (m): r_0 - F_z,static / c_z
+    (a linear tyre spring, as the QSS model's vertical tyre force)."""
+    tyre = getattr(veh, axle).tyre
+    return tyre.unloaded_radius - static_wheel_load(veh, axle) / tyre.vertical_stiffness
+
+
 def design_points(veh: Any, axle: str, side: int) -> dict[str, Any]:
     """Design-position geometry of a corner: contact point, wheel centre, axis.
 
     ``veh`` may be numeric or symbolic (see :meth:`Vehicle.replace_numeric`).
     """
-    from sbtv.model.params import design_loaded_radius
-
     ax = getattr(veh, axle)
     kp = ax.kingpin
     x_axle = 0.0 if axle == "front" else -veh.wheelbase

@@ -26,6 +26,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from sbtv.conventions import DEFAULT_VEHICLE
 from sbtv.errors import ConfigError
 
 _INF = math.inf
@@ -285,44 +286,19 @@ class Vehicle:
         return _rebuild(self, "", values)
 
     # ------------------------------------------------------------------ derived
-    def derived(self) -> dict[str, tuple[float, str, str]]:
-        """Quantities derived from the parameters, ``name -> (value, unit, how)``."""
-        out: dict[str, tuple[float, str, str]] = {}
+    @property
+    def body_mass(self) -> Any:
+        """Sprung (chassis body) mass: total mass minus four uprights and wheels (kg)."""
         m_u_f = self.front.upright_mass + self.front.wheel_mass
         m_u_r = self.rear.upright_mass + self.rear.wheel_mass
-        out["chassis.body_mass"] = (self.chassis.total_mass - 2 * (m_u_f + m_u_r), "kg",
-                                    "total mass minus four uprights and wheels")
-        g = self.gravity
-        w = self.chassis.total_mass * g
-        out["static_load_front"] = (w * (1 - self.chassis.cog_x / self.wheelbase) / 2, "N",
-                                    "per front wheel, from cog_x")
-        out["static_load_rear"] = (w * self.chassis.cog_x / self.wheelbase / 2, "N",
-                                   "per rear wheel, from cog_x")
-        from sbtv.model.kinematics import geometry_at_design
-
-        for axle_name in ("front", "rear"):
-            geo = geometry_at_design(self, axle_name)
-            out[f"{axle_name}.design_loaded_radius"] = (
-                float(design_loaded_radius(self, axle_name)), "m", "r_0 - static load / c_z")
-            out[f"{axle_name}.scrub_radius"] = (
-                geo["scrub_radius"], "m", "measured on the design pose (> 0 ground point "
-                "inboard; ~ kingpin_offset - r_S tan(KPI) + spacer_width)")
-            out[f"{axle_name}.kingpin_offset_with_spacer"] = (
-                geo["kingpin_offset"], "m", "measured on the design pose, with spacer")
-            out[f"{axle_name}.caster_trail_with_offset"] = (
-                geo["caster_trail"], "m", "measured on the design pose, with wheel_x_offset")
-            out[f"{axle_name}.track_with_spacer"] = (2 * geo["half_track"], "m",
-                                                     "measured on the design pose")
-        return out
+        return self.chassis.total_mass - 2 * (m_u_f + m_u_r)
 
 
-def design_loaded_radius(veh: Vehicle, axle: str) -> Any:
-    """Loaded tyre radius at the static design load of ``axle`` (m)."""
-    ax: Axle = getattr(veh, axle)
+def static_wheel_load(veh: Vehicle, axle: str) -> Any:
+    """Static vertical load of one wheel of ``axle`` (N), from the CoG position."""
     share = 1 - veh.chassis.cog_x / veh.wheelbase if axle == "front" else (
         veh.chassis.cog_x / veh.wheelbase)
-    fz = veh.chassis.total_mass * veh.gravity * share / 2
-    return ax.tyre.unloaded_radius - fz / ax.tyre.vertical_stiffness
+    return veh.chassis.total_mass * veh.gravity * share / 2
 
 
 # --------------------------------------------------------------------------- tree helpers
@@ -519,13 +495,12 @@ def _check_consistency(veh: Vehicle, source: str) -> None:
                 raise ConfigError(source, f"{axle}.tyre.sye_{lvl}",
                                   f"a slip not below sy0_{lvl} (s_y0 <= s_yE)",
                                   getattr(t, f"sye_{lvl}"))
-        r_s = design_loaded_radius(veh, axle)
-        if not r_s > 0.5 * t.unloaded_radius:
+        # the design pose needs a loaded radius r_0 - F_z,static / c_z above r_0 / 2
+        if not static_wheel_load(veh, axle) / t.vertical_stiffness < 0.5 * t.unloaded_radius:
             raise ConfigError(source, f"{axle}.tyre.vertical_stiffness",
                               "a stiffness giving a static deflection below half the radius",
                               t.vertical_stiffness)
-    body = veh.derived()["chassis.body_mass"][0]
-    if not body > 0:
+    if not veh.body_mass > 0:
         raise ConfigError(source, "chassis.total_mass",
                           "a mass above the four uprights and wheels", veh.chassis.total_mass)
 
@@ -570,4 +545,4 @@ def bundled_vehicles() -> list[str]:
 
 def default_vehicle() -> Vehicle:
     """The thesis test vehicle ``x5_e70_sbtv``."""
-    return load_vehicle("x5_e70_sbtv")
+    return load_vehicle(DEFAULT_VEHICLE)

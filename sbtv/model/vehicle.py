@@ -54,8 +54,16 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from sbtv.model.kinematics import contact_geometry, corner_pose, rot_x, rot_y, rot_z, steer_angle
-from sbtv.model.params import Vehicle, design_loaded_radius
+from sbtv.model.kinematics import (
+    contact_geometry,
+    corner_pose,
+    design_loaded_radius,
+    rot_x,
+    rot_y,
+    rot_z,
+    steer_angle,
+)
+from sbtv.model.params import Vehicle
 from sbtv.model.tyre import tmeasy
 
 WHEELS = (1, 2, 3, 4)

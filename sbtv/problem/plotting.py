@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from typing import Any
 
-MARKERS = ["o", "^", "s", "D", "v", "<", ">", "p", "*", "X", "h", "d", "P", "8"]
-"""Markers handed out to border-criterion combinations in order of appearance (thesis
-figs. 5.6, 7.1, 8.5 mark each point by its criterion)."""
+from sbtv.style import MARKERS, criterion_key
 
 
 def _axes(ax: Any) -> tuple[Any, Any]:
-    import matplotlib
-
-    matplotlib.use("Agg")
+    # no matplotlib.use() here: the caller's backend (Jupyter inline, a GUI, or the Agg
+    # that matplotlib itself falls back to without a display) is left alone
     import matplotlib.pyplot as plt
 
     if ax is None:
@@ -20,11 +17,6 @@ def _axes(ax: Any) -> tuple[Any, Any]:
     else:
         fig = ax.figure
     return fig, ax
-
-
-def criterion_key(border: list[str]) -> str:
-    """One label for a point's set of active criteria (the most specific first)."""
-    return "+".join(border) if border else "none"
 
 
 def plot_envelope(env: Any, path: str | None = None, ax: Any = None, label: str | None = None

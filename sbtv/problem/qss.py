@@ -40,6 +40,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from sbtv.conventions import MODES
 from sbtv.errors import ConfigError
 from sbtv.model.params import Vehicle
 from sbtv.model.vehicle import (
@@ -54,9 +55,6 @@ from sbtv.model.vehicle import (
 )
 from sbtv.problem.declare import CompiledProblem, Model
 from sbtv.solvers import INF
-
-MODES = ("sbw", "sbtv", "combined")
-"""Steering modes: steer-by-wire, steer-by-torque-vectoring, both combined."""
 
 OFF_GUARD = 1.1
 """Slip guard of the ``off`` preset as a multiple of the largest peak slip s_M."""

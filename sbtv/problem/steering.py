@@ -37,38 +37,12 @@ from typing import Any
 import numpy as np
 
 from sbtv.problem.envelope import EnvelopeComputer, PointResult
+from sbtv.ratings import critical_speed, steering_word
 
 FIT_FRACTION = 0.5
 """Default upper end of the SI fit range as a fraction of the end point's a_y."""
 MIN_FIT_POINTS = 3
 """Fewest points a steering-index fit accepts."""
-NEUTRAL_SI = 1e-4
-"""Half-width of the neutral band of SI, rad/(m/s^2) (0.056 deg/g). The thesis gives no
-threshold; this is an engineering estimate: an order of magnitude below the smallest
-understeer gradients of road cars (about 1 deg/g = 1.7e-3 rad/(m/s^2), Gillespie,
-*Fundamentals of Vehicle Dynamics*, ch. 6), and for an oversteering SI at its edge
-eq. (4.11) gives v_crit = 171 m/s (616 km/h) at a 2.93 m wheelbase, far above any road
-car's top speed, so a v_crit inside the band would only be a number from noise."""
-def steering_word(si: float) -> str:
-    """Understeer / neutral / oversteer / not determined for a steering index (eqs. 4.6,
-    4.7, with the neutral band :data:`NEUTRAL_SI`): the one source of these words for the
-    CLI, the HDF5 attributes and the report."""
-    if not np.isfinite(si):
-        return "not determined"
-    if abs(si) <= NEUTRAL_SI:
-        return "neutral"
-    return "understeer" if si > 0 else "oversteer"
-
-
-def critical_speed_text(si: float, wheelbase: float) -> str:
-    """v_crit for people: "123.4 km/h", "none (understeer)", "none (neutral)" or
-    "not determined"."""
-    word = steering_word(si)
-    if word == "oversteer":
-        return f"{critical_speed(si, wheelbase) * 3.6:.1f} km/h"
-    return "not determined" if word == "not determined" else f"none ({word})"
-
-
 @dataclass
 class SteeringCharacteristic:
     """Steering behaviour of one vehicle, mode and operating point."""
@@ -117,14 +91,6 @@ class SteeringCharacteristic:
         from sbtv.problem.plotting import plot_steering
 
         return plot_steering(self, path=path, ax=ax)
-
-
-def critical_speed(si: float, wheelbase: float) -> float:
-    """Eq. (4.11): sqrt(l / -SI) (m/s) for an oversteering SI (below -NEUTRAL_SI); NaN for
-    understeer, neutral or an undetermined SI (there is no critical speed to give)."""
-    if steering_word(si) != "oversteer":
-        return float("nan")
-    return float(np.sqrt(wheelbase / -si))
 
 
 def fit_steering_index(ay: np.ndarray, dalpha: np.ndarray, fit_fraction: float = FIT_FRACTION

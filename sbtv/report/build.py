@@ -13,17 +13,19 @@ from typing import Any
 import h5py
 import numpy as np
 
-from sbtv.problem.plotting import MARKERS
-from sbtv.problem.steering import steering_word
+from sbtv.ratings import steering_word
+from sbtv.store.comparison import performance_profile, read_comparison, summary
+from sbtv.style import MARKERS
 
 
-def _plt() -> Any:
-    import matplotlib
+def _subplots(nrows: int = 1, ncols: int = 1, figsize: tuple[float, float] = (7.5, 5.0)
+              ) -> tuple[Any, Any]:
+    """A figure and axes without pyplot (no backend is selected or changed: the report
+    writes files only, through the figure's own Agg canvas)."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols)
 
 
 class _Report:
@@ -37,7 +39,6 @@ class _Report:
         fig.tight_layout()
         fig.savefig(self.out / "figures" / f"{name}.png", dpi=110)
         fig.savefig(self.out / "figures" / f"{name}.svg")
-        _plt().close(fig)
         return (f'<figure><img src="figures/{name}.png" alt="{html.escape(name)}">'
                 f'<figcaption><a href="figures/{name}.svg">SVG</a></figcaption></figure>')
 
@@ -123,8 +124,7 @@ def _criterion_markers(cases: list[Any]) -> dict[str, str]:
 
 
 def _envelope_figure(rep: _Report, cases: list[Any], name: str, title: str) -> str:
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    fig, ax = _subplots(figsize=(7.5, 5.5))
     markers = _criterion_markers(cases)
     seen: set[str] = set()
     for c in cases:
@@ -157,8 +157,7 @@ def _envelope_figure(rep: _Report, cases: list[Any], name: str, title: str) -> s
 
 
 def _steering_figure(rep: _Report, cases: list[Any], name: str) -> str:
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.5, 5))
+    fig, ax = _subplots(figsize=(7.5, 5))
     for c in cases:
         s = c.steering
         ok = np.asarray(s["success"], bool)
@@ -185,8 +184,7 @@ def _steering_figure(rep: _Report, cases: list[Any], name: str) -> str:
 
 def _xy_figure(rep: _Report, cases: list[Any], name: str, x: str, y: str, xl: str, yl: str,
                title: str, yscale: float = 1.0) -> str:
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.5, 5))
+    fig, ax = _subplots(figsize=(7.5, 5))
     for c in cases:
         e = c.envelope
         ok = np.asarray(e["success"], bool)
@@ -202,14 +200,13 @@ def _xy_figure(rep: _Report, cases: list[Any], name: str, x: str, y: str, xl: st
 
 
 def _tornado(rep: _Report, rows: list[dict[str, Any]], name: str) -> str:
-    plt = _plt()
     sel = [r for r in rows if r["metric"] == "pi" and np.isfinite(r["elasticity"])]
     if not sel:
         sel = [r for r in rows if r["metric"] == "pi_acc" and np.isfinite(r["elasticity"])]
     modes = sorted({r["mode"] for r in sel})
     params = sorted({r["parameter"] for r in sel},
                     key=lambda p: -max(abs(r["elasticity"]) for r in sel if r["parameter"] == p))
-    fig, ax = plt.subplots(figsize=(7.5, 0.45 * len(params) + 1.5))
+    fig, ax = _subplots(figsize=(7.5, 0.45 * len(params) + 1.5))
     h = 0.8 / max(1, len(modes))
     for k, m in enumerate(modes):
         vals = [next((r["elasticity"] for r in sel if r["parameter"] == p and r["mode"] == m),
@@ -320,8 +317,7 @@ def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
                f"(initial {_fmt(a.get('initial_value'))})</p>"
         if "history" in rec:
             h = rec["history"]
-            plt = _plt()
-            fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+            fig, ax = _subplots(1, 2, figsize=(10, 4))
             ax[0].plot(h["value"], "o-")
             ax[0].set_xlabel("evaluation")
             ax[0].set_ylabel("objective")
@@ -361,7 +357,6 @@ def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
 
 
 def _comparison_report(rep: _Report, path: Path) -> None:
-    from sbtv.study.compare import performance_profile, read_comparison, summary
 
     rows, attrs = read_comparison(path)
     s = summary(rows)
@@ -370,12 +365,11 @@ def _comparison_report(rep: _Report, path: Path) -> None:
     rep.section("summary", "Success rates and times",
                 rep.table(s, "solver_summary", cols, "times in s; sgm = shifted geometric "
                           "mean (shift 1 ms)"))
-    plt = _plt()
     taus = np.logspace(0, 2, 60)
     body = ""
     for regime in sorted({r["regime"] for r in rows}):
         prof = performance_profile(rows, regime, taus)
-        fig, ax = plt.subplots(figsize=(6.5, 4.5))
+        fig, ax = _subplots(figsize=(6.5, 4.5))
         for solver, v in prof.items():
             ax.step(taus, v, where="post", label=solver)
         ax.set_xscale("log")

@@ -26,9 +26,9 @@ import numpy as np
 
 from sbtv import __version__
 from sbtv.errors import ConfigError, SbtvError
+from sbtv.store.tables import STRING_DTYPE, read_table, to_python, write_table
 
 SCHEMA_VERSION = "1"
-_STR = h5py.string_dtype()
 
 
 def _git_commit() -> str:
@@ -50,14 +50,6 @@ def package_versions() -> dict[str, str]:
         except Exception:
             out[mod] = "not installed"
     return out
-
-
-def _write_table(grp: h5py.Group, tab: Mapping[str, Any]) -> None:
-    for key, val in tab.items():
-        if isinstance(val, list | tuple) and (not val or isinstance(val[0], str)):
-            grp.create_dataset(key, data=np.array(list(val), dtype=object), dtype=_STR)
-        else:
-            grp.create_dataset(key, data=np.asarray(val))
 
 
 def _attr(v: Any) -> Any:
@@ -186,7 +178,7 @@ class ResultsWriter:
                 if part not in result:
                     continue
                 pg = g.create_group(part)
-                _write_table(pg, result[part])
+                write_table(pg, result[part])
                 for key in ("state", "inputs", "outputs"):
                     if key in pg and key in cols:
                         pg[key].attrs["columns"] = json.dumps(cols[key])
@@ -244,15 +236,15 @@ class ResultsWriter:
                 if not rows:
                     continue
                 cols: dict[str, list[Any]] = {k: [r[k] for r in rows] for k in rows[0]}
-                _write_table(tg, cols)
+                write_table(tg, cols)
             if grid:
                 gg = f.create_group("grid")
                 gg.attrs["parameters"] = json.dumps(grid["parameters"])
                 gg.create_dataset("values", data=np.asarray(grid["values"], float))
                 gg.create_dataset("case_ids", data=np.array(grid["case_ids"], dtype=object),
-                                  dtype=_STR)
+                                  dtype=STRING_DTYPE)
                 gg.create_dataset("modes", data=np.array(grid["modes"], dtype=object),
-                                  dtype=_STR)
+                                  dtype=STRING_DTYPE)
 
         self._commit(add)
 
@@ -322,26 +314,6 @@ class Results:
         return [{"case_id": c.case_id, **c.attrs} for c in self.cases.values()]
 
 
-def _read_table(g: h5py.Group) -> tuple[dict[str, np.ndarray], dict[str, list[str]]]:
-    tab, cols = {}, {}
-    for k, ds in g.items():
-        v = ds[()]
-        if ds.dtype.kind == "O" or h5py.check_string_dtype(ds.dtype):
-            v = np.array([x.decode() if isinstance(x, bytes) else x for x in v], dtype=object)
-        tab[k] = v
-        if "columns" in ds.attrs:
-            cols[k] = json.loads(ds.attrs["columns"])
-    return tab, cols
-
-
-def _py(v: Any) -> Any:
-    if isinstance(v, bytes):
-        return v.decode()
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
 def check_results_file(path: str | Path) -> Path:
     """The path of an existing HDF5 file, or a ConfigError saying what is wrong with it."""
     path = Path(path)
@@ -356,31 +328,31 @@ def open_results(path: str | Path) -> Results:
     """Read a results file into numpy arrays and plain records."""
     path = check_results_file(path)
     with h5py.File(path, "r") as f:
-        attrs = {k: _py(v) for k, v in f.attrs.items()}
+        attrs = {k: to_python(v) for k, v in f.attrs.items()}
         cases = {}
         for cid, g in f.get("cases", {}).items():
-            rec = CaseRecord(cid, {k: _py(v) for k, v in g.attrs.items()})
+            rec = CaseRecord(cid, {k: to_python(v) for k, v in g.attrs.items()})
             for part in ("envelope", "steering", "gradients"):
                 if part in g:
-                    tab, cols = _read_table(g[part])
+                    tab, cols = read_table(g[part])
                     setattr(rec, part, tab)
                     for k, c in cols.items():
                         rec.columns[f"{part}.{k}"] = c
             cases[cid] = rec
         sens = {}
         for name, g in f.get("sensitivity", {}).items():
-            tab, _ = _read_table(g)
+            tab, _ = read_table(g)
             n = len(next(iter(tab.values()))) if tab else 0
-            sens[name] = [{k: _py(v[i]) for k, v in tab.items()} for i in range(n)]
+            sens[name] = [{k: to_python(v[i]) for k, v in tab.items()} for i in range(n)]
         grid = {}
         if "grid" in f:
             g = f["grid"]
             grid = {"parameters": json.loads(g.attrs["parameters"]), "values": g["values"][()],
-                    "case_ids": [_py(x) for x in g["case_ids"][()]],
-                    "modes": [_py(x) for x in g["modes"][()]]}
+                    "case_ids": [to_python(x) for x in g["case_ids"][()]],
+                    "modes": [to_python(x) for x in g["modes"][()]]}
         opt = {}
         for name, g in f.get("optimisation", {}).items():
-            rec: dict[str, Any] = {"attrs": {k: _py(v) for k, v in g.attrs.items()}}
+            rec: dict[str, Any] = {"attrs": {k: to_python(v) for k, v in g.attrs.items()}}
             if "history" in g:
                 rec["history"] = {k: ds[()] for k, ds in g["history"].items()}
                 rec["columns"] = json.loads(g["history"].attrs["columns"])

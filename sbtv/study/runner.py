@@ -22,12 +22,12 @@ from typing import Any
 
 import numpy as np
 
+from sbtv.conventions import EXECUTORS
 from sbtv.errors import ConfigError
 from sbtv.store.hdf5 import ResultsWriter, open_results
 from sbtv.study.compute import run_case
 from sbtv.study.schema import METRICS, Case, Study
 
-EXECUTORS = ("serial", "processes", "dask")
 _METRIC_ATTR = {"pi": "performance_index", "pi_acc": "performance_index_acc",
                 "si": "steering_index", "ay_max": "ay_max"}
 
@@ -198,7 +198,7 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
 
 def _history_cache(rec: dict[str, Any] | None, spec: Any) -> dict[tuple[float, ...], Any]:
     """Recorded evaluations of an interrupted optimisation, keyed like optimise's cache."""
-    from sbtv.problem.optimize import CACHE_DECIMALS, Evaluation
+    from sbtv.study.optimise import CACHE_DECIMALS, Evaluation
 
     if not rec or "history" not in rec or rec["columns"] != list(spec.parameters):
         return {}
@@ -225,7 +225,7 @@ def run_optimisation(study: Study, spec: Any, writer: ResultsWriter, quiet: bool
     already in the file (``--resume``) is not repeated.
     """
     from sbtv.api import resolve_vehicle
-    from sbtv.problem.optimize import optimise
+    from sbtv.study.optimise import optimise
     from sbtv.study.schema import Case, case_id
 
     existing = open_results(writer.path).optimisation.get(spec.name, {})

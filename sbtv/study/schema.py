@@ -52,10 +52,11 @@ from typing import Any
 
 import numpy as np
 
+from sbtv.conventions import DEFAULT_VEHICLE, MODES, MU_RANGE, SPEED_RANGE_KPH, in_range
 from sbtv.errors import ConfigError
 from sbtv.model.params import Vehicle, leaf_spec, load_vehicle
 from sbtv.problem.envelope import EnvelopeSettings
-from sbtv.problem.qss import MODES, SLIP_PRESETS
+from sbtv.problem.qss import SLIP_PRESETS
 
 MAX_CASES_WITHOUT_CONFIRM = 200
 """Above this many cases ``sbtv run`` asks for ``--yes``."""
@@ -125,7 +126,7 @@ class Study:
     optimisations: list[Any] = field(default_factory=list)
     """OptimisationSpec of every [[optimisation]] (run after the cases)."""
     base_overrides: dict[str, Any] = field(default_factory=dict)
-    vehicle_ref: str = "x5_e70_sbtv"
+    vehicle_ref: str = DEFAULT_VEHICLE
 
     def resolved_json(self) -> str:
         """The resolved study (cases and their inputs) as JSON."""
@@ -223,7 +224,7 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
         raise _err(src, "study.description", "a string", desc)
 
     # vehicle
-    vt = raw.get("vehicle", {"name": "x5_e70_sbtv"})
+    vt = raw.get("vehicle", {"name": DEFAULT_VEHICLE})
     _check_keys(src, vt, _VEHICLE, "vehicle.")
     if ("name" in vt) == ("path" in vt):
         raise _err(src, "vehicle", "exactly one of vehicle.name or vehicle.path")
@@ -255,13 +256,15 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
     speeds = [float(v) for v in _list_of(src, "cases.speeds_kph", ct.get("speeds_kph", [50.0]),
                                          (int, float), "speeds in km/h")]
     for v in speeds:
-        if not 5.0 <= v <= 300.0:
-            raise _err(src, "cases.speeds_kph", "speeds in [5, 300] km/h", v)
+        if not in_range(v, SPEED_RANGE_KPH):
+            raise _err(src, "cases.speeds_kph",
+                       "speeds in [{:g}, {:g}] km/h".format(*SPEED_RANGE_KPH), v)
     mus = [float(v) for v in _list_of(src, "cases.mu", ct.get("mu", [1.0]), (int, float),
                                       "friction coefficients")]
     for v in mus:
-        if not 0.05 <= v <= 2.0:
-            raise _err(src, "cases.mu", "friction coefficients in [0.05, 2]", v)
+        if not in_range(v, MU_RANGE):
+            raise _err(src, "cases.mu", "friction coefficients in [{:g}, {:g}]".format(*MU_RANGE),
+                       v)
     slips = _list_of(src, "cases.slip_limits", ct.get("slip_limits", ["drivable"]), str,
                      "slip-limit preset names")
     for s_ in slips:
@@ -466,7 +469,7 @@ def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
                          overrides: dict[str, Any], modes: list[str], speeds: list[float],
                          mus: list[float], slips: list[str], env_settings: dict[str, Any]
                          ) -> list[Any]:
-    from sbtv.problem.optimize import METHODS, OBJECTIVES, OptimisationSpec
+    from sbtv.study.optimise import METHODS, OBJECTIVES, OptimisationSpec
 
     ol = raw.get("optimisation", [])
     if isinstance(ol, dict):
@@ -493,7 +496,7 @@ def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
             raise _err(src, pre + "mode", f"one of {list(MODES)}", mode)
         speed = o.get("speed_kph", speeds[0])
         mu = o.get("mu", mus[0])
-        for key, val, lo_, hi_ in (("speed_kph", speed, 5.0, 300.0), ("mu", mu, 0.05, 2.0)):
+        for key, val, lo_, hi_ in (("speed_kph", speed, *SPEED_RANGE_KPH), ("mu", mu, *MU_RANGE)):
             if isinstance(val, bool) or not isinstance(val, int | float) or not lo_ <= val <= hi_:
                 raise _err(src, pre + key, f"a number in [{lo_:g}, {hi_:g}]", val)
         slip = o.get("slip_limits", slips[0])

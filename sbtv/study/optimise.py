@@ -18,13 +18,20 @@ optimiser then replays them without solving and continues where it stopped.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from sbtv.api import envelope, get_problem, steering_characteristic
 from sbtv.errors import ConfigError
+from sbtv.model.kinematics import geometry_at_design
+from sbtv.model.params import Vehicle
+from sbtv.problem.envelope import Envelope, EnvelopeSettings
+from sbtv.problem.qss import ProblemCache
+from sbtv.problem.sensitivity import envelope_gradients, steering_index_gradient
+from sbtv.problem.steering import FIT_FRACTION, SteeringCharacteristic
 
 METHODS = ("slsqp", "l-bfgs-b", "nelder-mead", "differential-evolution")
 GRADIENT_METHODS = ("slsqp", "l-bfgs-b")
@@ -114,18 +121,68 @@ class OptimisationResult:
     success: bool
 
 
-def optimise(spec: OptimisationSpec, vehicle: Any,
+EvaluateFn = Callable[[Mapping[str, float]], Envelope]
+"""``evaluate(overrides) -> Envelope``: the envelope of the vehicle with these overrides."""
+SteeringFn = Callable[[Mapping[str, float], Envelope], SteeringCharacteristic]
+"""``steering(overrides, envelope) -> SteeringCharacteristic`` at the same point."""
+
+
+def envelope_evaluator(spec: OptimisationSpec, vehicle: Vehicle,
+                       problems: ProblemCache | None = None) -> EvaluateFn:
+    """The default ``evaluate``: :func:`sbtv.api.envelope` at the spec's operating point."""
+
+    def evaluate(overrides: Mapping[str, float]) -> Envelope:
+        st = EnvelopeSettings(accelerating_only=spec.accelerating_only, **spec.envelope)
+        return envelope(vehicle, mode=spec.mode, speed_kph=spec.speed_kph, mu=spec.mu,
+                        slip_limits=spec.slip_limits, settings=st, overrides=overrides,
+                        problems=problems)
+
+    return evaluate
+
+
+def steering_evaluator(spec: OptimisationSpec, vehicle: Vehicle,
+                       problems: ProblemCache | None = None) -> SteeringFn:
+    """The default ``steering``: :func:`sbtv.api.steering_characteristic` reusing the
+    envelope's a_y-at-a_x=0 point."""
+
+    def steering(overrides: Mapping[str, float], env: Envelope) -> SteeringCharacteristic:
+        return steering_characteristic(vehicle, mode=spec.mode, speed_kph=spec.speed_kph,
+                                       mu=spec.mu, slip_limits=spec.slip_limits,
+                                       overrides=overrides, envelope_result=env,
+                                       problems=problems)
+
+    return steering
+
+
+def optimise(spec: OptimisationSpec, vehicle: Vehicle,
              on_evaluation: Callable[[Evaluation], None] | None = None,
-             cache: dict[tuple[float, ...], Evaluation] | None = None) -> OptimisationResult:
-    """Maximise ``spec.objective`` over the box of ``spec.parameters``."""
+             cache: dict[tuple[float, ...], Evaluation] | None = None,
+             evaluate: EvaluateFn | None = None, steering: SteeringFn | None = None,
+             problems: ProblemCache | None = None) -> OptimisationResult:
+    """Maximise ``spec.objective`` over the box of ``spec.parameters``.
+
+    Parameters
+    ----------
+    spec : OptimisationSpec
+        Objective, parameters and their bounds, method, operating point.
+    vehicle : Vehicle
+        The baseline; ``spec.parameters`` are overrides of it.
+    on_evaluation : callable, optional
+        Called with every :class:`Evaluation` (the study records them).
+    cache : dict, optional
+        Recorded evaluations keyed by rounded normalised parameters (a resumed run
+        replays them without solving).
+    evaluate, steering : callable, optional
+        The envelope (and steering characteristic) at given overrides; default
+        :func:`envelope_evaluator` / :func:`steering_evaluator`.
+    problems : ProblemCache, optional
+        Compiled problems for the defaults and for the exact gradients.
+    """
     import scipy.optimize as so
 
-    import sbtv
-    from sbtv.api import get_problem
-    from sbtv.problem.envelope import EnvelopeSettings
-    from sbtv.problem.sensitivity import envelope_gradients
-
     spec.validate()
+    evaluate = evaluate or envelope_evaluator(spec, vehicle, problems)
+    steering = steering or steering_evaluator(spec, vehicle, problems)
     names = list(spec.parameters)
     lo = np.array([spec.parameters[n][0] for n in names])
     hi = np.array([spec.parameters[n][1] for n in names])
@@ -133,7 +190,7 @@ def optimise(spec: OptimisationSpec, vehicle: Any,
     cache = dict(cache or {})
     evals: list[Evaluation] = []
 
-    def evaluate(z: np.ndarray) -> Evaluation:
+    def evaluation(z: np.ndarray) -> Evaluation:
         z = np.clip(np.asarray(z, float), 0.0, 1.0)
         key = tuple(np.round(z, CACHE_DECIMALS))
         if key in cache:
@@ -141,29 +198,21 @@ def optimise(spec: OptimisationSpec, vehicle: Any,
         else:
             p = lo + z * span
             ov = dict(zip(names, map(float, p), strict=True))
-            st = EnvelopeSettings(accelerating_only=spec.accelerating_only, **spec.envelope)
-            env = sbtv.envelope(vehicle, mode=spec.mode, speed_kph=spec.speed_kph, mu=spec.mu,
-                                slip_limits=spec.slip_limits, settings=st, overrides=ov)
+            env = evaluate(ov)
             value = getattr(env, spec.objective)
             grad = {n: float("nan") for n in names}
             if spec.method in GRADIENT_METHODS and np.isfinite(value):
-                g = envelope_gradients(get_problem(vehicle), env, names)
+                g = envelope_gradients(get_problem(vehicle, problems), env, names)
                 grad = {n: g[n][spec.objective] for n in names}
             si, si_grad = float("nan"), {}
             if any(c["metric"] == "si" for c in spec.constraints):
-                from sbtv.problem.sensitivity import steering_index_gradient
-                from sbtv.problem.steering import FIT_FRACTION
-
-                ch = sbtv.steering_characteristic(vehicle, mode=spec.mode,
-                                                  speed_kph=spec.speed_kph, mu=spec.mu,
-                                                  slip_limits=spec.slip_limits, overrides=ov,
-                                                  envelope_result=env)
+                ch = steering(ov, env)
                 si = ch.steering_index
                 end = next((q for q in env.points if q.kind == "ay_at_ax0" and q.success),
                            None)
                 if end is not None and np.isfinite(si):
-                    si_grad = steering_index_gradient(get_problem(vehicle), env, ch.points,
-                                                      names, FIT_FRACTION)
+                    si_grad = steering_index_gradient(get_problem(vehicle, problems), env,
+                                                      ch.points, names, FIT_FRACTION)
             ev = Evaluation(len(evals), ov, float(value), grad, env.complete, len(env.points),
                             len(env.failed), si=si, si_gradient=si_grad)
             cache[key] = ev
@@ -173,23 +222,21 @@ def optimise(spec: OptimisationSpec, vehicle: Any,
         return ev
 
     def fun(z: np.ndarray) -> float:
-        return -evaluate(z).value
+        return -evaluation(z).value
 
     def fun_grad(z: np.ndarray) -> tuple[float, np.ndarray]:
-        ev = evaluate(z)
+        ev = evaluation(z)
         g = np.array([ev.gradient[n] for n in names]) * span
         return -ev.value, -g
 
     def front_track(z: np.ndarray) -> float:
-        from sbtv.model.kinematics import geometry_at_design
-
         p = lo + np.clip(z, 0.0, 1.0) * span
         v = vehicle.with_overrides(dict(zip(names, map(float, p), strict=True)))
         return 2 * geometry_at_design(v, "front")["half_track"]
 
     def constraint_value(c: dict[str, Any], z: np.ndarray) -> tuple[float, np.ndarray]:
         if c["metric"] == "si":
-            ev = evaluate(z)
+            ev = evaluation(z)
             grad = np.array([ev.si_gradient.get(n, np.nan) for n in names]) * span
             return ev.si, grad
         val = front_track(z)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import sbtv
-from sbtv.problem.optimize import OptimisationSpec, optimise
+from sbtv.study.optimise import OptimisationSpec, optimise
 
 SETTINGS = {"n_initial": 5, "max_points": 12}
 
@@ -55,7 +55,7 @@ def test_derivative_free_methods_respect_bounds_and_are_reproducible(vehicle):
 def test_recorded_history_replays_without_solving(vehicle):
     spec = _spec("slsqp", max_iterations=5)
     first = optimise(spec, vehicle)
-    from sbtv.problem.optimize import CACHE_DECIMALS
+    from sbtv.study.optimise import CACHE_DECIMALS
 
     cache = {}
     for e in first.evaluations:

@@ -1,0 +1,47 @@
+"""Argument helpers shared by every command group: ``--set`` overrides and the options of
+one operating point, with the choices built from :mod:`sbtv.conventions`."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+
+from sbtv.conventions import DEFAULT_VEHICLE, MODES
+from sbtv.errors import ConfigError
+
+SLIP_PRESET_NAMES = ("drivable", "tight", "off")
+"""The slip-limit presets offered on the command line (sbtv.problem.qss.SLIP_PRESETS; a test
+checks that the two agree, so the CLI need not import CasADi to build its parser)."""
+
+
+def parse_set(items: Sequence[str] | None) -> dict[str, float | str]:
+    """``KEY=VALUE`` overrides from ``--set`` options: numbers as floats, else strings."""
+    out: dict[str, float | str] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError("<command line>", item, "KEY=VALUE (e.g. front.spacer_width=0.035)")
+        key, val = item.split("=", 1)
+        try:
+            out[key.strip()] = float(val)
+        except ValueError:
+            out[key.strip()] = val.strip()
+    return out
+
+
+def add_set_option(p: argparse.ArgumentParser, what: str = "a vehicle parameter") -> None:
+    """The repeatable ``--set KEY=VALUE`` option."""
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help=f"override {what} (SI units), repeatable")
+
+
+def add_point_options(p: argparse.ArgumentParser) -> None:
+    """Vehicle, mode, speed, friction, slip limits, solver, overrides and a plot file."""
+    p.add_argument("--vehicle", default=DEFAULT_VEHICLE, help="bundled name or TOML path")
+    p.add_argument("--mode", default="sbtv", choices=list(MODES))
+    p.add_argument("--speed", type=float, default=50.0, help="speed in km/h")
+    p.add_argument("--mu", type=float, default=1.0, help="road friction coefficient")
+    p.add_argument("--slip-limits", default="drivable", choices=list(SLIP_PRESET_NAMES),
+                   help="drivability slip-limit preset")
+    p.add_argument("--solver", default="ipopt", help="NLP solver (see `sbtv solvers list`)")
+    add_set_option(p)
+    p.add_argument("--plot", metavar="PNG", help="write a plot to this file")

@@ -1,0 +1,78 @@
+"""``sbtv envelope`` and ``sbtv steering``: one operating point, printed (quick look)."""
+
+from __future__ import annotations
+
+import argparse
+
+from sbtv.cli.args import add_point_options, parse_set
+
+
+def cmd_envelope(args: argparse.Namespace) -> int:
+    """Compute one envelope and print its points, border criteria and ratings."""
+    from sbtv.api import envelope
+
+    env = envelope(args.vehicle, mode=args.mode, speed_kph=args.speed, mu=args.mu,
+                        slip_limits=args.slip_limits, solver=args.solver,
+                        overrides=parse_set(args.set),
+                        accelerating_only=args.accelerating_only)
+    print(f"{env.vehicle_name}  mode={env.mode}  v={args.speed:g} km/h  mu={env.mu:g}  "
+          f"slip limits={args.slip_limits}  solver={args.solver}")
+    print(f"{'kind':<10} {'a_x':>8} {'a_y':>8} {'dT [Nm]':>9} {'rack[mm]':>9}  "
+          f"{'status':<10} {'it':>4}  border criterion")
+    for p in sorted(env.points, key=lambda q: q.ax if q.success else (q.ax_target or 0.0)):
+        print(f"{p.kind:<10} {p.ax:8.3f} {p.ay:8.3f} {p.torque_difference:9.1f} "
+              f"{p.state['rack'] * 1e3:9.2f}  {p.status:<10} {p.iterations:4d}  "
+              f"{', '.join(p.border) or '-'}")
+    if not env.settings.accelerating_only:
+        print(f"PI = {env.pi:.3f} (m/s^2)^2", end="   ")
+    print(f"PI_acc = {env.pi_acc:.3f} (m/s^2)^2   a_y,max = {env.ay_max:.3f} m/s^2")
+    print(f"{len(env.points)} points, {len(env.failed)} failed"
+          + ("" if env.complete else "  (PI covers the converged points only)")
+          + f"; wall time {env.wall_time:.2f} s")
+    if args.plot:
+        env.plot(args.plot)
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def cmd_steering(args: argparse.Namespace) -> int:
+    """Compute a steering characteristic and print SI and v_crit."""
+    import math
+
+    from sbtv.api import steering_characteristic
+
+    sc = steering_characteristic(args.vehicle, mode=args.mode, speed_kph=args.speed,
+                                      mu=args.mu, slip_limits=args.slip_limits,
+                                      solver=args.solver, n_points=args.points,
+                                      overrides=parse_set(args.set))
+    from sbtv.ratings import NEUTRAL_SI, critical_speed_text
+
+    print(f"steering characteristic: {args.vehicle}, {args.mode}, {args.speed:g} km/h, "
+          f"mu = {args.mu:g}, slip limits {args.slip_limits}")
+    print(f"{'a_y[m/s^2]':>10} {'rack[mm]':>9} {'af-ar[deg]':>11}  status")
+    for p in sc.points:
+        print(f"{p.ay:10.3f} {p.state['rack'] * 1e3:9.2f} "
+              f"{math.degrees(sc.slip_angle_difference(p)):11.4f}  {p.status}")
+    print(f"SI = {sc.steering_index:.5g} rad/(m/s^2) (fit over a_y in "
+          f"[{sc.fit_range[0]:.2f}, {sc.fit_range[1]:.2f}] m/s^2, {sc.fit_points} points); "
+          f"SI at a_y -> 0 = {sc.steering_index_linear:.5g} rad/(m/s^2)")
+    print(f"{sc.word} (neutral band |SI| <= {NEUTRAL_SI:g}); v_crit = "
+          f"{critical_speed_text(sc.steering_index, sc.wheelbase)}"
+          + (f"; {sc.reason}" if sc.reason else ""))
+    if args.plot:
+        sc.plot(args.plot)
+        print(f"plot written to {args.plot}")
+    return 0 if sc.word != "not determined" else 1
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``envelope`` and ``steering``."""
+    env = sub.add_parser("envelope", help="compute one performance envelope (quick look)")
+    add_point_options(env)
+    env.add_argument("--accelerating-only", action="store_true",
+                     help="only the a_x >= 0 side (thesis ch. 8)")
+    env.set_defaults(func=cmd_envelope)
+    st = sub.add_parser("steering", help="compute a steering characteristic, SI and v_crit")
+    add_point_options(st)
+    st.add_argument("--points", type=int, default=10, help="rack positions")
+    st.set_defaults(func=cmd_steering)

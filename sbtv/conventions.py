@@ -1,0 +1,25 @@
+"""Names and ranges shared by every layer, each defined once (bottom layer: no imports).
+
+The API, the study schema and the CLI validate against these, so a range or a choice
+cannot drift between them.
+"""
+
+from __future__ import annotations
+
+MODES = ("sbw", "sbtv", "combined")
+"""Steering modes: steer-by-wire, steer-by-torque-vectoring, both combined (thesis ch. 5,
+8.4)."""
+DEFAULT_VEHICLE = "x5_e70_sbtv"
+"""The bundled default vehicle: the thesis' BMW X5 (E70) converted to two front motors."""
+SPEED_RANGE_KPH = (5.0, 300.0)
+"""Accepted vehicle speeds (km/h): above walking pace (the QSS slip definitions divide by
+the wheel speed) and up to any road car's top speed."""
+MU_RANGE = (0.05, 2.0)
+"""Accepted road friction coefficients (-): from polished ice to racing slicks."""
+EXECUTORS = ("serial", "processes", "dask")
+"""How a study's cases are run (sbtv.study.runner)."""
+
+
+def in_range(value: float, bounds: tuple[float, float]) -> bool:
+    """``lo <= value <= hi`` (False for NaN)."""
+    return bounds[0] <= value <= bounds[1]

@@ -1,0 +1,97 @@
+"""The layer rules of the package: imports only point down.
+
+Data flows study -> problem (model, solvers) -> store -> report. Every ``import`` in every
+module of ``sbtv`` (at module level or inside a function) is read from the source, so a
+lazy import cannot hide an upward dependency.
+"""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1] / "sbtv"
+
+BASE = {"errors", "units", "conventions", "ratings", "style"}
+"""Bottom layer: plain definitions shared by every layer."""
+ALLOWED: dict[str, set[str]] = {
+    "errors": set(), "units": set(), "conventions": set(), "style": set(),
+    "ratings": set(),
+    "model": BASE,
+    "solvers": BASE,
+    "problem": BASE | {"model", "solvers"},
+    "store": BASE,
+    "api": BASE | {"model", "solvers", "problem"},
+    "study": BASE | {"model", "solvers", "problem", "api", "store"},
+    "report": BASE | {"store"},
+    "cli": BASE | {"model", "solvers", "problem", "api", "store", "study", "report"},
+}
+"""Which top-level parts of sbtv each part may import (besides itself)."""
+
+
+def _part(module: Path) -> str:
+    rel = module.relative_to(ROOT)
+    return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    """(line, imported sbtv part) of every import of ``path``; ``from sbtv import
+    __version__`` counts as the base layer, any other use of the facade ``sbtv`` as
+    ``api`` (its attributes are the API's functions)."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                parts = a.name.split(".")
+                if parts[0] == "sbtv":
+                    out.append((node.lineno, parts[1] if len(parts) > 1 else "api"))
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            parts = node.module.split(".")
+            if parts[0] != "sbtv":
+                continue
+            if len(parts) > 1:
+                out.append((node.lineno, parts[1]))
+            else:
+                for a in node.names:
+                    out.append((node.lineno, "errors" if a.name == "__version__" else (
+                        a.name if a.name in ALLOWED else "api")))
+    return out
+
+
+MODULES = sorted(p for p in ROOT.rglob("*.py") if p.name != "__init__.py" or p.parent != ROOT)
+
+
+def test_every_part_has_a_rule():
+    assert {_part(m) for m in MODULES} <= set(ALLOWED)
+
+
+@pytest.mark.parametrize("module", MODULES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_imports_point_down(module):
+    part = _part(module)
+    bad = [(line, target) for line, target in _imports(module)
+           if target != part and target not in ALLOWED[part]]
+    assert not bad, f"{module.relative_to(ROOT)} ({part}) imports upper or sideways layers: {bad}"
+
+
+def test_the_rule_catches_an_upward_import(tmp_path):
+    bad = tmp_path / "x.py"
+    bad.write_text("def f():\n    from sbtv.study.runner import run_study\n    import sbtv\n")
+    assert [t for _, t in _imports(bad)] == ["study", "api"]
+
+
+@pytest.mark.parametrize("package, forbidden", [
+    ("sbtv.report", ("sbtv.problem", "sbtv.model", "sbtv.solvers", "sbtv.study", "casadi")),
+    ("sbtv.store", ("sbtv.problem", "sbtv.model", "sbtv.solvers", "sbtv.study", "casadi")),
+    ("sbtv.model", ("sbtv.problem", "sbtv.solvers", "sbtv.study", "sbtv.store")),
+    ("sbtv.solvers", ("sbtv.problem", "sbtv.model", "sbtv.study", "sbtv.store")),
+    ("sbtv.cli", ("casadi",)),
+])
+def test_importing_a_package_loads_no_upper_layer(package, forbidden):
+    import subprocess
+    import sys
+
+    code = (f"import sys, {package}; "
+            f"print(sorted(m for m in sys.modules if m.startswith({forbidden!r})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[]", f"importing {package} loaded {out}"
