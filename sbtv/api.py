@@ -121,7 +121,7 @@ def steering_characteristic(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str 
         ax0 = next((p for p in envelope_result.points if p.kind == "ay_at_ax0"), None)
     if ax0 is None or not ax0.success:
         eq = comp.solve_straight(0.0, None, "equilibrium", brake_free=False)
-        ax0 = comp._ay_at_ax0(eq)
+        ax0 = comp.ay_at_ax0(eq)
     if not ax0.success:  # recorded, not raised: the failed end point is the result
         nan = float("nan")
         return SteeringCharacteristic(mode=mode, speed=comp.speed, mu=mu,

@@ -43,7 +43,7 @@ def test_shifted_geometric_mean_and_profile():
 def test_real_points_round_trip(tmp_path):
     pts, prob = collect_points({"modes": ["sbtv"], "speeds_kph": [50.0], "mu": [1.0]},
                                quick=True)
-    assert len(pts) >= 5 and {p.nlp for p in pts} == {"full", "straight"}
+    assert len(pts) >= 5 and {p.nlp.name for p in pts} == {"qss_full", "qss_straight"}
     rows = compare(pts[:4], prob, ["ipopt", "sqp-proxqp"], progress=False)
     assert len(rows) == 4 * 2 * 2
     assert all(r["success"] for r in rows if r["solver"] == "ipopt" and r["regime"] == "warm")

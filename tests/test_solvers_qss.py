@@ -63,7 +63,7 @@ def test_nlpsol_compiled_oracle_matches_interpreted(solver):
     assert set(nlp.oracle(True, "sqpmethod")) == {"jac_fg", "hess_lag"}
     design = prob.model.design_state(50 / 3.6, veh)
     x0 = prob.full.x0({"state": design})
-    p = prob.params(veh, 50 / 3.6, 1.0)
+    p = prob.full.p(prob.params(veh, 50 / 3.6, 1.0))
     res = [solve(nlp, x0, p, solver=solver, options={"jit": j}) for j in (True, False)]
     assert res[0].iterations == res[1].iterations
     np.testing.assert_allclose(res[0].x, res[1].x, rtol=1e-9, atol=1e-9)

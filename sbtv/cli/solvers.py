@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 
 def cmd_solvers_list(args: argparse.Namespace) -> int:
@@ -27,7 +28,7 @@ def cmd_solvers_compare(args: argparse.Namespace) -> int:
 
         raise ConfigError("<command line>", "--solvers", f"names from {available_solvers()}",
                           sorted(unknown))
-    grid = None
+    grid: dict[str, list[Any]] | None = None
     if args.quick:
         grid = {"modes": ["sbw", "sbtv"], "speeds_kph": [50.0], "mu": [1.0]}
     points, prob = collect_points(grid, quick=args.quick)

@@ -42,13 +42,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     res = open_results(out)
     print(f"{'case':<40} {'PI':>8} {'PI_acc':>8} {'ay_max':>7} {'SI':>10} {'':<14} "
           f"{'v_crit':>8}  status")
-    for c in res.cases.values():
-        a = c.attrs
+    for rec in res.cases.values():
+        a = rec.attrs
         vc = a.get("critical_speed", float("nan"))
         vc_s = "-" if not vc == vc else f"{vc * 3.6:.0f}km/h"
         si = a.get("steering_index", float("nan"))
-        word = steering_word(si) if c.steering else "-"
-        print(f"{c.label:<40} {a.get('performance_index', float('nan')):8.2f} "
+        word = steering_word(si) if rec.steering else "-"
+        print(f"{rec.label:<40} {a.get('performance_index', float('nan')):8.2f} "
               f"{a.get('performance_index_acc', float('nan')):8.2f} "
               f"{a.get('ay_max', float('nan')):7.3f} {si:10.5f} {word:<14}"
               f" {vc_s:>8}  {a.get('status')}")

@@ -281,7 +281,7 @@ def build_qss_model(vehicle: Vehicle) -> QSSModel:
     motor = {driven[0]: iv["motor_torque_left"], driven[1]: iv["motor_torque_right"]}
     omega_w = {i: sv[f"omega{i}"] for i in WHEELS}
     omega_dot = {i: omega_w[i] * v_dot / speed for i in WHEELS}
-    t_drive = {}
+    t_drive: dict[int, Any] = {}
     for i in WHEELS:
         if i in motor:
             t_drive[i] = (pt_.gear_efficiency * pt_.gear_ratio * motor[i]
@@ -407,6 +407,8 @@ def build_qss_model(vehicle: Vehicle) -> QSSModel:
 # ------------------------------------------------------------------------- straight line
 SL_STATE_NAMES = ["heave", "pitch", "z_front", "z_rear", "omega_front", "omega_rear",
                   "speed_rate"]
+SL_FROM_FULL = ["heave", "pitch", "z1", "z3", "omega1", "omega3", "speed_rate"]
+"""The full-state entry (STATE_NAMES) each reduced state stands for."""
 SL_INPUT_NAMES = ["motor_torque", "brake_torque"]
 SL_RESIDUAL_ROWS = ["chassis_x", "chassis_z", "chassis_pitch", "susp1", "susp3",
                     "spin1", "spin3"]
@@ -443,6 +445,11 @@ class StraightLineModel:
         fn = ca.Function("qss_straight", [xs, us, op, p], [r[rows], o],
                          ["x", "u", "op", "p"], ["residual", "out"])
         return cls(full=full, function=fn)
+
+    @staticmethod
+    def reduce_state(x_full: np.ndarray) -> np.ndarray:
+        """The reduced state of a full (numeric) QSS state (the entries of SL_FROM_FULL)."""
+        return np.asarray(x_full)[[STATE_NAMES.index(n) for n in SL_FROM_FULL]]
 
     @staticmethod
     def expand_state(xs: Any) -> Any:

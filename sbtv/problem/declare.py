@@ -1,22 +1,32 @@
-"""A small declarative modelling layer over CasADi (rockit/Pyomo-like).
+"""A small declarative modelling layer over CasADi (after Pyomo and CasADi's Opti).
 
-Declare variables, parameters, named constraints and an objective; ``compile()``
-gives one parametric, scaled :class:`~sbtv.solvers.NLP` with name <-> index maps
-both ways, so a solution is read back by name and every active inequality is
-named::
+Declare variables, parameters, named constraints, named outputs and an objective;
+``compile()`` gives one parametric, scaled :class:`~sbtv.solvers.NLP`. Everything a caller
+hands in or reads back is physical and named; the scaling lives here only::
 
     m = Model("demo")
     x = m.variable("x", lb=0, scale=10, unit="m")
     a = m.parameter("a")
     m.at_least("floor", x - a, 0.0)
+    with m.block("cap"):                 # a component switched on per solve
+        m.at_most("ceiling", x, 2.0)
+    m.output("twice_x", 2 * x)           # an expression to differentiate later
     m.minimize((x - 3) ** 2)
     prob = m.compile()
+    sol = prob.solve({"x": 1.0}, {"a": 0.5}, prob.bounds(["cap"]))
+    sol["x"], sol.dual("ceiling"), sol.active           # 2.0, its multiplier, ["ceiling"]
+    again = prob.solve(sol, {"a": 0.6}, prob.bounds(["cap"]))   # warm start
 
-Blocks switch groups of constraints on and off *without recompiling*: a
-constraint declared inside ``with m.block("sbw"):`` keeps its row, and
-:meth:`CompiledProblem.bounds` relaxes the rows of inactive blocks to ±inf.
-Scaling: the NLP variable is x/scale, a constraint row is g/scale, the
-objective is sense * f / scale.
+Blocks switch groups of constraints on and off *without recompiling*: a constraint
+declared inside ``with m.block("sbw"):`` keeps its row, and :meth:`CompiledProblem.bounds`
+relaxes the rows of inactive blocks to +-inf.
+
+Scaling: the NLP variable is x / scale, a constraint row is g / scale, the NLP objective
+is sense * f / objective_scale (sense -1 for a maximisation). What the exact
+sensitivities need of the scaled NLP is public here: :meth:`CompiledProblem.
+lagrangian_parameter_jacobian`, :meth:`CompiledProblem.solution_sensitivity` (the KKT
+system with the active set held), :attr:`CompiledProblem.sense` and
+:attr:`CompiledProblem.objective_scale`.
 """
 
 from __future__ import annotations
@@ -97,6 +107,9 @@ class Constraint:
 
 
 def _vec(v: Any, n: int, what: str) -> np.ndarray:
+    if isinstance(v, ca.SX | ca.MX):
+        raise ProblemError(f"{what}: a number (a bound or scale cannot be an expression; "
+                           "move parameters into the constraint expression)")
     a = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
     if a.size == 1:
         a = np.full(n, a[0])
@@ -113,6 +126,7 @@ class Model:
         self.variables: dict[str, Variable] = {}
         self.parameters: dict[str, Parameter] = {}
         self.constraints: dict[str, Constraint] = {}
+        self.outputs: dict[str, ca.SX] = {}
         self._objective: ca.SX | None = None
         self._sense = 1.0
         self._obj_scale = 1.0
@@ -181,6 +195,16 @@ class Model:
         """Constrain ``expr >= lb``."""
         self.subject_to(name, expr, lb, INF, **kw)
 
+    def output(self, name: str, expr: Any) -> None:
+        """Declare a named scalar output (an expression of variables and parameters that is
+        no constraint), for :meth:`CompiledProblem.solution_sensitivity`."""
+        if name in self.outputs:
+            raise ProblemError(f"model '{self.name}': output '{name}' declared twice")
+        expr = ca.SX(expr)
+        if expr.numel() != 1:
+            raise ProblemError(f"output {name}: a scalar expression, got {expr.numel()} values")
+        self.outputs[name] = expr
+
     def minimize(self, expr: Any, scale: float = 1.0) -> None:
         """Set the objective to minimise ``expr`` (divided by ``scale`` in the NLP)."""
         self._objective, self._sense, self._obj_scale = ca.SX(expr), 1.0, scale
@@ -221,11 +245,51 @@ class Model:
         return CompiledProblem(self, nlp)
 
 
+@dataclass(frozen=True)
+class Bounds:
+    """Scaled bounds of one solve: ``lbx <= x <= ubx``, ``lbg <= g <= ubg`` (+-INF: none).
+
+    Also carries bound *rates* (the same four arrays with a trailing parameter axis, see
+    :func:`sbtv.problem.sensitivity.bound_rates`)."""
+
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+
+    def as_dict(self) -> dict[str, np.ndarray]:
+        """The ``lbx/ubx/lbg/ubg`` mapping the generic solvers take."""
+        return {"lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg, "ubg": self.ubg}
+
+    def clip(self, x: np.ndarray) -> np.ndarray:
+        """``x`` clipped into the variable bounds."""
+        return np.clip(x, self.lbx, self.ubx)
+
+
+@dataclass
+class Instance:
+    """One NLP instance as handed to a solver: scaled parameters, bounds and start (enough
+    to re-solve exactly this point, e.g. in the solver comparison)."""
+
+    p: np.ndarray
+    bounds: Bounds
+    x0: np.ndarray
+    lam_g0: np.ndarray | None
+    lam_x0: np.ndarray | None
+
+
 @dataclass
 class Solution:
-    """A solve result read back by name, in physical units."""
+    """A solve result read back by name, in physical units.
 
+    ``sol["state"]`` is a variable block, ``sol["state.rack"]`` one labelled entry (a
+    constraint name reads the constraint expression's value); :meth:`dual` reads
+    multipliers the same way; :attr:`active` names the limiting inequality rows.
+    """
+
+    problem: CompiledProblem = field(repr=False)
     result: SolveResult
+    instance: Instance = field(repr=False)
     x: dict[str, np.ndarray]
     g: dict[str, np.ndarray]
     objective: float
@@ -236,24 +300,59 @@ class Solution:
 
     @property
     def success(self) -> bool:
-        """True when the solve is optimal."""
+        """True when the solve is optimal (verified, see :func:`sbtv.solvers.solve`)."""
         return self.result.success
 
+    def __getitem__(self, name: str) -> float | np.ndarray:
+        return self.value(name)
+
     def value(self, name: str) -> float | np.ndarray:
-        """Value of a variable or constraint expression by name."""
-        v = self.x.get(name, self.g.get(name))
-        if v is None:
-            raise ProblemError(f"no variable or constraint named '{name}'")
+        """Physical value of a variable or constraint expression (``name``) or of one of
+        its labelled entries (``name.label``)."""
+        block, idx = self.problem.locate(name)
+        src = self.x if block in self.x else self.g
+        v = src[block] if idx is None else src[block][idx:idx + 1]
         return float(v[0]) if v.size == 1 else v
+
+    def dual(self, name: str) -> float | np.ndarray:
+        """Multiplier of a constraint (or of a variable's bounds) by name or ``name.label``,
+        in physical units: ``lam = objective_scale * lam_scaled / row_scale``, the CasADi
+        sign convention of the physical problem min sense * f (positive at an active upper
+        bound, negative at a lower one)."""
+        block, idx = self.problem.locate(name)
+        cp = self.problem
+        if block in cp.con_slices:
+            sl, lam, sc = cp.con_slices[block], self.result.lam_g, cp.g_scale
+        else:
+            sl, lam, sc = cp.var_slices[block], self.result.lam_x, cp.x_scale
+        v = (cp.objective_scale * lam[sl] / sc[sl])
+        v = v if idx is None else v[idx:idx + 1]
+        return float(v[0]) if v.size == 1 else v
+
+    def is_active(self, name: str) -> bool:
+        """Whether the row (or variable bound) ``name.label`` limits the solution."""
+        block, idx = self.problem.locate(name)
+        labels = (self.problem.g_labels if block in self.problem.con_slices
+                  else self.problem.x_labels)
+        sl = (self.problem.con_slices if block in self.problem.con_slices
+              else self.problem.var_slices)[block]
+        names = labels[sl] if idx is None else [labels[sl][idx]]
+        pool = self.active if block in self.problem.con_slices else self.active_bounds
+        return any(n in pool for n in names)
 
 
 class CompiledProblem:
-    """A compiled model: the NLP plus name <-> index maps both ways."""
+    """A compiled model: the NLP, name <-> index maps both ways, and the derived functions
+    the sensitivities need (owned here, built on first use: :attr:`_functions`, keyed by
+    the function's name and, for the solution sensitivity, the parameter indices)."""
 
     ACTIVE_TOL = 1e-6
     """Scaled distance to a bound below which an inequality row counts as active."""
     MULTIPLIER_TOL = 1e-7
     """Scaled multiplier magnitude above which an active row counts as limiting."""
+    SENSITIVITY_ACTIVE_TOL = 1e-7
+    """Scaled distance to a bound below which a row or variable bound is held in the
+    implicit-function system of :meth:`solution_sensitivity`."""
 
     def __init__(self, model: Model, nlp: NLP) -> None:
         self.model = model
@@ -280,7 +379,54 @@ class CompiledProblem:
         self.x_scale = np.concatenate([v.scale for v in model.variables.values()])
         self.g_scale = np.concatenate([c.scale for c in model.constraints.values()])
         self.blocks = sorted({c.block for c in model.constraints.values() if c.block})
-        self._eval = ca.Function(f"{model.name}_g", [nlp.x, nlp.p], [nlp.g])
+        self.output_names = list(model.outputs)
+        self._functions: dict[str, ca.Function] = {
+            "g": ca.Function(f"{model.name}_g", [nlp.x, nlp.p], [nlp.g])}
+
+    # ------------------------------------------------------------------ objective
+    @property
+    def sense(self) -> float:
+        """+1 for a minimisation, -1 for a maximisation."""
+        return self.model._sense
+
+    @property
+    def objective_scale(self) -> float:
+        """The NLP objective is ``sense * f / objective_scale``."""
+        return self.model._obj_scale
+
+    def physical_objective(self, f_scaled: float) -> float:
+        """The declared objective f from the NLP's scaled objective value."""
+        return self.sense * f_scaled * self.objective_scale
+
+    # ------------------------------------------------------------------ names
+    def locate(self, name: str) -> tuple[str, int | None]:
+        """``(block, index within it or None)`` of a variable, constraint, or labelled
+        entry ``block.label``."""
+        if name in self.var_slices or name in self.con_slices:
+            return name, None
+        block, _, label = name.partition(".")
+        for slices, labels in ((self.var_slices, self.x_labels),
+                               (self.con_slices, self.g_labels)):
+            if block in slices and label:
+                sub = labels[slices[block]]
+                if label in sub:
+                    return block, sub.index(label)
+        raise ProblemError(f"model '{self.model.name}': no variable, constraint or entry "
+                           f"'{name}' (variables {list(self.var_slices)}, constraints "
+                           f"{list(self.con_slices)})")
+
+    def parameter_index(self, name: str, label: str | None = None) -> int:
+        """Index in the parameter vector of a scalar parameter or of an entry of a vector
+        parameter (by its label)."""
+        if name not in self.par_slices:
+            raise ProblemError(f"unknown parameter '{name}'")
+        s = self.par_slices[name]
+        if label is None:
+            return s.start
+        labels = self.model.parameters[name].labels
+        if label not in labels:
+            raise ProblemError(f"parameter '{name}' has no entry '{label}'")
+        return s.start + labels.index(label)
 
     # ------------------------------------------------------------------ vectors
     def x0(self, values: Mapping[str, Any] | None = None) -> np.ndarray:
@@ -308,8 +454,9 @@ class CompiledProblem:
 
     def bounds(self, active_blocks: Sequence[str] = (),
                var_bounds: Mapping[str, tuple[Any, Any]] | None = None,
-               con_bounds: Mapping[str, tuple[Any, Any]] | None = None) -> dict[str, np.ndarray]:
-        """Scaled bounds: inactive blocks relaxed, named variable/constraint bounds replaced."""
+               con_bounds: Mapping[str, tuple[Any, Any]] | None = None) -> Bounds:
+        """Scaled bounds: inactive blocks relaxed, named variable/constraint bounds replaced
+        (physical values)."""
         unknown = set(active_blocks) - set(self.blocks)
         if unknown:
             raise ProblemError(f"unknown blocks {sorted(unknown)}; known: {self.blocks}")
@@ -329,7 +476,7 @@ class CompiledProblem:
             s = self.con_slices[name]
             lbg[s] = _scale_bound(np.broadcast_to(lo, lbg[s].shape), self.g_scale[s])
             ubg[s] = _scale_bound(np.broadcast_to(hi, ubg[s].shape), self.g_scale[s])
-        return {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        return Bounds(lbx, ubx, lbg, ubg)
 
     # ------------------------------------------------------------------ read back
     def unpack_x(self, xs: np.ndarray) -> dict[str, np.ndarray]:
@@ -337,16 +484,19 @@ class CompiledProblem:
         phys = np.asarray(xs, float) * self.x_scale
         return {n: phys[s] for n, s in self.var_slices.items()}
 
+    def constraint_values(self, xs: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The scaled constraint vector g(x, p) of the NLP."""
+        return np.asarray(self._functions["g"](xs, p), float).ravel()
+
     def eval_g(self, xs: np.ndarray, p: np.ndarray) -> dict[str, np.ndarray]:
         """Physical constraint expression values by name."""
-        g = np.asarray(self._eval(xs, p), float).ravel() * self.g_scale
+        g = self.constraint_values(xs, p) * self.g_scale
         return {n: g[s] for n, s in self.con_slices.items()}
 
-    def active_rows(self, result: SolveResult, p: np.ndarray,
-                    bounds: Mapping[str, np.ndarray]) -> list[str]:
+    def active_rows(self, result: SolveResult, p: np.ndarray, bounds: Bounds) -> list[str]:
         """Labels of inequality rows at a bound with a nonzero multiplier."""
-        g = np.asarray(self._eval(result.x, p), float).ravel()
-        lbg, ubg = bounds["lbg"], bounds["ubg"]
+        g = self.constraint_values(result.x, p)
+        lbg, ubg = bounds.lbg, bounds.ubg
         out = []
         for i, lab in enumerate(self.g_labels):
             if lbg[i] == ubg[i]:
@@ -358,11 +508,10 @@ class CompiledProblem:
                 out.append(lab)
         return out
 
-    def active_bounds(self, result: SolveResult, bounds: Mapping[str, np.ndarray]
-                      ) -> list[str]:
+    def active_bounds(self, result: SolveResult, bounds: Bounds) -> list[str]:
         """Labels of free variables at a bound with a nonzero multiplier."""
         x, lam = result.x, result.lam_x
-        lbx, ubx = bounds["lbx"], bounds["ubx"]
+        lbx, ubx = bounds.lbx, bounds.ubx
         out = []
         for i, lab in enumerate(self.x_labels):
             if lbx[i] == ubx[i]:
@@ -374,18 +523,151 @@ class CompiledProblem:
                 out.append(lab)
         return out
 
-    def solve(self, x0: np.ndarray, p: np.ndarray, bounds: Mapping[str, np.ndarray],
-              solver: str = "ipopt", lam_g0: np.ndarray | None = None,
-              lam_x0: np.ndarray | None = None, options: dict[str, Any] | None = None
+    # ------------------------------------------------------------------ solve
+    def solve(self, start: Solution | Mapping[str, Any] | None = None,
+              params: Mapping[str, Any] | None = None, bounds: Bounds | None = None,
+              solver: str = "ipopt", duals: bool = True, options: dict[str, Any] | None = None
               ) -> Solution:
-        """Solve and read the result back by name (scaled vectors in, physical out)."""
-        res = solve(self.nlp, x0, p, solver=solver, lam_g0=lam_g0, lam_x0=lam_x0,
-                    bounds=dict(bounds), options=options)
+        """Solve from a start, at named parameters, within bounds.
+
+        Parameters
+        ----------
+        start : Solution or mapping, optional
+            A previous solution of this problem (its primal point, and with ``duals`` its
+            multipliers, warm-start the solve) or physical initial values by variable name
+            (the declared inits elsewhere). The start is clipped into ``bounds``.
+        params : mapping, optional
+            Physical parameter values by name (declared defaults elsewhere).
+        bounds : Bounds, optional
+            From :meth:`bounds` (default: every block off, the declared bounds).
+        solver : str
+            A name of :func:`sbtv.solvers.available_solvers`.
+        duals : bool
+            Warm-start the multipliers from a ``Solution`` start (drop them when the start
+            solved another objective: they would mislead the solver).
+        options : dict, optional
+            Solver options.
+
+        Returns
+        -------
+        Solution
+            The result read back by name, with the :class:`Instance` it solved.
+        """
+        b = bounds if bounds is not None else self.bounds()
+        p = self.p(params)
+        lg = lx = None
+        if isinstance(start, Solution):
+            if start.problem is not self:
+                raise ProblemError(f"a start from problem '{start.problem.model.name}' given "
+                                   f"to '{self.model.name}'")
+            x0 = start.result.x
+            if duals:
+                lg, lx = start.result.lam_g, start.result.lam_x
+        else:
+            x0 = self.x0(start)
+        x0 = b.clip(x0)
+        return self.solve_instance(Instance(p, b, x0, lg, lx), solver=solver, options=options)
+
+    def solve_instance(self, inst: Instance, solver: str = "ipopt",
+                       options: dict[str, Any] | None = None) -> Solution:
+        """Solve an :class:`Instance` as it is (scaled data, no clipping)."""
+        res = solve(self.nlp, inst.x0, inst.p, solver=solver, lam_g0=inst.lam_g0,
+                    lam_x0=inst.lam_x0, bounds=inst.bounds.as_dict(), options=options)
+        return self._read(res, inst)
+
+    def _read(self, res: SolveResult, inst: Instance) -> Solution:
         x = self.unpack_x(res.x)
-        g = self.eval_g(res.x, p) if np.all(np.isfinite(res.x)) else {
-            n: np.full(s.stop - s.start, np.nan) for n, s in self.con_slices.items()}
         ok = bool(np.all(np.isfinite(res.x)))
-        active = self.active_rows(res, p, bounds) if ok else []
-        act_b = self.active_bounds(res, bounds) if ok else []
-        obj = self.model._sense * res.f * self.model._obj_scale
-        return Solution(result=res, x=x, g=g, objective=obj, active=active, active_bounds=act_b)
+        g = self.eval_g(res.x, inst.p) if ok else {
+            n: np.full(s.stop - s.start, np.nan) for n, s in self.con_slices.items()}
+        active = self.active_rows(res, inst.p, inst.bounds) if ok else []
+        act_b = self.active_bounds(res, inst.bounds) if ok else []
+        return Solution(problem=self, result=res, instance=inst, x=x, g=g,
+                        objective=self.physical_objective(res.f), active=active,
+                        active_bounds=act_b)
+
+    # ------------------------------------------------------------------ sensitivities
+    def _function(self, key: str, build: Any) -> ca.Function:
+        if key not in self._functions:
+            self._functions[key] = build()
+        return self._functions[key]
+
+    def lagrangian_parameter_jacobian(self, x: np.ndarray, p: np.ndarray, lam_g: np.ndarray
+                                      ) -> np.ndarray:
+        """dL/dp of the scaled NLP at (x, p, lam_g), L = f + lam_g^T g (the bound terms of
+        L do not depend on p), one value per parameter-vector entry."""
+        nlp = self.nlp
+
+        def build() -> ca.Function:
+            lam = ca.SX.sym("lam", nlp.ng)
+            lag = nlp.f + ca.dot(lam, nlp.g)
+            return ca.Function("dLdp", [nlp.x, nlp.p, lam], [ca.jacobian(lag, nlp.p)])
+
+        return np.asarray(self._function("dL_dp", build)(x, p, lam_g), float).ravel()
+
+    def _kkt_derivatives(self, idx: Sequence[int]) -> ca.Function:
+        """(x, p, lam_g) -> H, d(grad L)/dq, J, dg/dq, d out/dx, d out/dq with q = p[idx]
+        and out the declared outputs."""
+        nlp = self.nlp
+
+        def build() -> ca.Function:
+            q = ca.vertcat(*[nlp.p[i] for i in idx])
+            lam = ca.SX.sym("lam", nlp.ng)
+            lag = nlp.f + ca.dot(lam, nlp.g)
+            grad_l = ca.gradient(lag, nlp.x)
+            out = ca.vertcat(*self.model.outputs.values())
+            return ca.Function("ift", [nlp.x, nlp.p, lam],
+                               [ca.hessian(lag, nlp.x)[0], ca.jacobian(grad_l, q),
+                                ca.jacobian(nlp.g, nlp.x), ca.jacobian(nlp.g, q),
+                                ca.jacobian(out, nlp.x), ca.jacobian(out, q)])
+
+        return self._function(f"ift:{tuple(idx)}", build)
+
+    def solution_sensitivity(self, sol: Solution, idx: Sequence[int],
+                             bound_rates: Bounds | None = None) -> dict[str, np.ndarray]:
+        """d(output)/dq of every declared output at a solution, q = p[idx].
+
+        Implicit-function theorem on the KKT system with the active set held fixed:
+        ``[H J_A^T E_B^T; J_A 0 0; E_B 0 0] [dx; dlam_A; dlam_B] = -[L_xq; g_A,q - b_A,q;
+        -b_B,q]``, where A are the equality rows and the inequality rows within
+        :attr:`SENSITIVITY_ACTIVE_TOL` of a bound, B the variables at a bound (fixed ones
+        included) and b the bounds they are held at, whose rates in q are
+        ``bound_rates`` (zero when None). Solved in the least-squares sense, which also
+        covers a degenerate active set.
+
+        Returns
+        -------
+        dict
+            Output name -> its derivative, one value per entry of ``idx``.
+        """
+        nq = len(idx)
+        inst = sol.instance
+        p, b, x = inst.p, inst.bounds, sol.result.x
+        h, lxq, jac, gq, ox, oq = (np.asarray(v, float)
+                                   for v in self._kkt_derivatives(idx)(x, p, sol.result.lam_g))
+        g = self.constraint_values(x, p)
+        tol = self.SENSITIVITY_ACTIVE_TOL
+        at_lo_g = np.abs(g - b.lbg) <= tol
+        at_up_g = (np.abs(g - b.ubg) <= tol) & ~at_lo_g
+        at_lo_x = np.abs(x - b.lbx) <= tol
+        at_up_x = (np.abs(x - b.ubx) <= tol) & ~at_lo_x
+        act_g = (b.lbg == b.ubg) | at_lo_g | at_up_g
+        act_x = (b.lbx == b.ubx) | at_lo_x | at_up_x
+        nx, na, nb = x.size, int(act_g.sum()), int(act_x.sum())
+        e_b = np.eye(nx)[act_x]
+        kkt = np.zeros((nx + na + nb, nx + na + nb))
+        kkt[:nx, :nx] = h
+        kkt[:nx, nx:nx + na] = jac[act_g].T
+        kkt[:nx, nx + na:] = e_b.T
+        kkt[nx:nx + na, :nx] = jac[act_g]
+        kkt[nx + na:, :nx] = e_b
+        bg = np.zeros((g.size, nq))
+        bx = np.zeros((nx, nq))
+        if bound_rates is not None and bound_rates.lbg.size:
+            r = bound_rates
+            bg = np.where(at_up_g[:, None], r.ubg, r.lbg)
+            bx = np.where(at_up_x[:, None], r.ubx, r.lbx)
+        rhs = -np.vstack([lxq, gq[act_g] - bg[act_g], -bx[act_x]])
+        dx = np.linalg.lstsq(kkt, rhs, rcond=None)[0][:nx]
+        d_out = ox @ dx + oq
+        return {name: d_out[k] for k, name in enumerate(self.output_names)}

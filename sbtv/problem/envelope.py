@@ -28,7 +28,7 @@ import numpy as np
 
 from sbtv.model.params import Vehicle
 from sbtv.model.vehicle import INPUT_NAMES, STATE_NAMES, StraightLineModel
-from sbtv.problem.declare import Solution
+from sbtv.problem.declare import Bounds, Solution
 from sbtv.problem.qss import ENVELOPE_WEIGHTS, QSSProblem
 from sbtv.solvers import INF
 
@@ -82,6 +82,47 @@ class EnvelopeSettings:
                               "positive values")
 
 
+@dataclass(frozen=True)
+class FullPoint:
+    """What a full-model point solves (its NLP instance is built from this, the vehicle
+    and the operating point): maximise ``weights`` . (a_y, a_x, -rack term) with a_x
+    imposed at ``ax_target`` (None: free), a_y at ``ay_target`` (None: free), the rack
+    at ``rack`` (None: free); ``left_hand`` keeps the a_y >= 0 row, ``brake`` False holds
+    the brake torque at zero."""
+
+    ax_target: float | None
+    ay_target: float | None = None
+    rack: float | None = None
+    weights: tuple[float, float, float] = ENVELOPE_WEIGHTS
+    left_hand: bool = True
+    brake: bool = True
+
+    @property
+    def bounds_key(self) -> tuple[Any, ...]:
+        """What the bounds depend on (points with equal keys have equal bounds)."""
+        return ("full", self.ax_target is None, self.rack, self.ay_target is not None,
+                self.left_hand, self.brake)
+
+
+@dataclass(frozen=True)
+class StraightPoint:
+    """A straight-line point (thesis 5.4.2): ``weight`` +1 maximises a_x, -1 minimises
+    it, 0 is the equilibrium at imposed a_x = 0; ``brake_free`` False holds the brake
+    torque at zero."""
+
+    weight: float
+    brake_free: bool = True
+
+    @property
+    def bounds_key(self) -> tuple[Any, ...]:
+        """What the bounds depend on."""
+        return ("straight", self.weight, self.brake_free)
+
+
+PointSpec = FullPoint | StraightPoint
+"""The typed recipe of an envelope or steering point."""
+
+
 @dataclass
 class PointResult:
     """One envelope (or steering-characteristic) point."""
@@ -105,10 +146,11 @@ class PointResult:
     outputs: dict[str, float]
     border: list[str]
     active_rows: list[str]
-    x_scaled: np.ndarray = field(repr=False)
-    lam_g: np.ndarray = field(repr=False)
-    lam_x: np.ndarray = field(repr=False)
-    full_model: bool = True
+    spec: PointSpec
+    """What was solved (:class:`FullPoint` or :class:`StraightPoint`)."""
+    solution: Solution = field(repr=False)
+    """The solve as read back by name, with the NLP instance it solved (lets the
+    sensitivities differentiate it and the solver comparison re-solve it)."""
     ay_target: float | None = None
     """Imposed a_y (m/s^2) of an end-cap envelope point or a steering point, else None."""
     mesh: tuple[Any, ...] = ()
@@ -116,9 +158,26 @@ class PointResult:
     t, i_lo, i_hi)``: a_x = lo + t (hi - lo) with lo, hi the a_x of points i_lo, i_hi
     (i_lo None: lo = 0); ``("mid", i, j)``: the mean of points i and j's a_x (or a_y at
     imposed a_y); empty: a characteristic point or a fixed value."""
-    problem: dict[str, Any] = field(default_factory=dict, repr=False)
-    """The NLP instance as solved (which NLP, parameters, bounds, start): lets the solver
-    comparison re-solve exactly this point."""
+
+    @property
+    def full_model(self) -> bool:
+        """True for a point of the full model (False: the straight-line reduction)."""
+        return isinstance(self.spec, FullPoint)
+
+    @property
+    def x_scaled(self) -> np.ndarray:
+        """The NLP's (scaled) primal solution."""
+        return self.solution.result.x
+
+    @property
+    def lam_g(self) -> np.ndarray:
+        """Constraint multipliers (scaled, CasADi signs)."""
+        return self.solution.result.lam_g
+
+    @property
+    def lam_x(self) -> np.ndarray:
+        """Variable-bound multipliers (scaled, CasADi signs)."""
+        return self.solution.result.lam_x
 
     @property
     def torque_difference(self) -> float:
@@ -246,133 +305,114 @@ class EnvelopeComputer:
         v = self.full.model.variables[name]
         return v.lb.copy(), v.ub.copy()
 
-    def full_bounds(self, ax_free: bool = False, rack: float | None = None,
-                    ay_imposed: bool = False, left_hand: bool = True, brake: bool = True
-                    ) -> dict[str, np.ndarray]:
+    def full_bounds(self, spec: FullPoint) -> Bounds:
         """Scaled bounds of a full-model point: the mode's blocks, the call vehicle's torque
-        box and rack force limit, the slip limits at this mu; ``rack`` imposes the rack,
-        ``ay_imposed`` switches on the a_y = a_y,des row, ``left_hand`` False drops the
-        a_y >= 0 row (a steering point at a_y = 0 would otherwise hold it twice), ``brake``
-        False holds the brake torque at zero."""
+        box and rack force limit, the slip limits at this mu; ``spec.rack`` imposes the
+        rack, ``spec.ay_target`` switches on the a_y = a_y,des row, ``spec.left_hand``
+        False drops the a_y >= 0 row (a steering point at a_y = 0 would otherwise hold it
+        twice), ``spec.brake`` False holds the brake torque at zero."""
+        ax_free = spec.ax_target is None
         lo, hi = self.prob.input_bounds(self.veh)
-        if not brake:
+        if not spec.brake:
             hi[INPUT_NAMES.index("brake_torque")] = 0.0
         k = INPUT_NAMES.index("rack_force")
         lo[k], hi[k] = -self.rack_limit, self.rack_limit
         var_b = {"inputs": (lo, hi)}
-        if rack is not None:
+        if spec.rack is not None:
             lo, hi = self._var_default("state")
             k = STATE_NAMES.index("rack")
-            lo[k] = hi[k] = rack
+            lo[k] = hi[k] = spec.rack
             var_b["state"] = (lo, hi)
         con_b = dict(self.slip_bounds)
-        if not left_hand:
+        if not spec.left_hand:
             con_b["left_hand"] = (-INF, INF)
         blocks = list(self.blocks_free if ax_free else self.blocks)
         if ax_free and self.s.accelerating_only:  # a_x free, but on the a_x >= 0 side
             con_b["ax"] = (0.0, INF)
             blocks = list(self.blocks)
-        if ay_imposed:
+        if spec.ay_target is not None:
             blocks.append("ay_imposed")
         return self.full.bounds(blocks, var_b, con_b)
+
+    def full_params(self, spec: FullPoint) -> dict[str, Any]:
+        """Named parameters of a full-model point for this vehicle and operating point."""
+        return self.prob.params(self.veh, self.speed, self.mu, spec.ax_target or 0.0,
+                                spec.ay_target or 0.0, spec.weights)
 
     def solve_full(self, ax_target: float | None, start: PointResult | dict[str, Any],
                    kind: str, rack: float | None = None, ay_target: float | None = None,
                    weights: tuple[float, float, float] = ENVELOPE_WEIGHTS,
                    left_hand: bool = True, brake: bool = True) -> PointResult:
-        """Solve one full-model point from a neighbour point or a named initial guess.
+        """Solve one full-model point from a neighbour point or named initial values.
 
         ``ax_target`` None leaves a_x free; ``ay_target`` imposes a_y; ``weights`` are
         the objective's (w_ay, w_ax, w_rack) (:mod:`sbtv.problem.qss`)."""
-        ax_free = ax_target is None
-        p = self.prob.params(self.veh, self.speed, self.mu, ax_target or 0.0,
-                             ay_target or 0.0, weights)
-        bounds = self.full_bounds(ax_free=ax_free, rack=rack, ay_imposed=ay_target is not None,
-                                  left_hand=left_hand, brake=brake)
-        if isinstance(start, PointResult) and start.full_model:
-            x0, lg, lx = start.x_scaled, start.lam_g, start.lam_x
-            if start.problem.get("weights", ENVELOPE_WEIGHTS) != tuple(weights):
-                lg = lx = None  # multipliers of another objective mislead the warm start
+        w_ay, w_ax, w_rack = weights
+        spec = FullPoint(ax_target, ay_target, rack, (w_ay, w_ax, w_rack), left_hand, brake)
+        params, bounds = self.full_params(spec), self.full_bounds(spec)
+        opts = self.s.solver_options or None
+        if isinstance(start, PointResult) and isinstance(start.spec, FullPoint):
+            # multipliers of another objective mislead the warm start
+            same = start.spec.weights == spec.weights
+            sol = self.full.solve(start.solution, params, bounds, solver=self.s.solver,
+                                  duals=same, options=opts)
         else:
             init = start if isinstance(start, dict) else _as_full_init(start)
-            x0, lg, lx = self.full.x0(init), None, None
-        x0 = np.clip(x0, bounds["lbx"], bounds["ubx"])
-        sol = self.full.solve(x0, p, bounds, solver=self.s.solver, lam_g0=lg, lam_x0=lx,
-                              options=self.s.solver_options or None)
-        pt = self._record(sol, kind, ax_target, full_model=True)
+            sol = self.full.solve(init, params, bounds, solver=self.s.solver, options=opts)
+        pt = self._record(sol, kind, spec)
         pt.ay_target = ay_target
-        pt.problem = {"nlp": "full", "p": p, "bounds": bounds, "x0": x0, "lam_g0": lg,
-                      "lam_x0": lx, "ax_free": ax_free, "rack": rack,
-                      "ay_target": ay_target, "weights": tuple(weights),
-                      "left_hand": left_hand, "brake": brake}
         return pt
 
     def solve_straight(self, weight: float, start: PointResult | None, kind: str,
                        brake_free: bool = True) -> PointResult:
         """Solve a straight-line point (equilibrium, a_x,max or a_x,min)."""
         st = self.prob.straight
-        p = self.prob.straight_params(self.veh, self.speed, self.mu, weight)
-        bounds = self.straight_bounds(weight, brake_free)
+        spec = StraightPoint(weight, brake_free)
+        params, bounds = self.straight_params(spec), self.straight_bounds(spec)
+        opts = self.s.solver_options or None
         if start is None:
             xs = self.prob.model.design_state(self.speed, self.veh)
-            init = {"state": xs[[STATE_NAMES.index(n) for n in
-                                 ("heave", "pitch", "z1", "z3", "omega1", "omega3",
-                                  "speed_rate")]]}
-            x0, lg, lx = st.x0(init), None, None
+            init = {"state": StraightLineModel.reduce_state(xs)}
+            sol = st.solve(init, params, bounds, solver=self.s.solver, options=opts)
         else:  # primal only: the straight-line problems differ in objective and blocks
-            x0, lg, lx = start.x_scaled, None, None
-        x0 = np.clip(x0, bounds["lbx"], bounds["ubx"])
-        sol = st.solve(x0, p, bounds, solver=self.s.solver, lam_g0=lg, lam_x0=lx,
-                       options=self.s.solver_options or None)
-        pt = self._record(sol, kind, None, full_model=False)
-        pt.problem = {"nlp": "straight", "p": p, "bounds": bounds, "x0": x0, "lam_g0": lg,
-                      "lam_x0": lx, "weight": weight, "brake_free": brake_free}
-        return pt
+            sol = st.solve(start.solution, params, bounds, solver=self.s.solver, duals=False,
+                           options=opts)
+        return self._record(sol, kind, spec)
 
-    def straight_bounds(self, weight: float, brake_free: bool = True) -> dict[str, np.ndarray]:
-        """Scaled bounds of a straight-line point (``weight`` 0: the equilibrium, a_x
-        imposed; ``brake_free`` False holds the brake torque at zero)."""
+    def straight_bounds(self, spec: StraightPoint) -> Bounds:
+        """Scaled bounds of a straight-line point (``spec.weight`` 0: the equilibrium, a_x
+        imposed; ``spec.brake_free`` False holds the brake torque at zero)."""
         t_box = self.prob.torque_box(self.veh)
         var_b: dict[str, tuple[Any, Any]] = {"motor_torque": (-t_box, t_box)}
-        if not brake_free:
+        if not spec.brake_free:
             var_b["brake_torque"] = (0.0, 0.0)
-        blocks = ["ax_imposed"] if weight == 0 else []
+        blocks = ["ax_imposed"] if spec.weight == 0 else []
         return self.prob.straight.bounds(
             blocks, var_b, self.prob.slip_bounds(self.veh, self.slip, self.mu, straight=True))
 
-    @staticmethod
-    def bounds_key(pt: PointResult) -> tuple[Any, ...]:
-        """What ``pt``'s bounds were built from, besides the vehicle and the operating
-        point: points with equal keys have equal bounds."""
-        spec = pt.problem
-        if spec["nlp"] == "full":
-            return ("full", spec["ax_free"], spec["rack"], spec["ay_target"] is not None,
-                    spec["left_hand"], spec["brake"])
-        return ("straight", spec["weight"], spec["brake_free"])
+    def straight_params(self, spec: StraightPoint) -> dict[str, Any]:
+        """Named parameters of a straight-line point."""
+        return self.prob.straight_params(self.veh, self.speed, self.mu, spec.weight)
 
-    def point_bounds(self, pt: PointResult) -> dict[str, np.ndarray]:
+    def point_bounds(self, pt: PointResult) -> Bounds:
         """The bounds ``pt`` was solved with, rebuilt for this computer's vehicle and
         operating point (the sensitivities differentiate them)."""
-        key = self.bounds_key(pt)
-        if key[0] == "full":
-            _, ax_free, rack, ay_imposed, left_hand, brake = key
-            return self.full_bounds(ax_free=ax_free, rack=rack, ay_imposed=ay_imposed,
-                                    left_hand=left_hand, brake=brake)
-        return self.straight_bounds(key[1], key[2])
+        spec = pt.spec
+        if isinstance(spec, FullPoint):
+            return self.full_bounds(spec)
+        return self.straight_bounds(spec)
 
     def point_params(self, pt: PointResult) -> np.ndarray:
         """The parameter vector of ``pt``'s NLP for this computer's vehicle and operating
         point."""
-        spec = pt.problem
-        if spec["nlp"] == "full":
-            return self.prob.params(self.veh, self.speed, self.mu,
-                                    pt.ax_target if pt.ax_target is not None else 0.0,
-                                    spec["ay_target"] or 0.0, spec["weights"])
-        return self.prob.straight_params(self.veh, self.speed, self.mu, spec["weight"])
+        spec = pt.spec
+        if isinstance(spec, FullPoint):
+            return self.full.p(self.full_params(spec))
+        return self.prob.straight.p(self.straight_params(spec))
 
-    def _record(self, sol: Solution, kind: str, ax_target: float | None, full_model: bool
-                ) -> PointResult:
+    def _record(self, sol: Solution, kind: str, spec: PointSpec) -> PointResult:
         res = sol.result
+        full_model = isinstance(spec, FullPoint)
         if full_model:
             state = sol.x["state"]
             inputs = sol.x["inputs"]
@@ -391,15 +431,15 @@ class EnvelopeComputer:
         border = sorted({CRITERION_NAMES.get(a, a) for a in active})
         ay = 0.0 if not full_model else float(outs["ay"])
         return PointResult(
-            kind=kind, ax_target=ax_target, ax=float(outs["ax"]), ay=ay, success=res.success,
+            kind=kind, ax_target=spec.ax_target if isinstance(spec, FullPoint) else None,
+            ax=float(outs["ax"]), ay=ay, success=res.success,
             status=res.status.value, termination=res.termination.value, message=res.message,
             solver=res.solver, iterations=res.iterations, solve_time=res.solve_time,
             kkt_max=res.kkt.max(), attempts=1,
             state=dict(zip(STATE_NAMES, map(float, state), strict=True)),
             inputs=dict(zip(INPUT_NAMES, map(float, inputs), strict=True)),
             outputs={k: float(v) for k, v in outs.items()}, border=border,
-            active_rows=list(sol.active), x_scaled=res.x, lam_g=res.lam_g, lam_x=res.lam_x,
-            full_model=full_model)
+            active_rows=list(sol.active), spec=spec, solution=sol)
 
     # ------------------------------------------------------------------ strategy
     def _solve_target(self, target: tuple[str, float, float], start: PointResult | dict,
@@ -442,7 +482,10 @@ class EnvelopeComputer:
         pt.attempts = attempts
         return pt
 
-    def _ay_at_ax0(self, eq: PointResult) -> PointResult:
+    def ay_at_ax0(self, eq: PointResult) -> PointResult:
+        """The largest a_y at a_x = 0 (thesis 5.4.3) from the straight-line equilibrium
+        ``eq``; if the direct solve fails, a continuation in imposed rack position from the
+        straight line (as the steering characteristic does), then the rack released."""
         first = self.solve_full(0.0, eq, "ay_at_ax0")
         if first.success:
             return first
@@ -474,7 +517,7 @@ class EnvelopeComputer:
         self.points.append(axmax)
         if not self.s.accelerating_only:
             self.points.append(self.solve_straight(-1.0, eq, "ax_min"))
-        ax0 = self._ay_at_ax0(eq)
+        ax0 = self.ay_at_ax0(eq)
         self.points.append(ax0)
         if not ax0.success:
             return self.points

@@ -51,6 +51,7 @@ from sbtv.model.vehicle import (
     STATE_UNITS,
     WHEELS,
     QSSModel,
+    StraightLineModel,
     build_qss_model,
 )
 from sbtv.problem.declare import CompiledProblem, Model
@@ -146,18 +147,17 @@ class QSSProblem:
     # ------------------------------------------------------------------ parameters
     def params(self, vehicle: Vehicle, speed: float, mu: float, ax_des: float = 0.0,
                ay_des: float = 0.0, weights: tuple[float, float, float] = ENVELOPE_WEIGHTS
-               ) -> np.ndarray:
-        """Full-problem parameter vector (``weights`` = (w_ay, w_ax, w_rack), see module
+               ) -> dict[str, Any]:
+        """Full-problem parameters by name (``weights`` = (w_ay, w_ax, w_rack), see module
         docstring)."""
-        return self.full.p({"vehicle": self.model.param_vector(vehicle), "speed": speed,
-                            "mu": mu, "ax_des": ax_des, "ay_des": ay_des,
-                            "weights": np.asarray(weights, float)})
+        return {"vehicle": self.model.param_vector(vehicle), "speed": speed, "mu": mu,
+                "ax_des": ax_des, "ay_des": ay_des, "weights": np.asarray(weights, float)}
 
     def straight_params(self, vehicle: Vehicle, speed: float, mu: float, weight: float,
-                        ax_des: float = 0.0) -> np.ndarray:
-        """Straight-line parameter vector (``weight`` +1: max a_x, -1: min, 0: none)."""
-        return self.straight.p({"vehicle": self.model.param_vector(vehicle), "speed": speed,
-                                "mu": mu, "ax_weight": weight, "ax_des": ax_des})
+                        ax_des: float = 0.0) -> dict[str, Any]:
+        """Straight-line parameters by name (``weight`` +1: max a_x, -1: min, 0: none)."""
+        return {"vehicle": self.model.param_vector(vehicle), "speed": speed, "mu": mu,
+                "ax_weight": weight, "ax_des": ax_des}
 
     def blocks(self, mode: str, ax_imposed: bool = True) -> list[str]:
         """Active blocks of the full problem for a steering mode (``ay_imposed`` is added
@@ -317,6 +317,15 @@ def _build_full(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
                                         - pv["steering.rack_travel_max"]), 0.0, scale=0.01,
               labels=["rack+", "rack-"], unit="m")
     rack = x[STATE_NAMES.index("rack")]
+    # outputs the exact sensitivities differentiate (sbtv.problem.sensitivity): a_y, a_x,
+    # the slip-angle difference alpha_f - alpha_r of the steering index (eq. 4.2, axle
+    # means) and the rack position
+    m.output("ay", out["ay"])
+    m.output("ax", out["ax"])
+    m.output("slip_angle_difference",
+             0.5 * (out["slip_angle1"] + out["slip_angle2"])
+             - 0.5 * (out["slip_angle3"] + out["slip_angle4"]))
+    m.output("rack", rack)
     m.maximize(w[0] * out["ay"] + w[1] * out["ax"] - w[2] * 10.0 * (rack / RACK_REF) ** 2,
                scale=10.0)
     return m.compile()
@@ -342,10 +351,9 @@ def _build_straight(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
     slm = qm.straight_line()
     m = Model("qss_straight")
     sc_full, lb_full, ub_full = _state_scale_bounds()
-    idx = [STATE_NAMES.index(n) for n in ("heave", "pitch", "z1", "z3", "omega1", "omega3",
-                                         "speed_rate")]
-    x = m.variable("state", 7, lb=lb_full[idx], ub=ub_full[idx], scale=sc_full[idx],
-                   labels=slm.state_names)
+    x = m.variable("state", 7, lb=StraightLineModel.reduce_state(lb_full),
+                   ub=StraightLineModel.reduce_state(ub_full),
+                   scale=StraightLineModel.reduce_state(sc_full), labels=slm.state_names)
     t = m.variable("motor_torque", 1, scale=TORQUE_SCALE, unit="N m")  # box per call
     b = m.variable("brake_torque", 1, 0.0, INF, scale=3000.0, unit="N m")
     p_veh = m.parameter("vehicle", len(qm.param_names), np.nan, labels=qm.param_names)

@@ -51,45 +51,37 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from sbtv.errors import ProblemError
-from sbtv.problem.declare import CompiledProblem
-from sbtv.problem.envelope import Envelope, EnvelopeComputer, PointResult
+from sbtv.model.params import Vehicle
+from sbtv.problem.declare import Bounds
+from sbtv.problem.envelope import (
+    Envelope,
+    EnvelopeComputer,
+    FullPoint,
+    PointResult,
+    StraightPoint,
+    envelope_area,
+)
 from sbtv.problem.qss import QSSProblem
+from sbtv.solvers import solve
 
-STATE_RACK = 7
-"""Index of the rack position in the QSS state (sbtv.model.vehicle.STATE_NAMES)."""
-OBJECTIVE_SCALE = 10.0
-"""The full QSS problem maximises a_y / OBJECTIVE_SCALE (see sbtv.problem.qss)."""
 BOUND_STEP = 1e-6
 """Relative step of the central difference of the bound construction (see module
 docstring); the bounds are smooth in the parameters, so the error is ~BOUND_STEP^2."""
-
-def _dldp(cp: CompiledProblem) -> ca.Function:
-    """(x, p, lam_g) -> dL/dp of a compiled problem (built once per NLP, kept with it)."""
-    nlp = cp.nlp
-    key = "dL_dp"
-    if key not in nlp._cache:
-        lam = ca.SX.sym("lam", nlp.ng)
-        lag = nlp.f + ca.dot(lam, nlp.g)
-        nlp._cache[key] = ca.Function("dLdp", [nlp.x, nlp.p, lam], [ca.jacobian(lag, nlp.p)])
-    return nlp._cache[key]
-
 
 def parameter_indices(prob: QSSProblem, names: Sequence[str], straight: bool = False
                       ) -> list[int]:
     """Indices of parameters (vehicle paths or ``mu``) in a QSS problem's parameter vector."""
     cp = prob.straight if straight else prob.full
-    s = cp.par_slices["vehicle"]
     labels = prob.model.param_names
     out = []
     for n in names:
         if n == "mu":
-            out.append(cp.par_slices["mu"].start)
+            out.append(cp.parameter_index("mu"))
         elif n in labels:
-            out.append(s.start + labels.index(n))
+            out.append(cp.parameter_index("vehicle", n))
         else:
             raise ProblemError(f"'{n}' is not a numeric vehicle parameter of the NLP nor 'mu'")
     return out
@@ -101,7 +93,8 @@ def _perturbed(env: Envelope, prob: QSSProblem, name: str, value: float,
 
     Without ``validate`` the value is set as it is (the bound differences step just past
     a parameter's range, e.g. below a zero rack friction; the bounds are smooth there)."""
-    veh, mu = env.vehicle, env.mu
+    veh: Vehicle = _vehicle(env)
+    mu = env.mu
     if name == "mu":
         mu = value
     elif validate:
@@ -111,30 +104,35 @@ def _perturbed(env: Envelope, prob: QSSProblem, name: str, value: float,
     return EnvelopeComputer(prob, veh, env.mode, env.speed, mu, env.slip_limits, env.settings)
 
 
+def _vehicle(env: Envelope) -> Vehicle:
+    if env.vehicle is None:
+        raise ProblemError("the exact sensitivities need an Envelope that carries its vehicle")
+    return env.vehicle
+
+
 def _base_value(env: Envelope, name: str) -> float:
-    return float(env.mu if name == "mu" else env.vehicle.get(name))
+    return float(env.mu if name == "mu" else _vehicle(env).get(name))
+
+
+_BOUND_FIELDS = ("lbx", "ubx", "lbg", "ubg")
 
 
 def bound_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
-                points: Sequence[PointResult] | None = None) -> list[dict[str, np.ndarray]]:
+                points: Sequence[PointResult] | None = None) -> list[Bounds]:
     """d(bounds)/d theta of every point of ``env`` (or of ``points`` of the same case) for
-    each parameter (scaled units), as {"lbx", "ubx", "lbg", "ubg"} arrays with a trailing
-    parameter axis."""
+    each parameter (scaled units), as :class:`Bounds` of arrays with a trailing parameter
+    axis."""
     pts = list(env.points if points is None else points)
-    out: list[dict[str, Any]] = [{k: [] for k in ("lbx", "ubx", "lbg", "ubg")} for _ in pts]
+    out: list[dict[str, Any]] = [{k: [] for k in _BOUND_FIELDS} for _ in pts]
     for name in names:
         v0 = _base_value(env, name)
         h = BOUND_STEP * max(abs(v0), 1e-3)
         cm, cp = _perturbed(env, prob, name, v0 - h), _perturbed(env, prob, name, v0 + h)
         memo: dict[tuple[Any, ...], dict[str, np.ndarray]] = {}  # a few recipes serve all
         for k, pt in enumerate(pts):
-            if not pt.problem:
-                for key in out[k]:
-                    out[k][key].append(np.zeros(0))
-                continue
-            recipe = EnvelopeComputer.bounds_key(pt)
+            recipe = pt.spec.bounds_key
             if recipe not in memo:
-                bm, bp = cm.point_bounds(pt), cp.point_bounds(pt)
+                bm, bp = cm.point_bounds(pt).as_dict(), cp.point_bounds(pt).as_dict()
                 memo[recipe] = {}
                 for key in out[k]:
                     lo, hi = bm[key], bp[key]
@@ -142,40 +140,43 @@ def bound_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
                     memo[recipe][key] = np.where(np.isfinite(rate), rate, 0.0)
             for key in out[k]:
                 out[k][key].append(memo[recipe][key])
-    return [{key: np.stack(v, axis=-1) if v and v[0].size else np.zeros((0, len(names)))
-             for key, v in d.items()} for d in out]
+    return [Bounds(**{key: np.stack(v, axis=-1) if v and v[0].size
+                      else np.zeros((0, len(names))) for key, v in d.items()}) for d in out]
 
 
-def _bound_term(pt: PointResult, rates: dict[str, np.ndarray]) -> np.ndarray:
+def _bound_term(pt: PointResult, rates: Bounds) -> np.ndarray:
     """sum_j lam_j d b_j/d theta over the bounds each multiplier belongs to."""
     lg, lx = pt.lam_g, pt.lam_x
-    tg = np.where(lg[:, None] > 0, rates["ubg"], rates["lbg"]) * lg[:, None]
-    tx = np.where(lx[:, None] > 0, rates["ubx"], rates["lbx"]) * lx[:, None]
+    tg = np.where(lg[:, None] > 0, rates.ubg, rates.lbg) * lg[:, None]
+    tx = np.where(lx[:, None] > 0, rates.ubx, rates.lbx) * lx[:, None]
     return tg.sum(axis=0) + tx.sum(axis=0)
 
 
 def _point_rate(prob: QSSProblem, pt: PointResult, names: Sequence[str],
-                rates: dict[str, np.ndarray], move: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
+                rates: Bounds, move: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(d a_x/d theta, d a_y/d theta) of one solved point whose imposed a_x (or a_y, at an
     end-cap point) moves at ``move`` (zero at a frozen mesh); ``rates`` are its bound
-    rates (:func:`bound_rates`)."""
-    full = pt.full_model
-    cp = prob.full if full else prob.straight
-    dl = np.asarray(_dldp(cp)(pt.x_scaled, pt.problem["p"], pt.lam_g), float).ravel()
-    dfdt = dl[parameter_indices(prob, names, straight=not full)] - _bound_term(pt, rates)
-    if not full:  # f = -w a_x / 10
-        return -OBJECTIVE_SCALE * dfdt / pt.problem["weight"], np.zeros(len(names))
-    if pt.problem["ay_target"] is not None:
-        # an end-cap point: a_y imposed, a_x maximised (w_ax = +1) or minimised (-1):
-        # f = -w_ax a_x / 10
-        i_ayd = prob.full.par_slices["ay_des"].start
-        return -OBJECTIVE_SCALE * (dfdt + dl[i_ayd] * move) / pt.problem["weights"][1], move
-    if pt.ax_target is None:  # a_x free: its rate by the implicit-function theorem
-        dax = solution_sensitivity(prob, pt, names, bound_rates_of_point=rates)[OUT_AX]
-        return dax, -OBJECTIVE_SCALE * dfdt
-    i_axd = prob.full.par_slices["ax_des"].start
-    return move, -OBJECTIVE_SCALE * (dfdt + dl[i_axd] * move)
+    rates (:func:`bound_rates`).
+
+    The NLP minimises sense * J / objective_scale with J = w . (a_y, a_x, ...), so
+    dJ*/d theta = sense * objective_scale * df*/d theta."""
+    spec = pt.spec
+    cp = pt.solution.problem
+    dl = cp.lagrangian_parameter_jacobian(pt.x_scaled, pt.solution.instance.p, pt.lam_g)
+    dfdt = dl[parameter_indices(prob, names, straight=isinstance(spec, StraightPoint))] - (
+        _bound_term(pt, rates))
+    to_phys = cp.sense * cp.objective_scale
+    if isinstance(spec, StraightPoint):  # J = w a_x
+        return to_phys * dfdt / spec.weight, np.zeros(len(names))
+    if spec.ay_target is not None:
+        # an end-cap point: a_y imposed, a_x maximised (w_ax = +1) or minimised (-1)
+        i_ayd = cp.parameter_index("ay_des")
+        return to_phys * (dfdt + dl[i_ayd] * move) / spec.weights[1], move
+    if spec.ax_target is None:  # a_x free: its rate by the implicit-function theorem
+        dax = solution_sensitivity(prob, pt, names, bound_rates_of_point=rates)["ax"]
+        return dax, to_phys * dfdt
+    i_axd = cp.parameter_index("ax_des")
+    return move, to_phys * (dfdt + dl[i_axd] * move)
 
 
 def point_rates(prob: QSSProblem, env: Envelope, names: Sequence[str],
@@ -240,8 +241,7 @@ def envelope_gradients(prob: QSSProblem, env: Envelope, names: Sequence[str],
     """Exact dPI/d theta, dPI_acc/d theta and d a_y,max/d theta for each parameter (see
     module docstring): of the discrete PI as the envelope algorithm computes it, or with
     ``frozen`` at the envelope's frozen mesh."""
-    if env.vehicle is None:
-        raise ProblemError("envelope_gradients needs an Envelope that carries its vehicle")
+    _vehicle(env)
     dax, day = point_rates(prob, env, names, frozen=frozen)
     ok = [k for k, p in enumerate(env.points) if p.success]
     ax = np.array([env.points[k].ax for k in ok])
@@ -269,27 +269,24 @@ def frozen_mesh_areas(prob: QSSProblem, env: Envelope, name: str, value: float
     keeps its kind and imposed a_x and is warm-started from its own solution, so the
     difference quotient of this is what :func:`envelope_gradients` differentiates (the
     check of the exact derivative)."""
-    from sbtv.problem.envelope import envelope_area
-    from sbtv.solvers import solve
-
     comp = _perturbed(env, prob, name, value, validate=True)
     ax, ay = [], []
     for pt in env.points:
         if not pt.success:
             continue
-        cp = prob.full if pt.full_model else prob.straight
+        cp = pt.solution.problem
         r = solve(cp.nlp, pt.x_scaled, comp.point_params(pt), solver=env.settings.solver,
-                  lam_g0=pt.lam_g, lam_x0=pt.lam_x, bounds=comp.point_bounds(pt))
+                  lam_g0=pt.lam_g, lam_x0=pt.lam_x, bounds=comp.point_bounds(pt).as_dict())
         if not r.success:
             raise ProblemError(f"frozen-mesh re-solve of a {pt.kind} point failed: {r.message}")
         phys = cp.unpack_x(r.x)
-        if pt.full_model:
+        if isinstance(pt.spec, FullPoint):
             _, o = prob.model.evaluate(phys["state"], phys["inputs"], comp.speed, comp.mu,
                                        comp.veh)
             ax.append(o["ax"] if pt.ax_target is None else pt.ax_target)
             ay.append(o["ay"] if pt.ay_target is None else pt.ay_target)
         else:
-            ax.append(-OBJECTIVE_SCALE * r.f / pt.problem["weight"])
+            ax.append(cp.sense * cp.objective_scale * r.f / pt.spec.weight)
             ay.append(0.0)
     a, b = np.array(ax), np.array(ay)
     acc = a >= -1e-9
@@ -299,8 +296,6 @@ def frozen_mesh_areas(prob: QSSProblem, env: Envelope, name: str, value: float
 def gradient_check(prob: QSSProblem, env: Envelope, name: str, h: float) -> dict[str, Any]:
     """Exact d a_y/dp of each full point against a central difference re-solve of that
     same point (same mesh, warm-started), for diagnosing the integral check."""
-    from sbtv.solvers import solve
-
     exact = point_rates(prob, env, [name], frozen=True)[1][:, 0]
     fd = np.full(len(env.points), np.nan)
     v0 = _base_value(env, name)
@@ -311,96 +306,28 @@ def gradient_check(prob: QSSProblem, env: Envelope, name: str, h: float) -> dict
         vals = []
         for comp in comps:
             r = solve(prob.full.nlp, pt.x_scaled, comp.point_params(pt), lam_g0=pt.lam_g,
-                      lam_x0=pt.lam_x, bounds=comp.point_bounds(pt))
-            vals.append(-OBJECTIVE_SCALE * r.f if r.success else np.nan)
+                      lam_x0=pt.lam_x, bounds=comp.point_bounds(pt).as_dict())
+            cp = prob.full
+            vals.append(cp.sense * cp.objective_scale * r.f if r.success else np.nan)
         fd[k] = (vals[1] - vals[0]) / (2 * h)
     return {"exact": exact, "finite_difference": fd}
 
 
 # ------------------------------------------------------------------ solution sensitivities
-ACTIVE_TOL = 1e-7
-"""Scaled distance to a bound below which a constraint or variable bound counts as active
-in the implicit-function system."""
-OUT_AY, OUT_DALPHA, OUT_RACK, OUT_AX = range(4)
-"""Rows of :func:`solution_sensitivity`: a_y, alpha_f - alpha_r, rack position, a_x."""
+def solution_sensitivity(prob: QSSProblem, pt: PointResult, names: Sequence[str],
+                         bound_rates_of_point: Bounds | None = None,
+                         p_index: Sequence[int] | None = None) -> dict[str, np.ndarray]:
+    """d(a_y, a_x, alpha_f - alpha_r, rack)/dq of one solved full-model point, by output
+    name (``ay``, ``ax``, ``slip_angle_difference``, ``rack``; one value per parameter).
 
-def _ift_functions(prob: QSSProblem, idx: Sequence[int]) -> ca.Function:
-    """(x, p, lam_g) -> H, d(grad L)/dq, J, dg/dq, d out/dx, d out/dq with q = p[idx] and
-    out = (a_y, alpha_f - alpha_r, rack, a_x); built once per NLP and q, kept with the
-    NLP."""
-    nlp = prob.full.nlp
-    key = f"ift:{tuple(idx)}"
-    if key in nlp._cache:
-        return nlp._cache[key]
-    q = ca.vertcat(*[nlp.p[i] for i in idx])
-    lam = ca.SX.sym("lam", nlp.ng)
-    lag = nlp.f + ca.dot(lam, nlp.g)
-    grad_l = ca.gradient(lag, nlp.x)
-    full = prob.full
-    phys = nlp.x * ca.DM(full.x_scale)
-    state = phys[full.var_slices["state"]]
-    inputs = phys[full.var_slices["inputs"]]
-    pv = nlp.p[full.par_slices["vehicle"]]
-    op = ca.vertcat(nlp.p[full.par_slices["speed"]], nlp.p[full.par_slices["mu"]])
-    _, o = prob.model.function(state, inputs, op, pv)
-    on = prob.model.output_names
-    da = 0.5 * (o[on.index("slip_angle1")] + o[on.index("slip_angle2")]) - 0.5 * (
-        o[on.index("slip_angle3")] + o[on.index("slip_angle4")])
-    out = ca.vertcat(o[on.index("ay")], da, state[STATE_RACK], o[on.index("ax")])
-    fn = ca.Function("ift", [nlp.x, nlp.p, lam],
-                     [ca.hessian(lag, nlp.x)[0], ca.jacobian(grad_l, q),
-                      ca.jacobian(nlp.g, nlp.x), ca.jacobian(nlp.g, q),
-                      ca.jacobian(out, nlp.x), ca.jacobian(out, q)])
-    nlp._cache[key] = fn
-    return fn
-
-
-def solution_sensitivity(prob: QSSProblem, pt: Any, names: Sequence[str],
-                         bound_rates_of_point: dict[str, np.ndarray] | None = None,
-                         p_index: Sequence[int] | None = None) -> np.ndarray:
-    """d(a_y, alpha_f - alpha_r, rack, a_x)/dq of one solved full-model point
-    (4 x len(names)).
-
-    Implicit-function theorem on the KKT system with the active set held fixed:
-    ``[H J_A^T E_B^T; J_A 0 0; E_B 0 0] [dx; dlam_A; dlam_B] = -[L_xq; g_A,q - b_A,q;
-    -b_B,q]``, where A are the equality rows and the active inequality rows, B the
-    variables at a bound (fixed ones included) and b the bounds they are held at
-    (``bound_rates_of_point``, from :func:`bound_rates`). ``p_index`` gives the
-    parameters as indices of the NLP's parameter vector instead of names. Solved in the
-    least-squares sense, which also covers a degenerate active set.
+    The implicit-function theorem on the point's KKT system with its active set held
+    (:meth:`sbtv.problem.declare.CompiledProblem.solution_sensitivity`); ``names`` are
+    vehicle paths or ``mu``, or ``p_index`` gives indices of the NLP's parameter vector
+    instead; ``bound_rates_of_point`` (from :func:`bound_rates`) are the rates of the
+    bounds the active rows are held at.
     """
     idx = list(p_index) if p_index is not None else parameter_indices(prob, names)
-    nq = len(idx)
-    fn = _ift_functions(prob, idx)
-    p = pt.problem["p"]
-    b = pt.problem["bounds"]
-    h, lxq, jac, gq, ox, oq = (np.asarray(v, float) for v in fn(pt.x_scaled, p, pt.lam_g))
-    g = np.asarray(prob.full._eval(pt.x_scaled, p), float).ravel()
-    x = pt.x_scaled
-    at_lo_g = np.abs(g - b["lbg"]) <= ACTIVE_TOL
-    at_up_g = (np.abs(g - b["ubg"]) <= ACTIVE_TOL) & ~at_lo_g
-    at_lo_x = np.abs(x - b["lbx"]) <= ACTIVE_TOL
-    at_up_x = (np.abs(x - b["ubx"]) <= ACTIVE_TOL) & ~at_lo_x
-    act_g = (b["lbg"] == b["ubg"]) | at_lo_g | at_up_g
-    act_x = (b["lbx"] == b["ubx"]) | at_lo_x | at_up_x
-    nx, na, nb = x.size, int(act_g.sum()), int(act_x.sum())
-    e_b = np.eye(nx)[act_x]
-    kkt = np.zeros((nx + na + nb, nx + na + nb))
-    kkt[:nx, :nx] = h
-    kkt[:nx, nx:nx + na] = jac[act_g].T
-    kkt[:nx, nx + na:] = e_b.T
-    kkt[nx:nx + na, :nx] = jac[act_g]
-    kkt[nx + na:, :nx] = e_b
-    bg = np.zeros((g.size, nq))
-    bx = np.zeros((nx, nq))
-    if bound_rates_of_point is not None and bound_rates_of_point["lbg"].size:
-        r = bound_rates_of_point
-        bg = np.where(at_up_g[:, None], r["ubg"], r["lbg"])
-        bx = np.where(at_up_x[:, None], r["ubx"], r["lbx"])
-    rhs = -np.vstack([lxq, gq[act_g] - bg[act_g], -bx[act_x]])
-    sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
-    dx = sol[:nx]
-    return ox @ dx + oq
+    return prob.full.solution_sensitivity(pt.solution, idx, bound_rates_of_point)
 
 
 def steering_index_gradient(prob: QSSProblem, env: Envelope, points: Sequence[PointResult],
@@ -425,7 +352,7 @@ def steering_index_gradient(prob: QSSProblem, env: Envelope, points: Sequence[Po
     if end.kind != "ay_at_ax0":
         raise ProblemError("a steering characteristic ends at its a_y-at-a_x=0 point")
     n = len(names)
-    idx = parameter_indices(prob, names) + [prob.full.par_slices["ay_des"].start]
+    idx = parameter_indices(prob, names) + [prob.full.parameter_index("ay_des")]
     rates = bound_rates(prob, env, names, ok)
     end_rates = _point_rate(prob, end, names, rates[-1], np.zeros(n))[1]  # d a_y,end/d theta
     ay = np.array([p.ay for p in ok])
@@ -437,17 +364,18 @@ def steering_index_gradient(prob: QSSProblem, env: Envelope, points: Sequence[Po
     for k, p in enumerate(ok):
         if not p.full_model or not sel[k]:
             continue  # the origin: a_y = 0 and da = 0 for every theta
-        r = rates[k]
-        r_ext = {key: np.concatenate([v, np.zeros((v.shape[0], 1))], axis=1)
-                 for key, v in r.items()}
-        sens = solution_sensitivity(prob, p, names, bound_rates_of_point=r_ext, p_index=idx)
+        r = rates[k].as_dict()
+        r_ext = Bounds(**{key: np.concatenate([v, np.zeros((v.shape[0], 1))], axis=1)
+                          for key, v in r.items()})
+        sens = solution_sensitivity(prob, p, names, bound_rates_of_point=r_ext,
+                                    p_index=idx)["slip_angle_difference"]
         if p is end:
             dA[k] = end_rates
-            dY[k] = sens[OUT_DALPHA, :n]
+            dY[k] = sens[:n]
         else:
-            c = p.ay_target / end.ay
+            c = (p.ay_target or 0.0) / end.ay
             dA[k] = c * end_rates
-            dY[k] = sens[OUT_DALPHA, :n] + sens[OUT_DALPHA, n] * c * end_rates
+            dY[k] = sens[:n] + sens[n] * c * end_rates
     a, y = ay[sel], da[sel]
     dA, dY = dA[sel], dY[sel]
     am, ym = a.mean(), y.mean()

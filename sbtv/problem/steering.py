@@ -118,8 +118,6 @@ STEERING_WEIGHTS = (0.0, 0.0, 1.0)
 def compute_steering(comp: EnvelopeComputer, ax0: PointResult, n_points: int = 10,
                      fit_fraction: float = FIT_FRACTION) -> SteeringCharacteristic:
     """Steering characteristic ending at an a_y-at-a_x=0 point ``ax0`` (module docstring)."""
-    from sbtv.problem.sensitivity import OUT_DALPHA, solution_sensitivity
-
     ay_end = ax0.ay
     origin = comp.solve_straight(0.0, None, "steering", brake_free=False)
     pts: list[PointResult] = [origin]
@@ -152,8 +150,9 @@ def compute_steering(comp: EnvelopeComputer, ax0: PointResult, n_points: int = 1
     zero = comp.solve_full(0.0, origin, "steering_linear", ay_target=0.0,
                            weights=STEERING_WEIGHTS, left_hand=False, brake=False)
     if zero.success:
-        idx = comp.prob.full.par_slices["ay_des"].start
-        si_lin = float(solution_sensitivity(comp.prob, zero, [], p_index=[idx])[OUT_DALPHA, 0])
+        cp = comp.prob.full
+        sens = cp.solution_sensitivity(zero.solution, [cp.parameter_index("ay_des")])
+        si_lin = float(sens["slip_angle_difference"][0])
     return SteeringCharacteristic(mode=comp.mode, speed=comp.speed, mu=comp.mu,
                                   wheelbase=comp.veh.wheelbase, points=pts, steering_index=si,
                                   fit_intercept=icpt, fit_range=rng, fit_points=n,

@@ -58,9 +58,10 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
                                 repr(float(e["ay"][k])), bool(e["success"][k]), e["status"][k],
                                 e["kind"][k], e["border"][k]])
     elif fmt == "json":
-        doc = {"attrs": {k: _jsonable(v) for k, v in res.attrs.items()}, "cases": []}
+        cases: list[dict[str, Any]] = []
+        doc = {"attrs": {k: _jsonable(v) for k, v in res.attrs.items()}, "cases": cases}
         for c in res.cases.values():
-            doc["cases"].append({
+            cases.append({
                 "case_id": c.case_id, "attrs": {k: _jsonable(v) for k, v in c.attrs.items()},
                 "envelope": {k: _jsonable(v) for k, v in c.envelope.items()
                              if np.ndim(v) == 1}})

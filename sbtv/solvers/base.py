@@ -9,7 +9,9 @@ at an active upper bound and negative at an active lower bound.
 from __future__ import annotations
 
 import enum
+import threading
 import time
+import weakref
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -90,9 +92,12 @@ class SolveResult:
         return self.status is SolutionStatus.OPTIMAL
 
 
-@dataclass
+@dataclass(eq=False)
 class NLP:
     """A parametric NLP in CasADi SX form with default bounds.
+
+    Compared (and hashed) by identity: solver modules key their per-NLP caches on it
+    (weakly, so a cache entry goes with its NLP).
 
     Parameters
     ----------
@@ -117,7 +122,11 @@ class NLP:
     lbg: np.ndarray
     ubg: np.ndarray
     name: str = "nlp"
-    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+    _derivatives: ca.Function | None = field(default=None, repr=False)
+    """Built by :meth:`derivatives` on first use."""
+    _oracles: dict[str, dict[str, ca.Function]] = field(default_factory=dict, repr=False)
+    """Compiled nlpsol oracles by plugin name, built by :meth:`oracle`."""
+    _jacobian_pattern: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def nx(self) -> int:
@@ -131,11 +140,18 @@ class NLP:
 
     def derivatives(self) -> ca.Function:
         """``(x, p) -> (f, g, grad_f, jac_g)``, built once."""
-        if "deriv" not in self._cache:
-            self._cache["deriv"] = ca.Function(
+        if self._derivatives is None:
+            self._derivatives = ca.Function(
                 f"{self.name}_deriv", [self.x, self.p],
                 [self.f, self.g, ca.gradient(self.f, self.x), ca.jacobian(self.g, self.x)])
-        return self._cache["deriv"]
+        return self._derivatives
+
+    def jacobian_pattern(self) -> np.ndarray:
+        """Structural nonzeros of jac g (ng x nx booleans), computed once."""
+        if self._jacobian_pattern is None:
+            sp = ca.jacobian(self.g, self.x).sparsity()
+            self._jacobian_pattern = np.array(ca.DM(sp, 1)).astype(bool)
+        return self._jacobian_pattern
 
     def oracle(self, jit: bool, plugin: str = "ipopt") -> dict[str, ca.Function]:
         """The derivative Functions CasADi's ``nlpsol`` would generate for ``plugin``
@@ -145,8 +161,8 @@ class NLP:
         does; ``{}`` lets nlpsol build interpreted ones."""
         if not jit:
             return {}
-        key = f"oracle_{plugin}"
-        if key not in self._cache:
+        key = plugin
+        if key not in self._oracles:
             from sbtv.solvers.jit import compiled_many
 
             x, p, f, g = self.x, self.p, self.f, self.g
@@ -164,8 +180,8 @@ class NLP:
                 fns["jac_fg"] = ca.Function(f"{self.name}_jac_fg", [x, p], [f, grad, g, jac])
                 fns["hess_lag"] = ca.Function(f"{self.name}_hess_full", [x, p, lam_f, lam_g],
                                               [hess])
-            self._cache[key] = dict(zip(fns, compiled_many(list(fns.values())), strict=True))
-        return self._cache[key]
+            self._oracles[key] = dict(zip(fns, compiled_many(list(fns.values())), strict=True))
+        return self._oracles[key]
 
     def kkt(self, x: np.ndarray, p: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray,
             lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray, ubg: np.ndarray
@@ -219,6 +235,12 @@ class KKTEvaluator:
             complementarity=float(val.max(initial=0.0)))
 
 
+_NLPSOL_SOLVERS: weakref.WeakKeyDictionary[NLP, dict[str, Any]] = weakref.WeakKeyDictionary()
+"""The nlpsol solver objects of :func:`solve_with_nlpsol`, per NLP (weakly), keyed by
+``"<plugin>:jit=<bool>:<sorted options>"``: built once per NLP and option set."""
+_NLPSOL_LOCK = threading.Lock()
+
+
 def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarray,
                       p: np.ndarray, bounds: dict[str, np.ndarray],
                       lam_g0: np.ndarray | None, lam_x0: np.ndarray | None, name: str,
@@ -241,13 +263,15 @@ def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarra
 
     key = f"{plugin}:jit={jit}:" + repr(sorted((k, repr(v)) for k, v in opts.items()))
     build = 0.0
-    if key not in nlp._cache:
-        with Timer() as t:
-            nlp._cache[key] = ca.nlpsol(f"{nlp.name}_{plugin}", plugin,
-                                        {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g},
-                                        {**opts, **nlp.oracle(jit, plugin)})
-        build = t.elapsed
-    solver = nlp._cache[key]
+    with _NLPSOL_LOCK:
+        cache = _NLPSOL_SOLVERS.setdefault(nlp, {})
+        if key not in cache:
+            with Timer() as t:
+                cache[key] = ca.nlpsol(f"{nlp.name}_{plugin}", plugin,
+                                       {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g},
+                                       {**opts, **nlp.oracle(jit, plugin)})
+            build = t.elapsed
+        solver = cache[key]
     args: dict[str, Any] = {"x0": x0, "p": p, **bounds}
     if lam_g0 is not None:
         args["lam_g0"] = lam_g0

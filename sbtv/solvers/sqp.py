@@ -49,7 +49,8 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+import weakref
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -219,10 +220,12 @@ class _Buffered:
             if fn.nnz_out(i) != fn.numel_out(i):
                 raise ValueError(f"output {i} of {fn.name()} is not dense")
         self.buf, self.trigger = fn.buffer()
+        # CasADi's stubs declare a size argument that the binding refuses (it takes the
+        # size from the memoryview), hence the ignores
         for i, a in enumerate(self.ins):
-            self.buf.set_arg(i, memoryview(a))
+            self.buf.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
         for i, o in enumerate(self.outs):
-            self.buf.set_res(i, memoryview(o.reshape(-1, order="F")))
+            self.buf.set_res(i, memoryview(o.reshape(-1, order="F")))  # type: ignore[call-arg, arg-type]
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         for a, v in zip(self.ins, args, strict=True):
@@ -231,45 +234,78 @@ class _Buffered:
         return [o.copy() for o in self.outs]
 
 
+_FUNCTIONS: weakref.WeakKeyDictionary[NLP, dict[bool, tuple[ca.Function, ...]]] = (
+    weakref.WeakKeyDictionary())
+"""The SQP's evaluation Functions per NLP (weakly), keyed by ``jit``: built (and compiled)
+once per NLP and shared by every thread."""
+_FUNCTIONS_LOCK = threading.Lock()
+
+
+def _sqp_functions(nlp: NLP, jit: bool) -> tuple[ca.Function, ...]:
+    """``(x, p, lam) -> (f, g, grad f, jac g, hess L)`` of ``nlp``, dense, built once."""
+    with _FUNCTIONS_LOCK:
+        per_nlp = _FUNCTIONS.setdefault(nlp, {})
+        if jit not in per_nlp:
+            lam = ca.SX.sym("lam", nlp.ng)
+            lag = nlp.f + ca.dot(lam, nlp.g)
+            h = ca.hessian(lag, nlp.x)[0]
+            dense = ca.densify
+            fns: tuple[ca.Function, ...] = (
+                ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
+                            [dense(nlp.f), dense(nlp.g), dense(ca.gradient(nlp.f, nlp.x)),
+                             dense(ca.jacobian(nlp.g, nlp.x)), dense(h)]),
+            )
+            if jit:
+                from sbtv.solvers.jit import compiled_many
+
+                fns = tuple(compiled_many(list(fns)))
+            per_nlp[jit] = fns
+        return per_nlp[jit]
+
+
+@dataclass
+class _Workspace:
+    """What one thread keeps per NLP between SQP solves: QP back-ends by name and
+    evaluation buffers by ``jit``."""
+
+    backends: dict[str, Any] = field(default_factory=dict)
+    buffers: dict[bool, tuple[_Buffered, ...]] = field(default_factory=dict)
+
+
+_THREAD = threading.local()
+"""``_THREAD.workspaces``: this thread's :class:`_Workspace` per NLP (weakly keyed)."""
+
+
+def _thread_workspace(nlp: NLP) -> _Workspace:
+    """This thread's workspace for ``nlp`` (created on first use)."""
+    spaces = getattr(_THREAD, "workspaces", None)
+    if spaces is None:
+        spaces = _THREAD.workspaces = weakref.WeakKeyDictionary()
+    if nlp not in spaces:
+        spaces[nlp] = _Workspace()
+    return spaces[nlp]
+
+
 class SQP:
     """The SQP solver bound to one NLP (functions built once)."""
 
     def __init__(self, nlp: NLP, settings: SQPSettings) -> None:
         self.nlp = nlp
         self.s = settings
-        # the back-end lives with the NLP: adapters that keep solver objects (OSQP's)
-        # reuse them across solves of the same NLP; one per thread, as those objects
-        # are not safe to share (a Dask worker may run several threads)
-        bkey = f"qp_backend:{settings.qp}:{threading.get_ident()}"
-        if bkey not in nlp._cache:
-            nlp._cache[bkey] = qp_backend(settings.qp)
-        self.backend = nlp._cache[bkey]
-        if "jac_pattern" not in nlp._cache:
-            sp = ca.jacobian(nlp.g, nlp.x).sparsity()
-            nlp._cache["jac_pattern"] = np.array(ca.DM(sp, 1)).astype(bool)
-        self.jac_pattern = nlp._cache["jac_pattern"]
-        key = "sqp_fun_jit" if settings.jit else "sqp_fun"
-        if key not in nlp._cache:
-            lam = ca.SX.sym("lam", nlp.ng)
-            lag = nlp.f + ca.dot(lam, nlp.g)
-            h = ca.hessian(lag, nlp.x)[0]
-            dense = ca.densify
-            fns = (
-                ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
-                            [dense(nlp.f), dense(nlp.g), dense(ca.gradient(nlp.f, nlp.x)),
-                             dense(ca.jacobian(nlp.g, nlp.x)), dense(h)]),
-            )
-            if settings.jit:
-                from sbtv.solvers.jit import compiled_many
-
-                fns = tuple(compiled_many(list(fns)))
-            nlp._cache[key] = fns
-        # evaluation buffers are per thread: threads sharing them overwrite each other's
+        ws = _thread_workspace(nlp)
+        # the back-end lives with the NLP and the thread: adapters that keep solver objects
+        # (OSQP's) reuse them across solves of the same NLP, and those objects are not safe
+        # to share between threads (a Dask worker may run several)
+        if settings.qp not in ws.backends:
+            ws.backends[settings.qp] = qp_backend(settings.qp)
+        self.backend = ws.backends[settings.qp]
+        self.jac_pattern = nlp.jacobian_pattern()
+        # evaluation buffers are per thread too: threads sharing them overwrite each other's
         # inputs between writing and evaluating
-        bufkey = f"{key}:buffers:{threading.get_ident()}"
-        if bufkey not in nlp._cache:
-            nlp._cache[bufkey] = tuple(_Buffered(f) for f in nlp._cache[key])
-        (self.f_all,) = nlp._cache[bufkey]
+        if settings.jit not in ws.buffers:
+            ws.buffers[settings.jit] = tuple(_Buffered(f) for f in
+                                             _sqp_functions(nlp, settings.jit))
+        (self.f_all,) = ws.buffers[settings.jit]
 
     # ------------------------------------------------------------------ pieces
     @staticmethod

@@ -65,7 +65,7 @@ def performance_profile(rows: list[dict[str, Any]], regime: str, taus: np.ndarra
     """Dolan-More profile: fraction of points a solver solves within tau x the best time."""
     pts = sorted({r["point_id"] for r in rows if r["regime"] == regime})
     solvers = sorted({r["solver"] for r in rows})
-    t = {s: {} for s in solvers}
+    t: dict[str, dict[str, float]] = {s: {} for s in solvers}
     for r in rows:
         if r["regime"] == regime:
             t[r["solver"]][r["point_id"]] = r["time"] if r["success"] else np.inf
@@ -79,7 +79,7 @@ def performance_profile(rows: list[dict[str, Any]], regime: str, taus: np.ndarra
 
 
 def write_comparison(path: str | Path, rows: list[dict[str, Any]], meta: dict[str, Any],
-                     criteria: dict[str, float]) -> None:
+                     criteria: dict[str, Any]) -> None:
     """Write the rows, their :func:`summary` and the success ``criteria`` (e.g. the KKT
     and objective tolerances the rows were classified with) to HDF5, atomically (a
     temporary file renamed over ``path``)."""

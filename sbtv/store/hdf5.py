@@ -329,7 +329,7 @@ def open_results(path: str | Path) -> Results:
     path = check_results_file(path)
     with h5py.File(path, "r") as f:
         attrs = {k: to_python(v) for k, v in f.attrs.items()}
-        cases = {}
+        cases: dict[str, CaseRecord] = {}
         for cid, g in f.get("cases", {}).items():
             rec = CaseRecord(cid, {k: to_python(v) for k, v in g.attrs.items()})
             for part in ("envelope", "steering", "gradients"):
@@ -352,9 +352,9 @@ def open_results(path: str | Path) -> Results:
                     "modes": [to_python(x) for x in g["modes"][()]]}
         opt = {}
         for name, g in f.get("optimisation", {}).items():
-            rec: dict[str, Any] = {"attrs": {k: to_python(v) for k, v in g.attrs.items()}}
+            orec: dict[str, Any] = {"attrs": {k: to_python(v) for k, v in g.attrs.items()}}
             if "history" in g:
-                rec["history"] = {k: ds[()] for k, ds in g["history"].items()}
-                rec["columns"] = json.loads(g["history"].attrs["columns"])
-            opt[name] = rec
+                orec["history"] = {k: ds[()] for k, ds in g["history"].items()}
+                orec["columns"] = json.loads(g["history"].attrs["columns"])
+            opt[name] = orec
     return Results(str(path), attrs, cases, sens, grid, opt)

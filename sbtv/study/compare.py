@@ -27,14 +27,16 @@ from typing import Any
 import numpy as np
 
 from sbtv.conventions import DEFAULT_VEHICLE, MODES
-from sbtv.model.vehicle import STATE_NAMES
-from sbtv.solvers import KKT_TOL
+from sbtv.model.vehicle import StraightLineModel
+from sbtv.problem.declare import Instance
+from sbtv.problem.envelope import FullPoint
+from sbtv.solvers import KKT_TOL, NLP
 from sbtv.store.comparison import write_comparison as store_comparison
 
 OBJ_RTOL = 1e-4
 """Objective tolerance (relative to the best found) of a solved point."""
 
-DEFAULT_GRID = {"modes": list(MODES), "speeds_kph": [50.0, 100.0],
+DEFAULT_GRID: dict[str, list[Any]] = {"modes": list(MODES), "speeds_kph": [50.0, 100.0],
                 "mu": [1.0, 0.33]}
 
 
@@ -48,10 +50,9 @@ class PointInstance:
     mu: float
     kind: str
     ax_target: float
-    nlp: str
-    p: np.ndarray
-    bounds: dict[str, np.ndarray]
-    warm: dict[str, Any]
+    nlp: NLP
+    instance: Instance
+    """The NLP instance exactly as the envelope solved it (its warm start included)."""
     cold_x0: np.ndarray
 
 
@@ -72,25 +73,18 @@ def collect_points(grid: dict[str, list[Any]] | None = None, vehicle: str = DEFA
             for mu in grid["mu"]:
                 env = sbtv.envelope(veh, mode=mode, speed_kph=v, mu=mu, settings=st)
                 for k, p in enumerate(env.points):
-                    spec = p.problem
-                    if not spec:
-                        continue
+                    cp = p.solution.problem
+                    inst = p.solution.instance
                     design = prob.model.design_state(env.speed, veh)
-                    if spec["nlp"] == "full":
-                        cold = prob.full.x0({"state": design})
+                    if isinstance(p.spec, FullPoint):
+                        cold = cp.x0({"state": design})
                     else:
-                        idx = [STATE_NAMES.index(n) for n in ("heave", "pitch", "z1", "z3",
-                                                               "omega1", "omega3",
-                                                               "speed_rate")]
-                        cold = prob.straight.x0({"state": design[idx]})
-                    cold = np.clip(cold, spec["bounds"]["lbx"], spec["bounds"]["ubx"])
+                        cold = cp.x0({"state": StraightLineModel.reduce_state(design)})
                     pts.append(PointInstance(
                         point_id=f"{mode}_{v:g}kph_mu{mu:g}_{k:02d}", mode=mode,
                         speed_kph=v, mu=mu, kind=p.kind,
                         ax_target=float("nan") if p.ax_target is None else p.ax_target,
-                        nlp=spec["nlp"], p=spec["p"], bounds=spec["bounds"],
-                        warm={"x0": spec["x0"], "lam_g0": spec["lam_g0"],
-                              "lam_x0": spec["lam_x0"]}, cold_x0=cold))
+                        nlp=cp.nlp, instance=inst, cold_x0=inst.bounds.clip(cold)))
     return pts, prob
 
 
@@ -116,20 +110,22 @@ def compare(points: list[PointInstance], prob: Any, solvers: list[str],
 
         bar = tqdm(total=len(points) * len(solvers) * len(regimes), unit="solve")
     for pt in points:
-        nlp = prob.full.nlp if pt.nlp == "full" else prob.straight.nlp
+        nlp = pt.nlp
+        inst = pt.instance
+        bounds = inst.bounds.as_dict()
         shuffled = list(runs)
         rng.shuffle(shuffled)
         for solver, regime in shuffled:
             if regime == "warm":
-                start = pt.warm
+                x0, lg, lx = inst.x0, inst.lam_g0, inst.lam_x0
             else:
-                start = {"x0": pt.cold_x0, "lam_g0": None, "lam_x0": None}
+                x0, lg, lx = pt.cold_x0, None, None
             t0 = time.perf_counter()
             try:
-                res = solve(nlp, start["x0"], pt.p, solver=solver, lam_g0=start["lam_g0"],
-                            lam_x0=start["lam_x0"], bounds=pt.bounds)
+                res = solve(nlp, x0, inst.p, solver=solver, lam_g0=lg, lam_x0=lx,
+                            bounds=bounds)
                 wall = time.perf_counter() - t0
-                kkt = nlp.kkt(res.x, pt.p, res.lam_g, res.lam_x, **pt.bounds) if np.all(
+                kkt = nlp.kkt(res.x, inst.p, res.lam_g, res.lam_x, **bounds) if np.all(
                     np.isfinite(res.x)) else None
                 rows.append({
                     "point_id": pt.point_id, "mode": pt.mode, "speed_kph": pt.speed_kph,

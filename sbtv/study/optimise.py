@@ -86,9 +86,9 @@ class OptimisationSpec:
             raise ConfigError(src, "method", f"one of {list(METHODS)}", self.method)
         if self.objective == "pi" and self.accelerating_only:
             raise ConfigError(src, "accelerating_only", "false when the objective is 'pi'")
-        for k, (lo, hi) in self.parameters.items():
+        for pname, (lo, hi) in self.parameters.items():
             if not lo < hi:
-                raise ConfigError(src, f"parameters.{k}", "bounds [lo, hi] with lo < hi",
+                raise ConfigError(src, f"parameters.{pname}", "bounds [lo, hi] with lo < hi",
                                   [lo, hi])
 
 

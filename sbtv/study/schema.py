@@ -288,7 +288,7 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
     # envelope settings
     et = raw.get("envelope", {})
     _check_keys(src, et, _ENVELOPE, "envelope.")
-    env_settings = {}
+    env_settings: dict[str, Any] = {}
     for k, v in et.items():
         want_int = k in ("n_initial", "max_points")
         if isinstance(v, bool) or not isinstance(v, int if want_int else (int, float)):
