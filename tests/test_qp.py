@@ -92,12 +92,12 @@ def test_direct_adapter_answer_is_a_qpsolvers_solution(direct):
 def test_acceptance_follows_the_qps_own_tolerance():
     """QPData.accept (the SQP's inexact-QP forcing) decides QPResult.ok: a solution off by
     1e-4 is rejected at the default QP_ACCEPT and accepted at accept = 1e-3."""
-    from sbtv.solvers.qp import QP_ACCEPT, QPResult, _finish
+    from sbtv.solvers.qp import QP_ACCEPT, QPResult, finish_result
 
     data, d, y, z, zb = _hand_qp()
     off = d + np.array([1e-4, 0.0, -1e-4])  # keeps the equality row, perturbs the rest
-    strict = _finish(data, QPResult(off, y, z, zb, True, "test", 0, 0.0))
+    strict = finish_result(data, QPResult(off, y, z, zb, True, "test", 0, 0.0))
     assert data.accept == QP_ACCEPT and not strict.ok
     data.accept = 1e-3
-    loose = _finish(data, QPResult(off, y, z, zb, True, "test", 0, 0.0))
+    loose = finish_result(data, QPResult(off, y, z, zb, True, "test", 0, 0.0))
     assert loose.ok and loose.accept == 1e-3

@@ -128,7 +128,7 @@ ACTIVE_TOL = 1e-8
 a bound counts as active in the second-order correction."""
 QP_LOOSE = 1e-3
 """Loosest QP acceptance of the inexact SQP (``SQPSettings.qp_forcing``): OSQP's first
-stage tolerance (sbtv.solvers.qp.OSQP_STAGES)."""
+stage tolerance (sbtv.solvers.qp.osqp_.OSQP_STAGES)."""
 BFGS_DAMPING = 0.2
 """Powell's damping threshold (N&W Procedure 18.2)."""
 
