@@ -77,7 +77,7 @@ def test_inconsistent_linearisation_recovers(solver):
     # the elastic QP and the merit share one penalty (Sl1QP): the elastic multipliers,
     # which sit at that penalty, must not raise it further (they had raised it 1.5-fold
     # per elastic step, and 15-fold with the slacks at 10 nu)
-    from sbtv.solvers.sqp import ELASTIC_PENALTY
+    from sbtv.solvers.sqp.settings import ELASTIC_PENALTY
 
     assert max(row["penalty"] for row in res.log) == ELASTIC_PENALTY
 
@@ -113,11 +113,20 @@ def test_unknown_option_is_named():
               options={"max_iters": 3})
 
 
-def test_iteration_table_printed(capsys):
+def test_iteration_table_is_logged_with_one_row_per_iteration(caplog):
     pr = next(p for p in hs_problems() if p.name == "hs014")
-    solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-osqp", options={"verbosity": 1})
-    out = capsys.readouterr().out
-    assert "objective" in out and "penalty" in out and len(out.splitlines()) >= 3
+    with caplog.at_level("INFO", logger="sbtv.solvers.sqp"):
+        res = solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-osqp", options={"verbosity": 1})
+    lines = [r.getMessage() for r in caplog.records if r.name == "sbtv.solvers.sqp"]
+    assert lines[0].split()[:3] == ["iter", "objective", "primal"]
+    assert len(lines) == 1 + len(res.log)  # a header, then every iteration
+    for row, line in zip(res.log, lines[1:], strict=True):
+        assert int(line.split()[0]) == row["iter"]
+        assert float(line.split()[1]) == pytest.approx(row["f"], rel=1e-6)
+        assert line.split()[-1] in {"exact", "inexact", "elastic", "+soc"}
+    caplog.clear()
+    solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-osqp")  # verbosity 0: silent
+    assert not [r for r in caplog.records if r.name == "sbtv.solvers.sqp"]
 
 
 def test_jit_twin_matches_interpreted(tmp_path, monkeypatch):
@@ -221,7 +230,7 @@ def test_second_order_correction_solve_is_the_minimum_norm_least_squares_solutio
     """_damped_min_norm matches numpy's least-squares (minimum-norm) solution on under- and
     overdetermined systems, and stays bounded when two rows are almost dependent (where
     the undamped minimum-norm solution is of order 1 / 1e-14)."""
-    from sbtv.solvers.sqp import _damped_min_norm
+    from sbtv.solvers.sqp.linalg import damped_min_norm as _damped_min_norm
 
     rng = np.random.default_rng(3)
     for m, n in ((5, 9), (9, 5), (7, 7)):

@@ -14,10 +14,9 @@ QP_ACCEPT = 1e-6
 """Largest relative primal/dual residual at which a QP solution is used."""
 QP_INEXACT = 1e-1
 """Largest relative dual residual of an inexact QP solution still tried as a search
-direction (first-order back-ends that stop at their iteration cap, e.g. OSQP). The merit
-line search vets the step and termination still needs the full KKT tolerance. On 50 QSS
-points (SbTV and combined, 100 km/h) OSQP solved 44/50 warm and cold at 1e-2 and 46/50 at 1e-1
-(measured here)."""
+direction (first-order back-ends that stop at their iteration cap, e.g. OSQP); the merit
+line search vets the step and termination still needs the full KKT tolerance
+(docs/solver-tuning.md)."""
 
 
 @dataclass

@@ -14,10 +14,8 @@ from sbtv.solvers.qp.sparsity import Pattern
 OSQP_STAGES = ((1e-3, 500), (1e-5, 2000), (1e-7, 5000))
 """(eps_abs = eps_rel, iteration cap) of the direct adapter's stages: ADMM stops early at
 a loose tolerance and polishing recovers the exact active-set solution; only if that
-fails our residual check does ADMM go on, from where it stopped, to the next tolerance.
-On 450 QSS subproblems (SQP iterates of cold and warm solves) one stage at 1e-6 and
-50000 iterations solved 425 with mean / median 1903 / 100 ADMM iterations; these
-stages with rho fixed at 0.1 solved 437 with 209 / 20 (measured here)."""
+fails the residual check does ADMM go on, from where it stopped, to the next tolerance
+(fewer ADMM iterations than one tight stage: docs/solver-tuning.md)."""
 OSQP_RESCUE_ITER = 5000
 """Iteration cap of the direct adapter's rescue solve (adaptive rho, see OsqpDirect)."""
 
@@ -25,9 +23,9 @@ OSQP_RESCUE_ITER = 5000
 class OsqpDirect:
     """OSQP's own object, kept between the QPs of one SQP solve.
 
-    qpsolvers builds a new OSQP object per call: converting the dense matrices to scipy
-    CSC took 220 us and OSQP's setup (scaling, ordering, factorisation) 70 us per QSS
-    subproblem, against ~1.5 us per ADMM iteration (measured here). Here each matrix
+    qpsolvers builds a new OSQP object per call, whose conversion to CSC and setup
+    (scaling, ordering, factorisation) cost far more than the ADMM iterations of a QSS
+    subproblem (docs/solver-tuning.md). Here each matrix
     keeps a pattern (:class:`Pattern`: the nonzeros seen so far, plus the diagonal of
     B, which the SQP's damping changes), so that a later QP of the same shape whose
     nonzeros fit is only a numeric :meth:`osqp.OSQP.update` (OSQP keeps its ordering and
@@ -55,8 +53,8 @@ class OsqpDirect:
         "polishing": True, "polish_refine_iter": 10, "verbose": False,
         # check every 5 iterations (default 25): a warm-started QP often converges in fewer
         "check_termination": 5,
-        # rho fixed at OSQP's default 0.1: adaptive rho solved fewer of the 450 QPs above
-        # (427 against 437) and needed 2.5x the mean iterations (measured here)
+        # rho fixed at OSQP's default 0.1: adaptive rho solved fewer subproblems with more
+        # iterations (docs/solver-tuning.md, OSQP_STAGES)
         "adaptive_rho": False, "rho": 0.1,
     }
     STAGES = OSQP_STAGES

@@ -10,11 +10,10 @@ from sbtv.solvers.qp.data import QPData, QPResult, finish_result
 
 PROXQP_EPS_ABS = 1e-10
 """ProxQP's absolute tolerance: at QP_TOL its multipliers limited the SQP's stationarity to
-~2e-6 on HS 40 and 71 (measured); ProxQP has no polishing step like OSQP's."""
+~2e-6 on HS 40 and 71; ProxQP has no polishing step like OSQP's."""
 PROXQP_EPS_PRIMAL_INF = 1e-9
-"""ProxSuite infeasibility threshold: the default 1e-4 declared feasible SQP subproblems
-infeasible; at 1e-12 an infeasible QP ran to the iteration cap (15 M inner iterations, 32 s,
-measured here) instead of being detected."""
+"""ProxSuite's infeasibility threshold: its default 1e-4 declared feasible SQP subproblems
+infeasible, 1e-12 ran an infeasible QP to the iteration cap (docs/solver-tuning.md)."""
 PROXQP_MAX_ITER = 200
 """ProxQP outer- and inner-iteration caps (they multiply; a feasible SQP subproblem here
 needs < 100 iterations in all)."""

@@ -24,7 +24,7 @@ class QpsolversBackend:
         # OSQP inside SQP: solution polishing recovers an exact active-set solution
         # once ADMM has found the active set; at eps 1e-8 ADMM ran into the iteration cap
         # on QSS subproblems (20000 iterations, dual residual 3e-2), at 1e-6 + polishing
-        # it solved them to 1e-16 (measured here)
+        # it solved them to 1e-16
         "osqp": {"eps_abs": OSQP_EPS, "eps_rel": OSQP_EPS, "polishing": True,
                  "max_iter": OSQP_MAX_ITER, "polish_refine_iter": 10},
         "proxqp": {"eps_abs": QP_TOL, "eps_rel": 0.0},

@@ -1,0 +1,152 @@
+"""The search direction of one SQP iteration: the QP at the iterate, its elastic (Sl1QP)
+variant, and the choice between them (a :class:`Step` of a :class:`StepKind`)."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from sbtv.solvers.base import INF
+from sbtv.solvers.qp import QPBackend, QPData, QPResult
+from sbtv.solvers.sqp.settings import ELASTIC_PENALTY, ELASTIC_SLACK_CURVATURE, STEP_CAP
+
+
+@dataclass(frozen=True)
+class QPRows:
+    """Per-solve row bookkeeping of the QP: equality rows (lbg == ubg), inequality rows (one
+    finite side at least), their bounds with +-inf for missing ones, the variable bounds
+    likewise, and the structural pattern of [J_eq; J_in]."""
+
+    eq: np.ndarray
+    inq: np.ndarray
+    b_eq: np.ndarray
+    l_in: np.ndarray
+    u_in: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    A_pattern: np.ndarray
+
+    @classmethod
+    def of(cls, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray, ubg: np.ndarray,
+           jac_pattern: np.ndarray) -> QPRows:
+        """The bookkeeping for these bounds and the NLP's Jacobian pattern."""
+        eq = lbg == ubg
+        inq = ~eq & ((lbg > -INF) | (ubg < INF))
+        return cls(eq=eq, inq=inq, b_eq=lbg[eq],
+                   l_in=np.where(lbg[inq] > -INF, lbg[inq], -np.inf),
+                   u_in=np.where(ubg[inq] < INF, ubg[inq], np.inf),
+                   lbx=np.where(lbx > -INF, lbx, -np.inf),
+                   ubx=np.where(ubx < INF, ubx, np.inf),
+                   A_pattern=np.vstack([jac_pattern[eq], jac_pattern[inq]]))
+
+    def qp(self, B: np.ndarray, gf: np.ndarray, g: np.ndarray, J: np.ndarray,
+           x: np.ndarray) -> QPData:
+        """The QP at x: ``min 1/2 d^T B d + grad f^T d`` s.t. the constraints linearised,
+        the bounds shifted by x, the step boxed by STEP_CAP."""
+        gi = g[self.inq]
+        return QPData(B=B, q=gf, A_eq=J[self.eq], b_eq=self.b_eq - g[self.eq],
+                      A_in=J[self.inq], l_in=self.l_in - gi, u_in=self.u_in - gi,
+                      l_box=np.maximum(self.lbx - x, -STEP_CAP),
+                      u_box=np.minimum(self.ubx - x, STEP_CAP), A_pattern=self.A_pattern)
+
+
+def elastic_qp(data: QPData, nu: float) -> QPData:
+    """Sl1QP (N&W §18.5): slacks v, w >= 0 on every row, penalty rho * sum(v + w) with
+    rho = max(ELASTIC_PENALTY, nu), the merit's own penalty; always feasible."""
+    n, me, mi = data.n, data.b_eq.size, data.l_in.size
+    m = me + mi
+    rho = max(ELASTIC_PENALTY, nu)
+    B = np.zeros((n + 2 * m, n + 2 * m))
+    B[:n, :n] = data.B
+    B[n:, n:] = np.eye(2 * m) * ELASTIC_SLACK_CURVATURE
+    q = np.concatenate([data.q, np.full(2 * m, rho)])
+    eye = np.eye(m)
+    Aeq = np.hstack([data.A_eq, eye[:me], -eye[:me]]) if me else np.zeros((0, n + 2 * m))
+    Ain = np.hstack([data.A_in, eye[me:], -eye[me:]]) if mi else np.zeros((0, n + 2 * m))
+    bp = np.zeros((n + 2 * m, n + 2 * m), bool)
+    bp[:n, :n] = True if data.B_pattern is None else data.B_pattern
+    ap = None
+    if data.A_pattern is not None:
+        ap = np.hstack([data.A_pattern, np.eye(m, dtype=bool), np.eye(m, dtype=bool)])
+    return QPData(B=B, q=q, A_eq=Aeq, b_eq=data.b_eq, A_in=Ain, l_in=data.l_in,
+                  u_in=data.u_in, l_box=np.concatenate([data.l_box, np.zeros(2 * m)]),
+                  u_box=np.concatenate([data.u_box, np.full(2 * m, np.inf)]),
+                  B_pattern=bp | np.eye(n + 2 * m, dtype=bool), A_pattern=ap,
+                  accept=data.accept)
+
+
+def solve_elastic(backend: QPBackend, data: QPData, nu: float) -> QPResult:
+    """The elastic QP's solution restricted to the step d (slacks dropped)."""
+    n = data.n
+    res = backend.solve(elastic_qp(data, nu))
+    return QPResult(d=res.d[:n], y=res.y, z=res.z, z_box=res.z_box[:n], found=res.found,
+                    status=res.status, iterations=res.iterations, time=res.time,
+                    primal_residual=res.primal_residual, dual_residual=res.dual_residual,
+                    extras={"elastic": True})
+
+
+class StepKind(enum.Enum):
+    """Where a search direction came from."""
+
+    EXACT = "exact"
+    """The QP solved to its acceptance (:attr:`QPResult.ok`)."""
+    INEXACT = "inexact"
+    """A QP (plain or elastic) that failed its acceptance but is primal feasible with a
+    small dual residual (:attr:`QPResult.usable_inexact`)."""
+    ELASTIC = "elastic"
+    """The elastic QP solved to its acceptance."""
+
+
+@dataclass
+class Step:
+    """A search direction and the QP multipliers it comes with (CasADi signs)."""
+
+    kind: StepKind
+    qp: QPResult
+    lam_g: np.ndarray
+    """Multipliers of the NLP rows (zero on rows the QP did not hold)."""
+    lam_x: np.ndarray
+    """Multipliers of the variable bounds (zero where the bound is missing: there the QP's
+    box multiplier belongs to the step cap)."""
+
+    @property
+    def d(self) -> np.ndarray:
+        """The step."""
+        return self.qp.d
+
+    @property
+    def max_abs(self) -> float:
+        """|d|_inf."""
+        return float(np.abs(self.qp.d).max(initial=0.0))
+
+
+def choose_step(backend: QPBackend, data: QPData, warm: QPResult | None, nu: float,
+                inexact_first: bool, rows: QPRows, ng: int) -> Step | None:
+    """Solve the QP and pick the direction, or None when no QP gives a usable one.
+
+    In order: the QP if accepted (EXACT); if not, the QP's inexact solution when
+    ``inexact_first`` and usable (INEXACT); else the elastic QP if accepted (ELASTIC);
+    else whichever of the two inexact solutions is usable (INEXACT).
+    """
+    qp = backend.solve(data, warm)
+    kind = StepKind.EXACT
+    if not qp.ok:
+        first = qp
+        if inexact_first and first.usable_inexact:
+            qp, kind = first, StepKind.INEXACT
+        else:
+            qp, kind = solve_elastic(backend, data, nu), StepKind.ELASTIC
+            if not qp.ok:
+                # an inexact but primal-feasible direction is still worth a line search
+                usable = next((c for c in (first, qp) if c.usable_inexact), None)
+                if usable is None:
+                    return None
+                qp, kind = usable, StepKind.INEXACT
+    lam_g = np.zeros(ng)
+    lam_g[rows.eq] = qp.y
+    lam_g[rows.inq] = qp.z
+    lam_x = qp.z_box.copy()  # a multiplier on the step cap is no bound's
+    lam_x[np.where(lam_x > 0, rows.ubx >= np.inf, rows.lbx <= -np.inf)] = 0.0
+    return Step(kind, qp, lam_g, lam_x)

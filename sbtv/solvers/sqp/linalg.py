@@ -1,0 +1,80 @@
+"""Dense linear algebra of the SQP: Hessian convexification, the damped minimum-norm
+solve of the second-order correction, damped BFGS, in-place Function evaluation."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from sbtv.solvers.sqp.settings import BFGS_DAMPING, EIG_FLOOR_ABS, EIG_FLOOR_REL, SOC_DAMPING
+
+
+def convexify(h: np.ndarray, floor_rel: float = EIG_FLOOR_REL) -> np.ndarray:
+    """Eigenvalue modification ``B = V diag(max(|w_i|, delta)) V^T`` of a symmetric ``h``
+    (Greenstadt's absolute-value modification, N&W §3.4), delta = max(EIG_FLOOR_ABS,
+    floor_rel * max|w|): the QP back-ends need a convex QP. n is small, so a dense
+    eigen-decomposition is cheap; only the lower triangle of ``h`` is read."""
+    w, v = np.linalg.eigh(h)
+    delta = max(EIG_FLOOR_ABS, floor_rel * float(np.max(np.abs(w), initial=0.0)))
+    return (v * np.maximum(np.abs(w), delta)) @ v.T
+
+
+def merit_violation(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> float:
+    """||viol(g)||_1 of the exact l1 merit (lbg <= ubg: at most one side of a row is
+    violated)."""
+    return float(np.maximum(np.maximum(lbg - g, g - ubg), 0.0).sum())
+
+
+def damped_min_norm(a: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The least-squares, minimum-norm solution of ``a s = r`` with Tikhonov damping
+    SOC_DAMPING * (1 + largest diagonal of the Gram matrix), through the smaller of the two
+    Gram systems: ``s = a^T (a a^T + eps I)^-1 r`` or ``(a^T a + eps I)^-1 a^T r``. The
+    damping keeps nearly dependent rows from producing a huge correction (faster than
+    ``scipy.linalg.lstsq`` here: docs/solver-tuning.md)."""
+    m, n = a.shape
+    gram = a @ a.T if m <= n else a.T @ a
+    diag = gram.reshape(-1)[::gram.shape[0] + 1]  # a view: matmul results are contiguous
+    diag += SOC_DAMPING * (1.0 + float(diag.max()))
+    if m <= n:
+        return a.T @ np.linalg.solve(gram, r)
+    return np.linalg.solve(gram, a.T @ r)
+
+
+def damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Powell-damped BFGS update (N&W Procedure 18.2); keeps B positive definite."""
+    bs = B @ s
+    sbs = float(s @ bs)
+    if sbs <= 1e-16:
+        return B
+    sy = float(s @ y)
+    theta = 1.0 if sy >= BFGS_DAMPING * sbs else (1 - BFGS_DAMPING) * sbs / (sbs - sy)
+    r = theta * y + (1 - theta) * bs
+    return B - np.outer(bs, bs) / sbs + np.outer(r, r) / float(s @ r)
+
+
+class Buffered:
+    """A CasADi Function evaluated in place on preallocated numpy arrays
+    (``Function.buffer``), which avoids the plain call's conversion of every output to a
+    DM and then to numpy (most of an evaluation's time: docs/solver-tuning.md). Outputs
+    must be dense; each call returns copies, so results may be kept."""
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.outs = [np.zeros((fn.size1_out(i), fn.size2_out(i)), order="F")
+                     for i in range(fn.n_out())]
+        for i in range(fn.n_out()):
+            if fn.nnz_out(i) != fn.numel_out(i):
+                raise ValueError(f"output {i} of {fn.name()} is not dense")
+        self.buf, self.trigger = fn.buffer()
+        # CasADi's stubs declare a size argument that the binding refuses (it takes the
+        # size from the memoryview), hence the ignores
+        for i, a in enumerate(self.ins):
+            self.buf.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
+        for i, o in enumerate(self.outs):
+            self.buf.set_res(i, memoryview(o.reshape(-1, order="F")))  # type: ignore[call-arg, arg-type]
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        for a, v in zip(self.ins, args, strict=True):
+            a[:] = v
+        self.trigger()
+        return [o.copy() for o in self.outs]

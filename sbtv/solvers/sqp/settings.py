@@ -1,0 +1,126 @@
+"""Constants and settings of the SQP (:mod:`sbtv.solvers.sqp`).
+
+Each constant states its meaning and source; the measurements behind the tuned values
+are in ``docs/solver-tuning.md`` (by constant name).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+EIG_FLOOR_ABS = 1e-10
+"""Smallest eigenvalue of the convexified Hessian (absolute)."""
+EIG_FLOOR_REL = 1e-6
+"""Smallest eigenvalue of the convexified Hessian relative to its largest |w|."""
+ARMIJO = 1e-4
+"""eta of the sufficient-decrease condition, N&W Algorithm 18.3."""
+BACKTRACK = 0.5
+"""tau, step reduction factor of the backtracking line search."""
+MIN_STEP = 1e-10
+"""Smallest step length before the line search gives up (stalled)."""
+PENALTY_FACTOR = 1.5
+"""nu >= PENALTY_FACTOR * ||lam_QP||_inf (> 1 as N&W Theorem 18.2 requires)."""
+ELASTIC_PENALTY = 1e4
+"""Penalty on the elastic slacks (scaled units) and the merit's least nu after an elastic
+step: one penalty for the elastic QP and the merit, as in Fletcher's Sl1QP (N&W §18.5)."""
+ELASTIC_SLACK_CURVATURE = 1e-2
+"""Quadratic term on the elastic slacks: keeps the elastic QP strictly convex (OSQP needs
+it) while the linear penalty dominates for slacks of order one."""
+STEP_CAP = 1e6
+"""Box on the QP step; a step that reaches it in UNBOUNDED_STREAK iterations in a row means
+the problem is unbounded below."""
+UNBOUNDED_STREAK = 3
+"""Capped steps in a row that declare the problem unbounded."""
+DIVERGENCE = 1e12
+"""|x|_inf beyond which the iterates count as diverging (scaled problems: x = O(1))."""
+INFEASIBLE_STREAK = 3
+"""Iterations in elastic mode with slacks left and no progress before declaring infeasible."""
+INFEASIBLE_REDUCTION = 1e-6
+"""Relative first-order violation reduction below which an elastic step makes no progress."""
+TAU_MIN = 0.1
+"""First and smallest nonzero Levenberg damping tau I added to B (scaled units)."""
+TAU_UP = 3.0
+"""Factor on tau after a backtracked step."""
+TAU_DOWN = 10.0
+"""Divisor of tau after a full step (tau drops to zero below TAU_MIN)."""
+STALL_RETRIES = 3
+"""Retries of an iteration whose line search failed, before the solve ends as stalled."""
+TAU_STALL = 100.0
+"""Factor on tau for such a retry (and while an elastic step makes no progress)."""
+LS_MULTIPLIER_CAP = 1e3
+"""Bound on the least-squares initial multipliers (scaled units)."""
+SOC_DAMPING = 1e-10
+"""Relative Tikhonov damping of the minimum-norm second-order correction
+(:func:`sbtv.solvers.sqp.linalg.damped_min_norm`)."""
+ACTIVE_TOL = 1e-8
+"""A linearised row or a variable within ACTIVE_TOL (scaled units, the QP's accuracy) of
+a bound counts as active in the second-order correction."""
+QP_LOOSE = 1e-3
+"""Loosest QP acceptance of the inexact SQP (``SQPSettings.qp_forcing``): OSQP's first
+stage tolerance (:data:`sbtv.solvers.qp.osqp_.OSQP_STAGES`)."""
+BFGS_DAMPING = 0.2
+"""Powell's damping threshold (N&W Procedure 18.2)."""
+
+MESSAGES = {
+    "converged": "KKT residuals below tolerance",
+    "iteration_limit": "iteration limit reached",
+    "time_limit": "time limit reached",
+    "infeasible": "converged to a stationary point of the constraint violation",
+    "unbounded": "the QP step keeps reaching its cap: objective unbounded below",
+    "stalled": "line search could not reduce the merit function",
+    "numerical_error": "QP subproblem failed even in elastic mode",
+    "diverging": "iterates diverge",
+}
+"""Termination messages by termination key (after scipy's ``TERMINATION_MESSAGES``)."""
+
+
+@dataclass
+class SQPSettings:
+    """Settings of the SQP (each field documents its source)."""
+
+    qp: str = "osqp"
+    """QP back-end (see :func:`sbtv.solvers.qp.qp_backend`)."""
+    max_iter: int = 500
+    """The same iteration budget as IPOPT's here (sbtv.solvers.ipopt.DEFAULT_OPTIONS)."""
+    max_time: float = 60.0
+    """Wall-clock limit per solve (s)."""
+    tol_primal: float = 1e-8
+    """Scaled constraint violation, as IPOPT's tol on our scaled NLPs."""
+    tol_stationarity: float = 1e-6
+    """Scaled |grad L|_inf / max(1, |grad f|_inf)."""
+    tol_complementarity: float = 1e-7
+    """Largest |multiplier| x distance to its bound (scaled)."""
+    hessian: str = "exact"
+    """``exact`` (convexified, see :func:`sbtv.solvers.sqp.linalg.convexify`) or ``bfgs``
+    (damped)."""
+    soc: bool = True
+    """Second-order correction against the Maratos effect."""
+    soc_method: str = "least_squares"
+    """``least_squares``: the minimum-norm correction on the QP's active set (N&W eq.
+    15.36), one small least-squares solve; ``qp``: re-solve the QP with the constraints
+    evaluated at x + d (N&W §18.3), slower here (docs/solver-tuning.md)."""
+    eig_floor_rel: float = EIG_FLOOR_REL
+    """Relative eigenvalue floor of the convexified Hessian (see EIG_FLOOR_REL)."""
+    nonmonotone: int = 8
+    """Armijo reference: the largest merit (at the current penalty) of the last
+    ``nonmonotone`` iterates, the nonmonotone rule of Grippo, Lampariello & Lucidi (SIAM J.
+    Numer. Anal. 23, 1986) as used in SQP by Panier & Tits (1991); 1 is the monotone
+    N&W Algorithm 18.3."""
+    damp_after_backtrack: bool = True
+    """Raise the Levenberg damping tau after a backtracked step (see TAU_UP)."""
+    inexact_first: bool = True
+    """When a QP fails the accuracy check but is primal feasible with a small dual residual
+    (:attr:`sbtv.solvers.qp.QPResult.usable_inexact`: ADMM stopped short), take it as the
+    search direction before trying the elastic QP. Infeasible QPs still go to elastic
+    mode."""
+    qp_forcing: float = 0.1
+    """Inexact SQP: a QP solution is accepted at relative residuals of ``qp_forcing`` times
+    the current (largest scaled) KKT residual, between QP_ACCEPT and QP_LOOSE (0: always
+    QP_ACCEPT), a forcing term in the sense of inexact Newton methods (Dembo, Eisenstat &
+    Steihaug, SIAM J. Numer. Anal. 19, 1982); the merit line search still vets every step
+    and termination still needs the full tolerances."""
+    jit: bool = True
+    """Evaluate with compiled, disk-cached CasADi Functions (sbtv.solvers.jit); falls back
+    to the interpreted ones without a C compiler."""
+    verbosity: int = 0
+    """1: log an iteration table (logger ``sbtv.solvers.sqp``, level INFO)."""

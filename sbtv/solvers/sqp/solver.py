@@ -1,0 +1,304 @@
+"""The SQP solver object and its loop (the algorithm: :mod:`sbtv.solvers.sqp`)."""
+
+from __future__ import annotations
+
+import threading
+import time
+import weakref
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from sbtv.errors import SolverError
+from sbtv.solvers.base import (
+    NLP,
+    KKTEvaluator,
+    KKTResiduals,
+    SolutionStatus,
+    SolveResult,
+    TerminationCondition,
+)
+from sbtv.solvers.qp import QP_ACCEPT, QPResult, qp_backend
+from sbtv.solvers.sqp.damping import Damping
+from sbtv.solvers.sqp.direction import QPRows, StepKind, choose_step
+from sbtv.solvers.sqp.linalg import (
+    Buffered,
+    convexify,
+    damped_bfgs,
+    damped_min_norm,
+    merit_violation,
+)
+from sbtv.solvers.sqp.linesearch import (
+    Evaluation,
+    NonmonotoneReference,
+    Penalty,
+    directional_derivative,
+    line_search,
+    soc_least_squares,
+    soc_qp,
+)
+from sbtv.solvers.sqp.report import IterationReport
+from sbtv.solvers.sqp.settings import (
+    DIVERGENCE,
+    INFEASIBLE_REDUCTION,
+    INFEASIBLE_STREAK,
+    LS_MULTIPLIER_CAP,
+    MESSAGES,
+    QP_LOOSE,
+    STALL_RETRIES,
+    STEP_CAP,
+    UNBOUNDED_STREAK,
+    SQPSettings,
+)
+
+_FUNCTIONS: weakref.WeakKeyDictionary[NLP, dict[bool, tuple[ca.Function, ...]]] = (
+    weakref.WeakKeyDictionary())
+"""The SQP's evaluation Functions per NLP (weakly), keyed by ``jit``: built (and compiled)
+once per NLP and shared by every thread."""
+_FUNCTIONS_LOCK = threading.Lock()
+
+
+def _sqp_functions(nlp: NLP, jit: bool) -> tuple[ca.Function, ...]:
+    """``(x, p, lam) -> (f, g, grad f, jac g, hess L)`` of ``nlp``, dense, built once."""
+    with _FUNCTIONS_LOCK:
+        per_nlp = _FUNCTIONS.setdefault(nlp, {})
+        if jit not in per_nlp:
+            lam = ca.SX.sym("lam", nlp.ng)
+            lag = nlp.f + ca.dot(lam, nlp.g)
+            h = ca.hessian(lag, nlp.x)[0]
+            dense = ca.densify
+            fns: tuple[ca.Function, ...] = (
+                ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
+                            [dense(nlp.f), dense(nlp.g), dense(ca.gradient(nlp.f, nlp.x)),
+                             dense(ca.jacobian(nlp.g, nlp.x)), dense(h)]),
+            )
+            if jit:
+                from sbtv.solvers.jit import compiled_many
+
+                fns = tuple(compiled_many(list(fns)))
+            per_nlp[jit] = fns
+        return per_nlp[jit]
+
+
+@dataclass
+class _Workspace:
+    """What one thread keeps per NLP between SQP solves: QP back-ends by name and
+    evaluation buffers by ``jit``."""
+
+    backends: dict[str, Any] = field(default_factory=dict)
+    buffers: dict[bool, tuple[Buffered, ...]] = field(default_factory=dict)
+
+
+_THREAD = threading.local()
+"""``_THREAD.workspaces``: this thread's :class:`_Workspace` per NLP (weakly keyed)."""
+
+
+def _thread_workspace(nlp: NLP) -> _Workspace:
+    """This thread's workspace for ``nlp`` (created on first use)."""
+    spaces = getattr(_THREAD, "workspaces", None)
+    if spaces is None:
+        spaces = _THREAD.workspaces = weakref.WeakKeyDictionary()
+    if nlp not in spaces:
+        spaces[nlp] = _Workspace()
+    return spaces[nlp]
+
+
+class SQP:
+    """The SQP solver bound to one NLP (functions built once per NLP, QP back-end and
+    evaluation buffers once per NLP and thread)."""
+
+    def __init__(self, nlp: NLP, settings: SQPSettings) -> None:
+        self.nlp = nlp
+        self.s = settings
+        ws = _thread_workspace(nlp)
+        # the back-end lives with the NLP and the thread: adapters that keep solver objects
+        # (OSQP's) reuse them across solves of the same NLP, and those objects are not safe
+        # to share between threads (a Dask worker may run several)
+        if settings.qp not in ws.backends:
+            ws.backends[settings.qp] = qp_backend(settings.qp)
+        self.backend = ws.backends[settings.qp]
+        self.jac_pattern = nlp.jacobian_pattern()
+        # evaluation buffers are per thread too: threads sharing them overwrite each other's
+        # inputs between writing and evaluating
+        if settings.jit not in ws.buffers:
+            ws.buffers[settings.jit] = tuple(Buffered(f) for f in
+                                             _sqp_functions(nlp, settings.jit))
+        (self.f_all,) = ws.buffers[settings.jit]
+
+    def evaluate(self, x: np.ndarray, p: np.ndarray, lam: np.ndarray) -> Evaluation:
+        """(f, g, grad f, jac g, hess L) at x with constraint multipliers ``lam``."""
+        f, g, gf, J, H = self.f_all(x, p, lam)
+        return float(f[0, 0]), g.ravel(), gf.ravel(), J, H
+
+    def least_squares_multipliers(self, x: np.ndarray, p: np.ndarray, lbg: np.ndarray,
+                                  ubg: np.ndarray) -> np.ndarray:
+        """Initial equality multipliers min ||grad f + J_eq^T lam|| (a cold start with
+        lam = 0 gives the Hessian of f alone, which is zero for a linear objective),
+        through the damped Gram solve of the second-order correction, capped at
+        LS_MULTIPLIER_CAP."""
+        _, _, gf, J, _ = self.evaluate(x, p, np.zeros(self.nlp.ng))
+        lam = np.zeros(self.nlp.ng)
+        eq = lbg == ubg
+        if eq.any():
+            sol = damped_min_norm(J[eq].T, -gf)
+            lam[eq] = np.clip(sol, -LS_MULTIPLIER_CAP, LS_MULTIPLIER_CAP)
+        return lam
+
+    def solve(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
+              lam_g0: np.ndarray | None, lam_x0: np.ndarray | None, name: str) -> SolveResult:
+        """Run the SQP from ``x0`` (see :mod:`sbtv.solvers.sqp`)."""
+        s = self.s
+        t_start = time.perf_counter()
+        nx, ng = self.nlp.nx, self.nlp.ng
+        lbx, ubx, lbg, ubg = b["lbx"], b["ubx"], b["lbg"], b["ubg"]
+        x = np.clip(np.asarray(x0, float), lbx, ubx)
+        lam_g = np.zeros(ng) if lam_g0 is None else np.asarray(lam_g0, float).copy()
+        lam_x = np.zeros(nx) if lam_x0 is None else np.asarray(lam_x0, float).copy()
+        if lam_g0 is None and ng:
+            lam_g = self.least_squares_multipliers(x, p, lbg, ubg)
+        f, g, gf, J, H = self.evaluate(x, p, lam_g)
+        penalty = Penalty()
+        damping = Damping(s.damp_after_backtrack)
+        reference = NonmonotoneReference(s.nonmonotone)
+        report = IterationReport(s.verbosity)
+        B_bfgs = np.eye(nx)
+        warm: QPResult | None = None
+        log: list[dict[str, float]] = []
+        cap_streak = infeas_streak = stall_retries = 0
+        kkt_of = KKTEvaluator(lbx, ubx, lbg, ubg)
+        rows = QPRows.of(lbx, ubx, lbg, ubg, self.jac_pattern)
+        term = TerminationCondition.ITERATION_LIMIT
+        key = "iteration_limit"
+        it = 0
+        report.start()
+        for it in range(s.max_iter + 1):
+            kkt = kkt_of(x, g, gf, J, lam_g, lam_x)
+            if self._converged(kkt):
+                term, key = TerminationCondition.CONVERGED, "converged"
+                break
+            if it == s.max_iter:
+                break
+            if time.perf_counter() - t_start > s.max_time:
+                term, key = TerminationCondition.TIME_LIMIT, "time_limit"
+                break
+            B = convexify(H, s.eig_floor_rel) if s.hessian == "exact" else B_bfgs
+            data = rows.qp(damping.apply(B), gf, g, J, x)
+            if s.qp_forcing > 0:
+                data.accept = min(QP_LOOSE, max(QP_ACCEPT, s.qp_forcing * kkt.max()))
+            step = choose_step(self.backend, data, warm, penalty.nu, s.inexact_first, rows, ng)
+            if step is None:
+                term, key = TerminationCondition.NUMERICAL_ERROR, "numerical_error"
+                break
+            warm = step.qp if step.kind is StepKind.EXACT else None
+            # an unbounded objective drives the step to its cap
+            cap_streak = cap_streak + 1 if step.max_abs >= 0.999 * STEP_CAP else 0
+            if cap_streak >= UNBOUNDED_STREAK:
+                term, key = TerminationCondition.UNBOUNDED, "unbounded"
+                break
+            nu = penalty.update(step)
+            viol0 = merit_violation(g, lbg, ubg)
+            phi0 = f + nu * viol0
+            reference.push(f, viol0)
+            dd, reduction = directional_derivative(gf, step.d, g, J, lbg, ubg, nu, viol0)
+            correct = None
+            if s.soc and ng:
+
+                def correct(g_trial: np.ndarray, d: np.ndarray = step.d, g: np.ndarray = g,
+                            data: Any = data, warm: QPResult | None = warm,
+                            x: np.ndarray = x, J: np.ndarray = J) -> np.ndarray | None:
+                    """The second-order corrected point for g(x + d) = ``g_trial``."""
+                    if s.soc_method == "qp":
+                        return soc_qp(self.backend, data, rows, d, g_trial, J, x, lbx, ubx,
+                                      lbg, ubg, warm)
+                    return soc_least_squares(g + J @ d, rows, d, g_trial, J, x, lbx, ubx,
+                                             lbg, ubg)
+
+            ls = line_search(x, step, lam_g, nu, phi0, reference.reference(nu), dd, lbx, ubx,
+                             lbg, ubg, lambda xt, lam: self.evaluate(xt, p, lam), correct)
+            if not ls.accepted:
+                # recovery: more model curvature (a shorter, better-conditioned step) and
+                # the same iteration again, before giving up as stalled
+                stall_retries += 1
+                if stall_retries > STALL_RETRIES:
+                    term, key = TerminationCondition.STALLED, "stalled"
+                    break
+                damping.stall()
+                warm = None
+                continue
+            stall_retries = 0
+            # a stationary point of the violation: even the elastic QP cannot reduce it
+            if (step.kind is StepKind.ELASTIC and viol0 > s.tol_primal
+                    and reduction <= INFEASIBLE_REDUCTION * max(1.0, viol0)):
+                infeas_streak += 1
+                damping.stall()  # look further before concluding
+            else:
+                infeas_streak = 0
+            alpha = ls.alpha
+            damping.after_step(alpha)
+            move = ls.x - x
+            lam_g = lam_g + alpha * (step.lam_g - lam_g)
+            lam_x = lam_x + alpha * (step.lam_x - lam_x)
+            gl_old = gf + J.T @ lam_g if s.hessian == "bfgs" else None
+            x = ls.x
+            f, g, gf, J, H = (ls.evaluation if ls.evaluation is not None
+                              else self.evaluate(x, p, lam_g))
+            if gl_old is not None:
+                B_bfgs = damped_bfgs(B_bfgs, move, gf + J.T @ lam_g - gl_old)
+            row = {"iter": it, "f": f, "primal": kkt.primal, "stationarity": kkt.stationarity,
+                   "complementarity": kkt.complementarity, "alpha": alpha, "penalty": nu,
+                   "qp_iterations": step.qp.iterations, "qp_time": step.qp.time,
+                   "soc": float(ls.soc), "elastic": float(step.kind is StepKind.ELASTIC)}
+            log.append(row)
+            report.iteration(row, step.kind.value + (" +soc" if ls.soc else ""))
+            if infeas_streak >= INFEASIBLE_STREAK:
+                term, key = TerminationCondition.INFEASIBLE, "infeasible"
+                break
+            if not float(np.abs(x).max()) <= DIVERGENCE:  # also catches nan
+                term, key = TerminationCondition.UNBOUNDED, "diverging"
+                break
+        kkt = kkt_of(x, g, gf, J, lam_g, lam_x)
+        return SolveResult(solver=name, x=x, lam_g=lam_g, lam_x=lam_x, f=float(f),
+                           termination=term, status=self._status(term, kkt), iterations=it,
+                           build_time=0.0, solve_time=time.perf_counter() - t_start, kkt=kkt,
+                           message=MESSAGES[key], log=log)
+
+    def _converged(self, kkt: KKTResiduals) -> bool:
+        s = self.s
+        return (kkt.primal <= s.tol_primal and kkt.stationarity <= s.tol_stationarity
+                and kkt.complementarity <= s.tol_complementarity)
+
+    def _status(self, term: TerminationCondition, kkt: KKTResiduals) -> SolutionStatus:
+        """What the final point is, given why the loop ended."""
+        if term is TerminationCondition.CONVERGED:
+            return SolutionStatus.OPTIMAL
+        if term is TerminationCondition.INFEASIBLE:
+            return SolutionStatus.INFEASIBLE
+        if term is TerminationCondition.UNBOUNDED:
+            return SolutionStatus.NO_SOLUTION
+        return (SolutionStatus.FEASIBLE if kkt.primal <= self.s.tol_primal
+                else SolutionStatus.INFEASIBLE)
+
+
+def make_sqp_solver(qp: str) -> Any:
+    """A registry entry ``solve(nlp, x0, p, bounds, ...)`` for the SQP with back-end ``qp``."""
+
+    def solve_sqp(nlp: NLP, x0: np.ndarray, p: np.ndarray, bounds: dict[str, np.ndarray],
+                  lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
+                  options: dict[str, Any] | None = None, name: str = f"sqp-{qp}"
+                  ) -> SolveResult:
+        opts = dict(options or {})
+        unknown = set(opts) - set(SQPSettings.__dataclass_fields__)
+        if unknown:
+            raise SolverError(f"unknown SQP options {sorted(unknown)}; known: "
+                              f"{sorted(SQPSettings.__dataclass_fields__)}")
+        settings = SQPSettings(qp=qp, **{k: v for k, v in opts.items() if k != "qp"})
+        t0 = time.perf_counter()
+        solver = SQP(nlp, settings)
+        build = time.perf_counter() - t0
+        res = solver.solve(x0, p, bounds, lam_g0, lam_x0, name)
+        res.build_time = build
+        return res
+
+    return solve_sqp
