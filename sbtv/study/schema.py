@@ -35,7 +35,11 @@ A study::
     relative_step = 0.05              # or absolute_step = 0.001 (finite differences)
     method = "finite-difference"      # or "exact": envelope theorem, no extra solves
 
-Every error names the file, the key and what was expected.
+Every table is declared (:mod:`sbtv.study.fields`: each field's type, range, default and
+doc in one place) and checked by one generic validator, so every error names the file,
+the key and what was expected, before any work starts. Parsing (:func:`parse_spec`, the
+file to a :class:`StudySpec` of typed tables) is separate from expansion
+(:func:`expand`, a spec to its cases).
 """
 
 from __future__ import annotations
@@ -52,11 +56,26 @@ from typing import Any
 
 import numpy as np
 
-from sbtv.conventions import DEFAULT_VEHICLE, MODES, MU_RANGE, SPEED_RANGE_KPH, in_range
+from sbtv.conventions import DEFAULT_VEHICLE, MODES, MU_RANGE, SPEED_RANGE_KPH
 from sbtv.errors import ConfigError
 from sbtv.model.params import Vehicle, leaf_spec, load_vehicle
 from sbtv.problem.envelope import EnvelopeSettings
 from sbtv.problem.qss import SLIP_PRESETS
+from sbtv.solvers import available_solvers
+from sbtv.study.fields import (
+    check_keys,
+    check_value,
+    choice,
+    flag,
+    integer,
+    names,
+    number,
+    numbers,
+    parse_table,
+    table,
+    text,
+)
+from sbtv.study.optimise import METHODS, OBJECTIVES, OptimisationSpec
 
 MAX_CASES_WITHOUT_CONFIRM = 200
 """Above this many cases ``sbtv run`` asks for ``--yes``."""
@@ -66,17 +85,125 @@ ROAD_FRICTION = "mu"
 """A sensitivity parameter that is the road friction of the case, not a vehicle parameter."""
 EXACT_METRICS = ("pi", "pi_acc", "si", "ay_max")
 """Ratings with an exact (envelope-theorem) derivative, see sbtv.problem.sensitivity."""
+SENSITIVITY_METHODS = ("finite-difference", "exact")
+"""How a sensitivity analysis differentiates: perturbed cases or the exact derivative."""
+DEFAULT_EXACT_STEP = 0.05
+"""Relative step recorded for an exact sensitivity (unused by the method; it fills the
+table's step column)."""
+MAX_RELATIVE_STEP = 0.5
+"""Largest relative finite-difference step."""
+TOP_TABLES = ("study", "vehicle", "cases", "envelope", "grid", "sensitivity", "optimisation")
 
-_TOP = {"study", "vehicle", "cases", "envelope", "grid", "sensitivity", "optimisation"}
-_STUDY = {"name", "description"}
-_VEHICLE = {"name", "path", "overrides"}
-_CASES = {"modes", "speeds_kph", "mu", "slip_limits", "solver", "steering", "steering_points",
-          "accelerating_only"}
-_ENVELOPE = {"n_initial", "max_points", "refine_tol", "min_spacing"}
-_GRID = {"combine", "parameters"}
-_SENS = {"name", "parameters", "relative_step", "absolute_step", "method", "modes", "metrics"}
-_OPT = {"name", "objective", "method", "mode", "speed_kph", "mu", "slip_limits",
-        "accelerating_only", "max_iterations", "seed", "parameters", "constraints"}
+
+def _study_name_ok(v: str) -> bool:
+    return bool(v) and not any(c in v for c in "/\\ ")
+
+
+@dataclass
+class StudyTable:
+    """``[study]``."""
+
+    name: str = text(None, "the study's name (the default results file is "
+                     "results/<name>.h5)", expected="a non-empty name without spaces or "
+                     "slashes", check=_study_name_ok)
+    description: str = text("", "free text shown in the report")
+
+
+@dataclass
+class VehicleTable:
+    """``[vehicle]``: exactly one of ``name`` and ``path``."""
+
+    name: str | None = text(None, "a bundled vehicle (sbtv vehicle list)")
+    path: str | None = text(None, "a vehicle TOML file, relative to the study file")
+    overrides: dict[str, Any] = table({}, "dotted parameter path -> value (SI units)",
+                                      "a table of dotted parameter paths")
+
+
+@dataclass
+class CasesTable:
+    """``[cases]``: the operating points every grid point is computed at (their product)."""
+
+    modes: list[str] = names(["sbw", "sbtv"], "steering modes", "mode names", MODES,
+                             plural="modes")
+    speeds_kph: list[float] = numbers([50.0], "vehicle speeds", "speeds in km/h",
+                                      *SPEED_RANGE_KPH, unit="km/h",
+                                      range_text="speeds in [{:g}, {:g}] km/h".format(
+                                          *SPEED_RANGE_KPH))
+    mu: list[float] = numbers([1.0], "road friction coefficients", "friction coefficients",
+                              *MU_RANGE, range_text="friction coefficients in "
+                              "[{:g}, {:g}]".format(*MU_RANGE))
+    slip_limits: list[str] = names(["drivable"], "drivability slip-limit presets",
+                                   "slip-limit preset names", tuple(SLIP_PRESETS),
+                                   plural="presets")
+    solver: str = choice("ipopt", "NLP solver (sbtv solvers list)", available_solvers)
+    steering: bool = flag(True, "compute the steering characteristic (SI, v_crit) per case")
+    steering_points: int = integer(10, "points of the steering characteristic", 4, 100)
+    accelerating_only: bool = flag(False, "only the a_x >= 0 side (thesis ch. 8)")
+
+
+@dataclass
+class EnvelopeTable:
+    """``[envelope]``: overrides of :class:`sbtv.problem.envelope.EnvelopeSettings` (only the
+    keys given enter the cases)."""
+
+    n_initial: int | None = integer(None, "equidistant a_x points", 1)
+    max_points: int | None = integer(None, "most envelope points", 1)
+    refine_tol: float | None = number(None, "refinement score threshold (-)")
+    min_spacing: float | None = number(None, "smallest split distance", unit="m/s^2")
+
+    def given(self) -> dict[str, Any]:
+        """The settings the file set."""
+        return {k: v for k, v in self.__dict__.items() if v is not None}
+
+
+@dataclass
+class GridTable:
+    """``[grid]``: vehicle parameter values; ``parameters`` maps a dotted path to a list of
+    values or ``{start, stop, num}`` (inclusive)."""
+
+    combine: str = choice("product", "'product' (every combination) or 'zip' (in step)",
+                          ("product", "zip"))
+    parameters: dict[str, Any] = table(None, "parameter -> values",
+                                       "a non-empty table of parameter -> values")
+
+
+@dataclass
+class SensitivityTable:
+    """``[[sensitivity]]``."""
+
+    name: str | None = text(None, "the analysis' name (default sensitivity<k>)",
+                            expected="a non-empty string", check=bool)
+    parameters: list[str] = names(None, "vehicle parameter paths, or mu",
+                                  "parameter paths", scalar_ok=False)
+    relative_step: float | None = number(None, "finite-difference step relative to the "
+                                         "value", expected="a positive number")
+    absolute_step: float | None = number(None, "finite-difference step (SI units)",
+                                         expected="a positive number")
+    method: str = choice("finite-difference", "how to differentiate", SENSITIVITY_METHODS)
+    modes: list[str] | None = names(None, "modes (default: the cases' modes)", "mode names",
+                                    MODES, plural="modes")
+    metrics: list[str] | None = names(None, "ratings to differentiate", "metric names")
+
+
+@dataclass
+class OptimisationTable:
+    """``[[optimisation]]`` (operating point defaults: the first of the cases')."""
+
+    name: str | None = text(None, "the optimisation's name (default optimisation<k>)")
+    objective: str = choice("pi_acc", "what to maximise", OBJECTIVES)
+    method: str = choice("slsqp", "optimiser", METHODS)
+    mode: str | None = choice(None, "steering mode", MODES)
+    speed_kph: float | None = number(None, "speed", *SPEED_RANGE_KPH, unit="km/h")
+    mu: float | None = number(None, "road friction", *MU_RANGE)
+    slip_limits: str | None = choice(None, "slip-limit preset", tuple(SLIP_PRESETS))
+    accelerating_only: bool | None = flag(None, "only a_x >= 0 (default: objective pi_acc)")
+    max_iterations: int = integer(30, "optimiser iterations", 0)
+    seed: int = integer(0, "seed of the stochastic methods", 0)
+    parameters: dict[str, Any] = table(None, "parameter -> [lo, hi]",
+                                       "a table of parameter = [lo, hi]")
+    constraints: list[Any] = field(default_factory=list, metadata={
+        "doc": "{metric, equals|min|max} tables", "unit": "",
+        "rule": None})
 
 
 @dataclass
@@ -110,6 +237,25 @@ class SensitivitySpec:
 
 
 @dataclass
+class StudySpec:
+    """A parsed, validated study file before expansion into cases."""
+
+    src: str
+    text: str
+    raw: dict[str, Any]
+    study: StudyTable
+    vehicle_ref: str
+    vehicle: Vehicle
+    overrides: dict[str, Any]
+    cases: CasesTable
+    envelope: dict[str, Any]
+    grid_combine: str
+    grid_axes: dict[str, list[float]]
+    sensitivities: list[SensitivitySpec]
+    optimisations: list[OptimisationSpec]
+
+
+@dataclass
 class Study:
     """A validated study and its expanded cases."""
 
@@ -122,8 +268,9 @@ class Study:
     cases: list[Case]
     sensitivities: list[SensitivitySpec] = field(default_factory=list)
     sensitivity_cases: dict[str, dict[str, Any]] = field(default_factory=dict)
-    """name -> {(mode, op, param): {"base": id, "minus": id, "plus": id, "step": h}}"""
-    optimisations: list[Any] = field(default_factory=list)
+    """name -> {"metrics", "method", "entries": [{mode, op, parameter, base, minus, plus,
+    step, ...}]}"""
+    optimisations: list[OptimisationSpec] = field(default_factory=list)
     """OptimisationSpec of every [[optimisation]] (run after the cases)."""
     base_overrides: dict[str, Any] = field(default_factory=dict)
     vehicle_ref: str = DEFAULT_VEHICLE
@@ -140,44 +287,19 @@ def _err(src: str, key: str, expected: str, got: Any = None) -> ConfigError:
     return ConfigError(src, key, expected, got)
 
 
-def _check_keys(src: str, table: Any, allowed: set[str], prefix: str) -> None:
-    if not isinstance(table, dict):
-        raise _err(src, prefix.rstrip("."), "a table", table)
-    for k in table:
-        if k not in allowed:
-            import difflib
-
-            near = difflib.get_close_matches(k, sorted(allowed), n=1)
-            hint = f"did you mean '{prefix}{near[0]}'?" if near else (
-                f"one of {sorted(allowed)}")
-            raise _err(src, f"{prefix}{k}", f"a known key ({hint})")
-
-
-def _list_of(src: str, key: str, v: Any, kind: type | tuple[type, ...], what: str,
-             allow_scalar: bool = True) -> list[Any]:
-    if allow_scalar and isinstance(v, kind) and not isinstance(v, list):
-        v = [v]
-    if not isinstance(v, list) or not v:
-        raise _err(src, key, f"a non-empty list of {what}", v)
-    for item in v:
-        if isinstance(item, bool) and kind is not bool or not isinstance(item, kind):
-            raise _err(src, key, f"a list of {what}", item)
-    return v
-
-
-def _values(src: str, key: str, spec: Any) -> list[float]:
+def _grid_values(src: str, key: str, spec: Any) -> list[float]:
     """Grid values: a list of numbers or {start, stop, num} (inclusive)."""
     if isinstance(spec, dict):
-        _check_keys(src, spec, {"start", "stop", "num"}, key + ".")
+        check_keys(src, spec, ("start", "stop", "num"), key + ".")
         try:
             start, stop, num = float(spec["start"]), float(spec["stop"]), spec["num"]
         except KeyError as exc:
             raise _err(src, f"{key}.{exc.args[0]}", "a value (the key is missing)") from None
-        if not isinstance(num, int) or num < 1:
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise _err(src, f"{key}.num", "an integer >= 1", num)
         return [float(v) for v in np.linspace(start, stop, num)]
-    vals = _list_of(src, key, spec, (int, float), "numbers")
-    return [float(v) for v in vals]
+    rule = numbers(None, "", "numbers").metadata["rule"]
+    return check_value(src, key, spec, rule)
 
 
 def case_id(inputs: dict[str, Any]) -> str:
@@ -211,129 +333,197 @@ def load_study(path: str | Path) -> Study:
 def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
                 base_dir: Path | None = None) -> Study:
     """Validate a study mapping and expand it into cases."""
-    _check_keys(src, raw, _TOP, "")
-    st = raw.get("study")
-    if st is None:
-        raise _err(src, "study", "a [study] table with a name")
-    _check_keys(src, st, _STUDY, "study.")
-    name = st.get("name")
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
-        raise _err(src, "study.name", "a non-empty name without spaces or slashes", name)
-    desc = st.get("description", "")
-    if not isinstance(desc, str):
-        raise _err(src, "study.description", "a string", desc)
+    return expand(parse_spec(raw, src, text, base_dir))
 
-    # vehicle
-    vt = raw.get("vehicle", {"name": DEFAULT_VEHICLE})
-    _check_keys(src, vt, _VEHICLE, "vehicle.")
-    if ("name" in vt) == ("path" in vt):
+
+def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
+               base_dir: Path | None = None) -> StudySpec:
+    """Validate a study mapping table by table (no cases yet: see :func:`expand`)."""
+    check_keys(src, raw, TOP_TABLES, "")
+    if raw.get("study") is None:
+        raise _err(src, "study", "a [study] table with a name")
+    study = parse_table(src, "study.", raw["study"], StudyTable)
+    if study.name is None:
+        raise _err(src, "study.name", "a non-empty name without spaces or slashes")
+
+    vt = parse_table(src, "vehicle.", raw.get("vehicle", {"name": DEFAULT_VEHICLE}),
+                     VehicleTable)
+    if (vt.name is None) == (vt.path is None):
         raise _err(src, "vehicle", "exactly one of vehicle.name or vehicle.path")
-    overrides = vt.get("overrides", {})
-    if not isinstance(overrides, dict):
-        raise _err(src, "vehicle.overrides", "a table of dotted parameter paths", overrides)
-    if "path" in vt:
-        vpath = Path(vt["path"])
+    if vt.path is not None:
+        vpath = Path(vt.path)
         if base_dir is not None and not vpath.is_absolute():
             vpath = base_dir / vpath
         vehicle_ref = str(vpath)
     else:
-        vehicle_ref = vt["name"]
+        vehicle_ref = str(vt.name)
     try:
         vehicle = load_vehicle(vehicle_ref)
-        vehicle.with_overrides(overrides, source=f"{src} [vehicle.overrides]")
+        vehicle.with_overrides(vt.overrides, source=f"{src} [vehicle.overrides]")
     except ConfigError as exc:
         raise _err(src, "vehicle", f"a valid vehicle ({exc})") from None
 
-    # cases
-    ct = raw.get("cases")
-    if ct is None:
+    if raw.get("cases") is None:
         raise _err(src, "cases", "a [cases] table (modes, speeds_kph, ...)")
-    _check_keys(src, ct, _CASES, "cases.")
-    modes = _list_of(src, "cases.modes", ct.get("modes", ["sbw", "sbtv"]), str, "mode names")
-    for m in modes:
-        if m not in MODES:
-            raise _err(src, "cases.modes", f"modes from {list(MODES)}", m)
-    speeds = [float(v) for v in _list_of(src, "cases.speeds_kph", ct.get("speeds_kph", [50.0]),
-                                         (int, float), "speeds in km/h")]
-    for v in speeds:
-        if not in_range(v, SPEED_RANGE_KPH):
-            raise _err(src, "cases.speeds_kph",
-                       "speeds in [{:g}, {:g}] km/h".format(*SPEED_RANGE_KPH), v)
-    mus = [float(v) for v in _list_of(src, "cases.mu", ct.get("mu", [1.0]), (int, float),
-                                      "friction coefficients")]
-    for v in mus:
-        if not in_range(v, MU_RANGE):
-            raise _err(src, "cases.mu", "friction coefficients in [{:g}, {:g}]".format(*MU_RANGE),
-                       v)
-    slips = _list_of(src, "cases.slip_limits", ct.get("slip_limits", ["drivable"]), str,
-                     "slip-limit preset names")
-    for s_ in slips:
-        if s_ not in SLIP_PRESETS:
-            raise _err(src, "cases.slip_limits", f"presets from {list(SLIP_PRESETS)}", s_)
-    solver = ct.get("solver", "ipopt")
-    from sbtv.solvers import available_solvers
+    cases = parse_table(src, "cases.", raw["cases"], CasesTable)
 
-    if solver not in available_solvers():
-        raise _err(src, "cases.solver", f"one of {available_solvers()}", solver)
-    steering = ct.get("steering", True)
-    if not isinstance(steering, bool):
-        raise _err(src, "cases.steering", "true or false", steering)
-    sp = ct.get("steering_points", 10)
-    if isinstance(sp, bool) or not isinstance(sp, int) or not 4 <= sp <= 100:
-        raise _err(src, "cases.steering_points", "an integer in [4, 100]", sp)
-    acc_only = ct.get("accelerating_only", False)
-    if not isinstance(acc_only, bool):
-        raise _err(src, "cases.accelerating_only", "true or false", acc_only)
-
-    # envelope settings
-    et = raw.get("envelope", {})
-    _check_keys(src, et, _ENVELOPE, "envelope.")
-    env_settings: dict[str, Any] = {}
-    for k, v in et.items():
-        want_int = k in ("n_initial", "max_points")
-        if isinstance(v, bool) or not isinstance(v, int if want_int else (int, float)):
-            raise _err(src, f"envelope.{k}", "an integer" if want_int else "a number", v)
-        env_settings[k] = v
+    env = parse_table(src, "envelope.", raw.get("envelope", {}), EnvelopeTable).given()
     try:
-        EnvelopeSettings(**env_settings).validate()
+        EnvelopeSettings(**env).validate()
     except ConfigError as exc:
         raise _err(src, f"envelope.{exc.key}", exc.expected, exc.got) from None
 
-    # grid
-    grid_points: list[dict[str, float]] = [{}]
-    gt = raw.get("grid")
-    if gt is not None:
-        _check_keys(src, gt, _GRID, "grid.")
-        combine = gt.get("combine", "product")
-        if combine not in ("product", "zip"):
-            raise _err(src, "grid.combine", "'product' or 'zip'", combine)
-        params = gt.get("parameters")
-        if not isinstance(params, dict) or not params:
+    combine, axes = "product", {}
+    if raw.get("grid") is not None:
+        gt = parse_table(src, "grid.", raw["grid"], GridTable)
+        if not gt.parameters:
             raise _err(src, "grid.parameters", "a non-empty table of parameter -> values")
-        axes = {}
-        for pname, spec in params.items():
+        combine = gt.combine
+        for pname, spec in gt.parameters.items():
             key = f"grid.parameters.{pname}"
             _check_param(src, key, pname, vehicle)
-            axes[pname] = _values(src, key, spec)
-        if combine == "zip":
-            lengths = {len(v) for v in axes.values()}
-            if len(lengths) != 1:
-                raise _err(src, "grid.parameters", "lists of equal length for combine = 'zip'",
-                           {k: len(v) for k, v in axes.items()})
-            grid_points = [dict(zip(axes, vals, strict=True)) for vals in zip(*axes.values(),
-                                                                             strict=True)]
-        else:
-            grid_points = [dict(zip(axes, vals, strict=True))
-                           for vals in itertools.product(*axes.values())]
-        for gp in grid_points:  # every grid point must be a valid vehicle
-            try:
-                vehicle.with_overrides({**overrides, **gp}, source=f"{src} [grid]")
-            except ConfigError as exc:
-                raise _err(src, "grid.parameters", f"values giving a valid vehicle ({exc})"
-                           ) from None
+            axes[pname] = _grid_values(src, key, spec)
+        if combine == "zip" and len({len(v) for v in axes.values()}) != 1:
+            raise _err(src, "grid.parameters", "lists of equal length for combine = 'zip'",
+                       {k: len(v) for k, v in axes.items()})
 
-    base = {"vehicle": vehicle_ref, "solver": solver, "steering": steering,
-            "steering_points": sp, "accelerating_only": acc_only, "envelope": env_settings}
+    sens = _parse_sensitivities(raw, src, vehicle, cases)
+    opts = _parse_optimisations(raw, src, vehicle, vt.overrides, cases, env)
+    return StudySpec(src=src, text=text, raw=copy.deepcopy(raw), study=study,
+                     vehicle_ref=vehicle_ref, vehicle=vehicle, overrides=dict(vt.overrides),
+                     cases=cases, envelope=env, grid_combine=combine, grid_axes=axes,
+                     sensitivities=sens, optimisations=opts)
+
+
+def _parse_sensitivities(raw: dict[str, Any], src: str, vehicle: Vehicle, cases: CasesTable
+                         ) -> list[SensitivitySpec]:
+    sl = raw.get("sensitivity", [])
+    if not isinstance(sl, list):
+        raise _err(src, "sensitivity", "an array of tables [[sensitivity]]", sl)
+    out = []
+    for k, s in enumerate(sl):
+        pre = f"sensitivity[{k}]."
+        t = parse_table(src, pre, s, SensitivityTable, {"modes": list(cases.modes)})
+        if "parameters" not in s:
+            raise _err(src, pre + "parameters", "a non-empty list of parameter paths")
+        for pname in t.parameters:
+            if pname != ROAD_FRICTION:
+                _check_param(src, pre + "parameters", pname, vehicle)
+        if t.method == "exact" and ROAD_FRICTION in t.parameters:
+            raise _err(src, pre + "parameters", "vehicle parameters only with method = "
+                       "'exact' (mu also scales the slip limits, which the envelope theorem "
+                       "does not see): use 'finite-difference' for mu")
+        rel, ab = t.relative_step, t.absolute_step
+        if t.method == "exact" and rel is None and ab is None:
+            rel = DEFAULT_EXACT_STEP
+        if (rel is None) == (ab is None):
+            raise _err(src, pre + "relative_step", "exactly one of relative_step or "
+                       "absolute_step")
+        step = rel if rel is not None else ab
+        if not step > 0:  # type: ignore[operator]
+            raise _err(src, pre + ("relative_step" if rel is not None else "absolute_step"),
+                       "a positive number", step)
+        if rel is not None and rel > MAX_RELATIVE_STEP:
+            raise _err(src, pre + "relative_step",
+                       f"a relative step <= {MAX_RELATIVE_STEP:g}", rel)
+        allowed = EXACT_METRICS if t.method == "exact" else METRICS
+        metrics = t.metrics if t.metrics is not None else list(allowed)
+        for m in metrics:
+            if m not in allowed:
+                raise _err(src, pre + "metrics", f"metrics from {list(allowed)}", m)
+        out.append(SensitivitySpec(t.name if t.name is not None else f"sensitivity{k}",
+                                   list(t.parameters), rel, ab, t.method,
+                                   list(t.modes or cases.modes), list(metrics)))
+    return out
+
+
+def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
+                         overrides: dict[str, Any], cases: CasesTable, env: dict[str, Any]
+                         ) -> list[OptimisationSpec]:
+    ol = raw.get("optimisation", [])
+    if isinstance(ol, dict):
+        ol = [ol]
+    if not isinstance(ol, list):
+        raise _err(src, "optimisation", "an array of tables [[optimisation]]", ol)
+    out = []
+    seen = set()
+    for k, o in enumerate(ol):
+        pre = f"optimisation[{k}]."
+        inherit = {"mode": cases.modes[0], "speed_kph": cases.speeds_kph[0],
+                   "mu": cases.mu[0], "slip_limits": cases.slip_limits[0]}
+        o_ = dict(o) if isinstance(o, dict) else o
+        cons = o_.pop("constraints", []) if isinstance(o_, dict) else []
+        t = parse_table(src, pre, o_, OptimisationTable, inherit)
+        oname = t.name if t.name is not None else f"optimisation{k}"
+        if not oname or oname in seen:
+            raise _err(src, pre + "name", "a unique non-empty string", oname)
+        seen.add(oname)
+        acc = t.accelerating_only if t.accelerating_only is not None else (
+            t.objective == "pi_acc")
+        if not t.parameters:
+            raise _err(src, pre + "parameters", "a table of parameter = [lo, hi]", t.parameters)
+        box = {}
+        pair = numbers(None, "", "two numbers [lo, hi]", scalar_ok=False).metadata["rule"]
+        for pname, b in t.parameters.items():
+            key = f"{pre}parameters.{pname}"
+            _check_param(src, key, pname, vehicle)
+            vals = check_value(src, key, b, pair)
+            if len(vals) != 2 or not vals[0] < vals[1]:
+                raise _err(src, key, "[lo, hi] with lo < hi", b)
+            for v in vals:
+                try:
+                    vehicle.with_overrides({**overrides, pname: float(v)},
+                                           source=f"{src} [{pre[:-1]}]")
+                except ConfigError as exc:
+                    raise _err(src, key, f"bounds inside the parameter's range ({exc})"
+                               ) from None
+            box[pname] = (float(vals[0]), float(vals[1]))
+        if not isinstance(cons, list) or not all(isinstance(c, dict) for c in cons):
+            raise _err(src, pre + "constraints", "an array of tables {metric, equals|min|max}",
+                       cons)
+        for j, c in enumerate(cons):
+            for k2 in ("equals", "min", "max"):
+                if k2 in c and (isinstance(c[k2], bool) or not isinstance(c[k2], int | float)):
+                    raise _err(src, f"{pre}constraints[{j}].{k2}", "a number", c[k2])
+        spec = OptimisationSpec(name=oname, objective=t.objective, parameters=box,
+                                method=t.method, mode=str(t.mode),
+                                speed_kph=float(t.speed_kph or 0.0), mu=float(t.mu or 0.0),
+                                slip_limits=str(t.slip_limits), accelerating_only=acc,
+                                max_iterations=t.max_iterations, seed=t.seed,
+                                envelope=dict(env), constraints=[dict(c) for c in cons])
+        try:
+            spec.validate(src)
+        except ConfigError as exc:
+            raise _err(src, pre + exc.key, exc.expected, exc.got) from None
+        out.append(spec)
+    return out
+
+
+def grid_points(spec: StudySpec) -> list[dict[str, float]]:
+    """The vehicle-parameter points of the grid (``[{}]`` without a grid)."""
+    axes = spec.grid_axes
+    if not axes:
+        return [{}]
+    if spec.grid_combine == "zip":
+        return [dict(zip(axes, vals, strict=True)) for vals in zip(*axes.values(), strict=True)]
+    return [dict(zip(axes, vals, strict=True)) for vals in itertools.product(*axes.values())]
+
+
+def expand(spec: StudySpec) -> Study:
+    """The cases of a parsed study: every grid point at every operating point, the base and
+    perturbed cases of each sensitivity analysis (shared where equal), each validated as a
+    vehicle."""
+    src, vehicle, overrides, ct = spec.src, spec.vehicle, spec.overrides, spec.cases
+    points = grid_points(spec)
+    for gp in points:  # every grid point must be a valid vehicle
+        try:
+            vehicle.with_overrides({**overrides, **gp}, source=f"{src} [grid]")
+        except ConfigError as exc:
+            raise _err(src, "grid.parameters", f"values giving a valid vehicle ({exc})"
+                       ) from None
+    base = {"vehicle": spec.vehicle_ref, "solver": ct.solver, "steering": ct.steering,
+            "steering_points": ct.steering_points, "accelerating_only": ct.accelerating_only,
+            "envelope": spec.envelope}
     cases: dict[str, Case] = {}
 
     def add(kind: str, mode: str, v: float, mu: float, slip: str, ov: dict[str, float],
@@ -345,76 +535,34 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
             cases[cid] = Case(cid, _label(inputs, varied), kind, inputs)
         return cid
 
-    for gp, mode, v, mu, slip in itertools.product(grid_points, modes, speeds, mus, slips):
+    for gp, mode, v, mu, slip in itertools.product(points, ct.modes, ct.speeds_kph, ct.mu,
+                                                   ct.slip_limits):
         add("grid", mode, v, mu, slip, {**overrides, **gp}, gp)
 
     # sensitivity analyses (finite differences: perturbed cases; exact: gradients of the
     # base case from its own solution)
     gradients: dict[str, set[str]] = {}
-    sens_specs: list[SensitivitySpec] = []
     sens_cases: dict[str, dict[str, Any]] = {}
-    sl = raw.get("sensitivity", [])
-    if not isinstance(sl, list):
-        raise _err(src, "sensitivity", "an array of tables [[sensitivity]]", sl)
-    for k, s in enumerate(sl):
+    for k, s in enumerate(spec.sensitivities):
         pre = f"sensitivity[{k}]."
-        _check_keys(src, s, _SENS, pre)
-        sname = s.get("name", f"sensitivity{k}")
-        if not isinstance(sname, str) or not sname:
-            raise _err(src, pre + "name", "a non-empty string", sname)
-        plist = _list_of(src, pre + "parameters", s.get("parameters"), str, "parameter paths",
-                         allow_scalar=False)
-        for pname in plist:
-            if pname != ROAD_FRICTION:
-                _check_param(src, pre + "parameters", pname, vehicle)
-        method = s.get("method", "finite-difference")
-        if method not in ("finite-difference", "exact"):
-            raise _err(src, pre + "method", "'finite-difference' or 'exact'", method)
-        if method == "exact" and ROAD_FRICTION in plist:
-            raise _err(src, pre + "parameters", "vehicle parameters only with method = "
-                       "'exact' (mu also scales the slip limits, which the envelope theorem "
-                       "does not see): use 'finite-difference' for mu")
-        rel, ab = s.get("relative_step"), s.get("absolute_step")
-        if method == "exact" and rel is None and ab is None:
-            rel = 0.05  # unused by the exact method; kept for the table's step column
-        if (rel is None) == (ab is None):
-            raise _err(src, pre + "relative_step", "exactly one of relative_step or "
-                       "absolute_step")
-        step = rel if rel is not None else ab
-        if isinstance(step, bool) or not isinstance(step, int | float) or not step > 0:
-            raise _err(src, pre + ("relative_step" if rel is not None else "absolute_step"),
-                       "a positive number", step)
-        if rel is not None and rel > 0.5:
-            raise _err(src, pre + "relative_step", "a relative step <= 0.5", rel)
-        smodes = _list_of(src, pre + "modes", s.get("modes", modes), str, "mode names")
-        for m in smodes:
-            if m not in MODES:
-                raise _err(src, pre + "modes", f"modes from {list(MODES)}", m)
-        default_metrics = list(EXACT_METRICS if method == "exact" else METRICS)
-        metrics = _list_of(src, pre + "metrics", s.get("metrics", default_metrics), str,
-                           "metric names")
-        allowed = EXACT_METRICS if method == "exact" else METRICS
-        for m in metrics:
-            if m not in allowed:
-                raise _err(src, pre + "metrics", f"metrics from {list(allowed)}", m)
-        spec = SensitivitySpec(sname, plist, rel, ab, method, smodes, metrics)
-        sens_specs.append(spec)
+        rel, ab = s.relative_step, s.absolute_step
         entries = []
-        for mode, v, mu, slip in itertools.product(smodes, speeds, mus, slips):
+        for mode, v, mu, slip in itertools.product(s.modes, ct.speeds_kph, ct.mu,
+                                                   ct.slip_limits):
             base_id = add("grid", mode, v, mu, slip, dict(overrides), {})
-            if method == "exact":
-                gradients.setdefault(base_id, set()).update(plist)
+            if s.method == "exact":
+                gradients.setdefault(base_id, set()).update(s.parameters)
                 ov0 = vehicle.with_overrides(overrides)
-                for pname in plist:
+                for pname in s.parameters:
                     entries.append({"mode": mode, "speed_kph": v, "mu": mu, "slip_limits": slip,
                                     "parameter": pname,
                                     "unit": leaf_spec(pname).metadata["unit"],
                                     "base_value": float(ov0.get(pname)), "step": 0.0,
                                     "base": base_id})
                 continue
-            for pname in plist:
+            for pname in s.parameters:
                 if pname == ROAD_FRICTION:  # an operating condition, not a vehicle parameter
-                    h = rel * mu if rel is not None else ab
+                    h = rel * mu if rel is not None else float(ab or 0.0)
                     ids = {tag: add("sensitivity", mode, v, mu + sign * h, slip,
                                     dict(overrides), {"mu": mu + sign * h})
                            for sign, tag in ((-1, "minus"), (1, "plus"))}
@@ -423,7 +571,7 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
                                     "base_value": mu, "step": h, "base": base_id, **ids})
                     continue
                 p0 = float(vehicle.with_overrides(overrides).get(pname))
-                h = rel * abs(p0) if rel is not None else ab
+                h = rel * abs(p0) if rel is not None else float(ab or 0.0)
                 if h == 0:
                     raise _err(src, pre + "relative_step", f"an absolute_step: {pname} is 0, "
                                "so a relative step is zero")
@@ -440,7 +588,7 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
                 entries.append({"mode": mode, "speed_kph": v, "mu": mu, "slip_limits": slip,
                                 "parameter": pname, "unit": leaf_spec(pname).metadata["unit"],
                                 "base_value": p0, "step": h, "base": base_id, **ids})
-        sens_cases[sname] = {"metrics": metrics, "method": method, "entries": entries}
+        sens_cases[s.name] = {"metrics": s.metrics, "method": s.method, "entries": entries}
 
     if not cases:
         raise _err(src, "cases", "at least one case")
@@ -452,102 +600,16 @@ def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
             c.case_id = case_id(c.inputs)
             cases[c.case_id] = c
             remap[old] = c.case_id
-        for spec in sens_cases.values():
-            for e in spec["entries"]:
+        for sc in sens_cases.values():
+            for e in sc["entries"]:
                 for tag in ("base", "minus", "plus"):
                     if tag in e and e[tag] in remap:
                         e[tag] = remap[e[tag]]
-    opts = _parse_optimisations(raw, src, vehicle, overrides, modes, speeds, mus, slips,
-                                env_settings)
-    return Study(name=name, description=desc, path=src, text=text, raw=copy.deepcopy(raw),
-                 vehicle=vehicle, cases=list(cases.values()), sensitivities=sens_specs,
-                 sensitivity_cases=sens_cases, optimisations=opts,
-                 base_overrides=dict(overrides), vehicle_ref=vehicle_ref)
-
-
-def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
-                         overrides: dict[str, Any], modes: list[str], speeds: list[float],
-                         mus: list[float], slips: list[str], env_settings: dict[str, Any]
-                         ) -> list[Any]:
-    from sbtv.study.optimise import METHODS, OBJECTIVES, OptimisationSpec
-
-    ol = raw.get("optimisation", [])
-    if isinstance(ol, dict):
-        ol = [ol]
-    if not isinstance(ol, list):
-        raise _err(src, "optimisation", "an array of tables [[optimisation]]", ol)
-    out = []
-    names = set()
-    for k, o in enumerate(ol):
-        pre = f"optimisation[{k}]."
-        _check_keys(src, o, _OPT, pre)
-        oname = o.get("name", f"optimisation{k}")
-        if not isinstance(oname, str) or not oname or oname in names:
-            raise _err(src, pre + "name", "a unique non-empty string", oname)
-        names.add(oname)
-        objective = o.get("objective", "pi_acc")
-        if objective not in OBJECTIVES:
-            raise _err(src, pre + "objective", f"one of {list(OBJECTIVES)}", objective)
-        method = o.get("method", "slsqp")
-        if method not in METHODS:
-            raise _err(src, pre + "method", f"one of {list(METHODS)}", method)
-        mode = o.get("mode", modes[0])
-        if mode not in MODES:
-            raise _err(src, pre + "mode", f"one of {list(MODES)}", mode)
-        speed = o.get("speed_kph", speeds[0])
-        mu = o.get("mu", mus[0])
-        for key, val, lo_, hi_ in (("speed_kph", speed, *SPEED_RANGE_KPH), ("mu", mu, *MU_RANGE)):
-            if isinstance(val, bool) or not isinstance(val, int | float) or not lo_ <= val <= hi_:
-                raise _err(src, pre + key, f"a number in [{lo_:g}, {hi_:g}]", val)
-        slip = o.get("slip_limits", slips[0])
-        if slip not in SLIP_PRESETS:
-            raise _err(src, pre + "slip_limits", f"one of {list(SLIP_PRESETS)}", slip)
-        acc = o.get("accelerating_only", objective == "pi_acc")
-        if not isinstance(acc, bool):
-            raise _err(src, pre + "accelerating_only", "true or false", acc)
-        mi = o.get("max_iterations", 30)
-        seed = o.get("seed", 0)
-        for key, val in (("max_iterations", mi), ("seed", seed)):
-            if isinstance(val, bool) or not isinstance(val, int) or val < 0:
-                raise _err(src, pre + key, "a non-negative integer", val)
-        params = o.get("parameters")
-        if not isinstance(params, dict) or not params:
-            raise _err(src, pre + "parameters", "a table of parameter = [lo, hi]", params)
-        box = {}
-        for pname, b in params.items():
-            key = f"{pre}parameters.{pname}"
-            _check_param(src, key, pname, vehicle)
-            vals = _list_of(src, key, b, (int, float), "two numbers [lo, hi]",
-                            allow_scalar=False)
-            if len(vals) != 2 or not vals[0] < vals[1]:
-                raise _err(src, key, "[lo, hi] with lo < hi", b)
-            for v in vals:
-                try:
-                    vehicle.with_overrides({**overrides, pname: float(v)},
-                                           source=f"{src} [{pre[:-1]}]")
-                except ConfigError as exc:
-                    raise _err(src, key, f"bounds inside the parameter's range ({exc})"
-                               ) from None
-            box[pname] = (float(vals[0]), float(vals[1]))
-        cons = o.get("constraints", [])
-        if not isinstance(cons, list) or not all(isinstance(c, dict) for c in cons):
-            raise _err(src, pre + "constraints", "an array of tables {metric, equals|min|max}",
-                       cons)
-        for j, c in enumerate(cons):
-            for k2 in ("equals", "min", "max"):
-                if k2 in c and (isinstance(c[k2], bool) or not isinstance(c[k2], int | float)):
-                    raise _err(src, f"{pre}constraints[{j}].{k2}", "a number", c[k2])
-        spec = OptimisationSpec(name=oname, objective=objective, parameters=box,
-                                method=method, mode=mode, speed_kph=float(speed), mu=float(mu),
-                                slip_limits=slip, accelerating_only=acc, max_iterations=mi,
-                                seed=seed, envelope=dict(env_settings),
-                                constraints=[dict(c) for c in cons])
-        try:
-            spec.validate(src)
-        except ConfigError as exc:
-            raise _err(src, pre + exc.key, exc.expected, exc.got) from None
-        out.append(spec)
-    return out
+    return Study(name=str(spec.study.name), description=spec.study.description, path=src,
+                 text=spec.text, raw=spec.raw, vehicle=vehicle, cases=list(cases.values()),
+                 sensitivities=spec.sensitivities, sensitivity_cases=sens_cases,
+                 optimisations=spec.optimisations, base_overrides=dict(overrides),
+                 vehicle_ref=spec.vehicle_ref)
 
 
 def _check_param(src: str, key: str, pname: str, vehicle: Vehicle) -> None:
