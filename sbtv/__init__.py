@@ -5,9 +5,12 @@
 >>> env.pi, env.pi_acc                                                        # doctest: +SKIP
 """
 
+import logging
 from typing import Any
 
 __version__ = "0.1.0"
+
+logging.getLogger("sbtv").addHandler(logging.NullHandler())  # the application configures
 
 _LAZY = {"envelope", "steering_characteristic", "load_vehicle", "default_vehicle",
          "EnvelopeSettings"}

@@ -1,12 +1,9 @@
-import sys
-from pathlib import Path
+"""Shared fixtures (the test helpers are importable through pytest's ``pythonpath``)."""
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-
-from sbtv.model import default_vehicle  # noqa: E402
-from sbtv.model.vehicle import build_qss_model  # noqa: E402
+from sbtv.model import default_vehicle
+from sbtv.model.vehicle import build_qss_model
 
 
 @pytest.fixture(scope="session")

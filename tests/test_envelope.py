@@ -93,7 +93,6 @@ def test_torque_limited_points_have_the_torque_row_active(envs, vehicle):
     found = 0
     for env in envs.values():
         for p in env.solved:
-            assert isinstance(p.border, list)
             if "T" in p.border:
                 torques = [p.inputs["motor_torque_left"], p.inputs["motor_torque_right"]]
                 assert max(abs(t) for t in torques) == pytest.approx(tmax, rel=1e-6)

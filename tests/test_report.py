@@ -52,12 +52,20 @@ def report(results, tmp_path_factory):
     return build_report(results, out)
 
 
-def test_report_has_every_section(report):
+def test_report_has_every_section(report, results):
     text = report.read_text()
     for sid in ("cases", "envelopes", "steering", "demand", "sens_geo", "failures",
                 "provenance"):
         assert f'id="{sid}"' in text, sid
-    assert "PI=" in text or "PI_acc" in text
+    # the cases table shows every case's label with its own PI and PI_acc, as displayed
+    # (5 significant digits), in one row, under a caption that gives the units
+    assert "<caption>PI, PI_acc in (m/s²)²" in text
+    rows = re.findall(r"<tr>(.*?)</tr>", text)
+    for c in open_results(results).cases.values():
+        cells = [f"<td>{c.label}</td>",
+                 f"<td>{c.attrs['performance_index']:.5g}</td>",
+                 f"<td>{c.attrs['performance_index_acc']:.5g}</td>"]
+        assert any(all(cell in r for cell in cells) for r in rows), c.label
     assert "sbtv_version" in text and "[study]" in text
 
 

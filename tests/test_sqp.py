@@ -22,9 +22,16 @@ KKT_TOL = 1e-6
 
 
 def test_registry_names_every_installed_backend():
+    import qpsolvers
+
     names = available_solvers()
     assert {"ipopt", "casadi-sqpmethod", "sqp-osqp", "sqp-proxqp"} <= set(names)
-    assert set(SQP_SOLVERS) <= set(names)
+    # one SQP per QP solver qpsolvers finds installed (asked of qpsolvers itself, not of
+    # the function the registry was built from), and each of them actually solves
+    assert {n for n in names if n.startswith("sqp-")} == {
+        f"sqp-{q}" for q in qpsolvers.available_solvers}
+    for name in (n for n in names if n.startswith("sqp-")):
+        assert solve(maratos().nlp, [1.0, 0.0], np.zeros(0), solver=name).success, name
     with pytest.raises(SolverError, match=r"unknown solver 'sqp-gurobi'.*available: .*sqp-osqp"):
         solve(maratos().nlp, [1.0, 0.0], np.zeros(0), solver="sqp-gurobi")
 

@@ -5,6 +5,7 @@ shared argument helpers in :mod:`sbtv.cli.args`."""
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import textwrap
 from collections.abc import Sequence
@@ -34,8 +35,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _log_to_stderr() -> None:
+    """The library logs progress (compilations, per-case lines of ``--quiet``) on the
+    ``sbtv`` loggers; the command line shows INFO and above on stderr."""
+    log = logging.getLogger("sbtv")
+    if not any(getattr(h, "_sbtv_cli", False) for h in log.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("sbtv: %(message)s"))
+        handler._sbtv_cli = True  # type: ignore[attr-defined]
+        log.addHandler(handler)
+    log.setLevel(logging.INFO)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sbtv`` console script."""
+    _log_to_stderr()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not hasattr(args, "func"):

@@ -5,8 +5,9 @@
 * :func:`tmeasy_reference` is a plain scalar evaluation of the published
   piecewise equations with no smoothing at all; tests compare the two.
 
-Equations (Rill, *Road Vehicle Dynamics*, 2012, ch. 3; Rill & Castro 2020;
-collected in ``shared/reference/tmeasy-and-geometry-notes.md`` §1.2):
+Equations (Rill, *Road Vehicle Dynamics*, 2012, ch. 3; Rill & Castro, *Road Vehicle
+Dynamics*, 2nd ed., 2020; compared with Project Chrono's ``ChTMeasyTire`` and TUM's
+AdvancedDualTrackModel ``TMeasyExternal.m``):
 
 * load dependence, q = F_z/F_zN: dF0, F_M, F_S follow
   ``Y = q [2 Y_N - Y_2N/2 - (Y_N - Y_2N/2) q]``; s_M, s_S, (n/L)_0, s_y0, s_yE are

@@ -10,20 +10,23 @@ compile in parallel), so the shared library is cached under ``$SBTV_CACHE`` (def
 flags: the cost is paid once per machine and vehicle structure. If there is no C
 compiler, or compiling or loading fails, the interpreted Function is used and the
 reason is kept in :data:`LAST_FALLBACK`. ``SBTV_JIT=0`` in the environment switches
-compilation off (every Function runs interpreted). A compilation is announced on stderr.
+compilation off (every Function runs interpreted). A compilation is announced on the
+``sbtv.solvers.jit`` logger (INFO; the CLI shows it on stderr).
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import casadi as ca
+
+LOG = logging.getLogger(__name__)
 
 CFLAGS = ["-O1", "-fPIC", "-shared"]
 """-O1: -O2/-O3 compile several times longer for the same evaluation speed here."""
@@ -68,9 +71,8 @@ def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
     missing = [(i, lib) for i, lib in todo if not lib.exists()]
     if missing:
         names = ", ".join(fns[i].name() for i, _ in missing)
-        print(f"sbtv: compiling {names} (once per machine and vehicle structure, about 20 s "
-              f"each; cached in {cache_dir()}; SBTV_JIT=0 skips this)", file=sys.stderr,
-              flush=True)
+        LOG.info("compiling %s (once per machine and vehicle structure, about 20 s each; "
+                 "cached in %s; SBTV_JIT=0 skips this)", names, cache_dir())
     with tempfile.TemporaryDirectory() as tmp:
         running: list[tuple[int, Path, Path, subprocess.Popen[bytes]]] = []
         queue = list(missing)

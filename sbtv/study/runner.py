@@ -10,6 +10,7 @@ whose worker process dies, is recorded as a failed case and the study goes on.
 
 from __future__ import annotations
 
+import logging
 import os
 import time
 from collections.abc import Callable, Iterator
@@ -30,6 +31,8 @@ from sbtv.study.schema import METRICS, Case, Study
 
 _METRIC_ATTR = {"pi": "performance_index", "pi_acc": "performance_index_acc",
                 "si": "steering_index", "ay_max": "ay_max"}
+
+LOG = logging.getLogger(__name__)
 
 
 @dataclass
@@ -184,8 +187,8 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
                 bar.set_postfix(points=points, failed=failed)
                 bar.update(1)
             elif quiet:
-                print(f"[{study.name}] {case.label}: {res['status']} "
-                      f"({res.get('wall_time', float('nan')):.1f} s)", flush=True)
+                LOG.info("[%s] %s: %s (%.1f s)", study.name, case.label, res["status"],
+                         res.get("wall_time", float("nan")))
         if bar is not None:
             bar.close()
         tables = sensitivity_tables(study, out)
@@ -240,8 +243,8 @@ def run_optimisation(study: Study, spec: Any, writer: ResultsWriter, quiet: bool
         if not ev.cached:
             writer.write_optimisation(spec.name, spec, evals)
         if quiet:
-            print(f"[{study.name}] optimisation {spec.name} #{ev.index}: "
-                  f"{spec.objective} = {ev.value:.4f} at {ev.parameters}", flush=True)
+            LOG.info("[%s] optimisation %s #%d: %s = %.4f at %s", study.name, spec.name,
+                     ev.index, spec.objective, ev.value, ev.parameters)
 
     result = optimise(spec, veh, on_evaluation=record, cache=cache)
     if result.optimum:
