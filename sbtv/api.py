@@ -10,7 +10,7 @@ from sbtv.conventions import DEFAULT_VEHICLE, MODES, MU_RANGE, SPEED_RANGE_KPH, 
 from sbtv.errors import ConfigError
 from sbtv.model.params import Vehicle, load_vehicle
 from sbtv.problem.envelope import Envelope, EnvelopeComputer, EnvelopeSettings
-from sbtv.problem.qss import ProblemCache, QSSProblem, slip_limits
+from sbtv.problem.qss import ProblemCache, QSSProblem, SlipLimits, slip_limits
 from sbtv.problem.steering import FIT_FRACTION, SteeringCharacteristic, compute_steering
 from sbtv.units import kph_to_mps
 
@@ -34,7 +34,7 @@ def resolve_vehicle(vehicle: str | Vehicle, overrides: Mapping[str, Any] | None 
     return load_vehicle(vehicle, overrides)
 
 
-def _check(mode: str, speed_kph: float, mu: float, slip: Any) -> None:
+def _check(mode: str, speed_kph: float, mu: float, slip: SlipLimits) -> None:
     if mode not in MODES:
         raise ConfigError("<arguments>", "mode", f"one of {list(MODES)}", mode)
     if not in_range(speed_kph, SPEED_RANGE_KPH):
@@ -47,7 +47,7 @@ def _check(mode: str, speed_kph: float, mu: float, slip: Any) -> None:
 
 
 def envelope(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str = "sbtv",
-             speed_kph: float = 50.0, mu: float = 1.0, slip_limits: Any = "drivable",
+             speed_kph: float = 50.0, mu: float = 1.0, slip_limits: SlipLimits = "drivable",
              solver: str = "ipopt", settings: EnvelopeSettings | None = None,
              overrides: Mapping[str, Any] | None = None, accelerating_only: bool = False,
              problems: ProblemCache | None = None) -> Envelope:
@@ -98,7 +98,7 @@ def envelope(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str = "sbtv",
 
 def steering_characteristic(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str = "sbtv",
                             speed_kph: float = 50.0, mu: float = 1.0,
-                            slip_limits: Any = "drivable", solver: str = "ipopt",
+                            slip_limits: SlipLimits = "drivable", solver: str = "ipopt",
                             n_points: int = 10, fit_fraction: float = FIT_FRACTION,
                             overrides: Mapping[str, Any] | None = None,
                             envelope_result: Envelope | None = None,

@@ -29,7 +29,7 @@ import numpy as np
 from sbtv.model.params import Vehicle
 from sbtv.model.vehicle import INPUT_NAMES, STATE_NAMES, StraightLineModel
 from sbtv.problem.declare import Bounds, Solution
-from sbtv.problem.qss import ENVELOPE_WEIGHTS, QSSProblem
+from sbtv.problem.qss import ENVELOPE_WEIGHTS, QSSProblem, SlipLimits
 from sbtv.solvers import INF
 
 CRITERION_NAMES = {
@@ -192,7 +192,7 @@ class Envelope:
     mode: str
     speed: float
     mu: float
-    slip_limits: Any
+    slip_limits: SlipLimits
     settings: EnvelopeSettings
     points: list[PointResult]
     build_time: float
@@ -283,7 +283,7 @@ class EnvelopeComputer:
     """Runs the envelope algorithm for one vehicle, mode and operating point."""
 
     def __init__(self, problem: QSSProblem, vehicle: Vehicle, mode: str, speed: float,
-                 mu: float, slip: Any, settings: EnvelopeSettings) -> None:
+                 mu: float, slip: SlipLimits, settings: EnvelopeSettings) -> None:
         settings.validate()
         problem.check_vehicle(vehicle)
         self.prob = problem

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sbtv.style import MARKERS, criterion_key
+
+if TYPE_CHECKING:
+    from sbtv.problem.envelope import Envelope
+    from sbtv.problem.steering import SteeringCharacteristic
 
 
 def _axes(ax: Any) -> tuple[Any, Any]:
@@ -19,7 +23,7 @@ def _axes(ax: Any) -> tuple[Any, Any]:
     return fig, ax
 
 
-def plot_envelope(env: Any, path: str | None = None, ax: Any = None, label: str | None = None
+def plot_envelope(env: Envelope, path: str | None = None, ax: Any = None, label: str | None = None
                   ) -> Any:
     """g-g plot: a_y over a_x, points marked by border criterion, failures as red x."""
     fig, ax = _axes(ax)
@@ -56,7 +60,7 @@ def _finish(fig: Any, ax: Any, path: str | None, xlabel: str, ylabel: str) -> An
     return ax
 
 
-def plot_steering(sc: Any, path: str | None = None, ax: Any = None) -> Any:
+def plot_steering(sc: SteeringCharacteristic, path: str | None = None, ax: Any = None) -> Any:
     """Steering characteristic: alpha_f - alpha_r over a_y with the fitted SI line."""
     import numpy as np
 

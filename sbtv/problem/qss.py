@@ -117,7 +117,11 @@ class QSSStructure:
         return cls(driven_axle=vehicle.powertrain.driven_axle)
 
 
-def slip_limits(preset: str | dict[str, float]) -> dict[str, float]:
+SlipLimits = str | dict[str, float]
+"""A slip-limit preset name (:data:`SLIP_PRESETS`) or explicit limits per axle."""
+
+
+def slip_limits(preset: SlipLimits) -> dict[str, float]:
     """Resolve a slip-limit preset name (or an explicit dict) to limits per axle."""
     if isinstance(preset, dict):
         keys = {"sx_front", "sy_front", "sx_rear", "sy_rear"}
@@ -193,7 +197,7 @@ class QSSProblem:
         t = self.torque_box(vehicle)
         return np.array([-t, -t, 0.0, -INF]), np.array([t, t, INF, INF])
 
-    def slip_bounds(self, vehicle: Vehicle, preset: str | dict[str, float], mu: float,
+    def slip_bounds(self, vehicle: Vehicle, preset: SlipLimits, mu: float,
                     straight: bool = False) -> dict[str, tuple[Any, Any]]:
         """Constraint bounds of the slip rows for a preset at road friction ``mu``.
 

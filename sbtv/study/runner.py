@@ -27,6 +27,7 @@ from sbtv.conventions import EXECUTORS
 from sbtv.errors import ConfigError
 from sbtv.store.hdf5 import ResultsWriter, open_results
 from sbtv.study.compute import run_case
+from sbtv.study.optimise import CACHE_DECIMALS, Evaluation, OptimisationSpec, optimise
 from sbtv.study.schema import METRICS, Case, Study
 
 _METRIC_ATTR = {"pi": "performance_index", "pi_acc": "performance_index_acc",
@@ -199,10 +200,9 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
                       warnings)
 
 
-def _history_cache(rec: dict[str, Any] | None, spec: Any) -> dict[tuple[float, ...], Any]:
+def _history_cache(rec: dict[str, Any] | None, spec: OptimisationSpec
+                   ) -> dict[tuple[float, ...], Evaluation]:
     """Recorded evaluations of an interrupted optimisation, keyed like optimise's cache."""
-    from sbtv.study.optimise import CACHE_DECIMALS, Evaluation
-
     if not rec or "history" not in rec or rec["columns"] != list(spec.parameters):
         return {}
     h = rec["history"]
@@ -221,14 +221,14 @@ def _history_cache(rec: dict[str, Any] | None, spec: Any) -> dict[tuple[float, .
     return cache
 
 
-def run_optimisation(study: Study, spec: Any, writer: ResultsWriter, quiet: bool) -> int:
+def run_optimisation(study: Study, spec: OptimisationSpec, writer: ResultsWriter,
+                     quiet: bool) -> int:
     """Run one optimisation, committing every evaluation; store the optimum's case.
 
     Returns 1 if the optimisation found no valid point, else 0. A complete optimisation
     already in the file (``--resume``) is not repeated.
     """
     from sbtv.api import resolve_vehicle
-    from sbtv.study.optimise import optimise
     from sbtv.study.schema import Case, case_id
 
     existing = open_results(writer.path).optimisation.get(spec.name, {})
