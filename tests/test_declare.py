@@ -114,6 +114,8 @@ def test_warm_start_from_a_solution_and_named_parameters():
     other = _hs71_like()
     with pytest.raises(ProblemError, match="a start from problem 'par'"):
         other.solve(cold)
+    twin = _parametric()  # the same declaration compiled again accepts the start
+    assert twin.solve(cold, {"a": 2.0, "b": 2.0}).success
     with pytest.raises(ProblemError, match="unknown parameter 'c'"):
         prob.solve(None, {"c": 1.0})
 

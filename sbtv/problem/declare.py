@@ -398,6 +398,12 @@ class CompiledProblem:
         """The declared objective f from the NLP's scaled objective value."""
         return self.sense * f_scaled * self.objective_scale
 
+    def same_declaration(self, other: CompiledProblem) -> bool:
+        """Whether ``other`` declares the same variables, rows and parameters (e.g. the same
+        model compiled twice), so its solutions can start this problem."""
+        return (self.model.name == other.model.name and self.x_labels == other.x_labels
+                and self.g_labels == other.g_labels and self.par_slices == other.par_slices)
+
     # ------------------------------------------------------------------ names
     def locate(self, name: str) -> tuple[str, int | None]:
         """``(block, index within it or None)`` of a variable, constraint, or labelled
@@ -557,9 +563,9 @@ class CompiledProblem:
         p = self.p(params)
         lg = lx = None
         if isinstance(start, Solution):
-            if start.problem is not self:
+            if start.problem is not self and not self.same_declaration(start.problem):
                 raise ProblemError(f"a start from problem '{start.problem.model.name}' given "
-                                   f"to '{self.model.name}'")
+                                   f"to '{self.model.name}' (other variables or rows)")
             x0 = start.result.x
             if duals:
                 lg, lx = start.result.lam_g, start.result.lam_x
