@@ -48,7 +48,7 @@ def test_blocks_switch_rows_without_recompiling():
     off = prob.solve(None, None, prob.bounds([]))
     assert on.value("x") == pytest.approx(2.0, abs=1e-7) and on.active == ["above_a"]
     assert off.value("x") == pytest.approx(0.0, abs=1e-7) and off.active == []
-    moved = prob.solve(on, {"a": 3.0}, prob.bounds(["floor"]))
+    moved = prob.solve(on, {"a": 3.0}, blocks=["floor"])
     assert moved.value("x") == pytest.approx(3.0, abs=1e-7)
     with pytest.raises(ProblemError, match="unknown blocks"):
         prob.bounds(["flor"])
@@ -137,3 +137,17 @@ def test_sensitivity_api_matches_finite_differences():
     fd = (fp - fm) / (2 * h)
     assert prob.sense * prob.objective_scale * dl[ib] == pytest.approx(fd, rel=1e-5)
     assert prob.physical_objective(sol.result.f) == pytest.approx(sol.objective)
+
+
+def test_the_module_docstring_example_runs_as_written():
+    import textwrap
+
+    import sbtv.problem.declare as d
+
+    doc = d.__doc__
+    ns = {"Model": d.Model}
+    exec(textwrap.dedent(doc[doc.index("    m = Model"):doc.index("Blocks switch")]), ns)
+    sol = ns["sol"]
+    # min (x - 3)^2 with x <= 2 active: x = 2, multiplier 2 (x - 3) -> +2 at the upper bound
+    assert sol["x"] == pytest.approx(2.0, abs=1e-6) and sol.active == ["ceiling"]
+    assert sol.dual("ceiling") == pytest.approx(2.0, rel=1e-6) and ns["again"].success

@@ -13,9 +13,9 @@ hands in or reads back is physical and named; the scaling lives here only::
     m.output("twice_x", 2 * x)           # an expression to differentiate later
     m.minimize((x - 3) ** 2)
     prob = m.compile()
-    sol = prob.solve({"x": 1.0}, {"a": 0.5}, prob.bounds(["cap"]))
+    sol = prob.solve({"x": 1.0}, {"a": 0.5}, blocks=["cap"])
     sol["x"], sol.dual("ceiling"), sol.active           # 2.0, its multiplier, ["ceiling"]
-    again = prob.solve(sol, {"a": 0.6}, prob.bounds(["cap"]))   # warm start
+    again = prob.solve(sol, {"a": 0.6}, blocks=["cap"])   # warm start
 
 Blocks switch groups of constraints on and off *without recompiling*: a constraint
 declared inside ``with m.block("sbw"):`` keeps its row, and :meth:`CompiledProblem.bounds`
@@ -532,8 +532,8 @@ class CompiledProblem:
     # ------------------------------------------------------------------ solve
     def solve(self, start: Solution | Mapping[str, Any] | None = None,
               params: Mapping[str, Any] | None = None, bounds: Bounds | None = None,
-              solver: str = "ipopt", duals: bool = True, options: dict[str, Any] | None = None
-              ) -> Solution:
+              solver: str = "ipopt", duals: bool = True, options: dict[str, Any] | None = None,
+              blocks: Sequence[str] | None = None) -> Solution:
         """Solve from a start, at named parameters, within bounds.
 
         Parameters
@@ -545,7 +545,8 @@ class CompiledProblem:
         params : mapping, optional
             Physical parameter values by name (declared defaults elsewhere).
         bounds : Bounds, optional
-            From :meth:`bounds` (default: every block off, the declared bounds).
+            From :meth:`bounds` (default: ``self.bounds(blocks)``, the declared bounds
+            with the ``blocks`` given switched on).
         solver : str
             A name of :func:`sbtv.solvers.available_solvers`.
         duals : bool
@@ -553,13 +554,17 @@ class CompiledProblem:
             solved another objective: they would mislead the solver).
         options : dict, optional
             Solver options.
+        blocks : sequence of str, optional
+            The active blocks when ``bounds`` is not given.
 
         Returns
         -------
         Solution
             The result read back by name, with the :class:`Instance` it solved.
         """
-        b = bounds if bounds is not None else self.bounds()
+        if bounds is not None and blocks is not None:
+            raise ProblemError("give either bounds (which carry their blocks) or blocks")
+        b = bounds if bounds is not None else self.bounds(blocks or ())
         p = self.p(params)
         lg = lx = None
         if isinstance(start, Solution):

@@ -20,7 +20,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "print_time": 0,
     "ipopt.tol": 1e-8,           # IPOPT's default scaled tolerance
     "ipopt.max_iter": 500,
-    "ipopt.mu_strategy": "adaptive",  # fewer iterations on warm-started QSS points (measured)
+    "ipopt.mu_strategy": "adaptive",  # fewer iterations on warm-started QSS points
 }
 
 # IPOPT's return statuses -> (termination condition, solution status)
@@ -52,10 +52,8 @@ def solve_ipopt(nlp: NLP, x0: np.ndarray, p: np.ndarray, bounds: dict[str, np.nd
     """Solve ``nlp`` with IPOPT (multipliers warm-start only when both are given).
 
     Option ``jit`` (default True, as the SQP's) makes IPOPT evaluate compiled derivatives
-    (:meth:`NLP.oracle`): interpreted, evaluating them took 0.66 s of IPOPT's 1.0 s on 60
-    cold QSS points, and the median cold solve fell from 15.2 ms to 5.9 ms compiled
-    (measured here), so comparing our compiled SQP with an interpreted IPOPT would credit
-    the SQP with the compiler's speed-up."""
+    (:meth:`NLP.oracle`), so that the solver comparison does not credit the SQP with the
+    compiler's speed-up (docs/solver-tuning.md)."""
     opts = dict(DEFAULT_OPTIONS)
     opts.update(options or {})
     jit = bool(opts.pop("jit", True))
