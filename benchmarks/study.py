@@ -4,6 +4,15 @@ not grow with the number of cases). Each case is an SbTV envelope and steering c
 with the shipped studies' settings (``n_initial = 21``, as in studies/quickstart.toml).
 
 Run:  python benchmarks/study.py [--cases 16]
+      python benchmarks/study.py --scale 2000
+
+``--scale N``: the store at scale. A grid study of N cases is committed case by case with a
+real case result (one SbTV envelope and steering characteristic, computed once and written
+under every case id), so the figures are the results store's own cost per case: the mean
+commit time of the first and the last 200 cases and their ratio (goal <= 1.2), the resident
+memory at 25/50/75/100 % (flat), the time-to-finish estimate made at every 10 % of progress
+against the actual total (goal within 20 % from 10 % on), the final merge, and reading the
+file back. Computing the cases adds a cost per case that does not depend on N.
 
 Peak memory is the main process's peak resident set (getrusage ru_maxrss) measured in a fresh
 subprocess per run, so runs do not inherit each other's peak; worker memory is reported for the
@@ -52,6 +61,80 @@ print(json.dumps({"wall": wall, "failed": s.failed, "computed": s.computed,
 """
 
 
+SCALE_CHILD = """
+import json, os, sys, time
+from sbtv.store.hdf5 import ResultsWriter, open_results
+from sbtv.study import load_study
+from sbtv.study.compute import run_case
+study = load_study(sys.argv[1])
+res = run_case(study.cases[0].inputs)
+assert res["status"] == "ok", res.get("error")
+page = os.sysconf("SC_PAGE_SIZE")
+def rss_mb():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * page / 2**20
+n = len(study.cases)
+times, marks, rss = [], {}, {}
+t0 = time.perf_counter()
+with ResultsWriter(sys.argv[2], study) as w:
+    for k, case in enumerate(study.cases, 1):
+        t = time.perf_counter()
+        w.write_case(case, res)
+        times.append(time.perf_counter() - t)
+        if k % (n // 10) == 0:
+            marks[k / n] = time.perf_counter() - t0
+        if k % (n // 4) == 0:
+            rss[k / n] = rss_mb()
+    tf = time.perf_counter()
+    w.finalize()
+    merge = time.perf_counter() - tf
+total = time.perf_counter() - t0
+tr = time.perf_counter()
+back = open_results(sys.argv[2])
+read = time.perf_counter() - tr
+tr = time.perf_counter()
+assert len(open_results(sys.argv[2], tables=False).cases) == n
+read_attrs = time.perf_counter() - tr
+assert len(back.cases) == n
+print(json.dumps({"n": n, "first": sum(times[:200]) / 200, "last": sum(times[-200:]) / 200,
+                  "marks": marks, "rss": rss, "merge": merge, "total": total, "read": read,
+                  "read_attrs": read_attrs,
+                  "size_mb": os.path.getsize(sys.argv[2]) / 2**20}))
+"""
+
+
+def scale(n: int, tmp: Path) -> None:
+    """The store benchmark (module docstring)."""
+    p = tmp / "scale.toml"
+    p.write_text(textwrap.dedent(f"""
+        [study]
+        name = "scale"
+        [cases]
+        modes = ["sbtv"]
+        speeds_kph = [50.0]
+        [grid.parameters]
+        "front.spacer_width" = {{ start = 0.0, stop = 0.06, num = {n} }}
+        """))
+    out = subprocess.run([sys.executable, "-c", SCALE_CHILD, str(p), str(tmp / "scale.h5")],
+                         capture_output=True, text=True, check=True)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    print(f"{r['n']} cases committed one by one (real case payload):")
+    print(f"  commit, first 200: {1e3 * r['first']:.2f} ms/case; last 200: "
+          f"{1e3 * r['last']:.2f} ms/case; ratio {r['last'] / r['first']:.2f} (goal <= 1.2)")
+    print("  resident memory: " + ", ".join(f"{100 * float(k):.0f} % {v:.0f} MB"
+                                            for k, v in r["rss"].items()))
+    errs = []
+    for frac, el in sorted((float(k), v) for k, v in r["marks"].items()):
+        eta_total = el / frac
+        errs.append(abs(eta_total - r["total"]) / r["total"])
+        print(f"  at {100 * frac:3.0f} %: estimated total {eta_total:6.2f} s, actual "
+              f"{r['total']:6.2f} s ({100 * errs[-1]:4.1f} % off)")
+    print(f"  largest estimate error from 10 % on: {100 * max(errs):.1f} % (goal 20 %)")
+    print(f"  final merge {r['merge']:.2f} s ({100 * r['merge'] / r['total']:.1f} % of the run); "
+          f"file {r['size_mb']:.0f} MB, read back in {r['read']:.2f} s "
+          f"({r['read_attrs']:.2f} s without the point tables)")
+
+
 def run(study: Path, out: Path, executor: str, workers: int) -> dict:
     res = subprocess.run([sys.executable, "-c", CHILD, str(study), str(out), executor,
                           str(workers)], capture_output=True, text=True, check=True)
@@ -61,8 +144,15 @@ def run(study: Path, out: Path, executor: str, workers: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--cases", type=int, default=16, choices=[8, 16])
+    ap.add_argument("--scale", type=int, metavar="N",
+                    help="the store benchmark with N >= 400 cases instead (e.g. 2000)")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
+    if args.scale:
+        if args.scale < 400:
+            ap.error("--scale needs at least 400 cases (two windows of 200)")
+        scale(args.scale, tmp)
+        return
     studies = {}
     for n, (a, b) in {8: (4, 2), 16: (4, 4)}.items():
         p = tmp / f"bench_{n}.toml"

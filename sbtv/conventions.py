@@ -20,6 +20,21 @@ EXECUTORS = ("serial", "processes", "dask")
 """How a study's cases are run (sbtv.study.runner)."""
 
 
+NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}"
+"""What a name from a study file (study, sensitivity, optimisation) may be: it becomes part of
+HDF5 paths, file names and HTML ids, so letters, digits, ``_`` and ``-`` only, starting with a
+letter or digit, at most 64 characters (no ``/``, ``.``, spaces or markup)."""
+NAME_RULE = "a name of letters, digits, '_' and '-' (starting with a letter or digit, at most 64)"
+"""The expectation an invalid name's error states."""
+
+
+def is_name(text: object) -> bool:
+    """Whether ``text`` is a valid name (:data:`NAME_PATTERN`)."""
+    import re
+
+    return isinstance(text, str) and re.fullmatch(NAME_PATTERN, text) is not None
+
+
 def in_range(value: float, bounds: tuple[float, float]) -> bool:
     """``lo <= value <= hi`` (False for NaN)."""
     return bounds[0] <= value <= bounds[1]

@@ -14,7 +14,7 @@ import pytest
 from helpers import write_study
 
 from sbtv.errors import ConfigError, SbtvError
-from sbtv.store.hdf5 import ResultsWriter, open_results
+from sbtv.store.hdf5 import ResultsWriter, open_results, parts_dir
 from sbtv.study import load_study
 from sbtv.study.runner import run_study
 
@@ -213,9 +213,12 @@ def test_kill_and_resume_equals_uninterrupted(serial_result, tmp_path):
                 break
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    with h5py.File(out, "r") as f:                       # readable, holds finished cases
-        held = len(f["cases"])
+    # every committed case is readable (the killed run's parts, each a whole HDF5 file)
+    held = len(open_results(out).cases)
     assert 1 <= held < len(st.cases)
+    for part in parts_dir(out).rglob("*.h5"):
+        with h5py.File(part, "r"):
+            pass
     summary = run_study(st, out, executor="serial", quiet=True, resume=True)
     assert summary.skipped == held and summary.computed == len(st.cases) - held
     _same(_case_arrays(out), _case_arrays(ref))

@@ -234,12 +234,15 @@ def _provenance(attrs: dict[str, Any]) -> str:
 
 def build_report(path: str | Path, out: str | Path | None = None) -> Path:
     """Write the report of a results file (study or solver comparison); return index.html."""
-    from sbtv.store.hdf5 import check_results_file
+    from sbtv.store.hdf5 import check_results_file, parts_dir
 
-    path = check_results_file(path)
+    path = Path(path)
+    kind = "study"
+    if not (parts_dir(path) / "header.h5").is_file():  # else: an interrupted study run
+        path = check_results_file(path)
+        with h5py.File(path, "r") as f:
+            kind = f.attrs.get("kind", "study")
     out = Path(out) if out else Path("reports") / path.stem
-    with h5py.File(path, "r") as f:
-        kind = f.attrs.get("kind", "study")
     rep = _Report(out)
     if kind == "solver_comparison":
         _comparison_report(rep, path)

@@ -1,12 +1,21 @@
-"""HDF5 results: a crash-safe writer and a small reader (layout in results/SCHEMA.md).
+"""HDF5 results: a crash-safe writer with a constant cost per case, and the reader (layout
+and guarantees in results/SCHEMA.md).
 
-Crash safety: the results file is never modified in place. Every finished case
-is committed by writing a complete new file next to it (the previous cases are
-copied group by group by HDF5, then the new case), flushing and fsync-ing it, and
-atomically renaming it over the old one. A run killed at any moment, SIGKILL
-included, therefore leaves either the previous or the new complete file, never a
-half-written one. An exclusive ``flock`` on ``<file>.lock`` keeps two runs from
-writing the same file.
+A run writes into a *parts directory* next to the results file, ``<file>.parts/``: a
+``header.h5`` with the study's provenance, then one small HDF5 file per committed case
+(``cases/<case_id>.h5``), per optimisation (``optimisation/<name>.h5``, replaced after
+every evaluation) and for the sensitivity tables (``tables.h5``). Every part is written
+to a temporary name, fsync-ed and renamed (then the directory fsync-ed), so a commit
+costs what the case costs, whatever the file already holds, and a run killed at any
+moment (SIGKILL included) leaves every committed part whole and never a half-written
+one. At the end of the run the parts are merged, once, into a complete new results file
+that is fsync-ed and renamed over ``<file>``; only then is the parts directory removed.
+
+:func:`open_results` reads ``<file>`` together with a parts directory left by an
+interrupted run (parts are newer: a case retried on ``--resume`` replaces its failed
+record), so every committed case is readable at every moment. A run that replaces a file
+(``--overwrite``) leaves the old file untouched until the new one is complete. An
+exclusive ``flock`` on ``<file>.lock`` keeps two runs from writing the same file.
 """
 
 from __future__ import annotations
@@ -15,6 +24,7 @@ import datetime as _dt
 import fcntl
 import json
 import os
+import shutil
 import subprocess
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -62,41 +72,150 @@ def _attr(v: Any) -> Any:
     return v
 
 
+PARTS_SUFFIX = ".parts"
+"""A results file ``X.h5`` collects its run's parts in ``X.h5.parts/``."""
+
+
+def parts_dir(path: str | Path) -> Path:
+    """The parts directory of a results file."""
+    path = Path(path)
+    return path.with_name(path.name + PARTS_SUFFIX)
+
+
+def _fsync_dir(d: Path) -> None:
+    fd = os.open(d, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_h5(target: Path, fill: Any) -> None:
+    """Write an HDF5 file through ``fill(file)`` to a temporary name, fsync it, rename it
+    to ``target`` and fsync the directory: ``target`` is then either the old or the new
+    complete file, whenever the process dies."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    if tmp.exists():
+        tmp.unlink()
+    try:
+        with h5py.File(tmp, "w") as f:
+            fill(f)
+            f.flush()
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, target)
+    except BaseException:
+        if tmp.exists():
+            tmp.unlink()
+        raise
+    _fsync_dir(target.parent)
+
+
+def study_hash(study: Any) -> str:
+    """A hash of what a study computes: its resolved cases and sensitivity plan, and its
+    optimisations (a ``--resume`` with a different hash is refused)."""
+    import hashlib
+    from dataclasses import asdict
+
+    doc = {"resolved": study.resolved_json(),
+           "optimisations": [asdict(o) for o in getattr(study, "optimisations", [])]}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def is_results_file(path: str | Path) -> bool:
+    """Whether ``path`` is a readable HDF5 file written by sbtv (a study's results)."""
+    path = Path(path)
+    if not path.is_file() or not h5py.is_hdf5(path):
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            return "schema_version" in f.attrs and "study_name" in f.attrs
+    except OSError:
+        return False
+
+
 class ResultsWriter:
-    """Writes one study's results file, case by case, crash-safely (see module doc)."""
+    """Writes one study's results, case by case, crash-safely (see module doc)."""
 
     def __init__(self, path: str | Path, study: Any, resume: bool = False,
                  overwrite: bool = False) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock_file = open(self.path.with_name(self.path.name + ".lock"), "w")  # noqa: SIM115
+        self.parts = parts_dir(self.path)
+        if self.path.exists() and not self.path.is_file():
+            raise ConfigError(str(self.path), "--out", "a results file path (this is a "
+                              "directory or a special file, which sbtv never replaces)")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._lock_file = open(self.path.with_name(self.path.name + ".lock"), "w")  # noqa: SIM115
+        except OSError as exc:
+            raise ConfigError(str(self.path), "--out", f"a writable location ({exc.strerror})"
+                              ) from None
         try:
             fcntl.flock(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             self._lock_file.close()
             raise SbtvError(f"{self.path}: another sbtv run is writing this file (lock "
-                            f"{self.path}.lock is held); wait for it or choose --out") from None
+                            f"{self.path}.lock is held by a live process); wait for it or "
+                            "choose --out") from None
         self._lock_file.write(str(os.getpid()))
         self._lock_file.flush()
-        self.study = study
-        self.done: set[str] = set()
-        exists = self.path.exists()
-        if exists and not (resume or overwrite):
+        try:
+            self._open(study, resume, overwrite)
+        except BaseException:
             self.close()
-            raise ConfigError(str(self.path), "--out", "a new file, or --resume to complete it, "
-                              "or --overwrite to replace it (the file exists)")
-        if exists and resume:
-            with h5py.File(self.path, "r") as f:
-                if f.attrs.get("study_name") != study.name:
-                    self.close()
-                    raise ConfigError(str(self.path), "--resume",
-                                      f"a results file of study '{study.name}' (it holds "
-                                      f"'{f.attrs.get('study_name')}')")
-                self.done = set(f.get("cases", {}).keys())
-        elif exists and overwrite:
-            self.path.unlink()
-        if not self.path.exists():
-            self._commit(lambda f: None)
+            raise
+
+    def _open(self, study: Any, resume: bool, overwrite: bool) -> None:
+        self.study = study
+        self.hash = study_hash(study)
+        self.done: set[str] = set()
+        """Cases committed with a status other than ``failed`` (not computed again)."""
+        exists, interrupted = self.path.exists(), self.parts.exists()
+        if exists and not is_results_file(self.path):
+            raise ConfigError(str(self.path), "--out", "a new file or an sbtv results file "
+                              "(this file is not one, so sbtv will not replace it)")
+        if (exists or interrupted) and not (resume or overwrite):
+            what = "the file exists" if exists else "an interrupted run left its parts"
+            raise ConfigError(str(self.path), "--out", "a new file, or --resume to complete "
+                              f"it, or --overwrite to replace it ({what})")
+        if interrupted and overwrite:
+            shutil.rmtree(self.parts)
+            interrupted = False
+        if resume and (exists or interrupted):
+            held = open_results(self.path, tables=False)
+            old_hash = held.attrs.get("study_hash") if held else None
+            if held is not None and held.attrs.get("study_name") != study.name:
+                raise ConfigError(str(self.path), "--resume",
+                                  f"a results file of study '{study.name}' (it holds "
+                                  f"'{held.attrs.get('study_name')}')")
+            if held is not None and old_hash is None:
+                raise ConfigError(str(self.path), "--resume", "a file written with a study "
+                                  "hash (this one predates them, so what it was computed "
+                                  "from cannot be checked); --overwrite recomputes it")
+            if held is not None and old_hash != self.hash:
+                raise ConfigError(str(self.path), "--resume", "the study the file was "
+                                  "started with (" + _what_changed(held, study) + "); "
+                                  "--overwrite recomputes it, or choose another --out")
+            if held is not None:
+                self.done = {cid for cid, c in held.cases.items()
+                             if c.attrs.get("status") != "failed"}
+            if not interrupted:  # a complete file: the new parts extend it
+                self._write_header(base="main")
+        else:
+            self._write_header(base="none")
+
+    def _write_header(self, base: str) -> None:
+        """The parts directory's header: this run's provenance and what it builds on
+        (``main``: the results file's cases stay; ``none``: a new file)."""
+        def fill(f: h5py.File) -> None:
+            self._root_attrs(f)
+            f.attrs["parts_base"] = base
+
+        _atomic_h5(self.parts / "header.h5", fill)
 
     def close(self) -> None:
         """Release the lock."""
@@ -122,44 +241,16 @@ class ResultsWriter:
         f.attrs["study_path"] = st.path
         f.attrs["study_text"] = st.text
         f.attrs["study_resolved"] = st.resolved_json()
+        f.attrs["study_hash"] = self.hash
         f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat()
         for k, v in package_versions().items():
             f.attrs[f"version_{k}"] = v
 
-    def _commit(self, add: Any) -> None:
-        """Write old content + ``add(new_file)`` to a temp file, fsync, rename over."""
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        if tmp.exists():
-            tmp.unlink()
-        with h5py.File(tmp, "w") as new:
-            if self.path.exists():
-                with h5py.File(self.path, "r") as old:
-                    for k, v in old.attrs.items():
-                        new.attrs[k] = v
-                    for name in old:
-                        old.copy(old[name], new, name)
-            else:
-                self._root_attrs(new)
-            new.require_group("cases")
-            add(new)
-            new.flush()
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, self.path)
-        dfd = os.open(self.path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-
     def write_case(self, case: Any, result: Mapping[str, Any]) -> None:
-        """Commit one finished (or failed) case."""
+        """Commit one finished (or failed) case: one part file, whatever the study holds."""
 
-        def add(f: h5py.File) -> None:
-            g = f["cases"].create_group(case.case_id)
+        def fill(f: h5py.File) -> None:
+            g = f.create_group("cases").create_group(case.case_id)
             g.attrs["label"] = case.label
             g.attrs["kind"] = case.kind
             for k, v in case.inputs.items():
@@ -184,20 +275,20 @@ class ResultsWriter:
                         pg[key].attrs["columns"] = json.dumps(cols[key])
                         pg[key].attrs["units"] = json.dumps(cols[f"{key}_units"])
 
-        self._commit(add)
-        self.done.add(case.case_id)
+        _atomic_h5(self.parts / "cases" / f"{case.case_id}.h5", fill)
+        if result["status"] != "failed":
+            self.done.add(case.case_id)
+        else:
+            self.done.discard(case.case_id)
 
     def write_optimisation(self, name: str, spec: Any, evaluations: list[Any],
                            result: Any | None = None) -> None:
         """Commit an optimisation's history (after every evaluation) and, at the end, its
-        outcome; the group is replaced each time."""
+        outcome; its part file is replaced each time."""
         from dataclasses import asdict
 
-        def add(f: h5py.File) -> None:
-            og = f.require_group("optimisation")
-            if name in og:
-                del og[name]
-            g = og.create_group(name)
+        def fill(f: h5py.File) -> None:
+            g = f.create_group("optimisation").create_group(name)
             g.attrs["spec"] = json.dumps(asdict(spec), sort_keys=True)
             g.attrs["complete"] = result is not None
             if result is not None:
@@ -220,16 +311,13 @@ class ResultsWriter:
                 hg.create_dataset("n_failed", data=np.array([e.n_failed for e in evaluations]))
                 hg.attrs["columns"] = json.dumps(names)
 
-        self._commit(add)
+        _atomic_h5(self.parts / "optimisation" / f"{name}.h5", fill)
 
     def write_tables(self, tables: Mapping[str, list[dict[str, Any]]],
                      grid: Mapping[str, Any] | None = None) -> None:
         """Commit the sensitivity tables (and the grid index) after the cases."""
 
-        def add(f: h5py.File) -> None:
-            for name in ("sensitivity", "grid"):
-                if name in f:
-                    del f[name]
+        def fill(f: h5py.File) -> None:
             sg = f.create_group("sensitivity")
             for tname, rows in tables.items():
                 tg = sg.create_group(tname)
@@ -246,7 +334,86 @@ class ResultsWriter:
                 gg.create_dataset("modes", data=np.array(grid["modes"], dtype=object),
                                   dtype=STRING_DTYPE)
 
-        self._commit(add)
+        _atomic_h5(self.parts / "tables.h5", fill)
+
+    def finalize(self) -> None:
+        """Merge the parts (and, when resuming a complete file, its content) into one new
+        results file, fsync it and rename it over the old one; then remove the parts.
+        The one step whose cost grows with the study, done once per run."""
+        merge_parts(self.path)
+
+
+def merge_parts(path: str | Path) -> None:
+    """Fold ``<path>.parts/`` into ``path`` (see :meth:`ResultsWriter.finalize`); nothing
+    to do without a parts directory."""
+    path = Path(path)
+    parts = parts_dir(path)
+    if not parts.exists():
+        return
+    header = parts / "header.h5"
+    with h5py.File(header, "r") as h:
+        base = to_python(h.attrs.get("parts_base", "none"))
+        attrs = dict(h.attrs)
+    case_parts = {p.stem: p for p in sorted((parts / "cases").glob("*.h5"))}
+    opt_parts = {p.stem: p for p in sorted((parts / "optimisation").glob("*.h5"))}
+    tables = parts / "tables.h5"
+
+    def fill(new: h5py.File) -> None:
+        cases = new.create_group("cases")
+        if base == "main" and path.exists():
+            with h5py.File(path, "r") as old:
+                for k, v in old.attrs.items():
+                    new.attrs[k] = v
+                for cid in old.get("cases", {}):
+                    if cid not in case_parts:
+                        old.copy(old["cases"][cid], cases, cid)
+                for grp in ("optimisation", "sensitivity", "grid"):
+                    if grp in old and not (grp == "optimisation" and opt_parts) and not (
+                            grp in ("sensitivity", "grid") and tables.exists()):
+                        old.copy(old[grp], new, grp)
+                if "optimisation" in old and opt_parts:
+                    og = new.require_group("optimisation")
+                    for name in old["optimisation"]:
+                        if name not in opt_parts:
+                            old.copy(old["optimisation"][name], og, name)
+        for k, v in attrs.items():
+            if k != "parts_base" and (base == "none" or k not in new.attrs
+                                      or k in ("study_hash",)):
+                new.attrs[k] = v
+        for cid, p in case_parts.items():
+            with h5py.File(p, "r") as part:
+                part.copy(part["cases"][cid], cases, cid)
+        for name, p in opt_parts.items():
+            with h5py.File(p, "r") as part:
+                part.copy(part["optimisation"][name], new.require_group("optimisation"), name)
+        if tables.exists():
+            with h5py.File(tables, "r") as part:
+                for grp in part:
+                    part.copy(part[grp], new, grp)
+
+    _atomic_h5(path, fill)
+    shutil.rmtree(parts)
+    _fsync_dir(path.parent)
+
+
+def _what_changed(held: Results, study: Any) -> str:
+    """Which parts of a study differ from the one a results file was started with."""
+    try:
+        old = json.loads(held.attrs.get("study_resolved", "{}"))
+    except (TypeError, json.JSONDecodeError):
+        return "the file records no resolved study"
+    new = json.loads(study.resolved_json())
+    old_ids = {c["id"] for c in old.get("cases", [])}
+    new_ids = {c["id"] for c in new.get("cases", [])}
+    out = []
+    if old_ids != new_ids:
+        out.append(f"{len(new_ids - old_ids)} cases new or changed, {len(old_ids - new_ids)} "
+                   "gone")
+    if old.get("sensitivity") != new.get("sensitivity"):
+        out.append("the sensitivity analyses differ")
+    if not out:
+        out.append("the optimisations or settings differ")
+    return "; ".join(out)
 
 
 # ------------------------------------------------------------------------- reader
@@ -315,46 +482,89 @@ class Results:
 
 
 def check_results_file(path: str | Path) -> Path:
-    """The path of an existing HDF5 file, or a ConfigError saying what is wrong with it."""
+    """The path of a readable HDF5 file written by sbtv, or a ConfigError saying what is
+    wrong with it (missing, not HDF5, truncated or unreadable, or foreign HDF5)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(str(path), "<file>", "an existing sbtv results file (.h5)")
     if not h5py.is_hdf5(path):
         raise ConfigError(str(path), "<file>", "an HDF5 file written by sbtv (this is not HDF5)")
+    try:
+        with h5py.File(path, "r") as f:
+            ours = "sbtv_version" in f.attrs
+    except OSError as exc:
+        raise ConfigError(str(path), "<file>", f"a complete HDF5 file (it cannot be read: "
+                          f"{exc})") from None
+    if not ours:
+        raise ConfigError(str(path), "<file>", "an HDF5 file written by sbtv (this one has "
+                          "no sbtv_version attribute)")
     return path
 
 
-def open_results(path: str | Path) -> Results:
-    """Read a results file into numpy arrays and plain records."""
-    path = check_results_file(path)
-    with h5py.File(path, "r") as f:
-        attrs = {k: to_python(v) for k, v in f.attrs.items()}
-        cases: dict[str, CaseRecord] = {}
-        for cid, g in f.get("cases", {}).items():
-            rec = CaseRecord(cid, {k: to_python(v) for k, v in g.attrs.items()})
-            for part in ("envelope", "steering", "gradients"):
-                if part in g:
-                    tab, cols = read_table(g[part])
-                    setattr(rec, part, tab)
-                    for k, c in cols.items():
-                        rec.columns[f"{part}.{k}"] = c
-            cases[cid] = rec
-        sens = {}
-        for name, g in f.get("sensitivity", {}).items():
-            tab, _ = read_table(g)
-            n = len(next(iter(tab.values()))) if tab else 0
-            sens[name] = [{k: to_python(v[i]) for k, v in tab.items()} for i in range(n)]
-        grid = {}
-        if "grid" in f:
-            g = f["grid"]
-            grid = {"parameters": json.loads(g.attrs["parameters"]), "values": g["values"][()],
-                    "case_ids": [to_python(x) for x in g["case_ids"][()]],
-                    "modes": [to_python(x) for x in g["modes"][()]]}
-        opt = {}
-        for name, g in f.get("optimisation", {}).items():
-            orec: dict[str, Any] = {"attrs": {k: to_python(v) for k, v in g.attrs.items()}}
-            if "history" in g:
-                orec["history"] = {k: ds[()] for k, ds in g["history"].items()}
-                orec["columns"] = json.loads(g["history"].attrs["columns"])
-            opt[name] = orec
-    return Results(str(path), attrs, cases, sens, grid, opt)
+def _read(f: h5py.File, into: Results, tables: bool = True) -> None:
+    """Add what ``f`` holds to ``into`` (later reads replace earlier ones by name); without
+    ``tables`` the cases' point tables are skipped (their attributes and gradients are
+    read)."""
+    into.attrs.update({k: to_python(v) for k, v in f.attrs.items()})
+    for cid, g in f.get("cases", {}).items():
+        rec = CaseRecord(cid, {k: to_python(v) for k, v in g.attrs.items()})
+        for part in ("envelope", "steering", "gradients") if tables else ("gradients",):
+            if part in g:
+                tab, cols = read_table(g[part])
+                setattr(rec, part, tab)
+                for k, c in cols.items():
+                    rec.columns[f"{part}.{k}"] = c
+        into.cases[cid] = rec
+    for name, g in f.get("sensitivity", {}).items():
+        tab, _ = read_table(g)
+        n = len(next(iter(tab.values()))) if tab else 0
+        into.sensitivity[name] = [{k: to_python(v[i]) for k, v in tab.items()}
+                                  for i in range(n)]
+    if "grid" in f:
+        g = f["grid"]
+        into.grid = {"parameters": json.loads(g.attrs["parameters"]),
+                     "values": g["values"][()],
+                     "case_ids": [to_python(x) for x in g["case_ids"][()]],
+                     "modes": [to_python(x) for x in g["modes"][()]]}
+    for name, g in f.get("optimisation", {}).items():
+        orec: dict[str, Any] = {"attrs": {k: to_python(v) for k, v in g.attrs.items()}}
+        if "history" in g:
+            orec["history"] = {k: ds[()] for k, ds in g["history"].items()}
+            orec["columns"] = json.loads(g["history"].attrs["columns"])
+        into.optimisation[name] = orec
+
+
+def _read_file(path: Path, into: Results, tables: bool = True) -> None:
+    try:
+        with h5py.File(path, "r") as f:
+            _read(f, into, tables)
+    except OSError as exc:
+        raise ConfigError(str(path), "<file>", f"a complete HDF5 file (it cannot be read: "
+                          f"{exc})") from None
+
+
+def open_results(path: str | Path, tables: bool = True) -> Results:
+    """Read a results file into numpy arrays and plain records, together with the parts an
+    interrupted run left next to it (module docstring): every committed case.
+
+    ``tables`` False skips the point tables of the cases (envelope and steering points),
+    which is most of the file: the ratings, statuses and gradients are all attributes."""
+    path = Path(path)
+    parts = parts_dir(path)
+    res = Results(str(path), {}, {}, {}, {}, {})
+    if not (parts / "header.h5").is_file():
+        _read_file(check_results_file(path), res, tables)
+        return res
+    with h5py.File(parts / "header.h5", "r") as h:
+        base = to_python(h.attrs.get("parts_base", "none"))
+    if base == "main" and path.exists():
+        _read_file(check_results_file(path), res, tables)
+    _read_file(parts / "header.h5", res)
+    res.attrs.pop("parts_base", None)
+    for sub in ("cases", "optimisation"):
+        for p in sorted((parts / sub).glob("*.h5")):
+            _read_file(p, res, tables)
+    if (parts / "tables.h5").is_file():
+        _read_file(parts / "tables.h5", res)
+    res.attrs["interrupted"] = True
+    return res

@@ -196,6 +196,7 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
         writer.write_tables(tables, grid_index(study))
         for spec in study.optimisations:
             failed += run_optimisation(study, spec, writer, quiet)
+        writer.finalize()
     return RunSummary(str(out), len(todo), skipped, failed, time.perf_counter() - t0,
                       warnings)
 
@@ -231,7 +232,7 @@ def run_optimisation(study: Study, spec: OptimisationSpec, writer: ResultsWriter
     from sbtv.api import resolve_vehicle
     from sbtv.study.schema import Case, case_id
 
-    existing = open_results(writer.path).optimisation.get(spec.name, {})
+    existing = open_results(writer.path, tables=False).optimisation.get(spec.name, {})
     if existing.get("attrs", {}).get("complete"):
         return 0
     cache = _history_cache(existing, spec)
@@ -263,7 +264,7 @@ def run_optimisation(study: Study, spec: OptimisationSpec, writer: ResultsWriter
 
 def sensitivity_tables(study: Study, path: str | Path) -> dict[str, list[dict[str, Any]]]:
     """Central finite-difference sensitivity tables from the stored case ratings."""
-    res = open_results(path)
+    res = open_results(path, tables=False)
     tables: dict[str, list[dict[str, Any]]] = {}
     for name, spec in study.sensitivity_cases.items():
         rows = []

@@ -56,7 +56,14 @@ from typing import Any
 
 import numpy as np
 
-from sbtv.conventions import DEFAULT_VEHICLE, MODES, MU_RANGE, SPEED_RANGE_KPH
+from sbtv.conventions import (
+    DEFAULT_VEHICLE,
+    MODES,
+    MU_RANGE,
+    NAME_RULE,
+    SPEED_RANGE_KPH,
+    is_name,
+)
 from sbtv.errors import ConfigError
 from sbtv.model.params import Vehicle, leaf_spec, load_vehicle
 from sbtv.problem.envelope import EnvelopeSettings
@@ -95,17 +102,12 @@ MAX_RELATIVE_STEP = 0.5
 TOP_TABLES = ("study", "vehicle", "cases", "envelope", "grid", "sensitivity", "optimisation")
 
 
-def _study_name_ok(v: str) -> bool:
-    return bool(v) and not any(c in v for c in "/\\ ")
-
-
 @dataclass
 class StudyTable:
     """``[study]``."""
 
     name: str = text(None, "the study's name (the default results file is "
-                     "results/<name>.h5)", expected="a non-empty name without spaces or "
-                     "slashes", check=_study_name_ok)
+                     "results/<name>.h5)", expected=NAME_RULE, check=is_name)
     description: str = text("", "free text shown in the report")
 
 
@@ -172,7 +174,7 @@ class SensitivityTable:
     """``[[sensitivity]]``."""
 
     name: str | None = text(None, "the analysis' name (default sensitivity<k>)",
-                            expected="a non-empty string", check=bool)
+                            expected=NAME_RULE, check=is_name)
     parameters: list[str] = names(None, "vehicle parameter paths, or mu",
                                   "parameter paths", scalar_ok=False)
     relative_step: float | None = number(None, "finite-difference step relative to the "
@@ -189,7 +191,8 @@ class SensitivityTable:
 class OptimisationTable:
     """``[[optimisation]]`` (operating point defaults: the first of the cases')."""
 
-    name: str | None = text(None, "the optimisation's name (default optimisation<k>)")
+    name: str | None = text(None, "the optimisation's name (default optimisation<k>)",
+                            expected=NAME_RULE, check=is_name)
     objective: str = choice("pi_acc", "what to maximise", OBJECTIVES)
     method: str = choice("slsqp", "optimiser", METHODS)
     mode: str | None = choice(None, "steering mode", MODES)
@@ -344,7 +347,7 @@ def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
         raise _err(src, "study", "a [study] table with a name")
     study = parse_table(src, "study.", raw["study"], StudyTable)
     if study.name is None:
-        raise _err(src, "study.name", "a non-empty name without spaces or slashes")
+        raise _err(src, "study.name", NAME_RULE)
 
     vt = parse_table(src, "vehicle.", raw.get("vehicle", {"name": DEFAULT_VEHICLE}),
                      VehicleTable)
@@ -400,10 +403,13 @@ def _parse_sensitivities(raw: dict[str, Any], src: str, vehicle: Vehicle, cases:
     sl = raw.get("sensitivity", [])
     if not isinstance(sl, list):
         raise _err(src, "sensitivity", "an array of tables [[sensitivity]]", sl)
-    out = []
+    out: list[SensitivitySpec] = []
     for k, s in enumerate(sl):
         pre = f"sensitivity[{k}]."
         t = parse_table(src, pre, s, SensitivityTable, {"modes": list(cases.modes)})
+        sname = t.name if t.name is not None else f"sensitivity{k}"
+        if sname in {o.name for o in out}:
+            raise _err(src, pre + "name", "a name no other [[sensitivity]] has", sname)
         if "parameters" not in s:
             raise _err(src, pre + "parameters", "a non-empty list of parameter paths")
         for pname in t.parameters:
@@ -431,8 +437,7 @@ def _parse_sensitivities(raw: dict[str, Any], src: str, vehicle: Vehicle, cases:
         for m in metrics:
             if m not in allowed:
                 raise _err(src, pre + "metrics", f"metrics from {list(allowed)}", m)
-        out.append(SensitivitySpec(t.name if t.name is not None else f"sensitivity{k}",
-                                   list(t.parameters), rel, ab, t.method,
+        out.append(SensitivitySpec(sname, list(t.parameters), rel, ab, t.method,
                                    list(t.modes or cases.modes), list(metrics)))
     return out
 

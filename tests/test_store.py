@@ -1,0 +1,119 @@
+"""The results store: a commit costs one case, committed cases survive any interruption, an
+old file is replaced only by a complete new one, only sbtv results files are replaced, and
+--resume is exact (a changed study is refused, failed cases are retried)."""
+
+import os
+
+import h5py
+import pytest
+from helpers import write_study
+
+from sbtv.errors import ConfigError
+from sbtv.store.hdf5 import ResultsWriter, open_results, parts_dir
+from sbtv.study import load_study
+
+STUDY = """
+[study]
+name = "st"
+[cases]
+modes = ["sbtv"]
+speeds_kph = [40.0, 50.0, 60.0]
+steering = false
+"""
+
+
+def _ok(label):
+    return {"status": "ok", "scalars": {"performance_index": float(len(label))},
+            "envelope": {"ax": [0.0, 1.0], "ay": [5.0, 4.0]}}
+
+
+@pytest.fixture()
+def study(tmp_path):
+    return load_study(write_study(tmp_path, STUDY))
+
+
+def test_a_commit_writes_one_part_and_leaves_the_others_alone(study, tmp_path):
+    out = tmp_path / "r.h5"
+    with ResultsWriter(out, study) as w:
+        w.write_case(study.cases[0], _ok("a"))
+        first = parts_dir(out) / "cases" / f"{study.cases[0].case_id}.h5"
+        stamp = (first.stat().st_ino, first.stat().st_mtime_ns)
+        w.write_case(study.cases[1], _ok("bb"))
+        assert (first.stat().st_ino, first.stat().st_mtime_ns) == stamp  # not rewritten
+        assert not out.exists()                    # the results file only at the end
+        assert len(open_results(out).cases) == 2   # but every committed case is readable
+        w.finalize()
+    assert not parts_dir(out).exists()
+    res = open_results(out)
+    assert len(res.cases) == 2 and "interrupted" not in res.attrs
+    with h5py.File(out, "r") as f:                  # one self-contained file
+        assert set(f["cases"]) == {c.case_id for c in study.cases[:2]}
+
+
+def test_overwrite_keeps_the_old_file_until_the_new_one_is_complete(study, tmp_path):
+    out = tmp_path / "r.h5"
+    with ResultsWriter(out, study) as w:
+        for c in study.cases:
+            w.write_case(c, _ok(c.label))
+        w.finalize()
+    before = out.read_bytes()
+    with ResultsWriter(out, study, overwrite=True) as w:
+        w.write_case(study.cases[0], {"status": "failed", "error": "boom"})
+        # interrupted here: the old file is untouched and still whole
+        assert out.read_bytes() == before
+    res = open_results(out)                         # reads as the new, partial run
+    assert len(res.cases) == 1 and res.attrs["interrupted"]
+    with ResultsWriter(out, study, resume=True) as w:   # the resume completes the new run
+        assert w.done == set()                      # the failed case is computed again
+        for c in study.cases:
+            w.write_case(c, _ok(c.label))
+        w.finalize()
+    assert {c.attrs["status"] for c in open_results(out).cases.values()} == {"ok"}
+
+
+def test_only_sbtv_results_files_are_replaced(study, tmp_path):
+    notes = tmp_path / "notes.h5"
+    notes.write_text("my notes")
+    with pytest.raises(ConfigError, match="not one, so sbtv will not replace it"):
+        ResultsWriter(notes, study, overwrite=True)
+    assert notes.read_text() == "my notes"
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as f:
+        f["x"] = [1, 2, 3]
+    with pytest.raises(ConfigError, match="not one"):
+        ResultsWriter(foreign, study, overwrite=True)
+    d = tmp_path / "adir.h5"
+    d.mkdir()
+    with pytest.raises(ConfigError, match="directory or a special file"):
+        ResultsWriter(d, study, overwrite=True)
+    with pytest.raises(ConfigError, match="--out"):
+        ResultsWriter("/proc/sbtv/nope.h5", study)
+
+
+def test_resume_refuses_a_changed_study_and_retries_failed_cases(study, tmp_path):
+    out = tmp_path / "r.h5"
+    with ResultsWriter(out, study) as w:
+        w.write_case(study.cases[0], _ok("a"))
+        w.write_case(study.cases[1], {"status": "failed", "error": "boom"})
+    changed = load_study(write_study(tmp_path, STUDY.replace("60.0", "70.0"), "c.toml"))
+    with pytest.raises(ConfigError, match=r"--resume.*1 cases new or changed, 1 gone"):
+        ResultsWriter(out, changed, resume=True)
+    with ResultsWriter(out, study, resume=True) as w:
+        assert w.done == {study.cases[0].case_id}   # the failed case is not "done"
+    assert os.path.isdir(parts_dir(out))
+
+
+def test_a_truncated_or_foreign_file_is_a_clean_error(tmp_path, study):
+    out = tmp_path / "r.h5"
+    with ResultsWriter(out, study) as w:
+        w.write_case(study.cases[0], _ok("a"))
+        w.finalize()
+    cut = tmp_path / "cut.h5"
+    cut.write_bytes(out.read_bytes()[:3000])
+    with pytest.raises(ConfigError, match="cut.h5.*(cannot be read|not HDF5)"):
+        open_results(cut)
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as f:
+        f["x"] = [1]
+    with pytest.raises(ConfigError, match="no sbtv_version"):
+        open_results(foreign)
