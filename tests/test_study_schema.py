@@ -128,3 +128,29 @@ def test_parsing_is_separate_from_expansion():
     study = schema.expand(spec)
     assert len(study.cases) == 3 * 2 * 2
     assert study.cases == schema.parse_study(raw, "<t>").cases  # deterministic ids
+
+
+def test_a_huge_grid_is_counted_and_refused_before_it_is_expanded(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    raw = _with(cases={"modes": ["sbw", "sbtv"], "speeds_kph": [30, 50, 70, 90, 110]},
+                grid={"parameters": {
+                    "front.spacer_width": {"start": 0.0, "stop": 0.05, "num": 100},
+                    "front.wheel_x_offset": {"start": -0.02, "stop": 0.02, "num": 1000}}})
+    t0 = time.perf_counter()
+    spec = schema.parse_spec(raw, "<t>")
+    assert schema.count_cases(spec) == 1_000_000
+    with pytest.raises(ConfigError, match="at most 100000 cases"):
+        schema.expand(spec)
+    assert time.perf_counter() - t0 < 1.0
+    import tomli_w
+
+    p = tmp_path / "huge.toml"
+    p.write_text(tomli_w.dumps(raw))
+    for extra in ([], ["--yes"]):
+        out = subprocess.run([sys.executable, "-m", "sbtv.cli", "run", str(p), *extra],
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 2 and not (tmp_path / "results").exists()
+        assert "--yes" in out.stdout or "at most 100000" in out.stderr

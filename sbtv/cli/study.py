@@ -11,10 +11,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Validate a study, then compute it into one HDF5 file."""
     from pathlib import Path
 
-    from sbtv.study import load_study
-    from sbtv.study.schema import MAX_CASES_WITHOUT_CONFIRM
+    from sbtv.study.schema import MAX_CASES_WITHOUT_CONFIRM, count_cases, expand, load_spec
 
-    study = load_study(args.study)
+    spec = load_spec(args.study)
+    bound = count_cases(spec)  # before expanding: a huge grid is refused at once
+    if bound > MAX_CASES_WITHOUT_CONFIRM and not (args.yes or args.dry_run):
+        print(f"sbtv: up to {bound} cases is more than {MAX_CASES_WITHOUT_CONFIRM}; check with "
+              "--dry-run and confirm with --yes")
+        return 2
+    study = expand(spec)
     n = len(study.cases)
     out = Path(args.out) if args.out else Path("results") / f"{study.name}.h5"
     print(f"study {study.name}: {n} cases "
@@ -24,10 +29,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         for c in study.cases:
             print(f"  {c.case_id}  {c.kind:<11} {c.label}")
         return 0
-    if n > MAX_CASES_WITHOUT_CONFIRM and not args.yes:
-        print(f"sbtv: {n} cases is more than {MAX_CASES_WITHOUT_CONFIRM}; check with --dry-run "
-              "and confirm with --yes")
-        return 2
     from sbtv.study.runner import run_study
 
     summary = run_study(study, out, executor=args.executor, workers=args.workers,

@@ -86,6 +86,9 @@ from sbtv.study.optimise import METHODS, OBJECTIVES, OptimisationSpec
 
 MAX_CASES_WITHOUT_CONFIRM = 200
 """Above this many cases ``sbtv run`` asks for ``--yes``."""
+MAX_CASES = 100_000
+"""Most cases one study may expand to: past this the expansion alone (the cases' inputs in
+memory, one part file each) stops being a study and becomes a job for several studies."""
 METRICS = ("pi", "pi_acc", "si", "ay_max")
 """Ratings a finite-difference sensitivity analysis can differentiate."""
 ROAD_FRICTION = "mu"
@@ -319,24 +322,50 @@ def _label(inputs: dict[str, Any], varied: dict[str, float]) -> str:
     return "_".join(parts)
 
 
-def load_study(path: str | Path) -> Study:
-    """Read, validate and expand a study file (no computation)."""
+def load_spec(path: str | Path) -> StudySpec:
+    """Read and validate a study file, without expanding it into cases."""
     path = Path(path)
     src = str(path)
     if not path.is_file():
         raise _err(src, "<file>", "an existing study TOML file")
-    text = path.read_text()
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise _err(src, "<file>", f"a UTF-8 text file (byte {exc.start} is not UTF-8)"
+                   ) from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise _err(src, "<file>", f"valid TOML ({exc})") from None
-    return parse_study(raw, src, text, base_dir=path.parent)
+    return parse_spec(raw, src, text, base_dir=path.parent)
+
+
+def load_study(path: str | Path) -> Study:
+    """Read, validate and expand a study file (no computation)."""
+    return expand(load_spec(path))
 
 
 def parse_study(raw: dict[str, Any], src: str = "<study>", text: str = "",
                 base_dir: Path | None = None) -> Study:
     """Validate a study mapping and expand it into cases."""
     return expand(parse_spec(raw, src, text, base_dir))
+
+
+def count_cases(spec: StudySpec) -> int:
+    """An upper bound on the number of cases of ``spec``, computed without expanding it
+    (grid points x operating points, plus two perturbed cases per finite-difference
+    parameter and operating point; equal cases are merged by :func:`expand`)."""
+    ct = spec.cases
+    ops = len(ct.speeds_kph) * len(ct.mu) * len(ct.slip_limits)
+    axes = [len(v) for v in spec.grid_axes.values()]
+    points = 1
+    if axes:
+        points = axes[0] if spec.grid_combine == "zip" else math.prod(axes)
+    n = points * len(ct.modes) * ops
+    for s in spec.sensitivities:
+        per = 1 if s.method == "exact" else 1 + 2 * len(s.parameters)
+        n += len(s.modes) * ops * per
+    return n
 
 
 def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
@@ -517,8 +546,12 @@ def grid_points(spec: StudySpec) -> list[dict[str, float]]:
 def expand(spec: StudySpec) -> Study:
     """The cases of a parsed study: every grid point at every operating point, the base and
     perturbed cases of each sensitivity analysis (shared where equal), each validated as a
-    vehicle."""
+    vehicle. A study of more than :data:`MAX_CASES` (counted first) is refused."""
     src, vehicle, overrides, ct = spec.src, spec.vehicle, spec.overrides, spec.cases
+    n = count_cases(spec)
+    if n > MAX_CASES:
+        raise _err(src, "grid", f"at most {MAX_CASES} cases (this study has {n}: split it into "
+                   "several studies)")
     points = grid_points(spec)
     for gp in points:  # every grid point must be a valid vehicle
         try:
