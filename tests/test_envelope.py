@@ -85,7 +85,7 @@ def test_area_routine_exact_on_known_shapes():
     n = len(theta) - 1
     poly = 0.5 * n * 4 * np.sin(np.pi / n)
     assert envelope_area(ax, ay) == pytest.approx(poly, rel=1e-12)
-    assert envelope_area([1.0], [2.0]) == 0.0
+    assert np.isnan(envelope_area([1.0], [2.0]))  # no area, which is not an area of zero
 
 
 def test_torque_limited_points_have_the_torque_row_active(envs, vehicle):

@@ -35,8 +35,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                         scheduler=args.scheduler, resume=args.resume, overwrite=args.overwrite,
                         quiet=args.quiet)
     print(f"{summary.computed} cases computed, {summary.skipped} already in the file, "
-          f"{summary.failed} failed, {summary.warnings} with a rating not determined "
-          f"(status 'warning'); {summary.wall_time:.1f} s -> {summary.path}")
+          f"{summary.failed} failed, {summary.partial} partial (some envelope points did not "
+          f"converge), {summary.warnings} with a rating not determined (status 'warning'); "
+          f"{summary.wall_time:.1f} s -> {summary.path}")
     from sbtv.ratings import steering_word
     from sbtv.store.hdf5 import open_results
 
@@ -53,7 +54,7 @@ def cmd_run(args: argparse.Namespace) -> int:
               f"{a.get('performance_index_acc', float('nan')):8.2f} "
               f"{a.get('ay_max', float('nan')):7.3f} {si:10.5f} {word:<14}"
               f" {vc_s:>8}  {a.get('status')}")
-    return 0 if summary.failed == 0 else 1
+    return summary.exit_code
 
 
 def register(sub: argparse._SubParsersAction) -> None:

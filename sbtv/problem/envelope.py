@@ -41,6 +41,9 @@ CRITERION_NAMES = {
 }
 """Active-row labels -> border criteria as named in the thesis figures (5.6, 5.7, 7.1)."""
 
+MIN_AREA_POINTS = 3
+"""Fewest converged points an envelope area is computed from (two are one trapezoid: the
+straight-line end and a single corner say nothing of the curve between)."""
 HOMOTOPY_STEPS = 4
 """Sub-steps in a_x of the retry homotopy from the nearest solved neighbour."""
 
@@ -243,17 +246,40 @@ class Envelope:
         p = self._point("ay_at_ax0")
         return p.ay if p and p.success else float("nan")
 
+    def pi_reason(self, accelerating: bool = False) -> str:
+        """Why PI (``accelerating``: PI_acc) cannot be computed, or "" when it can.
+
+        The rule: the area needs the envelope's ends on its side (a_x,max, and a_x,min for
+        PI; a_y at a_x = 0 for PI_acc, whose side starts there) converged and at least
+        :data:`MIN_AREA_POINTS` converged points on that side. A PI over an envelope with
+        failed points in between is computed over the converged ones, and the case says
+        so (status ``partial``)."""
+        if not accelerating and self.settings.accelerating_only:
+            return "the envelope was computed for a_x >= 0 only"
+        ends = ["ax_max", "ay_at_ax0"] if accelerating else ["ax_min", "ax_max"]
+        bad = [k for k in ends if not ((p := self._point(k)) is not None and p.success)]
+        if bad:
+            return f"the envelope's {', '.join(bad)} point did not converge"
+        n = len([p for p in self.solved if not accelerating or p.ax >= -1e-9])
+        if n < MIN_AREA_POINTS:
+            return f"only {n} converged points (an area needs {MIN_AREA_POINTS})"
+        return ""
+
     @property
     def pi(self) -> float:
-        """Performance index PI = integral of a_y over a_x (eq. 4.1), (m/s^2)^2."""
-        if self.settings.accelerating_only:
+        """Performance index PI = integral of a_y over a_x (eq. 4.1), (m/s^2)^2; NaN when it
+        cannot be computed (:meth:`pi_reason`)."""
+        if self.pi_reason():
             return float("nan")
         pts = self.solved
         return envelope_area([p.ax for p in pts], [p.ay for p in pts])
 
     @property
     def pi_acc(self) -> float:
-        """PI over the accelerating side a_x >= 0 only, (m/s^2)^2."""
+        """PI over the accelerating side a_x >= 0 only, (m/s^2)^2; NaN when it cannot be
+        computed (:meth:`pi_reason`)."""
+        if self.pi_reason(accelerating=True):
+            return float("nan")
         pts = [p for p in self.solved if p.ax >= -1e-9]
         return envelope_area([max(p.ax, 0.0) for p in pts], [p.ay for p in pts])
 
@@ -269,11 +295,12 @@ class Envelope:
 
 
 def envelope_area(ax: list[float] | np.ndarray, ay: list[float] | np.ndarray) -> float:
-    """Area under a_y(a_x) by the trapezoidal rule over points sorted by a_x (eq. 4.1)."""
+    """Area under a_y(a_x) by the trapezoidal rule over points sorted by a_x (eq. 4.1); NaN
+    for fewer than two points (no area can be computed, which is not an area of zero)."""
     a = np.asarray(ax, float)
     b = np.asarray(ay, float)
     if a.size < 2:
-        return 0.0
+        return float("nan")
     order = np.argsort(a)
     a, b = a[order], b[order]
     return float(np.sum(0.5 * (b[1:] + b[:-1]) * np.diff(a)))

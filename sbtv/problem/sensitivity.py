@@ -254,11 +254,14 @@ def envelope_gradients(prob: QSSProblem, env: Envelope, names: Sequence[str],
     d_acc = _area_rate(axa, ay[acc], dax_acc, day[ok][acc])
     ay_max_k = next((k for k, p in enumerate(env.points) if p.kind == "ay_max"), None)
     out: dict[str, dict[str, float]] = {}
+    nan = float("nan")
+    ay_ok = ay_max_k is not None and env.points[ay_max_k].success
     for j, name in enumerate(names):
+        # a rating that could not be computed has no derivative (never 0)
         out[name] = {
-            "pi": float("nan") if env.settings.accelerating_only else float(d_pi[j]),
-            "pi_acc": float(d_acc[j]),
-            "ay_max": float(day[ay_max_k, j]) if ay_max_k is not None else float("nan"),
+            "pi": float(d_pi[j]) if np.isfinite(env.pi) else nan,
+            "pi_acc": float(d_acc[j]) if np.isfinite(env.pi_acc) else nan,
+            "ay_max": float(day[ay_max_k, j]) if ay_ok and ay_max_k is not None else nan,
         }
     return out
 

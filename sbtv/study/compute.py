@@ -99,6 +99,16 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
           "steering_index_linear": float("nan"), "critical_speed": float("nan")}
     meta = {"n_points": len(env.points), "n_failed": len(env.failed),
             "envelope_complete": env.complete}
+    reasons = []
+    main = "performance_index_acc" if inputs["accelerating_only"] else "performance_index"
+    why = env.pi_reason(accelerating=inputs["accelerating_only"])
+    if why:  # the case's rating could not be computed: a failed case, never a number
+        out["status"] = "failed"
+        reasons.append(f"{main} not computed: {why}")
+    elif not env.complete:
+        out["status"] = "partial"
+        reasons.append(f"{len(env.failed)} of {len(env.points)} envelope points did not "
+                       "converge; the ratings cover the converged ones")
     if inputs["steering"] and not inputs["accelerating_only"]:
         ch = sbtv.steering_characteristic(veh, mode=inputs["mode"], speed_kph=inputs["speed_kph"],
                                           mu=inputs["mu"], slip_limits=inputs["slip_limits"],
@@ -118,8 +128,9 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
         sc["steering_index_linear"] = ch.steering_index_linear
         sc["critical_speed"] = ch.critical_speed
         if ch.word == "not determined":  # recorded, counted, never "ok"
-            out["status"] = "warning"
-            out["error"] = f"steering index not determined: {ch.reason}"
+            if out["status"] == "ok":
+                out["status"] = "warning"
+            reasons.append(f"steering index not determined: {ch.reason}")
     if inputs.get("gradients"):
         from sbtv.problem.sensitivity import envelope_gradients, steering_index_gradient
 
@@ -135,6 +146,7 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
                                            FIT_FRACTION)
             si = np.array([g_si[p] for p in names_g], float)
         out["gradients"]["si"] = si
+    out["error"] = "; ".join(reasons)
     out["scalars"] = {k: float(v) for k, v in sc.items()}
     out["meta"] = meta
     out["wall_time"] = time.perf_counter() - t0

@@ -48,6 +48,15 @@ class RunSummary:
     warnings: int = 0
     """Cases stored with status "warning" (computed, but a rating is not determined, e.g.
     SI); they are not failures and do not change the exit code."""
+    partial: int = 0
+    """Cases stored with status "partial" (some envelope points did not converge; the
+    ratings cover the converged ones)."""
+
+    @property
+    def exit_code(self) -> int:
+        """The rule of ``sbtv run``'s exit code: 1 when any case of this run failed or is
+        partial (or an optimisation found no valid point), else 0; warnings do not count."""
+        return 1 if self.failed or self.partial else 0
 
 
 def _failed(error: str) -> dict[str, Any]:
@@ -176,11 +185,13 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
             from tqdm import tqdm
 
             bar = tqdm(total=len(todo), unit="case", desc=study.name, dynamic_ncols=True)
-        points = failed = warnings = 0
+        points = failed = warnings = partial = 0
         for case, res in _EXEC[executor](todo, workers, scheduler):
             writer.write_case(case, res)
             if res["status"] == "warning":
                 warnings += 1
+            elif res["status"] == "partial":
+                partial += 1
             elif res["status"] != "ok":
                 failed += 1
             points += int(res.get("meta", {}).get("n_points", 0))
@@ -198,7 +209,7 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
             failed += run_optimisation(study, spec, writer, quiet)
         writer.finalize()
     return RunSummary(str(out), len(todo), skipped, failed, time.perf_counter() - t0,
-                      warnings)
+                      warnings, partial)
 
 
 def _history_cache(rec: dict[str, Any] | None, spec: OptimisationSpec
@@ -278,10 +289,24 @@ def sensitivity_tables(study: Study, path: str | Path) -> dict[str, list[dict[st
                 attr = _METRIC_ATTR[metric]
                 m0, mm, mp = (float(vals[t].get(attr, np.nan)) for t in ("base", "minus", "plus"))
                 h = e["step"]
-                rows.append(_row(e, metric, m0, mm, mp, (mp - mm) / (2 * h), 0.5 * (mp - mm),
-                                 spec["method"]))
+                row = _row(e, metric, m0, mm, mp, (mp - mm) / (2 * h), 0.5 * (mp - mm),
+                           spec["method"])
+                row["reason"] = _nan_reason(row["derivative"], metric, vals)
+                rows.append(row)
         tables[name] = rows
     return tables
+
+
+def _nan_reason(value: float, metric: str, cases: dict[str, dict[str, Any]]) -> str:
+    """Why a sensitivity row's derivative is NaN ("" when it is a number): the cases it
+    needed and their statuses."""
+    if np.isfinite(value):
+        return ""
+    bad = [f"{tag} case {a.get('label', '?')}: {a.get('status', 'missing')}"
+           + (f" ({a.get('error')})" if a.get("error") else "")
+           for tag, a in cases.items() if not np.isfinite(float(a.get(_METRIC_ATTR[metric],
+                                                                     np.nan)))]
+    return f"{metric} not determined for " + "; ".join(bad) if bad else "not determined"
 
 
 def _row(e: dict[str, Any], metric: str, m0: float, mm: float, mp: float, deriv: float,
@@ -309,8 +334,10 @@ def _exact_rows(res: Any, e: dict[str, Any], metrics: list[str]) -> list[dict[st
             if e["parameter"] in names:
                 deriv = float(c.gradients[metric][names.index(e["parameter"])])
         h = 0.05 * abs(e["base_value"]) or 1.0
-        out.append(_row({**e, "step": h}, metric, m0, np.nan, np.nan, deriv, deriv * h,
-                        "exact"))
+        row = _row({**e, "step": h}, metric, m0, np.nan, np.nan, deriv, deriv * h, "exact")
+        row["reason"] = "" if np.isfinite(deriv) else _nan_reason(
+            deriv, metric, {"base": c.attrs if c else {}})
+        out.append(row)
     return out
 
 
