@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import csv
-import html
+import hashlib
 import json
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import h5py
+import jinja2
 import numpy as np
+from markupsafe import Markup
 
 from sbtv.ratings import steering_word
 from sbtv.store.comparison import performance_profile, read_comparison, summary
@@ -28,63 +31,91 @@ def _subplots(nrows: int = 1, ncols: int = 1, figsize: tuple[float, float] = (7.
     return fig, fig.subplots(nrows, ncols)
 
 
+PAGE = """<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{{ title }}</title>
+<style>
+body { font-family: sans-serif; margin: 2em; max-width: 1200px; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.85em; }
+th, td { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
+th { background: #eee; } caption { text-align: left; font-weight: bold; }
+img { max-width: 100%; border: 1px solid #ddd; } figure { margin: 0.5em 0; }
+.files { font-size: 0.8em; } pre { background: #f6f6f6; padding: 0.5em; overflow-x: auto; }
+.fail { color: #b00; }
+</style></head><body>
+<h1>{{ title }}</h1><nav><ol>
+{% for s in sections %}<li><a href="#{{ s.id }}">{{ s.title }}</a></li>{% endfor %}
+</ol></nav>
+{% for s in sections %}<section id="{{ s.id }}"><h2>{{ s.title }}</h2>{{ s.body }}</section>
+{% endfor %}
+</body></html>
+"""
+"""The page: every value is escaped by Jinja2's autoescaping (titles, ids, bodies that are
+not already :class:`markupsafe.Markup` built here)."""
+TABLE = """<table>{% if caption %}<caption>{{ caption }}</caption>{% endif %}<thead><tr>
+{%- for c in columns %}<th>{{ c }}</th>{% endfor %}</tr></thead><tbody>
+{%- for r in rows %}<tr>{% for v in r %}<td>{{ v }}</td>{% endfor %}</tr>{% endfor -%}
+</tbody></table><p class="files"><a href="tables/{{ file }}.csv">CSV</a> ·
+<a href="tables/{{ file }}.tex">LaTeX</a></p>"""
+FIGURE = """<figure><img src="figures/{{ file }}.png" alt="{{ name }}"><figcaption>
+<a href="figures/{{ file }}.svg">SVG</a></figcaption></figure>"""
+_ENV = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
+
+
+def html_text(template: str, *args: Any) -> Markup:
+    """A fragment of HTML from a trusted ``template`` with ``{}`` fields: every argument is
+    escaped (markupsafe, the escaping of Jinja2) unless it is already Markup."""
+    return Markup(template).format(*args)
+
+
+def safe_name(name: str) -> str:
+    """A file-name and HTML-id safe form of ``name``: letters, digits, ``_`` and ``-`` kept,
+    anything else replaced, with a short hash appended when something was replaced (so two
+    names never share a file). Names in new results files are validated identifiers
+    already; this also covers files written before that or by other tools."""
+    clean = re.sub(r"[^A-Za-z0-9_-]", "_", name)[:64] or "_"
+    if clean == name:
+        return name
+    return f"{clean}-{hashlib.sha1(name.encode()).hexdigest()[:8]}"
+
+
 class _Report:
     def __init__(self, out: Path) -> None:
         self.out = out
         (out / "figures").mkdir(parents=True, exist_ok=True)
         (out / "tables").mkdir(parents=True, exist_ok=True)
-        self.sections: list[tuple[str, str, str]] = []  # (id, title, html)
+        self.sections: list[dict[str, Any]] = []
 
-    def figure(self, fig: Any, name: str) -> str:
+    def figure(self, fig: Any, name: str) -> Markup:
+        file = safe_name(name)
         fig.tight_layout()
-        fig.savefig(self.out / "figures" / f"{name}.png", dpi=110)
-        fig.savefig(self.out / "figures" / f"{name}.svg")
-        return (f'<figure><img src="figures/{name}.png" alt="{html.escape(name)}">'
-                f'<figcaption><a href="figures/{name}.svg">SVG</a></figcaption></figure>')
+        fig.savefig(self.out / "figures" / f"{file}.png", dpi=110)
+        fig.savefig(self.out / "figures" / f"{file}.svg")
+        return Markup(_ENV.from_string(FIGURE).render(file=file, name=name))
 
     def table(self, rows: Sequence[dict[str, Any]], name: str, columns: Sequence[str],
-              caption: str = "") -> str:
-        with open(self.out / "tables" / f"{name}.csv", "w", newline="") as f:
+              caption: str = "") -> Markup:
+        file = safe_name(name)
+        with open(self.out / "tables" / f"{file}.csv", "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(columns)
             for r in rows:
                 w.writerow([_csv(r.get(c)) for c in columns])
-        with open(self.out / "tables" / f"{name}.tex", "w") as f:
+        with open(self.out / "tables" / f"{file}.tex", "w") as f:
             f.write("\\begin{tabular}{" + "l" * len(columns) + "}\n\\hline\n")
             f.write(" & ".join(_tex(c) for c in columns) + " \\\\\n\\hline\n")
             for r in rows:
                 f.write(" & ".join(_tex(_fmt(r.get(c))) for c in columns) + " \\\\\n")
             f.write("\\hline\n\\end{tabular}\n")
-        head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
-        body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(c)))}</td>"
-                                        for c in columns) + "</tr>" for r in rows)
-        links = (f'<p class="files"><a href="tables/{name}.csv">CSV</a> · '
-                 f'<a href="tables/{name}.tex">LaTeX</a></p>')
-        cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""
-        return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{links}"
+        return Markup(_ENV.from_string(TABLE).render(
+            caption=caption, columns=list(columns), file=file,
+            rows=[[_fmt(r.get(c)) for c in columns] for r in rows]))
 
-    def section(self, sid: str, title: str, body: str) -> None:
-        self.sections.append((sid, title, body))
+    def section(self, sid: str, title: str, body: Markup | str) -> None:
+        """Add a section; a plain-text ``body`` is escaped, Markup goes in as it is."""
+        self.sections.append({"id": safe_name(sid), "title": title, "body": body})
 
     def write(self, title: str) -> Path:
-        nav = "".join(f'<li><a href="#{s}">{html.escape(t)}</a></li>' for s, t, _ in
-                      self.sections)
-        secs = "".join(f'<section id="{s}"><h2>{html.escape(t)}</h2>{b}</section>'
-                       for s, t, b in self.sections)
-        page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
-<style>
-body {{ font-family: sans-serif; margin: 2em; max-width: 1200px; color: #222; }}
-table {{ border-collapse: collapse; margin: 0.5em 0; font-size: 0.85em; }}
-th, td {{ border: 1px solid #bbb; padding: 2px 6px; text-align: right; }}
-th {{ background: #eee; }} caption {{ text-align: left; font-weight: bold; }}
-img {{ max-width: 100%; border: 1px solid #ddd; }} figure {{ margin: 0.5em 0; }}
-.files {{ font-size: 0.8em; }} pre {{ background: #f6f6f6; padding: 0.5em; overflow-x: auto; }}
-.fail {{ color: #b00; }}
-</style></head><body>
-<h1>{html.escape(title)}</h1><nav><ol>{nav}</ol></nav>{secs}
-</body></html>
-"""
+        page = _ENV.from_string(PAGE).render(title=title, sections=self.sections)
         path = self.out / "index.html"
         path.write_text(page)
         return path
@@ -108,11 +139,13 @@ def _csv(v: Any) -> Any:
     return v
 
 
+_TEX = {"\\": "\\textbackslash{}", "_": "\\_", "%": "\\%", "&": "\\&", "#": "\\#",
+        "$": "\\$", "{": "\\{", "}": "\\}", "^": "\\^{}", "~": "\\~{}"}
+
+
 def _tex(s: str) -> str:
-    for a, b in (("\\", "\\textbackslash{}"), ("_", "\\_"), ("%", "\\%"), ("&", "\\&"),
-                 ("#", "\\#"), ("$", "\\$")):
-        s = s.replace(a, b)
-    return s
+    """``s`` as LaTeX text (every special character escaped)."""
+    return "".join(_TEX.get(ch, ch) for ch in s)
 
 
 def _criterion_markers(cases: list[Any]) -> dict[str, str]:
@@ -123,7 +156,7 @@ def _criterion_markers(cases: list[Any]) -> dict[str, str]:
     return keys
 
 
-def _envelope_figure(rep: _Report, cases: list[Any], name: str, title: str) -> str:
+def _envelope_figure(rep: _Report, cases: list[Any], name: str, title: str) -> Markup:
     fig, ax = _subplots(figsize=(7.5, 5.5))
     markers = _criterion_markers(cases)
     seen: set[str] = set()
@@ -156,7 +189,7 @@ def _envelope_figure(rep: _Report, cases: list[Any], name: str, title: str) -> s
     return rep.figure(fig, name)
 
 
-def _steering_figure(rep: _Report, cases: list[Any], name: str) -> str:
+def _steering_figure(rep: _Report, cases: list[Any], name: str) -> Markup:
     fig, ax = _subplots(figsize=(7.5, 5))
     for c in cases:
         s = c.steering
@@ -183,7 +216,7 @@ def _steering_figure(rep: _Report, cases: list[Any], name: str) -> str:
 
 
 def _xy_figure(rep: _Report, cases: list[Any], name: str, x: str, y: str, xl: str, yl: str,
-               title: str, yscale: float = 1.0) -> str:
+               title: str, yscale: float = 1.0) -> Markup:
     fig, ax = _subplots(figsize=(7.5, 5))
     for c in cases:
         e = c.envelope
@@ -199,7 +232,7 @@ def _xy_figure(rep: _Report, cases: list[Any], name: str, x: str, y: str, xl: st
     return rep.figure(fig, name)
 
 
-def _tornado(rep: _Report, rows: list[dict[str, Any]], name: str) -> str:
+def _tornado(rep: _Report, rows: list[dict[str, Any]], name: str) -> Markup:
     sel = [r for r in rows if r["metric"] == "pi" and np.isfinite(r["elasticity"])]
     if not sel:
         sel = [r for r in rows if r["metric"] == "pi_acc" and np.isfinite(r["elasticity"])]
@@ -223,13 +256,13 @@ def _tornado(rep: _Report, rows: list[dict[str, Any]], name: str) -> str:
     return rep.figure(fig, name)
 
 
-def _provenance(attrs: dict[str, Any]) -> str:
+def _provenance(attrs: dict[str, Any]) -> Markup:
     keys = [k for k in sorted(attrs) if k not in ("study_text", "study_resolved", "meta")]
-    rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(_fmt(attrs[k]))}</td></tr>"
-                   for k in keys)
+    rows = Markup("").join(html_text("<tr><th>{}</th><td>{}</td></tr>", k, _fmt(attrs[k]))
+                           for k in keys)
     text = attrs.get("study_text", "")
-    return (f"<table>{rows}</table>"
-            + (f"<h3>Study file</h3><pre>{html.escape(text)}</pre>" if text else ""))
+    return (html_text("<table>{}</table>", rows)
+            + (html_text("<h3>Study file</h3><pre>{}</pre>", text) if text else Markup("")))
 
 
 def build_report(path: str | Path, out: str | Path | None = None) -> Path:
@@ -280,17 +313,17 @@ def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
                           "PI, PI_acc in (m/s²)², a_y,max in m/s², SI in rad/(m/s²)"))
     ok = [c for c in cases if c.attrs.get("status") == "ok" and c.envelope]
     # g-g envelopes: overlay by mode when few cases, otherwise one figure per mode
-    body = ""
+    body = Markup("")
     groups = {"all": ok} if len(ok) <= 8 else {
         m: [c for c in ok if c.attrs.get("mode") == m] for m in sorted(
             {c.attrs.get("mode") for c in ok})}
     for g, cs in groups.items():
         if len(cs) > 12:
             cs = sorted(cs, key=lambda c: -float(c.attrs.get("performance_index_acc", 0)))[:12]
-            body += (f"<p>{html.escape(g)}: the 12 cases with the largest PI_acc of "
-                     f"{len([c for c in ok if g == 'all' or c.attrs.get('mode') == g])}.</p>")
+            body += html_text("<p>{}: the 12 cases with the largest PI_acc of {}.</p>", g,
+                              len([c for c in ok if g == "all" or c.attrs.get("mode") == g]))
         body += _envelope_figure(rep, cs, f"envelope_{g}", f"Performance envelopes ({g})")
-    rep.section("envelopes", "g-g envelopes with border criteria", body or "<p>none</p>")
+    rep.section("envelopes", "g-g envelopes with border criteria", body or "none")
     st = [c for c in ok if c.steering]
     if st:
         rep.section("steering", "Steering characteristics",
@@ -314,10 +347,10 @@ def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
         rep.section(f"sens_{name}", f"Sensitivity: {name}", body)
     for name, rec in res.optimisation.items():
         a = rec["attrs"]
-        body = f"<p>method {html.escape(str(json.loads(a['spec'])['method']))}; " \
-               f"{html.escape(str(a.get('message', 'interrupted')))}; optimum " \
-               f"{html.escape(str(a.get('optimum', '-')))}; value {_fmt(a.get('value'))} " \
-               f"(initial {_fmt(a.get('initial_value'))})</p>"
+        body = html_text("<p>method {}; {}; optimum {}; value {} (initial {})</p>",
+                         str(json.loads(a["spec"]).get("method")),
+                         str(a.get("message", "interrupted")), str(a.get("optimum", "-")),
+                         _fmt(a.get("value")), _fmt(a.get("initial_value")))
         if "history" in rec:
             h = rec["history"]
             fig, ax = _subplots(1, 2, figsize=(10, 4))
@@ -355,7 +388,7 @@ def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
     rep.section("failures", f"Failed points and cases ({len(fails)})",
                 rep.table(fails, "failures", ["case", "point", "kind", "ax_target", "status",
                                               "message"]) if fails else
-                "<p>Every point and case converged.</p>")
+                "Every point and case converged.")
     rep.section("provenance", "Provenance", _provenance(res.attrs))
 
 
@@ -369,7 +402,7 @@ def _comparison_report(rep: _Report, path: Path) -> None:
                 rep.table(s, "solver_summary", cols, "times in s; sgm = shifted geometric "
                           "mean (shift 1 ms)"))
     taus = np.logspace(0, 2, 60)
-    body = ""
+    body = Markup("")
     for regime in sorted({r["regime"] for r in rows}):
         prof = performance_profile(rows, regime, taus)
         fig, ax = _subplots(figsize=(6.5, 4.5))
@@ -398,5 +431,5 @@ def _comparison_report(rep: _Report, path: Path) -> None:
     rep.section("disagreements", f"Points where solvers disagree or fail ({len(dis)})",
                 rep.table(dis, "solver_disagreements", ["point", "regime", "solver", "kind",
                                                         "ax_target", "reason"])
-                if dis else "<p>All solvers solved every point.</p>")
+                if dis else "All solvers solved every point.")
     rep.section("provenance", "Provenance", _provenance(attrs))

@@ -1,0 +1,82 @@
+"""No script injection: a results file full of hostile strings (written by another tool or an
+older sbtv, bypassing the name validation) renders to a report in which every such string is
+text, no file name or id carries it, and headless Chromium runs no script."""
+
+import re
+import shutil
+import subprocess
+import textwrap
+
+import h5py
+import pytest
+
+from sbtv.report import build_report
+
+PAYLOAD = ('"><img src=x onerror="document.title=\'PWNED\'">'
+           "<script>document.title='PWNED'</script>")
+
+STUDY = """
+[study]
+name = "hostile"
+[cases]
+modes = ["sbtv"]
+speeds_kph = [50.0]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+[[sensitivity]]
+name = "geo"
+parameters = ["front.kingpin.kingpin_offset"]
+method = "exact"
+"""
+
+
+@pytest.fixture(scope="module")
+def hostile_file(tmp_path_factory):
+    from sbtv.study import load_study
+    from sbtv.study.runner import run_study
+
+    d = tmp_path_factory.mktemp("hostile")
+    p = d / "h.toml"
+    p.write_text(textwrap.dedent(STUDY))
+    out = d / "h.h5"
+    run_study(load_study(p), out, executor="serial", quiet=True)
+    with h5py.File(out, "a") as f:
+        f.attrs["study_name"] = PAYLOAD
+        f.attrs["study_text"] = PAYLOAD
+        f.attrs["study_description"] = PAYLOAD
+        f.move("sensitivity/geo", "sensitivity/" + PAYLOAD.replace("/", "_"))
+        for g in f["cases"].values():
+            g.attrs["label"] = PAYLOAD
+            g.attrs["mode"] = PAYLOAD
+            g.attrs["error"] = PAYLOAD
+    return out
+
+
+def test_hostile_strings_are_text_and_never_paths(hostile_file, tmp_path):
+    index = build_report(hostile_file, tmp_path / "rep")
+    text = index.read_text()
+    assert "<script>document.title" not in text and "<img src=x" not in text
+    assert "&lt;script&gt;" in text                 # the payload is there, as text
+    for attr in re.findall(r'(?:id|href|src)="([^"]*)"', text):
+        assert re.fullmatch(r"[#A-Za-z0-9_./-]*", attr), attr
+    made = [p for p in (tmp_path / "rep").rglob("*")]
+    assert all(p.resolve().is_relative_to((tmp_path / "rep").resolve()) for p in made)
+    assert all(re.fullmatch(r"[A-Za-z0-9_.-]+", p.name) for p in made)
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
+                    "(.ci/run installs Debian's chromium)")
+def test_no_script_runs_in_a_browser(hostile_file, tmp_path):
+    index = build_report(hostile_file, tmp_path / "rep")
+    cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=3000",
+           "--dump-dom", index.as_uri()]
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
+    title = re.search(r"<title>(.*?)</title>", dom, re.S)
+    assert title is not None                       # the page loaded and was dumped
+    assert title.group(1) != "PWNED"               # the payload would set exactly this
+    assert title.group(1).startswith("sbtv report")
+    assert "<script>" not in dom and "<img src=\"x\"" not in dom
