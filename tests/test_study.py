@@ -317,3 +317,62 @@ def test_vehicle_file_relative_to_the_study(tmp_path, vehicle):
     assert st.cases[0].inputs["vehicle"].endswith("veh/mine.toml")
     bad = SMALL.replace("[cases]", '[vehicle]\npath = "veh/missing.toml"\n[cases]')
     _err(tmp_path, bad, "vehicle", "an existing TOML file")
+
+
+def _start_and_wait(st, out, executor, n_commits=1):
+    cmd = [sys.executable, "-m", "sbtv.cli", "run", st.path, "--out", str(out),
+           "--executor", executor, "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    deadline, n, lines = time.time() + 120, 0, []
+    while time.time() < deadline and n < n_commits:
+        line = proc.stdout.readline().decode()
+        lines.append(line)
+        if ": ok" in line or ": failed" in line or ": warning" in line:
+            n += 1
+    return proc, lines
+
+
+def _alive_with(pid_parent_cmdline_marker):
+    """Processes whose command line contains the marker (the run's output path)."""
+    found = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as f:
+                    if pid_parent_cmdline_marker.encode() in f.read():
+                        found.append(int(d))
+            except OSError:
+                pass
+    return found
+
+
+def test_killed_run_leaves_no_workers_and_no_lock(serial_result, tmp_path):
+    st, ref, _ = serial_result
+    out = tmp_path / "killed_procs.h5"
+    proc, _ = _start_and_wait(st, out, "processes")
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 10
+    while _alive_with(str(out)) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not _alive_with(str(out))                   # the workers died with the run
+    summary = run_study(st, out, executor="serial", quiet=True, resume=True)  # no stale lock
+    assert summary.skipped >= 1
+    _same(_case_arrays(out), _case_arrays(ref))
+
+
+def test_ctrl_c_stops_at_once_and_commits_no_interrupted_solve(serial_result, tmp_path):
+    st, ref, _ = serial_result
+    out = tmp_path / "interrupted.h5"
+    proc, _ = _start_and_wait(st, out, "serial")
+    t0 = time.time()
+    proc.send_signal(signal.SIGINT)
+    rest = proc.communicate(timeout=30)[0].decode()
+    assert proc.returncode == 130 and time.time() - t0 < 5
+    assert rest.strip().splitlines()[-1].startswith("sbtv: interrupted")
+    held = open_results(out)
+    assert 1 <= len(held.cases) < len(st.cases)
+    assert {c.attrs["status"] for c in held.cases.values()} <= {"ok", "warning"}
+    run_study(st, out, executor="serial", quiet=True, resume=True)
+    _same(_case_arrays(out), _case_arrays(ref))        # nothing altered was committed

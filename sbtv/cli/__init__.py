@@ -6,13 +6,20 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
+import signal
 import sys
 import textwrap
 from collections.abc import Sequence
 
-from sbtv import __version__
-from sbtv.cli import point, results, solvers, study, vehicle
-from sbtv.errors import SbtvError
+# one BLAS/OpenMP thread per process, set before numpy is imported: the model's matrices are
+# tiny (19 x 19), so threads only compete with the study's worker processes
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+from sbtv import __version__  # noqa: E402  (after the thread settings above)
+from sbtv.cli import point, results, solvers, study, vehicle  # noqa: E402
+from sbtv.errors import SbtvError  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,6 +57,11 @@ def _log_to_stderr() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sbtv`` console script."""
     _log_to_stderr()
+
+    def terminate(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    signal.signal(signal.SIGTERM, terminate)  # SIGTERM stops a run as Ctrl-C does
     parser = build_parser()
     args = parser.parse_args(argv)
     if not hasattr(args, "func"):
@@ -62,6 +74,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except BrokenPipeError:  # e.g. `sbtv vehicle show | head`
         return 0
+    except KeyboardInterrupt:
+        print("sbtv: interrupted; committed cases are kept (sbtv run --resume completes a "
+              "study)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -65,5 +65,10 @@ def solve_ipopt(nlp: NLP, x0: np.ndarray, p: np.ndarray, bounds: dict[str, np.nd
         opts.setdefault("ipopt.mu_init", 1e-4)
     if not warm:
         lam_g0 = lam_x0 = None
-    return solve_with_nlpsol(nlp, "ipopt", opts, x0, p, bounds, lam_g0, lam_x0, name,
-                             STATUS_MAP, FEASIBILITY_TOL, jit=jit)
+    res = solve_with_nlpsol(nlp, "ipopt", opts, x0, p, bounds, lam_g0, lam_x0, name,
+                            STATUS_MAP, FEASIBILITY_TOL, jit=jit)
+    if res.message == "User_Requested_Stop":
+        # IPOPT catches SIGINT itself and returns this status; the interrupt is the user's,
+        # so it must stop the run, not become a failed point that is retried and committed
+        raise KeyboardInterrupt("IPOPT was interrupted (SIGINT)")
+    return res

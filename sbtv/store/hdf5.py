@@ -15,7 +15,8 @@ that is fsync-ed and renamed over ``<file>``; only then is the parts directory r
 interrupted run (parts are newer: a case retried on ``--resume`` replaces its failed
 record), so every committed case is readable at every moment. A run that replaces a file
 (``--overwrite``) leaves the old file untouched until the new one is complete. An
-exclusive ``flock`` on ``<file>.lock`` keeps two runs from writing the same file.
+exclusive POSIX lock on ``<file>.lock`` (held by the writing process alone, gone when it
+dies) keeps two runs from writing the same file.
 """
 
 from __future__ import annotations
@@ -154,13 +155,21 @@ class ResultsWriter:
         except OSError as exc:
             raise ConfigError(str(self.path), "--out", f"a writable location ({exc.strerror})"
                               ) from None
+        # a POSIX record lock (lockf), not flock: it belongs to this process alone, so worker
+        # processes forked from it do not hold it, and it goes when the process dies (a
+        # lock file left by a killed run is stale and harmless)
         try:
-            fcntl.flock(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+            fcntl.lockf(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                holder = self.path.with_name(self.path.name + ".lock").read_text().strip()
+            except OSError:
+                holder = "?"
             self._lock_file.close()
-            raise SbtvError(f"{self.path}: another sbtv run is writing this file (lock "
-                            f"{self.path}.lock is held by a live process); wait for it or "
-                            "choose --out") from None
+            raise SbtvError(f"{self.path}: another sbtv run (process {holder or '?'}) is "
+                            f"writing this file (lock {self.path}.lock is held); wait for it "
+                            "or choose --out") from None
+        self._lock_file.truncate(0)
         self._lock_file.write(str(os.getpid()))
         self._lock_file.flush()
         try:
@@ -220,7 +229,7 @@ class ResultsWriter:
     def close(self) -> None:
         """Release the lock."""
         try:
-            fcntl.flock(self._lock_file, fcntl.LOCK_UN)
+            fcntl.lockf(self._lock_file, fcntl.LOCK_UN)
         finally:
             self._lock_file.close()
 

@@ -69,6 +69,27 @@ def _serial(cases: list[Case], workers: int, scheduler: str | None
         yield c, run_case(c.inputs)
 
 
+def _worker_init() -> None:
+    """Start of every local worker process: it dies with the run (Linux PR_SET_PDEATHSIG, so
+    a killed run leaves no orphans computing) and leaves SIGINT to the run, which stops
+    the workers itself (an IPOPT solve interrupted in a worker raises KeyboardInterrupt)."""
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):  # not Linux: workers end when their pipe closes
+        pass
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Kill the pool's workers at once (an interrupt: nothing they compute is wanted)."""
+    for proc in list(getattr(pool, "_processes", {}).values()):  # the executor's own
+        proc.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
 def _processes(cases: list[Case], workers: int, scheduler: str | None
                ) -> Iterator[tuple[Case, dict[str, Any]]]:
     # fork: workers start in milliseconds with sbtv and CasADi already imported (spawn cost
@@ -78,7 +99,8 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
     pending = list(cases)
     suspects: list[Case] = []
     while pending:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                   initializer=_worker_init)
         futs: dict[Future, Case] = {}
         queue = list(pending)
         broken = False
@@ -101,6 +123,9 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
                 if broken:
                     suspects.extend(futs.values())
                     break
+        except BaseException:  # an interrupt (or the consumer stopped): stop at once
+            _stop(pool)
+            raise
         finally:
             pool.shutdown(wait=not broken, cancel_futures=True)
         if broken:
@@ -110,7 +135,8 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
                 if c.case_id in seen:
                     continue
                 seen.add(c.case_id)
-                with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as solo:
+                with ProcessPoolExecutor(max_workers=1, mp_context=ctx,
+                                         initializer=_worker_init) as solo:
                     try:
                         res = solo.submit(run_case, c.inputs).result()
                     except BrokenProcessPool:
