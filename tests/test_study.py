@@ -173,7 +173,7 @@ def test_two_writers_cannot_share_a_file(serial_result, tmp_path):
     st, _, _ = serial_result
     out = tmp_path / "locked.h5"
     with ResultsWriter(out, st):
-        with pytest.raises(SbtvError, match="another sbtv run is writing"):
+        with pytest.raises(SbtvError, match=rf"another sbtv run \(process {os.getpid()}\)"):
             ResultsWriter(out, st, resume=True)
 
 

@@ -27,6 +27,7 @@ import json
 import os
 import shutil
 import subprocess
+import threading
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -139,6 +140,11 @@ def is_results_file(path: str | Path) -> bool:
         return False
 
 
+_HELD: set[str] = set()
+"""Results files this process is writing (the POSIX lock excludes other processes only)."""
+_HELD_LOCK = threading.Lock()
+
+
 class ResultsWriter:
     """Writes one study's results, case by case, crash-safely (see module doc)."""
 
@@ -151,15 +157,22 @@ class ResultsWriter:
                               "directory or a special file, which sbtv never replaces)")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._lock_file = open(self.path.with_name(self.path.name + ".lock"), "w")  # noqa: SIM115
+            # "a+": opening must not truncate the pid a live holder wrote
+            self._lock_file = open(self.path.with_name(self.path.name + ".lock"), "a+")  # noqa: SIM115
         except OSError as exc:
             raise ConfigError(str(self.path), "--out", f"a writable location ({exc.strerror})"
                               ) from None
         # a POSIX record lock (lockf), not flock: it belongs to this process alone, so worker
         # processes forked from it do not hold it, and it goes when the process dies (a
         # lock file left by a killed run is stale and harmless)
+        key = str(self.path.resolve())
         try:
-            fcntl.lockf(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            with _HELD_LOCK:  # POSIX locks do not exclude a second writer of this process
+                if key in _HELD:
+                    raise BlockingIOError
+                fcntl.lockf(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                _HELD.add(key)
+            self._key = key
         except OSError:
             try:
                 holder = self.path.with_name(self.path.name + ".lock").read_text().strip()
@@ -169,6 +182,7 @@ class ResultsWriter:
             raise SbtvError(f"{self.path}: another sbtv run (process {holder or '?'}) is "
                             f"writing this file (lock {self.path}.lock is held); wait for it "
                             "or choose --out") from None
+        self._lock_file.seek(0)
         self._lock_file.truncate(0)
         self._lock_file.write(str(os.getpid()))
         self._lock_file.flush()
@@ -232,6 +246,8 @@ class ResultsWriter:
             fcntl.lockf(self._lock_file, fcntl.LOCK_UN)
         finally:
             self._lock_file.close()
+            with _HELD_LOCK:
+                _HELD.discard(getattr(self, "_key", ""))
 
     def __enter__(self) -> ResultsWriter:
         return self
