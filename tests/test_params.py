@@ -71,13 +71,13 @@ def test_wrong_type():
 def test_negative_mass_out_of_range():
     data = _raw_default()
     data["chassis"]["total_mass"] = -5.0
-    _expect(data, "chassis.total_mass", "(0, inf] kg")
+    _expect(data, "chassis.total_mass", "(0, 10000] kg")
 
 
 def test_track_must_be_positive():
     data = _raw_default()
     data["front"]["track"] = 0.0
-    _expect(data, "front.track", "(0, inf] m")
+    _expect(data, "front.track", "(0, 3] m")
 
 
 def test_sliding_slip_above_peak_slip():

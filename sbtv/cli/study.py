@@ -57,6 +57,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     return summary.exit_code
 
 
+def _positive_int(text: str) -> int:
+    """An integer >= 1 (argparse type)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return n
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``run``."""
     run = sub.add_parser("run", help="compute a study (TOML) into one HDF5 results file")
@@ -66,7 +77,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--resume", action="store_true", help="compute only missing cases")
     run.add_argument("--overwrite", action="store_true", help="replace an existing file")
     run.add_argument("--executor", default="processes", choices=list(EXECUTORS))
-    run.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    run.add_argument("--workers", type=_positive_int,
+                     help="worker processes (default: one per core)")
     run.add_argument("--scheduler", help="Dask scheduler address tcp://host:port (executor "
                      "dask; default a LocalCluster)")
     run.add_argument("--yes", action="store_true", help="confirm a large study")

@@ -13,6 +13,12 @@ bundled default vehicle uses the second form for every value.
 Conventions: SI units (m, kg, N, rad, s), ISO 8855 axes (x forward, y left,
 z up). Angles are stored in radians; a TOML file may give an angle in degrees by
 writing ``{ value = 7.0, unit = "deg" }``.
+
+Ranges: every admissible range is physical (a mass is positive, a share is in [0, 1]) and,
+where a quantity has no physical upper end, it is the envelope of road vehicles from a
+microcar to a light truck (an engineering judgement: e.g. total mass <= 10 t, CoG height
+<= 2.5 m, track <= 3 m, wheelbase <= 6 m, motor torque <= 5 kN m). They catch unit mistakes
+and absurd values before any work, each naming its key.
 """
 
 from __future__ import annotations
@@ -74,16 +80,16 @@ class Chassis:
     """Whole-vehicle mass properties and the sprung body's inertia."""
 
     total_mass: float = param("kg", "mass of the complete vehicle (all 9 bodies)", 0.0,
-                              lo_open=True)
-    cog_x: float = param("m", "CoG of the complete vehicle behind the front axle", 0.0)
+                              lo_open=True, hi=10000.0)
+    cog_x: float = param("m", "CoG of the complete vehicle behind the front axle", 0.0, hi=6.0)
     cog_height: float = param("m", "CoG height of the complete vehicle above ground", 0.0,
-                              lo_open=True)
+                              lo_open=True, hi=2.5)
     ixx: float = param("kg m^2", "roll inertia of the sprung body about its CoG", 0.0,
-                       lo_open=True)
+                       lo_open=True, hi=20000.0)
     iyy: float = param("kg m^2", "pitch inertia of the sprung body about its CoG", 0.0,
-                       lo_open=True)
+                       lo_open=True, hi=100000.0)
     izz: float = param("kg m^2", "yaw inertia of the sprung body about its CoG", 0.0,
-                       lo_open=True)
+                       lo_open=True, hi=100000.0)
     ixz: float = param("kg m^2", "roll-yaw product of inertia of the sprung body")
 
 
@@ -108,36 +114,45 @@ class Tyre:
     """Steady-state TMeasy parameter set (Rill), given at F_zN and 2 F_zN."""
 
     unloaded_radius: float = param("m", "unloaded tyre radius r_0", 0.1, 1.0)
-    vertical_stiffness: float = param("N/m", "radial stiffness c_z", 0.0, lo_open=True)
+    vertical_stiffness: float = param("N/m", "radial stiffness c_z", 0.0, lo_open=True,
+                                      hi=1e8)
     rolling_resistance: float = param("-", "rolling resistance coefficient f_r", 0.0, 0.1)
     fz_nom: float = param("N", "nominal load F_zN at which the *_n values hold", 0.0,
-                          lo_open=True)
-    dfx0_n: float = param("N", "longitudinal initial slope dF_x0 at F_zN", 0.0, lo_open=True)
+                          lo_open=True, hi=100000.0)
+    dfx0_n: float = param("N", "longitudinal initial slope dF_x0 at F_zN", 0.0, lo_open=True,
+                          hi=10000000.0)
     dfx0_2n: float = param("N", "longitudinal initial slope dF_x0 at 2 F_zN", 0.0,
-                           lo_open=True)
+                           lo_open=True, hi=10000000.0)
     sxm_n: float = param("-", "longitudinal slip at peak s_xM at F_zN", 0.0, 1.0, lo_open=True)
     sxm_2n: float = param("-", "longitudinal slip at peak s_xM at 2 F_zN", 0.0, 1.0,
                           lo_open=True)
-    fxm_n: float = param("N", "longitudinal peak force F_xM at F_zN", 0.0, lo_open=True)
-    fxm_2n: float = param("N", "longitudinal peak force F_xM at 2 F_zN", 0.0, lo_open=True)
+    fxm_n: float = param("N", "longitudinal peak force F_xM at F_zN", 0.0, lo_open=True,
+                         hi=100000.0)
+    fxm_2n: float = param("N", "longitudinal peak force F_xM at 2 F_zN", 0.0, lo_open=True,
+                          hi=100000.0)
     sxs_n: float = param("-", "longitudinal slip where sliding starts s_xS at F_zN", 0.0,
                          lo_open=True)
     sxs_2n: float = param("-", "longitudinal slip where sliding starts s_xS at 2 F_zN", 0.0,
                           lo_open=True)
-    fxs_n: float = param("N", "longitudinal sliding force F_xS at F_zN", 0.0, lo_open=True)
-    fxs_2n: float = param("N", "longitudinal sliding force F_xS at 2 F_zN", 0.0, lo_open=True)
-    dfy0_n: float = param("N", "lateral initial slope dF_y0 at F_zN", 0.0, lo_open=True)
-    dfy0_2n: float = param("N", "lateral initial slope dF_y0 at 2 F_zN", 0.0, lo_open=True)
+    fxs_n: float = param("N", "longitudinal sliding force F_xS at F_zN", 0.0, lo_open=True,
+                         hi=100000.0)
+    fxs_2n: float = param("N", "longitudinal sliding force F_xS at 2 F_zN", 0.0, lo_open=True,
+                          hi=100000.0)
+    dfy0_n: float = param("N", "lateral initial slope dF_y0 at F_zN", 0.0, lo_open=True,
+                          hi=10000000.0)
+    dfy0_2n: float = param("N", "lateral initial slope dF_y0 at 2 F_zN", 0.0, lo_open=True,
+                           hi=10000000.0)
     sym_n: float = param("-", "lateral slip at peak s_yM at F_zN", 0.0, 1.0, lo_open=True)
     sym_2n: float = param("-", "lateral slip at peak s_yM at 2 F_zN", 0.0, 1.0, lo_open=True)
-    fym_n: float = param("N", "lateral peak force F_yM at F_zN", 0.0, lo_open=True)
-    fym_2n: float = param("N", "lateral peak force F_yM at 2 F_zN", 0.0, lo_open=True)
+    fym_n: float = param("N", "lateral peak force F_yM at F_zN", 0.0, lo_open=True, hi=100000.0)
+    fym_2n: float = param("N", "lateral peak force F_yM at 2 F_zN", 0.0, lo_open=True, hi=100000.0)
     sys_n: float = param("-", "lateral slip where sliding starts s_yS at F_zN", 0.0,
                          lo_open=True)
     sys_2n: float = param("-", "lateral slip where sliding starts s_yS at 2 F_zN", 0.0,
                           lo_open=True)
-    fys_n: float = param("N", "lateral sliding force F_yS at F_zN", 0.0, lo_open=True)
-    fys_2n: float = param("N", "lateral sliding force F_yS at 2 F_zN", 0.0, lo_open=True)
+    fys_n: float = param("N", "lateral sliding force F_yS at F_zN", 0.0, lo_open=True, hi=100000.0)
+    fys_2n: float = param("N", "lateral sliding force F_yS at 2 F_zN", 0.0, lo_open=True,
+                          hi=100000.0)
     trail_n: float = param("-", "normalised pneumatic trail (n/L)_0 at F_zN", 0.0, 1.0)
     trail_2n: float = param("-", "normalised pneumatic trail (n/L)_0 at 2 F_zN", 0.0, 1.0)
     sy0_n: float = param("-", "lateral slip where the trail changes sign s_y0 at F_zN", 0.0,
@@ -157,7 +172,7 @@ class Axle:
     """One axle: suspension geometry, force elements, unsprung bodies and tyre."""
 
     track: float = param("m", "track width at ground, design position, without spacer", 0.0,
-                         lo_open=True)
+                         lo_open=True, hi=3.0)
     wheel_x_offset: float = param(
         "m", "wheel moved forward against the upright (reduces caster trail)", -0.2, 0.2)
     spacer_width: float = param(
@@ -170,22 +185,26 @@ class Axle:
     bump_steer: float = param("rad/m", "toe-in change per wheel travel (bump > 0)", -10, 10)
     roll_centre_height: float = param(
         "m", "kinematic roll-centre height (sets the lateral path of the wheel)", -0.5, 0.5)
-    spring_rate: float = param("N/m", "suspension wheel rate per corner", 0.0, lo_open=True)
+    spring_rate: float = param("N/m", "suspension wheel rate per corner", 0.0, lo_open=True,
+                               hi=1000000.0)
     bump_stop_gap: float = param("m", "wheel travel from design to bump-stop contact", 0.0,
                                  lo_open=True)
-    bump_stop_rate: float = param("N/m", "bump-stop wheel rate once in contact", 0.0)
+    bump_stop_rate: float = param("N/m", "bump-stop wheel rate once in contact", 0.0,
+                                  hi=100000000.0)
     anti_roll_bar_rate: float = param(
         "N/m", "anti-roll bar rate: force per corner per metre of left-right travel "
-        "difference", 0.0)
-    damper_rate: float = param("N s/m", "damper wheel rate (no force in a QSS state)", 0.0)
-    upright_mass: float = param("kg", "upright (with hub and brake) mass", 0.0, lo_open=True)
+        "difference", 0.0, hi=1000000.0)
+    damper_rate: float = param("N s/m", "damper wheel rate (no force in a QSS state)", 0.0,
+                               hi=1000000.0)
+    upright_mass: float = param("kg", "upright (with hub and brake) mass", 0.0, lo_open=True,
+                                hi=200.0)
     upright_inertia: float = param("kg m^2", "upright inertia about each axis", 0.0,
-                                   lo_open=True)
-    wheel_mass: float = param("kg", "wheel and tyre mass", 0.0, lo_open=True)
+                                   lo_open=True, hi=50.0)
+    wheel_mass: float = param("kg", "wheel and tyre mass", 0.0, lo_open=True, hi=200.0)
     wheel_spin_inertia: float = param("kg m^2", "wheel inertia about its spin axis", 0.0,
-                                      lo_open=True)
+                                      lo_open=True, hi=50.0)
     wheel_tilt_inertia: float = param("kg m^2", "wheel inertia about a diameter", 0.0,
-                                      lo_open=True)
+                                      lo_open=True, hi=50.0)
     tyre: Tyre = group(Tyre)
 
 
@@ -194,14 +213,16 @@ class Powertrain:
     """Inboard electric motors driving one axle through a single-speed gear."""
 
     driven_axle: str = choice("axle driven by the two motors", ("front", "rear"))
-    motor_torque_max: float = param("N m", "peak motor torque, each motor", 0.0, lo_open=True)
-    motor_power_max: float = param("W", "peak motor power, each motor", 0.0, lo_open=True)
-    regen_torque_max: float = param("N m", "peak regenerative torque, each motor", 0.0)
-    regen_power_max: float = param("W", "peak regenerative power, each motor", 0.0)
-    gear_ratio: float = param("-", "motor speed / wheel speed", 0.0, lo_open=True)
+    motor_torque_max: float = param("N m", "peak motor torque, each motor", 0.0, lo_open=True,
+                                    hi=5000.0)
+    motor_power_max: float = param("W", "peak motor power, each motor", 0.0, lo_open=True,
+                                   hi=1000000.0)
+    regen_torque_max: float = param("N m", "peak regenerative torque, each motor", 0.0, hi=5000.0)
+    regen_power_max: float = param("W", "peak regenerative power, each motor", 0.0, hi=1000000.0)
+    gear_ratio: float = param("-", "motor speed / wheel speed", 0.0, lo_open=True, hi=50.0)
     gear_efficiency: float = param("-", "gear efficiency (torque at wheel = eta i T_motor)",
                                    0.0, 1.0, lo_open=True)
-    rotor_inertia: float = param("kg m^2", "motor rotor inertia (at motor)", 0.0)
+    rotor_inertia: float = param("kg m^2", "motor rotor inertia (at motor)", 0.0, hi=5.0)
 
 
 @dataclass(frozen=True)
@@ -215,28 +236,31 @@ class Brakes:
 class Steering:
     """Front steering rack and its kinematics."""
 
-    rack_travel_max: float = param("m", "rack travel either side of centre", 0.0, lo_open=True)
+    rack_travel_max: float = param("m", "rack travel either side of centre", 0.0, lo_open=True,
+                                   hi=0.3)
     steering_arm: float = param("m", "rack travel per radian of mean wheel steer", 0.0,
                                 lo_open=True)
     ackermann: float = param("-", "fraction of ideal Ackermann (0 = parallel steer)", -1.0,
                              1.5)
     rack_mass: float = param("kg", "rack mass with reduced actuator/gear masses (no effect in "
-                             "QSS)", 0.0)
-    rack_friction_max: float = param("N", "static rack friction the rack can hold in QSS", 0.0)
+                             "QSS)", 0.0, hi=100.0)
+    rack_friction_max: float = param("N", "static rack friction the rack can hold in QSS", 0.0,
+                                     hi=100000.0)
     actuator_force_max: float = param("N", "rack actuator force available (SbW and combined "
-                                      "modes)", 0.0)
+                                      "modes)", 0.0, hi=100000.0)
 
 
 @dataclass(frozen=True)
 class Aero:
     """Aerodynamic drag and lift."""
 
-    drag_coefficient: float = param("-", "drag coefficient c_d", 0.0)
-    frontal_area: float = param("m^2", "frontal area", 0.0)
+    drag_coefficient: float = param("-", "drag coefficient c_d", 0.0, hi=2.0)
+    frontal_area: float = param("m^2", "frontal area", 0.0, hi=10.0)
     lift_coefficient_front: float = param("-", "lift coefficient at the front axle (> 0 up)")
     lift_coefficient_rear: float = param("-", "lift coefficient at the rear axle (> 0 up)")
-    centre_of_pressure_height: float = param("m", "height of the drag force above ground", 0.0)
-    air_density: float = param("kg/m^3", "air density", 0.0, lo_open=True)
+    centre_of_pressure_height: float = param("m", "height of the drag force above ground", 0.0,
+                                             hi=3.0)
+    air_density: float = param("kg/m^3", "air density", 0.0, lo_open=True, hi=2.0)
 
 
 @dataclass(frozen=True)
@@ -244,7 +268,7 @@ class Vehicle:
     """A complete vehicle parameter set."""
 
     name: str = choice("vehicle name", ())
-    wheelbase: float = param("m", "wheelbase", 0.0, lo_open=True)
+    wheelbase: float = param("m", "wheelbase", 0.0, lo_open=True, hi=6.0)
     gravity: float = param("m/s^2", "gravitational acceleration", 0.0, lo_open=True)
     chassis: Chassis = group(Chassis)
     front: Axle = group(Axle)
@@ -521,8 +545,14 @@ def load_vehicle(name_or_path: str | Path, overrides: Mapping[str, Any] | None =
         text = resources.files("sbtv.model").joinpath(f"data/{name_or_path}.toml").read_text()
         source = f"<bundled vehicle {name_or_path}>"
     elif path.is_file():
-        text = path.read_text()
         source = str(path)
+        try:
+            text = path.read_bytes().decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ConfigError(source, "<file>", f"a UTF-8 TOML file (byte {exc.start} is not "
+                              "UTF-8)") from None
+        except OSError as exc:
+            raise ConfigError(source, "<file>", f"a readable file ({exc.strerror})") from None
     else:
         raise ConfigError(str(name_or_path), "vehicle",
                           f"a bundled vehicle ({', '.join(bundled_vehicles())}) or an existing "

@@ -110,11 +110,23 @@ def _atomic_h5(target: Path, fill: Any) -> None:
         finally:
             os.close(fd)
         os.replace(tmp, target)
+    except (OSError, RuntimeError) as exc:  # a full disk, a quota, a read-only file system
+        # (h5py reports a failed write as RuntimeError when it closes the file)
+        _remove_quietly(tmp)
+        why = getattr(exc, "strerror", None) or exc
+        raise SbtvError(f"{target}: cannot write results ({why}); the cases "
+                        "committed before are kept (sbtv run --resume continues)") from None
     except BaseException:
-        if tmp.exists():
-            tmp.unlink()
+        _remove_quietly(tmp)
         raise
     _fsync_dir(target.parent)
+
+
+def _remove_quietly(p: Path) -> None:
+    try:
+        p.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def study_hash(study: Any) -> str:

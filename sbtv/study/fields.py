@@ -141,6 +141,15 @@ def check_keys(src: str, raw: Any, allowed: Sequence[str], prefix: str) -> dict[
     return raw
 
 
+def _as_float(v: int | float) -> float:
+    """``v`` as a float; an integer too large for one (TOML allows 400 digits) is inf,
+    which no range admits."""
+    try:
+        return float(v)
+    except OverflowError:
+        return math.inf
+
+
 def _in_range(v: float, rule: Rule) -> bool:
     return ((rule.lo is None or v >= rule.lo) and (rule.hi is None or v <= rule.hi)
             and math.isfinite(v))
@@ -160,7 +169,7 @@ def check_value(src: str, key: str, v: Any, rule: Rule) -> Any:
             raise bad(rule.expected)
         return v
     if rule.kind == "float":
-        if not _is_number(v) or not _in_range(float(v), rule):
+        if not _is_number(v) or not _in_range(_as_float(v), rule):
             raise bad(rule.expected)
         return float(v)
     if rule.kind == "str":
@@ -187,7 +196,7 @@ def check_value(src: str, key: str, v: Any, rule: Rule) -> Any:
         if not item_ok(x):
             raise bad(f"a list of {what}", x)
         if rule.item == "float":
-            x = float(x)
+            x = _as_float(x)
             if not _in_range(x, rule):
                 raise bad(rule.expected_item or f"values in [{rule.lo:g}, {rule.hi:g}]", x)
         else:

@@ -153,6 +153,26 @@ def _start_methods() -> list[str]:
     return multiprocessing.get_all_start_methods()
 
 
+SCHEDULER_TIMEOUT = 10.0
+"""Seconds to reach a Dask scheduler before ``--scheduler`` counts as wrong."""
+
+
+def _connect(client_cls: Any, address: str) -> Any:
+    """A Dask client of the scheduler at ``address`` (``tcp://host:port``), or a ConfigError
+    saying what is wrong with the address."""
+    import re
+
+    if not re.fullmatch(r"(tcp|tls|inproc|ucx)://[^\s/:]+(:\d+)?|[^\s/:]+:\d+", address):
+        raise ConfigError("<command line>", "--scheduler", "a scheduler address such as "
+                          "tcp://127.0.0.1:8786", address)
+    try:
+        return client_cls(address, timeout=SCHEDULER_TIMEOUT)
+    except (OSError, TimeoutError) as exc:
+        raise ConfigError("<command line>", "--scheduler", f"a reachable Dask scheduler "
+                          f"(none answered within {SCHEDULER_TIMEOUT:g} s: {exc})",
+                          address) from None
+
+
 def _dask(cases: list[Case], workers: int, scheduler: str | None
           ) -> Iterator[tuple[Case, dict[str, Any]]]:
     try:
@@ -162,7 +182,7 @@ def _dask(cases: list[Case], workers: int, scheduler: str | None
                           "the Dask extra: pip install 'sbtv[dask]'") from None
     cluster = None
     if scheduler:
-        client = Client(scheduler)
+        client = _connect(Client, scheduler)
     else:
         import dask
 
@@ -200,7 +220,14 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
     if executor not in EXECUTORS:
         raise ConfigError("<command line>", "--executor", f"one of {list(EXECUTORS)}",
                           executor)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ConfigError("<command line>", "--workers", "an integer >= 1", workers)
     workers = workers or os.cpu_count() or 1
+    if executor == "dask" and scheduler:  # a wrong address fails before any file is made
+        from distributed import Client
+
+        _connect(Client, scheduler).close()
     t0 = time.perf_counter()
 
     with ResultsWriter(out, study, resume=resume, overwrite=overwrite) as writer:

@@ -297,10 +297,13 @@ def _grid_values(src: str, key: str, spec: Any) -> list[float]:
     """Grid values: a list of numbers or {start, stop, num} (inclusive)."""
     if isinstance(spec, dict):
         check_keys(src, spec, ("start", "stop", "num"), key + ".")
-        try:
-            start, stop, num = float(spec["start"]), float(spec["stop"]), spec["num"]
-        except KeyError as exc:
-            raise _err(src, f"{key}.{exc.args[0]}", "a value (the key is missing)") from None
+        for k in ("start", "stop", "num"):
+            if k not in spec:
+                raise _err(src, f"{key}.{k}", "a value (the key is missing)")
+        bound = number(None, "", expected="a number").metadata["rule"]
+        start = check_value(src, f"{key}.start", spec["start"], bound)
+        stop = check_value(src, f"{key}.stop", spec["stop"], bound)
+        num = spec["num"]
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise _err(src, f"{key}.num", "an integer >= 1", num)
         return [float(v) for v in np.linspace(start, stop, num)]

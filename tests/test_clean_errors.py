@@ -1,0 +1,121 @@
+"""Clean errors instead of tracebacks: each bad input gets one message naming the file or
+option and what was expected, and no work (or file) is left behind."""
+
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import pytest
+from helpers import write_study
+
+from sbtv.errors import ConfigError
+from sbtv.study import load_study
+
+SMALL = """
+[study]
+name = "ce"
+[cases]
+modes = ["sbtv"]
+speeds_kph = [50.0]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+"""
+
+
+def _sbtv(*args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "sbtv.cli", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _clean(proc, *fragments):
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr, proc.stderr
+    err = proc.stderr.strip().splitlines()[-1]
+    assert err.startswith("sbtv: error:") or "error:" in err, err
+    for f in fragments:
+        assert f in proc.stderr, proc.stderr
+
+
+def test_binary_and_utf16_input_files(tmp_path):
+    b = tmp_path / "bin.toml"
+    b.write_bytes(bytes(range(256)))
+    with pytest.raises(ConfigError, match="bin.toml.*UTF-8"):
+        load_study(b)
+    u = tmp_path / "u16.toml"
+    u.write_text(textwrap.dedent(SMALL), encoding="utf-16")
+    with pytest.raises(ConfigError, match="u16.toml.*UTF-8"):
+        load_study(u)
+    v = tmp_path / "veh.toml"
+    v.write_text('name = "v"\n', encoding="utf-16")
+    from sbtv.model.params import load_vehicle
+
+    with pytest.raises(ConfigError, match="veh.toml.*UTF-8"):
+        load_vehicle(v)
+
+
+@pytest.mark.parametrize("change, key, fragment", [
+    (("[50.0]", "[1" + "0" * 400 + "]"), "cases.speeds_kph", "speeds in [5, 300] km/h"),
+    (("steering = false", 'steering = false\n[grid.parameters]\n"front.spacer_width" = '
+      '{ start = "0.01", stop = 0.02, num = 2 }'),
+     "grid.parameters.front.spacer_width.start", "a number"),
+    (("[cases]", "[vehicle]\npath = 5\n[cases]"), "vehicle.path", "a string"),
+])
+def test_values_of_the_wrong_kind(tmp_path, change, key, fragment):
+    p = write_study(tmp_path, SMALL.replace(*change))
+    with pytest.raises(ConfigError) as exc:
+        load_study(p)
+    assert exc.value.key == key and fragment in str(exc.value)
+
+
+def test_bad_command_line_options_leave_no_file(tmp_path):
+    p = write_study(tmp_path, SMALL)
+    out = tmp_path / "r.h5"
+    proc = _sbtv("run", p, "--out", out, "--workers", "-3")
+    assert proc.returncode == 2 and "--workers" in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()
+    d = tmp_path / "adir.h5"
+    d.mkdir()
+    _clean(_sbtv("run", p, "--out", d, "--executor", "serial"), "directory")
+    _clean(_sbtv("run", p, "--out", "/proc/sbtv/r.h5", "--executor", "serial"), "--out",
+           "writable")
+    _clean(_sbtv("run", p, "--out", out, "--executor", "dask", "--scheduler", "not an address"),
+           "--scheduler", "tcp://127.0.0.1:8786")
+    assert not out.exists()
+
+
+def test_broken_results_files_for_report_export_and_resume(tmp_path):
+    cut = tmp_path / "cut.h5"
+    with h5py.File(tmp_path / "whole.h5", "w") as f:
+        f.attrs["sbtv_version"] = "0.1.0"
+        f["x"] = list(range(1000))
+    cut.write_bytes((tmp_path / "whole.h5").read_bytes()[:2500])
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as f:
+        f["x"] = [1]
+    for bad, frag in ((cut, "cut.h5"), (foreign, "no sbtv_version")):
+        _clean(_sbtv("report", bad, "--out", tmp_path / "rep"), frag)
+        _clean(_sbtv("export", bad, "--format", "csv", "--out", tmp_path / "e.csv"), frag)
+    p = write_study(tmp_path, SMALL)
+    _clean(_sbtv("run", p, "--out", foreign, "--resume", "--executor", "serial"),
+           "not one, so sbtv will not replace it")
+
+
+def test_a_full_disk_is_a_clean_error_and_keeps_the_committed_cases(tmp_path):
+    p = write_study(tmp_path, SMALL.replace("[50.0]", "[40.0, 50.0, 60.0]"))
+    out = tmp_path / "full.h5"
+    # a file-size limit stands in for a full disk: writes past it fail with EFBIG
+    code = textwrap.dedent(f"""
+        import resource, signal, sys
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (60000, 60000))
+        from sbtv.cli import main
+        sys.exit(main(["run", {str(p)!r}, "--out", {str(out)!r}, "--executor", "serial",
+                       "--quiet"]))
+        """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert "cannot write results" in proc.stderr
