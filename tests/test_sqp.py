@@ -251,3 +251,29 @@ def test_second_order_correction_solve_is_the_minimum_norm_least_squares_solutio
     s = _damped_min_norm(a, r)
     assert np.all(np.isfinite(s)) and np.abs(s).max() < 1e6
     np.testing.assert_allclose((a @ s)[:2], r[:2], atol=1e-6)
+
+
+def test_two_processes_compile_a_function_once(tmp_path):
+    """Workers of one machine starting cold compile each Function once: the second waits
+    on the cache's compile lock and loads the first one's library."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import logging, sys, time
+        logging.basicConfig(level=logging.INFO, format="%(message)s")
+        import casadi as ca
+        from sbtv.solvers import jit
+        jit.MIN_INSTRUCTIONS = 0
+        x = ca.SX.sym("x", 3)
+        fn = ca.Function("twice_compiled", [x], [ca.sin(x[0]) * x[1] + x[2] ** 3])
+        out = jit.compiled(fn)
+        print("EXTERNAL" if out is not fn else "FALLBACK " + str(jit.LAST_FALLBACK))
+        """)
+    env = {**__import__("os").environ, "SBTV_CACHE": str(tmp_path)}
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=300)[0] for p in procs]
+    assert all("EXTERNAL" in o for o in outs), outs
+    assert sum(o.count("compiling twice_compiled") for o in outs) == 1, outs

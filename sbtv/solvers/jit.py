@@ -16,12 +16,15 @@ compilation off (every Function runs interpreted). A compilation is announced on
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import logging
 import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import casadi as ca
@@ -69,10 +72,54 @@ def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
                              ).hexdigest()[:20]
         todo.append((i, cache_dir() / f"{fn.name()}_{key}.so"))
     missing = [(i, lib) for i, lib in todo if not lib.exists()]
-    if missing:
-        names = ", ".join(fns[i].name() for i, _ in missing)
-        LOG.info("compiling %s (once per machine and vehicle structure, about 20 s each; "
-                 "cached in %s; SBTV_JIT=0 skips this)", names, cache_dir())
+    with _compile_lock(bool(missing)):
+        # another process may have compiled them while this one waited for the lock
+        missing = [(i, lib) for i, lib in missing if not lib.exists()]
+        _compile(cc, fns, missing)
+    for i, lib in todo:
+        fn = fns[i]
+        if not lib.exists():
+            continue
+        try:
+            out[i] = ca.external(fn.name(), str(lib))
+            LAST_FALLBACK.pop(fn.name(), None)
+        except RuntimeError as exc:
+            LAST_FALLBACK[fn.name()] = f"{type(exc).__name__}: {exc}"
+    return out
+
+
+@contextlib.contextmanager
+def _compile_lock(needed: bool) -> Iterator[None]:
+    """Hold the cache's compile lock (``<cache>/.compile.lock``, an exclusive flock) while
+    this process compiles, so the workers of one machine compile each Function once: the
+    others wait and then load the library (a Dask or process-pool study started cold
+    compiled every Function once per worker, racing on the cache). Without a compile to
+    do, nothing is locked."""
+    if not needed:
+        yield
+        return
+    try:
+        cache_dir().mkdir(parents=True, exist_ok=True)
+        fh = open(cache_dir() / ".compile.lock", "a+")  # noqa: SIM115
+    except OSError:  # an unwritable cache: compiling will fail and fall back anyway
+        yield
+        return
+    with fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _compile(cc: str | None, fns: list[ca.Function], missing: list[tuple[int, Path]]
+             ) -> None:
+    """Compile the ``missing`` Functions (index into ``fns``, target library) in parallel."""
+    if not missing:
+        return
+    names = ", ".join(fns[i].name() for i, _ in missing)
+    LOG.info("compiling %s (once per machine and vehicle structure, about 20 s each; "
+             "cached in %s; SBTV_JIT=0 skips this)", names, cache_dir())
     with tempfile.TemporaryDirectory() as tmp:
         running: list[tuple[int, Path, Path, subprocess.Popen[bytes]]] = []
         queue = list(missing)
@@ -97,16 +144,6 @@ def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
                 proc.kill()
                 out_so.unlink(missing_ok=True)
                 LAST_FALLBACK[fns[i].name()] = f"{type(exc).__name__}: {exc}"
-    for i, lib in todo:
-        fn = fns[i]
-        if not lib.exists():
-            continue
-        try:
-            out[i] = ca.external(fn.name(), str(lib))
-            LAST_FALLBACK.pop(fn.name(), None)
-        except RuntimeError as exc:
-            LAST_FALLBACK[fn.name()] = f"{type(exc).__name__}: {exc}"
-    return out
 
 
 def _start_compile(cc: str, fn: ca.Function, lib: Path, tmp: Path
