@@ -80,3 +80,12 @@ def test_no_script_runs_in_a_browser(hostile_file, tmp_path):
     assert title.group(1) != "PWNED"               # the payload would set exactly this
     assert title.group(1).startswith("sbtv report")
     assert "<script>" not in dom and "<img src=\"x\"" not in dom
+
+
+def test_the_default_report_folder_stays_under_reports(hostile_file, tmp_path, monkeypatch):
+    weird = tmp_path / "...h5"
+    shutil.copy(hostile_file, weird)
+    monkeypatch.chdir(tmp_path)
+    index = build_report(weird)
+    assert index.resolve().is_relative_to((tmp_path / "reports").resolve())
+    assert not (tmp_path / "index.html").exists()

@@ -275,7 +275,8 @@ def build_report(path: str | Path, out: str | Path | None = None) -> Path:
         path = check_results_file(path)
         with h5py.File(path, "r") as f:
             kind = f.attrs.get("kind", "study")
-    out = Path(out) if out else Path("reports") / path.stem
+    # a default folder stays under reports/ whatever the file is called (a stem of "..")
+    out = Path(out) if out else Path("reports") / safe_name(path.stem.strip(".") or "_")
     rep = _Report(out)
     if kind == "solver_comparison":
         _comparison_report(rep, path)
