@@ -1,5 +1,6 @@
 """SQP and IPOPT agree on the QSS points of the default vehicle."""
 
+import numpy as np
 import pytest
 
 import sbtv
@@ -67,3 +68,29 @@ def test_nlpsol_compiled_oracle_matches_interpreted(solver):
     res = [solve(nlp, x0, p, solver=solver, options={"jit": j}) for j in (True, False)]
     assert res[0].iterations == res[1].iterations
     np.testing.assert_allclose(res[0].x, res[1].x, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("solver", ["sqp-osqp", "sqp-proxqp"])
+def test_a_solve_does_not_depend_on_what_ran_before(solver):
+    """The same cold solve gives the same result after 40 other solves of the same NLP (the
+    OSQP adapter used to carry ADMM state and grown patterns between solves)."""
+    from sbtv.api import get_problem, resolve_vehicle
+    from sbtv.solvers import solve
+
+    veh = resolve_vehicle("x5_e70_sbtv")
+    env = sbtv.envelope(veh, mode="combined", speed_kph=90, mu=0.8, slip_limits="off")
+    pts = [p for p in env.points if p.full_model]
+    prob = get_problem(veh)
+    cold = prob.full.x0({"state": prob.model.design_state(env.speed, veh)})
+
+    def run(pt):
+        inst = pt.solution.instance
+        return solve(prob.full.nlp, inst.bounds.clip(cold), inst.p, solver=solver,
+                     bounds=inst.bounds.as_dict())
+
+    first = run(pts[0])
+    for pt in (pts[1:] * 3)[:40]:
+        run(pt)
+    again = run(pts[0])
+    assert again.iterations == first.iterations and again.status == first.status
+    np.testing.assert_array_equal(again.x, first.x)

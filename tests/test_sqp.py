@@ -277,3 +277,27 @@ def test_two_processes_compile_a_function_once(tmp_path):
     outs = [p.communicate(timeout=300)[0] for p in procs]
     assert all("EXTERNAL" in o for o in outs), outs
     assert sum(o.count("compiling twice_compiled") for o in outs) == 1, outs
+
+
+@pytest.mark.parametrize("solver", SQP_SOLVERS)
+def test_an_infeasible_pair_of_rows_ends_infeasible_at_once(solver):
+    """x >= 1 and x <= 0: the QP acceptance used to scale the primal residual by the 1e6 step
+    cap, so the infeasible QP passed as a usable step and the solve ran 500 iterations."""
+    x = ca.SX.sym("x")
+    nlp = NLP(x=x, p=ca.SX(0, 1), f=x**2, g=ca.vertcat(x, x), lbx=np.full(1, -INF),
+              ubx=np.full(1, INF), lbg=np.array([1.0, -INF]), ubg=np.array([INF, 0.0]),
+              name="infeasible_pair")
+    res = solve(nlp, [0.5], np.zeros(0), solver=solver)
+    assert res.termination is TerminationCondition.INFEASIBLE
+    assert res.iterations <= 20
+
+
+@pytest.mark.parametrize("solver", SQP_SOLVERS)
+def test_a_far_optimum_is_not_unbounded(solver):
+    """min (x - 1e7)^2: the step cap grows with |x|; three capped steps no longer mean
+    unbounded."""
+    x = ca.SX.sym("x")
+    nlp = NLP(x=x, p=ca.SX(0, 1), f=(x - 1e7) ** 2, g=ca.SX(0, 1), lbx=np.full(1, -INF),
+              ubx=np.full(1, INF), lbg=np.zeros(0), ubg=np.zeros(0), name="far_optimum")
+    res = solve(nlp, [0.0], np.zeros(0), solver=solver)
+    assert res.success and res.x[0] == pytest.approx(1e7, rel=1e-9)

@@ -216,3 +216,24 @@ def test_report_rows_line_up_with_the_header():
     head, line = IterationReport.header(), IterationReport.row(row, "exact")
     assert len(head.removesuffix("  step")) == len(line.removesuffix("  exact"))
     assert line.split()[0] == "3" and line.split()[-1] == "exact"
+
+
+def test_infeasibility_needs_a_stationary_point_of_the_violation():
+    """violation_reduction tells a point where only nu is too small (a feasibility step still
+    removes violation) from a stationary point of the violation itself (x >= 1 and x <= 0)."""
+    from sbtv.solvers.qp import qp_backend
+    from sbtv.solvers.sqp.direction import violation_reduction
+
+    be = qp_backend("proxqp")
+    x = np.array([2.0])
+    # one row x <= 1, violated by 1 at x = 2, linear: a step removes all of it
+    rows = QPRows.of(np.array([-INF]), np.array([INF]), np.array([-INF]), np.array([1.0]),
+                     np.ones((1, 1), bool))
+    red = violation_reduction(be, rows, np.array([2.0]), np.ones((1, 1)), x, 1e6)
+    assert red == pytest.approx(1.0, rel=1e-6)
+    # rows x >= 1 and x <= 0: at x = 0.5 the violation 0.5 cannot be reduced to first order
+    rows2 = QPRows.of(np.array([-INF]), np.array([INF]), np.array([1.0, -INF]),
+                      np.array([INF, 0.0]), np.ones((2, 1), bool))
+    red2 = violation_reduction(be, rows2, np.array([0.5, 0.5]), np.ones((2, 1)),
+                               np.array([0.5]), 1e6)
+    assert abs(red2) < 1e-6

@@ -88,6 +88,67 @@ def collect_points(grid: dict[str, list[Any]] | None = None, vehicle: str = DEFA
     return pts, prob
 
 
+STRESS_PARAMETERS = ("front.kingpin.kingpin_offset", "front.kingpin.caster_trail",
+                     "chassis.total_mass", "chassis.cog_height", "front.spring_rate",
+                     "rear.spring_rate", "front.anti_roll_bar_rate", "rear.anti_roll_bar_rate")
+"""Vehicle parameters the stress set perturbs (each by a uniform +-STRESS_SPREAD)."""
+STRESS_SPREAD = 0.2
+STRESS_SPEEDS_KPH = (20.0, 180.0)
+STRESS_MU = (0.2, 1.2)
+
+
+def _points_of(env: Any, veh: Any, prob: Any, tag: str) -> list[PointInstance]:
+    """Every point of an envelope as a comparison instance (warm: the envelope's start;
+    cold: the free-rolling design state at the envelope's speed)."""
+    out = []
+    design = prob.model.design_state(env.speed, veh)
+    for k, p in enumerate(env.points):
+        cp = p.solution.problem
+        inst = p.solution.instance
+        if isinstance(p.spec, FullPoint):
+            cold = cp.x0({"state": design})
+        else:
+            cold = cp.x0({"state": StraightLineModel.reduce_state(design)})
+        out.append(PointInstance(
+            point_id=f"{tag}_{k:02d}", mode=env.mode, speed_kph=env.speed * 3.6, mu=env.mu,
+            kind=p.kind, ax_target=float("nan") if p.ax_target is None else p.ax_target,
+            nlp=cp.nlp, instance=inst, cold_x0=inst.bounds.clip(cold)))
+    return out
+
+
+def collect_stress_points(n: int, seed: int = 0, vehicle: str = DEFAULT_VEHICLE
+                          ) -> tuple[list[PointInstance], Any, list[dict[str, Any]]]:
+    """A seeded random point set nobody tuned on: envelopes (IPOPT, default settings) of
+    random configurations until at least ``n`` points: each configuration draws a mode,
+    a speed in STRESS_SPEEDS_KPH, a road friction in STRESS_MU, a slip-limit preset
+    (``off`` included) and every STRESS_PARAMETERS value within +-STRESS_SPREAD of the
+    default vehicle's. Returns the points, the problem and the configurations drawn."""
+    import sbtv
+    from sbtv.api import get_problem, resolve_vehicle
+    from sbtv.problem.qss import SLIP_PRESETS
+
+    rng = np.random.default_rng(seed)
+    base = resolve_vehicle(vehicle)
+    prob = get_problem(base)
+    pts: list[PointInstance] = []
+    configs: list[dict[str, Any]] = []
+    while len(pts) < n:
+        k = len(configs)
+        over = {name: float(base.get(name) * (1 + rng.uniform(-STRESS_SPREAD, STRESS_SPREAD)))
+                for name in STRESS_PARAMETERS}
+        cfg = {"mode": str(rng.choice(MODES)),
+               "speed_kph": float(rng.uniform(*STRESS_SPEEDS_KPH)),
+               "mu": float(rng.uniform(*STRESS_MU)),
+               "slip_limits": str(rng.choice(list(SLIP_PRESETS))), "overrides": over}
+        configs.append(cfg)
+        veh = base.with_overrides(over)
+        env = sbtv.envelope(veh, mode=cfg["mode"], speed_kph=cfg["speed_kph"], mu=cfg["mu"],
+                            slip_limits=cfg["slip_limits"])
+        pts += [p for p in _points_of(env, veh, prob, f"s{seed}_{k:03d}")
+                if p.instance is not None]
+    return pts, prob, configs
+
+
 def compare(points: list[PointInstance], prob: Any, solvers: list[str],
             regimes: tuple[str, ...] = ("warm", "cold"), progress: bool = True,
             seed: int = 0) -> list[dict[str, Any]]:

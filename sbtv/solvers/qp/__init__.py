@@ -51,7 +51,8 @@ from sbtv.errors import SolverError
 from sbtv.solvers.qp.data import QP_ACCEPT, QP_INEXACT, QP_TOL, QPData, QPResult, finish_result
 
 __all__ = ["QP_ACCEPT", "QP_INEXACT", "QP_TOL", "QPBackend", "QPData", "QPResult",
-           "finish_result", "installed_qp_backends", "qp_backend", "register_backend"]
+           "finish_result", "installed_qp_backends", "qp_backend", "register_backend",
+           "reset_backend"]
 
 
 class QPBackend(Protocol):
@@ -63,6 +64,14 @@ class QPBackend(Protocol):
         """Solve one QP (warm-started from ``warm`` when given); the result's residuals
         are recomputed by :func:`finish_result`."""
         ...
+
+
+def reset_backend(backend: QPBackend) -> None:
+    """Clear whatever state a back-end keeps between QPs (its ``reset()``, if it has one):
+    the SQP does this at the start of every solve, so that no solve depends on another."""
+    reset = getattr(backend, "reset", None)
+    if callable(reset):
+        reset()
 
 
 _FACTORIES: dict[str, tuple[Callable[[], QPBackend], str]] = {}

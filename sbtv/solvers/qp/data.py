@@ -40,6 +40,9 @@ class QPData:
     accept: float = QP_ACCEPT
     """Relative primal and dual residual at which a solution of this QP is accepted
     (:attr:`QPResult.ok`); the SQP loosens it far from a solution (inexact SQP)."""
+    box_cap: float = np.inf
+    """Box bounds at or beyond this magnitude are artificial (the SQP's step cap), not the
+    problem's data: they do not scale the primal residual (:meth:`rhs_scale`)."""
     _rhs_scale: float | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
@@ -50,10 +53,15 @@ class QPData:
     def residuals(self, d: np.ndarray, y: np.ndarray, z: np.ndarray, z_box: np.ndarray
                   ) -> tuple[float, float]:
         """Relative primal and dual residuals of a primal-dual point: the largest
-        constraint violation over max(1, largest finite |right-hand side|), and the
-        largest stationarity residual over max(1, |q|_inf)."""
+        constraint violation over max(1, largest finite |right-hand side|), and the larger
+        of the stationarity residual and the complementarity residual (|multiplier| times
+        the distance to the bound it belongs to, with the multiplier's sign choosing the
+        bound), both over max(1, |q|_inf). Without complementarity, a back-end that returned
+        a warm start's multiplier on a bound the step no longer touches (ProxSuite after a
+        step cap grew) passed as a solution."""
         r = self.B @ d + self.q + z_box
         prim = float(np.maximum(self.l_box - d, d - self.u_box).max(initial=0.0))
+        comp = _complementarity(z_box, d, self.l_box, self.u_box)
         if self.b_eq.size:
             prim = max(prim, float(np.abs(self.A_eq @ d - self.b_eq).max()))
             r += self.A_eq.T @ y
@@ -61,8 +69,10 @@ class QPData:
             ad = self.A_in @ d
             prim = max(prim, float(np.maximum(self.l_in - ad, ad - self.u_in).max()))
             r += self.A_in.T @ z
-        return max(prim, 0.0) / self.rhs_scale(), float(np.abs(r).max(initial=0.0)) / max(
-            1.0, float(np.abs(self.q).max(initial=0.0)))
+            comp = max(comp, _complementarity(z, ad, self.l_in, self.u_in))
+        qs = max(1.0, float(np.abs(self.q).max(initial=0.0)))
+        return max(prim, 0.0) / self.rhs_scale(), max(
+            float(np.abs(r).max(initial=0.0)), comp / self.rhs_scale()) / qs
 
     def to_problem(self, sparse: bool = False) -> Any:
         """This QP as a :class:`qpsolvers.Problem` (one-sided rows ``G d <= h``: the
@@ -89,12 +99,15 @@ class QPData:
         return Problem(P, self.q, G, h, A, b, self.l_box, self.u_box)
 
     def rhs_scale(self) -> float:
-        """max(1, largest finite |b_eq|, |l_in|, |u_in|, |l_box|, |u_box|), computed once
-        (the data are not changed after construction)."""
+        """max(1, largest finite |b_eq|, |l_in|, |u_in|, and |l_box|, |u_box| below
+        :attr:`box_cap`), computed once (the data are not changed after construction). An
+        artificial box (the SQP's step cap, 1e6) in the scale let an infeasible QP pass
+        with absolute violations of order one as a usable step."""
         if self._rhs_scale is None:
-            v = np.abs(np.concatenate([self.b_eq, self.l_in, self.u_in, self.l_box,
-                                       self.u_box]))
-            self._rhs_scale = max(1.0, float(v[v < np.inf].max(initial=0.0)))
+            rows = np.abs(np.concatenate([self.b_eq, self.l_in, self.u_in]))
+            box = np.abs(np.concatenate([self.l_box, self.u_box]))
+            v = np.concatenate([rows[rows < np.inf], box[box < min(self.box_cap, np.inf)]])
+            self._rhs_scale = max(1.0, float(v.max(initial=0.0)))
         return self._rhs_scale
 
 
@@ -168,6 +181,18 @@ class QPResult:
         enough as a search direction, which the merit line search then vets."""
         return bool(np.all(np.isfinite(self.d)) and self.primal_residual <= QP_ACCEPT
                     and self.dual_residual <= QP_INEXACT)
+
+
+def _complementarity(lam: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                     ) -> float:
+    """max |lam_i| * (distance of v_i to the bound lam_i's sign names); a multiplier on a
+    missing (infinite) bound counts with the distance to the finite one, or 0 if none."""
+    if not lam.size:
+        return 0.0
+    with np.errstate(invalid="ignore"):
+        dist = np.where(lam > 0, hi - v, v - lo)
+    dist = np.where(np.isfinite(dist), np.abs(dist), 0.0)
+    return float((np.abs(lam) * dist).max(initial=0.0))
 
 
 def finish_result(data: QPData, res: QPResult) -> QPResult:

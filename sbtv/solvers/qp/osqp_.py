@@ -33,9 +33,9 @@ class OsqpDirect:
     up again. The SQP passes the structural patterns (:attr:`QPData.B_pattern`,
     :attr:`QPData.A_pattern`: entries of the constraint Jacobian that are zero at one
     iterate and not at the next forced a new setup in 2 of 3 QPs otherwise). The
-    adapter is kept with the NLP (:class:`sbtv.solvers.sqp.SQP`), so later solves of the
-    same NLP reuse the solver objects too. The warm start passes primal and dual values;
-    without one the iterate is reset to zero (OSQP would otherwise start from its
+    SQP resets the adapter at the start of every solve (:meth:`reset`), so no solve depends
+    on another; within a solve the QPs share the objects. The warm start passes primal and
+    dual values; without one the iterate is reset to zero (OSQP would otherwise start from its
     previous solution). OSQP's rows are ``[A_eq; A_in; I]`` with ``l <= A d <= u`` and
     the two-sided multiplier convention of :class:`QPData` (y > 0 at an upper bound),
     so y splits into y, z and z_box unchanged.
@@ -64,6 +64,15 @@ class OsqpDirect:
 
         self._solvers: dict[tuple[int, int, int], tuple[Any, Pattern, Pattern]] = {}
         self._stage: dict[tuple[int, int, int], int] = {}  # the stage a solver is set to
+
+    def reset(self) -> None:
+        """Forget the solver objects and patterns: the next QP sets OSQP up afresh. Called
+        at the start of every SQP solve, so a solve's result does not depend on what was
+        solved before (a cold solve stalled after 82 iterations in a fresh process and ran
+        to the iteration limit after 40 other solves of the same NLP, because ADMM's state
+        and the grown patterns carried over)."""
+        self._solvers.clear()
+        self._stage.clear()
 
     def solve(self, data: QPData, warm: QPResult | None = None) -> QPResult:
         """Solve one QP (see class docstring)."""

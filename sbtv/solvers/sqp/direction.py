@@ -42,14 +42,27 @@ class QPRows:
                    A_pattern=np.vstack([jac_pattern[eq], jac_pattern[inq]]))
 
     def qp(self, B: np.ndarray, gf: np.ndarray, g: np.ndarray, J: np.ndarray,
-           x: np.ndarray) -> QPData:
+           x: np.ndarray, cap: float = STEP_CAP) -> QPData:
         """The QP at x: ``min 1/2 d^T B d + grad f^T d`` s.t. the constraints linearised,
-        the bounds shifted by x, the step boxed by STEP_CAP."""
+        the bounds shifted by x, the step boxed by ``cap`` (see :func:`step_cap`)."""
         gi = g[self.inq]
         return QPData(B=B, q=gf, A_eq=J[self.eq], b_eq=self.b_eq - g[self.eq],
                       A_in=J[self.inq], l_in=self.l_in - gi, u_in=self.u_in - gi,
-                      l_box=np.maximum(self.lbx - x, -STEP_CAP),
-                      u_box=np.minimum(self.ubx - x, STEP_CAP), A_pattern=self.A_pattern)
+                      l_box=np.maximum(self.lbx - x, -cap),
+                      u_box=np.minimum(self.ubx - x, cap), A_pattern=self.A_pattern,
+                      box_cap=0.999 * cap)
+
+
+STEP_CAP_GROWTH = 10.0
+"""The step cap is at least this multiple of |x|_inf (see :func:`step_cap`)."""
+
+
+def step_cap(x: np.ndarray) -> float:
+    """The box on the QP step at x: max(STEP_CAP, STEP_CAP_GROWTH |x|_inf), so that it
+    grows with the variables (a bounded problem whose optimum lies at 1e7 was reported
+    unbounded after three steps capped at 1e6) while an unbounded objective still drives
+    the steps to it, tenfold per step, with QPs that stay well scaled."""
+    return max(STEP_CAP, STEP_CAP_GROWTH * float(np.abs(x).max(initial=0.0)))
 
 
 def elastic_qp(data: QPData, nu: float) -> QPData:
@@ -74,7 +87,7 @@ def elastic_qp(data: QPData, nu: float) -> QPData:
                   u_in=data.u_in, l_box=np.concatenate([data.l_box, np.zeros(2 * m)]),
                   u_box=np.concatenate([data.u_box, np.full(2 * m, np.inf)]),
                   B_pattern=bp | np.eye(n + 2 * m, dtype=bool), A_pattern=ap,
-                  accept=data.accept)
+                  accept=data.accept, box_cap=data.box_cap)
 
 
 def solve_elastic(backend: QPBackend, data: QPData, nu: float) -> QPResult:
@@ -85,6 +98,33 @@ def solve_elastic(backend: QPBackend, data: QPData, nu: float) -> QPResult:
                     status=res.status, iterations=res.iterations, time=res.time,
                     primal_residual=res.primal_residual, dual_residual=res.dual_residual,
                     extras={"elastic": True})
+
+
+FEASIBILITY_REGULARISATION = 1e-8
+"""Curvature of the pure feasibility QP (scaled units): only keeps it strictly convex."""
+
+
+def violation_reduction(backend: QPBackend, rows: QPRows, g: np.ndarray, J: np.ndarray,
+                        x: np.ndarray, cap: float) -> float:
+    """How much of the l1 violation of g a linearised step can remove at x: the reduction
+    viol(g) - viol(g + J d) of the pure feasibility QP (the elastic QP without the
+    objective). Zero (up to rounding) at a stationary point of the violation itself, the
+    only place where a problem may be declared infeasible; positive where the SQP merely
+    stalls at a stationary point of f + nu viol because nu is too small."""
+    n = x.size
+    data = rows.qp(np.eye(n) * FEASIBILITY_REGULARISATION, np.zeros(n), g, J, x, cap)
+    res = solve_elastic(backend, data, ELASTIC_PENALTY)
+    if not np.all(np.isfinite(res.d)):
+        return 0.0
+    lo = np.concatenate([rows.b_eq, rows.l_in])
+    hi = np.concatenate([rows.b_eq, rows.u_in])
+    g_rows = np.concatenate([g[rows.eq], g[rows.inq]])
+    lin = g_rows + np.vstack([J[rows.eq], J[rows.inq]]) @ res.d
+
+    def viol(v: np.ndarray) -> float:
+        return float(np.maximum(np.maximum(lo - v, v - hi), 0.0).sum())
+
+    return viol(g_rows) - viol(lin)
 
 
 class StepKind(enum.Enum):

@@ -36,6 +36,12 @@ class Penalty:
     def __init__(self, nu: float = 1.0) -> None:
         self.nu = nu
 
+    def raise_(self, factor: float) -> float:
+        """Multiply nu by ``factor`` (the SQP stalled at an infeasible point from which the
+        violation can still be reduced: nu was too small to make the merit see it)."""
+        self.nu *= factor
+        return self.nu
+
     def update(self, step: Step) -> float:
         """Raise nu for ``step``; returns the new nu."""
         if step.kind is StepKind.ELASTIC:
@@ -160,7 +166,7 @@ def soc_qp(backend: QPBackend, data: QPData, rows: QPRows, d: np.ndarray,
                  A_in=data.A_in,
                  l_in=np.where(lbg[inq] > -INF, lbg[inq] - shift[inq], -np.inf),
                  u_in=np.where(ubg[inq] < INF, ubg[inq] - shift[inq], np.inf),
-                 l_box=data.l_box, u_box=data.u_box)
+                 l_box=data.l_box, u_box=data.u_box, box_cap=data.box_cap)
     res = backend.solve(soc, warm)
     if not res.ok:
         return None

@@ -27,16 +27,34 @@ ELASTIC_SLACK_CURVATURE = 1e-2
 """Quadratic term on the elastic slacks: keeps the elastic QP strictly convex (OSQP needs
 it) while the linear penalty dominates for slacks of order one."""
 STEP_CAP = 1e6
-"""Box on the QP step; a step that reaches it in UNBOUNDED_STREAK iterations in a row means
-the problem is unbounded below."""
+"""Smallest box on the QP step (scaled units; it grows with |x|, see
+:func:`sbtv.solvers.sqp.direction.step_cap`)."""
 UNBOUNDED_STREAK = 3
-"""Capped steps in a row that declare the problem unbounded."""
+"""Capped steps in a row, each lowering the objective, that declare it unbounded below."""
 DIVERGENCE = 1e12
 """|x|_inf beyond which the iterates count as diverging (scaled problems: x = O(1))."""
 INFEASIBLE_STREAK = 3
 """Iterations in elastic mode with slacks left and no progress before declaring infeasible."""
 INFEASIBLE_REDUCTION = 1e-6
 """Relative first-order violation reduction below which an elastic step makes no progress."""
+PENALTY_RAISE = 10.0
+"""Factor on nu when the SQP stalls (or would declare infeasibility) at a point from which
+a pure feasibility step still reduces the violation."""
+BUDGET_AFTER = 3
+"""Iterations after which the solve's time limit is set from their mean cost."""
+BUDGET_ITERATIONS = 60.0
+"""Time limit of a solve: this many times the mean cost of its first BUDGET_AFTER
+iterations (at most ``SQPSettings.max_time``), so that a failing solve costs a bounded
+multiple of a converging one (converged QSS solves take 5-15 iterations); an OSQP failure
+took 1-9.5 s where IPOPT fails in 6-66 ms."""
+MIN_BUDGET = 0.05
+"""Smallest scaled time limit (s): the first iterations include one-off set-up work."""
+PROGRESS_FACTOR = 0.1
+"""Stall detection: the solve ends (``no_progress``) when the best KKT residual has not
+fallen below PROGRESS_FACTOR times its value ``SQPSettings.progress_window`` iterations
+earlier."""
+MAX_PENALTY_RAISES = 6
+"""Penalty raises per solve before infeasibility (or the stall) is accepted."""
 TAU_MIN = 0.1
 """First and smallest nonzero Levenberg damping tau I added to B (scaled units)."""
 TAU_UP = 3.0
@@ -69,7 +87,9 @@ MESSAGES = {
     "unbounded": "the QP step keeps reaching its cap: objective unbounded below",
     "stalled": "line search could not reduce the merit function",
     "numerical_error": "QP subproblem failed even in elastic mode",
-    "diverging": "iterates diverge",
+    "diverging": "iterates diverge: the objective looks unbounded below",
+    "no_progress": "no progress: the best KKT residual fell less than tenfold in the last "
+                   "progress_window iterations",
 }
 """Termination messages by termination key (after scipy's ``TERMINATION_MESSAGES``)."""
 
@@ -83,7 +103,10 @@ class SQPSettings:
     max_iter: int = 500
     """The same iteration budget as IPOPT's here (sbtv.solvers.ipopt.DEFAULT_OPTIONS)."""
     max_time: float = 60.0
-    """Wall-clock limit per solve (s)."""
+    """Wall-clock limit per solve (s); the effective limit is scaled to the problem (see
+    BUDGET_ITERATIONS)."""
+    progress_window: int = 30
+    """Stall detection window in iterations (see PROGRESS_FACTOR; 0 switches it off)."""
     tol_primal: float = 1e-8
     """Scaled constraint violation, as IPOPT's tol on our scaled NLPs."""
     tol_stationarity: float = 1e-6

@@ -20,9 +20,15 @@ from sbtv.solvers.base import (
     SolveResult,
     TerminationCondition,
 )
-from sbtv.solvers.qp import QP_ACCEPT, QPResult, qp_backend
+from sbtv.solvers.qp import QP_ACCEPT, QPResult, qp_backend, reset_backend
 from sbtv.solvers.sqp.damping import Damping
-from sbtv.solvers.sqp.direction import QPRows, StepKind, choose_step
+from sbtv.solvers.sqp.direction import (
+    QPRows,
+    StepKind,
+    choose_step,
+    step_cap,
+    violation_reduction,
+)
 from sbtv.solvers.sqp.linalg import (
     Buffered,
     convexify,
@@ -41,14 +47,19 @@ from sbtv.solvers.sqp.linesearch import (
 )
 from sbtv.solvers.sqp.report import IterationReport
 from sbtv.solvers.sqp.settings import (
+    BUDGET_AFTER,
+    BUDGET_ITERATIONS,
     DIVERGENCE,
     INFEASIBLE_REDUCTION,
     INFEASIBLE_STREAK,
     LS_MULTIPLIER_CAP,
+    MAX_PENALTY_RAISES,
     MESSAGES,
+    MIN_BUDGET,
+    PENALTY_RAISE,
+    PROGRESS_FACTOR,
     QP_LOOSE,
     STALL_RETRIES,
-    STEP_CAP,
     UNBOUNDED_STREAK,
     SQPSettings,
 )
@@ -151,6 +162,7 @@ class SQP:
         """Run the SQP from ``x0`` (see :mod:`sbtv.solvers.sqp`)."""
         s = self.s
         t_start = time.perf_counter()
+        reset_backend(self.backend)  # no state from earlier solves (module docstring)
         nx, ng = self.nlp.nx, self.nlp.ng
         lbx, ubx, lbg, ubg = b["lbx"], b["ubx"], b["lbg"], b["ubg"]
         x = np.clip(np.asarray(x0, float), lbx, ubx)
@@ -166,12 +178,14 @@ class SQP:
         B_bfgs = np.eye(nx)
         warm: QPResult | None = None
         log: list[dict[str, float]] = []
-        cap_streak = infeas_streak = stall_retries = 0
+        cap_streak = infeas_streak = stall_retries = raises = 0
         kkt_of = KKTEvaluator(lbx, ubx, lbg, ubg)
         rows = QPRows.of(lbx, ubx, lbg, ubg, self.jac_pattern)
         term = TerminationCondition.ITERATION_LIMIT
         key = "iteration_limit"
         it = 0
+        best: list[float] = []  # the best KKT residual so far, per iteration
+        budget = s.max_time
         report.start()
         for it in range(s.max_iter + 1):
             kkt = kkt_of(x, g, gf, J, lam_g, lam_x)
@@ -180,11 +194,20 @@ class SQP:
                 break
             if it == s.max_iter:
                 break
-            if time.perf_counter() - t_start > s.max_time:
+            elapsed = time.perf_counter() - t_start
+            if it == BUDGET_AFTER:  # a time limit scaled to this problem's iterations
+                budget = min(s.max_time, max(MIN_BUDGET, BUDGET_ITERATIONS * elapsed / it))
+            if elapsed > budget:
                 term, key = TerminationCondition.TIME_LIMIT, "time_limit"
                 break
+            best.append(min(kkt.max(), best[-1]) if best else kkt.max())
+            if (s.progress_window and len(best) > s.progress_window
+                    and best[-1] > PROGRESS_FACTOR * best[-1 - s.progress_window]):
+                term, key = TerminationCondition.STALLED, "no_progress"
+                break
             B = convexify(H, s.eig_floor_rel) if s.hessian == "exact" else B_bfgs
-            data = rows.qp(damping.apply(B), gf, g, J, x)
+            cap = step_cap(x)
+            data = rows.qp(damping.apply(B), gf, g, J, x, cap)
             if s.qp_forcing > 0:
                 data.accept = min(QP_LOOSE, max(QP_ACCEPT, s.qp_forcing * kkt.max()))
             step = choose_step(self.backend, data, warm, penalty.nu, s.inexact_first, rows, ng)
@@ -193,10 +216,7 @@ class SQP:
                 break
             warm = step.qp if step.kind is StepKind.EXACT else None
             # an unbounded objective drives the step to its cap
-            cap_streak = cap_streak + 1 if step.max_abs >= 0.999 * STEP_CAP else 0
-            if cap_streak >= UNBOUNDED_STREAK:
-                term, key = TerminationCondition.UNBOUNDED, "unbounded"
-                break
+            capped = step.max_abs >= 0.999 * cap
             nu = penalty.update(step)
             viol0 = merit_violation(g, lbg, ubg)
             phi0 = f + nu * viol0
@@ -222,6 +242,11 @@ class SQP:
                 # the same iteration again, before giving up as stalled
                 stall_retries += 1
                 if stall_retries > STALL_RETRIES:
+                    if self._raise_penalty(penalty, raises, rows, g, J, x, lbg, ubg):
+                        raises += 1
+                        stall_retries = 0
+                        warm = None
+                        continue
                     term, key = TerminationCondition.STALLED, "stalled"
                     break
                 damping.stall()
@@ -236,6 +261,7 @@ class SQP:
             else:
                 infeas_streak = 0
             alpha = ls.alpha
+            f_before = f
             damping.after_step(alpha)
             move = ls.x - x
             lam_g = lam_g + alpha * (step.lam_g - lam_g)
@@ -246,15 +272,24 @@ class SQP:
                               else self.evaluate(x, p, lam_g))
             if gl_old is not None:
                 B_bfgs = damped_bfgs(B_bfgs, move, gf + J.T @ lam_g - gl_old)
+            # unbounded below: capped steps in a row that keep lowering the objective
+            cap_streak = cap_streak + 1 if capped and f < f_before else 0
             row = {"iter": it, "f": f, "primal": kkt.primal, "stationarity": kkt.stationarity,
                    "complementarity": kkt.complementarity, "alpha": alpha, "penalty": nu,
                    "qp_iterations": step.qp.iterations, "qp_time": step.qp.time,
                    "soc": float(ls.soc), "elastic": float(step.kind is StepKind.ELASTIC)}
             log.append(row)
             report.iteration(row, step.kind.value + (" +soc" if ls.soc else ""))
-            if infeas_streak >= INFEASIBLE_STREAK:
-                term, key = TerminationCondition.INFEASIBLE, "infeasible"
+            if cap_streak >= UNBOUNDED_STREAK:
+                term, key = TerminationCondition.UNBOUNDED, "unbounded"
                 break
+            if infeas_streak >= INFEASIBLE_STREAK:
+                if self._raise_penalty(penalty, raises, rows, g, J, x, lbg, ubg):
+                    raises += 1
+                    infeas_streak = 0
+                else:
+                    term, key = TerminationCondition.INFEASIBLE, "infeasible"
+                    break
             if not float(np.abs(x).max()) <= DIVERGENCE:  # also catches nan
                 term, key = TerminationCondition.UNBOUNDED, "diverging"
                 break
@@ -263,6 +298,21 @@ class SQP:
                            termination=term, status=self._status(term, kkt), iterations=it,
                            build_time=0.0, solve_time=time.perf_counter() - t_start, kkt=kkt,
                            message=MESSAGES[key], log=log)
+
+    def _raise_penalty(self, penalty: Penalty, raises: int, rows: QPRows, g: np.ndarray,
+                       J: np.ndarray, x: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> bool:
+        """Before ending as infeasible (or stalled at an infeasible point): if a pure
+        feasibility step still reduces the violation, the point is not a stationary point
+        of the violation but of f + nu viol with nu too small; raise nu and go on (at most
+        MAX_PENALTY_RAISES times). Returns whether it did."""
+        viol = merit_violation(g, lbg, ubg)
+        if raises >= MAX_PENALTY_RAISES or viol <= self.s.tol_primal:
+            return False
+        red = violation_reduction(self.backend, rows, g, J, x, step_cap(x))
+        if red <= INFEASIBLE_REDUCTION * max(1.0, viol):
+            return False
+        penalty.raise_(PENALTY_RAISE)
+        return True
 
     def _converged(self, kkt: KKTResiduals) -> bool:
         s = self.s
