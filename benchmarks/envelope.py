@@ -2,6 +2,15 @@
 the gain of compiling once.
 
 Run:  python benchmarks/envelope.py [--rebuild-mode sbtv] [--no-accuracy]
+      python benchmarks/envelope.py --solvers ipopt,sqp-proxqp,sqp-osqp,sqp-daqp [--rounds 3]
+
+``--solvers``: whole envelopes, the product's unit of work. The default SbW, SbTV and
+combined envelopes at 50 and 100 km/h, mu = 1, with slip limits ``drivable`` and ``off``
+(12 envelopes), computed by every solver interleaved (each envelope by each solver in turn,
+``--rounds`` times, the best round kept per envelope and solver), reporting per solver the
+summed time, the p90 envelope, the ratio of the summed time against IPOPT's (goal <= 0.6
+for the SQP's best back-end), the failed points, and the largest PI difference against
+IPOPT's (goal 1e-6 relative).
 
 1. For each mode, one envelope of the default vehicle at 50 km/h, mu = 1, at the default
    settings, with the NLP compiled once per vehicle structure (as sbtv does), then the
@@ -80,11 +89,57 @@ def accuracy(prob, veh) -> None:
           f"{GOAL} % goal)")
 
 
+def whole_envelopes(solvers: list[str], rounds: int) -> None:
+    """The whole-envelope speed benchmark (module docstring)."""
+    import numpy as np
+
+    import sbtv
+
+    cases = [(m, v, s) for s in ("drivable", "off") for v in (50, 100)
+             for m in ("sbw", "sbtv", "combined")]
+    veh = default_vehicle()
+    for solver in solvers:  # set-up (compilation, solver objects) outside the timing
+        sbtv.envelope(veh, mode="sbtv", speed_kph=50, solver=solver,
+                      settings=EnvelopeSettings(n_initial=1, max_points=6, solver=solver))
+    best: dict[tuple[str, tuple], float] = {}
+    envs: dict[tuple[str, tuple], Envelope] = {}
+    for _ in range(rounds):
+        for case in cases:
+            for solver in solvers:
+                m, v, sl = case
+                t0 = time.perf_counter()
+                env = sbtv.envelope(veh, mode=m, speed_kph=v, slip_limits=sl, solver=solver)
+                wall = time.perf_counter() - t0
+                key = (solver, case)
+                if wall < best.get(key, np.inf):
+                    best[key], envs[key] = wall, env
+    ref = sum(best[("ipopt", c)] for c in cases) if "ipopt" in solvers else np.nan
+    print(f"{len(cases)} envelopes (sbw/sbtv/combined x 50/100 km/h x drivable/off, mu 1), "
+          f"best of {rounds} interleaved rounds")
+    print(f"{'solver':<14} {'sum [s]':>8} {'p90 env [s]':>11} {'vs ipopt':>9} "
+          f"{'ms/point':>9} {'failed pts':>10} {'max |dPI|/PI':>13}")
+    for solver in solvers:
+        walls = np.array([best[(solver, c)] for c in cases])
+        npts = sum(len(envs[(solver, c)].points) for c in cases)
+        failed = sum(len(envs[(solver, c)].failed) for c in cases)
+        dpi = max((abs(envs[(solver, c)].pi - envs[("ipopt", c)].pi)
+                   / abs(envs[("ipopt", c)].pi) for c in cases), default=np.nan) \
+            if "ipopt" in solvers else np.nan
+        print(f"{solver:<14} {walls.sum():8.3f} {np.percentile(walls, 90):11.3f} "
+              f"{walls.sum() / ref:9.2f} {1e3 * walls.sum() / npts:9.2f} {failed:10d} "
+              f"{dpi:13.1e}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rebuild-mode", default="sbtv")
     ap.add_argument("--no-accuracy", action="store_true", help="skip the reference runs")
+    ap.add_argument("--solvers", help="comma-separated: the whole-envelope benchmark")
+    ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
+    if args.solvers:
+        whole_envelopes(args.solvers.split(","), args.rounds)
+        return
     veh = default_vehicle()
     t0 = time.perf_counter()
     prob = build_qss_problem(veh)
