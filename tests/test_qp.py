@@ -6,7 +6,7 @@ import pytest
 
 from sbtv.solvers.qp import QPData, installed_qp_backends, qp_backend
 
-BACKENDS = installed_qp_backends() + [f"{d}-qpsolvers" for d in ("proxqp", "osqp")
+BACKENDS = installed_qp_backends() + [f"{d}-qpsolvers" for d in ("proxqp", "osqp", "daqp")
                                       if d in installed_qp_backends()]
 
 
@@ -37,7 +37,7 @@ def test_multiplier_conventions(name):
     np.testing.assert_allclose(res.z_box, zb, atol=1e-6)
 
 
-@pytest.mark.parametrize("direct", ["proxqp", "osqp"])
+@pytest.mark.parametrize("direct", ["proxqp", "osqp", "daqp"])
 def test_direct_adapter_matches_qpsolvers_path(direct):
     """The direct adapters give qpsolvers' answers, QP after QP through one adapter (the
     OSQP one updates a kept solver object), with and without warm starts."""
@@ -72,7 +72,7 @@ def test_residual_check_rejects_garbage():
     assert prim > 1e-3
 
 
-@pytest.mark.parametrize("direct", ["proxqp", "osqp"])
+@pytest.mark.parametrize("direct", ["proxqp", "osqp", "daqp"])
 def test_direct_adapter_answer_is_a_qpsolvers_solution(direct):
     """qpsolvers' Problem/Solution are the exchange format: a direct adapter's answer,
     converted with QPResult.to_solution, passes qpsolvers' own optimality check on

@@ -48,6 +48,7 @@ friction-brake torques acting between wheel and upright.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -143,11 +144,25 @@ class QSSModel:
     state_names: list[str] = field(default_factory=lambda: list(STATE_NAMES))
     input_names: list[str] = field(default_factory=lambda: list(INPUT_NAMES))
     residual_names: list[str] = field(default_factory=lambda: list(RESIDUAL_NAMES))
+    _vectors: dict[int, tuple[Any, np.ndarray]] = field(default_factory=dict, repr=False,
+                                                        compare=False)
+    """Parameter vectors of live vehicles by ``id`` (with a weak reference that proves the
+    id still names that vehicle): a Vehicle is immutable, and reading its 270 values by
+    path took 0.6 ms per envelope point."""
 
     def param_vector(self, veh: Vehicle) -> np.ndarray:
         """Numeric parameter vector of ``veh`` (a vehicle of this model's structure; the
-        template's values are never a default)."""
-        return np.array([float(veh.get(p)) for p in self.param_names])
+        template's values are never a default), read-only, computed once per vehicle."""
+        hit = self._vectors.get(id(veh))
+        if hit is not None and hit[0]() is veh:
+            return hit[1]
+        vec = np.array([float(veh.get(p)) for p in self.param_names])
+        vec.setflags(write=False)
+        if len(self._vectors) > 256:  # drop the vehicles that are gone
+            for k in [k for k, (ref, _) in self._vectors.items() if ref() is None]:
+                del self._vectors[k]
+        self._vectors[id(veh)] = (weakref.ref(veh), vec)
+        return vec
 
     def evaluate(self, x: Any, u: Any, speed: float, mu: float, veh: Vehicle
                  ) -> tuple[dict[str, float], dict[str, float]]:

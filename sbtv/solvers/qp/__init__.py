@@ -96,13 +96,20 @@ def _direct_proxqp() -> QPBackend:
     return ProxqpDirect()
 
 
+def _direct_daqp() -> QPBackend:
+    from sbtv.solvers.qp.daqp_ import DaqpDirect
+
+    return DaqpDirect()
+
+
 register_backend("osqp", _direct_osqp, "osqp")
 register_backend("proxqp", _direct_proxqp, "proxqp")
+register_backend("daqp", _direct_daqp, "daqp")
 
 
 def qp_backend(name: str) -> QPBackend:
-    """A fresh QP back-end by name: a registered one (``osqp`` and ``proxqp`` are the
-    direct adapters), or ``<solver>`` / ``<solver>-qpsolvers`` for the plain qpsolvers
+    """A fresh QP back-end by name: a registered one (``osqp``, ``proxqp`` and ``daqp`` are
+    the direct adapters), or ``<solver>`` / ``<solver>-qpsolvers`` for the plain qpsolvers
     path of any installed qpsolvers solver."""
     import qpsolvers
 

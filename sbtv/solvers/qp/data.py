@@ -59,6 +59,9 @@ class QPData:
         bound), both over max(1, |q|_inf). Without complementarity, a back-end that returned
         a warm start's multiplier on a bound the step no longer touches (ProxSuite after a
         step cap grew) passed as a solution."""
+        if not (np.isfinite(d).all() and np.isfinite(y).all() and np.isfinite(z).all()
+                and np.isfinite(z_box).all()):
+            return float("inf"), float("inf")  # a failed back-end's output: not a solution
         r = self.B @ d + self.q + z_box
         prim = float(np.maximum(self.l_box - d, d - self.u_box).max(initial=0.0))
         comp = _complementarity(z_box, d, self.l_box, self.u_box)
@@ -186,13 +189,16 @@ class QPResult:
 def _complementarity(lam: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
                      ) -> float:
     """max |lam_i| * (distance of v_i to the bound lam_i's sign names); a multiplier on a
-    missing (infinite) bound counts with the distance to the finite one, or 0 if none."""
+    missing (infinite) bound counts as 0 here (the stationarity residual sees it); inf for
+    non-finite values. Written for speed: it runs for every QP."""
     if not lam.size:
         return 0.0
-    with np.errstate(invalid="ignore"):
-        dist = np.where(lam > 0, hi - v, v - lo)
-    dist = np.where(np.isfinite(dist), np.abs(dist), 0.0)
-    return float((np.abs(lam) * dist).max(initial=0.0))
+    if not (np.isfinite(lam).all() and np.isfinite(v).all()):
+        return float("inf")
+    dist = np.where(lam > 0, hi - v, v - lo)  # +-inf where the bound is missing
+    np.abs(dist, out=dist)
+    dist[dist == np.inf] = 0.0
+    return float(np.max(np.abs(lam) * dist))
 
 
 def finish_result(data: QPData, res: QPResult) -> QPResult:
