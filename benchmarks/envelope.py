@@ -117,7 +117,7 @@ def whole_envelopes(solvers: list[str], rounds: int) -> None:
     print(f"{len(cases)} envelopes (sbw/sbtv/combined x 50/100 km/h x drivable/off, mu 1), "
           f"best of {rounds} interleaved rounds")
     print(f"{'solver':<14} {'sum [s]':>8} {'p90 env [s]':>11} {'vs ipopt':>9} "
-          f"{'ms/point':>9} {'failed pts':>10} {'max |dPI|/PI':>13}")
+          f"{'ms/point':>9} {'failed pts':>10} {'max |dPI|/PI':>13} {'(both complete)':>16}")
     for solver in solvers:
         walls = np.array([best[(solver, c)] for c in cases])
         npts = sum(len(envs[(solver, c)].points) for c in cases)
@@ -125,9 +125,13 @@ def whole_envelopes(solvers: list[str], rounds: int) -> None:
         dpi = max((abs(envs[(solver, c)].pi - envs[("ipopt", c)].pi)
                    / abs(envs[("ipopt", c)].pi) for c in cases), default=np.nan) \
             if "ipopt" in solvers else np.nan
+        both = [c for c in cases if "ipopt" in solvers and envs[(solver, c)].complete
+                and envs[("ipopt", c)].complete]
+        dpi_ok = max((abs(envs[(solver, c)].pi - envs[("ipopt", c)].pi)
+                      / abs(envs[("ipopt", c)].pi) for c in both), default=np.nan)
         print(f"{solver:<14} {walls.sum():8.3f} {np.percentile(walls, 90):11.3f} "
               f"{walls.sum() / ref:9.2f} {1e3 * walls.sum() / npts:9.2f} {failed:10d} "
-              f"{dpi:13.1e}")
+              f"{dpi:13.1e} {dpi_ok:9.1e} ({len(both)})")
 
 
 def main() -> None:

@@ -14,9 +14,10 @@ PROXQP_EPS_ABS = 1e-10
 PROXQP_EPS_PRIMAL_INF = 1e-9
 """ProxSuite's infeasibility threshold: its default 1e-4 declared feasible SQP subproblems
 infeasible, 1e-12 ran an infeasible QP to the iteration cap (docs/solver-tuning.md)."""
-PROXQP_MAX_ITER = 200
+PROXQP_MAX_ITER = 50
 """ProxQP outer- and inner-iteration caps (they multiply; a feasible SQP subproblem here
-needs < 100 iterations in all)."""
+needs < 100 iterations in all). At 200 a degenerate combined-mode subproblem ran for tens of
+milliseconds before failing (docs/solver-tuning.md)."""
 
 
 class ProxqpDirect:
