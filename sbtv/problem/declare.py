@@ -499,9 +499,11 @@ class CompiledProblem:
         g = self.constraint_values(xs, p) * self.g_scale
         return {n: g[s] for n, s in self.con_slices.items()}
 
-    def active_rows(self, result: SolveResult, p: np.ndarray, bounds: Bounds) -> list[str]:
-        """Labels of inequality rows at a bound with a nonzero multiplier."""
-        g = self.constraint_values(result.x, p)
+    def active_rows(self, result: SolveResult, p: np.ndarray, bounds: Bounds,
+                    g: np.ndarray | None = None) -> list[str]:
+        """Labels of inequality rows at a bound with a nonzero multiplier (``g``: the scaled
+        constraint values at the result, if already computed)."""
+        g = self.constraint_values(result.x, p) if g is None else g
         lbg, ubg = bounds.lbg, bounds.ubg
         out = []
         for i, lab in enumerate(self.g_labels):
@@ -589,9 +591,10 @@ class CompiledProblem:
     def _read(self, res: SolveResult, inst: Instance) -> Solution:
         x = self.unpack_x(res.x)
         ok = bool(np.all(np.isfinite(res.x)))
-        g = self.eval_g(res.x, inst.p) if ok else {
-            n: np.full(s.stop - s.start, np.nan) for n, s in self.con_slices.items()}
-        active = self.active_rows(res, inst.p, inst.bounds) if ok else []
+        gs = self.constraint_values(res.x, inst.p) if ok else np.full(self.nlp.ng, np.nan)
+        g_phys = gs * self.g_scale
+        g = {n: g_phys[s] for n, s in self.con_slices.items()}
+        active = self.active_rows(res, inst.p, inst.bounds, gs) if ok else []
         act_b = self.active_bounds(res, inst.bounds) if ok else []
         return Solution(problem=self, result=res, instance=inst, x=x, g=g,
                         objective=self.physical_objective(res.f), active=active,

@@ -183,14 +183,57 @@ class NLP:
             self._oracles[key] = dict(zip(fns, compiled_many(list(fns.values())), strict=True))
         return self._oracles[key]
 
+    def _kkt_evaluation(self) -> Any:
+        """(x, p) -> dense (f, g, grad f, jac g) through the compiled IPOPT oracle, evaluated
+        in place (:class:`sbtv.solvers.buffered.Buffered`), per thread; None without
+        compiled Functions (``SBTV_JIT=0``)."""
+        if not _jit_enabled():
+            return None
+        per_thread = _KKT_EVAL.__dict__.setdefault("fns", weakref.WeakKeyDictionary())
+        if self not in per_thread:
+            from sbtv.solvers.buffered import Buffered
+
+            oracle = self.oracle(True, "ipopt")
+            xm, pm = ca.MX.sym("x", self.nx), ca.MX.sym("p", self.p.numel())
+            f, gf = oracle["grad_f"](xm, pm)
+            g, jg = oracle["jac_g"](xm, pm)
+            fn = ca.Function(f"{self.name}_kkt_eval", [xm, pm],
+                             [ca.densify(f), ca.densify(g), ca.densify(gf), ca.densify(jg)])
+            per_thread[self] = Buffered(fn)
+        buffered = per_thread[self]
+
+        def evaluate(x: np.ndarray, p: np.ndarray) -> list[np.ndarray]:
+            f, g, gf, jg = buffered(x, p)
+            return [f, g.ravel(), gf.ravel(), jg]
+
+        return evaluate
+
     def kkt(self, x: np.ndarray, p: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray,
             lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray, ubg: np.ndarray
             ) -> KKTResiduals:
-        """Scaled KKT residuals of a primal-dual point (CasADi sign convention)."""
-        _, g, gf, jg = (np.asarray(v, dtype=float) for v in self.derivatives()(x, p))
+        """Scaled KKT residuals of a primal-dual point (CasADi sign convention), from the
+        compiled IPOPT oracle's f, grad f, g and jac g when compiling is on (0.45 ms per
+        call interpreted, which every verified solve paid)."""
+        evaluate = self._kkt_evaluation()
+        if evaluate is not None:
+            _, g, gf, jg = evaluate(np.asarray(x, float), np.asarray(p, float))
+        else:
+            _, g, gf, jg = (np.asarray(v, dtype=float) for v in self.derivatives()(x, p))
         return KKTEvaluator(lbx, ubx, lbg, ubg)(np.asarray(x, float), g.ravel(), gf.ravel(),
                                                 jg, np.asarray(lam_g, float),
                                                 np.asarray(lam_x, float))
+
+
+_KKT_EVAL = threading.local()
+"""Per thread: ``fns``, the in-place KKT evaluation of each NLP (buffers are not
+shareable between threads)."""
+
+
+def _jit_enabled() -> bool:
+    """Whether compiled Functions are allowed (``SBTV_JIT=0`` switches them off)."""
+    import os
+
+    return os.environ.get("SBTV_JIT", "1") != "0"
 
 
 class KKTEvaluator:

@@ -20,6 +20,7 @@ from sbtv.solvers.base import (
     SolveResult,
     TerminationCondition,
 )
+from sbtv.solvers.buffered import Buffered
 from sbtv.solvers.qp import QP_ACCEPT, QPResult, qp_backend, reset_backend
 from sbtv.solvers.sqp.damping import Damping
 from sbtv.solvers.sqp.direction import (
@@ -30,7 +31,6 @@ from sbtv.solvers.sqp.direction import (
     violation_reduction,
 )
 from sbtv.solvers.sqp.linalg import (
-    Buffered,
     convexify,
     damped_bfgs,
     damped_min_norm,
@@ -212,7 +212,12 @@ class SQP:
                 data.accept = min(QP_LOOSE, max(QP_ACCEPT, s.qp_forcing * kkt.max()))
             step = choose_step(self.backend, data, warm, penalty.nu, s.inexact_first, rows, ng)
             if step is None:
-                term, key = TerminationCondition.NUMERICAL_ERROR, "numerical_error"
+                if cap_streak >= UNBOUNDED_STREAK - 1:
+                    # the objective fell along capped steps and the QP of a yet larger cap
+                    # fails: the same evidence of an unbounded objective
+                    term, key = TerminationCondition.UNBOUNDED, "unbounded"
+                else:
+                    term, key = TerminationCondition.NUMERICAL_ERROR, "numerical_error"
                 break
             warm = step.qp if step.kind is StepKind.EXACT else None
             # an unbounded objective drives the step to its cap

@@ -1,0 +1,35 @@
+"""CasADi Functions evaluated in place on numpy arrays (shared by the SQP and the KKT
+verification)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+
+class Buffered:
+    """A CasADi Function evaluated in place on preallocated numpy arrays
+    (``Function.buffer``), which avoids the plain call's conversion of every output to a
+    DM and then to numpy (most of an evaluation's time: docs/solver-tuning.md). Outputs
+    must be dense; each call returns copies, so results may be kept."""
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.outs = [np.zeros((fn.size1_out(i), fn.size2_out(i)), order="F")
+                     for i in range(fn.n_out())]
+        for i in range(fn.n_out()):
+            if fn.nnz_out(i) != fn.numel_out(i):
+                raise ValueError(f"output {i} of {fn.name()} is not dense")
+        self.buf, self.trigger = fn.buffer()
+        # CasADi's stubs declare a size argument that the binding refuses (it takes the
+        # size from the memoryview), hence the ignores
+        for i, a in enumerate(self.ins):
+            self.buf.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
+        for i, o in enumerate(self.outs):
+            self.buf.set_res(i, memoryview(o.reshape(-1, order="F")))  # type: ignore[call-arg, arg-type]
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        for a, v in zip(self.ins, args, strict=True):
+            a[:] = v
+        self.trigger()
+        return [o.copy() for o in self.outs]
