@@ -266,8 +266,9 @@ class KKTEvaluator:
         stat = gf + J.T @ lam_g + lam_x
         pos = lam > 0
         alam = np.abs(lam)
-        with np.errstate(invalid="ignore"):  # 0 * inf where lam = 0: replaced below
-            val = alam * np.abs(np.where(pos, self.ub - v, v - self.lb))
+        # the bounds are +-INF = 1e20 (finite), so no 0 * inf arises from finite values; a
+        # non-finite product (non-finite input) is replaced below like a missing bound
+        val = alam * np.abs(np.where(pos, self.ub - v, v - self.lb))
         # lam = 0 gives 1e3 * 0 = 0 here, whatever the bound
         val = np.where(np.where(pos, self.no_ub, self.no_lb) | ~np.isfinite(val),
                        alam * 1e3, val)

@@ -3,6 +3,7 @@ back-end's answer goes through (see :mod:`sbtv.solvers.qp`)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,6 +45,8 @@ class QPData:
     """Box bounds at or beyond this magnitude are artificial (the SQP's step cap), not the
     problem's data: they do not scale the primal residual (:meth:`rhs_scale`)."""
     _rhs_scale: float | None = field(default=None, init=False, repr=False, compare=False)
+    _stacked: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False,
+                                                           repr=False, compare=False)
 
     @property
     def n(self) -> int:
@@ -58,24 +61,38 @@ class QPData:
         the distance to the bound it belongs to, with the multiplier's sign choosing the
         bound), both over max(1, |q|_inf). Without complementarity, a back-end that returned
         a warm start's multiplier on a bound the step no longer touches (ProxSuite after a
-        step cap grew) passed as a solution."""
-        if not (np.isfinite(d).all() and np.isfinite(y).all() and np.isfinite(z).all()
-                and np.isfinite(z_box).all()):
+        step cap grew) passed as a solution. Written for speed: it runs for every QP (the
+        box and the inequality rows are checked as one stacked vector)."""
+        total = float(d.sum()) + float(y.sum()) + float(z.sum()) + float(z_box.sum())
+        if not math.isfinite(total):
             return float("inf"), float("inf")  # a failed back-end's output: not a solution
         r = self.B @ d + self.q + z_box
-        prim = float(np.maximum(self.l_box - d, d - self.u_box).max(initial=0.0))
-        comp = _complementarity(z_box, d, self.l_box, self.u_box)
         if self.b_eq.size:
-            prim = max(prim, float(np.abs(self.A_eq @ d - self.b_eq).max()))
             r += self.A_eq.T @ y
         if self.l_in.size:
-            ad = self.A_in @ d
-            prim = max(prim, float(np.maximum(self.l_in - ad, ad - self.u_in).max()))
             r += self.A_in.T @ z
-            comp = max(comp, _complementarity(z, ad, self.l_in, self.u_in))
+            v = np.concatenate([d, self.A_in @ d])
+            lam = np.concatenate([z_box, z])
+        else:
+            v, lam = d, z_box
+        lo, hi = self._stacked_bounds()
+        prim = float(np.maximum(lo - v, v - hi).max(initial=0.0))
+        if self.b_eq.size:
+            prim = max(prim, float(np.abs(self.A_eq @ d - self.b_eq).max()))
+        dist = np.where(lam > 0, hi - v, v - lo)  # +-inf where the bound is missing
+        np.abs(dist, out=dist)
+        dist[dist == np.inf] = 0.0
+        comp = float(np.max(np.abs(lam) * dist, initial=0.0))
         qs = max(1.0, float(np.abs(self.q).max(initial=0.0)))
-        return max(prim, 0.0) / self.rhs_scale(), max(
-            float(np.abs(r).max(initial=0.0)), comp / self.rhs_scale()) / qs
+        return prim / self.rhs_scale(), max(float(np.abs(r).max(initial=0.0)),
+                                            comp / self.rhs_scale()) / qs
+
+    def _stacked_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """[l_box; l_in] and [u_box; u_in], computed once."""
+        if self._stacked is None:
+            self._stacked = (np.concatenate([self.l_box, self.l_in]),
+                             np.concatenate([self.u_box, self.u_in]))
+        return self._stacked
 
     def to_problem(self, sparse: bool = False) -> Any:
         """This QP as a :class:`qpsolvers.Problem` (one-sided rows ``G d <= h``: the
@@ -184,21 +201,6 @@ class QPResult:
         enough as a search direction, which the merit line search then vets."""
         return bool(np.all(np.isfinite(self.d)) and self.primal_residual <= QP_ACCEPT
                     and self.dual_residual <= QP_INEXACT)
-
-
-def _complementarity(lam: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
-                     ) -> float:
-    """max |lam_i| * (distance of v_i to the bound lam_i's sign names); a multiplier on a
-    missing (infinite) bound counts as 0 here (the stationarity residual sees it); inf for
-    non-finite values. Written for speed: it runs for every QP."""
-    if not lam.size:
-        return 0.0
-    if not (np.isfinite(lam).all() and np.isfinite(v).all()):
-        return float("inf")
-    dist = np.where(lam > 0, hi - v, v - lo)  # +-inf where the bound is missing
-    np.abs(dist, out=dist)
-    dist[dist == np.inf] = 0.0
-    return float(np.max(np.abs(lam) * dist))
 
 
 def finish_result(data: QPData, res: QPResult) -> QPResult:
