@@ -12,11 +12,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "sbtv"
 
-BASE = {"errors", "units", "conventions", "ratings", "style"}
+BASE = {"errors", "units", "conventions", "ratings", "style", "buffered"}
 """Bottom layer: plain definitions shared by every layer."""
 ALLOWED: dict[str, set[str]] = {
     "errors": set(), "units": set(), "conventions": set(), "style": set(),
-    "ratings": set(),
+    "ratings": set(), "buffered": set(),
     "model": BASE,
     "solvers": BASE,
     "problem": BASE | {"model", "solvers"},

@@ -185,13 +185,13 @@ class NLP:
 
     def _kkt_evaluation(self) -> Any:
         """(x, p) -> dense (f, g, grad f, jac g) through the compiled IPOPT oracle, evaluated
-        in place (:class:`sbtv.solvers.buffered.Buffered`), per thread; None without
+        in place (:class:`sbtv.buffered.Buffered`), per thread; None without
         compiled Functions (``SBTV_JIT=0``)."""
         if not _jit_enabled():
             return None
         per_thread = _KKT_EVAL.__dict__.setdefault("fns", weakref.WeakKeyDictionary())
         if self not in per_thread:
-            from sbtv.solvers.buffered import Buffered
+            from sbtv.buffered import Buffered
 
             oracle = self.oracle(True, "ipopt")
             xm, pm = ca.MX.sym("x", self.nx), ca.MX.sym("p", self.p.numel())

@@ -1,6 +1,6 @@
 """Dense linear algebra of the SQP: Hessian convexification, the damped minimum-norm
 solve of the second-order correction, damped BFGS (in-place Function evaluation:
-:class:`sbtv.solvers.buffered.Buffered`)."""
+:class:`sbtv.buffered.Buffered`)."""
 
 from __future__ import annotations
 

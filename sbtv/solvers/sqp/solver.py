@@ -11,6 +11,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from sbtv.buffered import Buffered
 from sbtv.errors import SolverError
 from sbtv.solvers.base import (
     NLP,
@@ -20,7 +21,6 @@ from sbtv.solvers.base import (
     SolveResult,
     TerminationCondition,
 )
-from sbtv.solvers.buffered import Buffered
 from sbtv.solvers.qp import QP_ACCEPT, QPResult, qp_backend, reset_backend
 from sbtv.solvers.sqp.damping import Damping
 from sbtv.solvers.sqp.direction import (

@@ -1,5 +1,5 @@
-"""CasADi Functions evaluated in place on numpy arrays (shared by the SQP and the KKT
-verification)."""
+"""CasADi Functions evaluated in place on numpy arrays (bottom layer: the SQP, the KKT
+verification and the model's numeric read-back share it)."""
 
 from __future__ import annotations
 
