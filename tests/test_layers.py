@@ -95,3 +95,12 @@ def test_importing_a_package_loads_no_upper_layer(package, forbidden):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "[]", f"importing {package} loaded {out}"
+
+
+def test_the_cli_offers_exactly_the_slip_presets_of_the_problem():
+    """The CLI keeps its own tuple of preset names (building its parser must not import
+    CasADi); it has to equal the problem's presets."""
+    from sbtv.cli.args import SLIP_PRESET_NAMES
+    from sbtv.problem.qss import SLIP_PRESETS
+
+    assert tuple(SLIP_PRESETS) == SLIP_PRESET_NAMES
