@@ -117,3 +117,24 @@ def test_a_truncated_or_foreign_file_is_a_clean_error(tmp_path, study):
         f["x"] = [1]
     with pytest.raises(ConfigError, match="no sbtv_version"):
         open_results(foreign)
+
+
+def test_resuming_a_complete_file_replaces_its_failed_case_and_keeps_the_rest(study, tmp_path):
+    out = tmp_path / "r.h5"
+    with ResultsWriter(out, study) as w:
+        w.write_case(study.cases[0], _ok("a"))
+        w.write_case(study.cases[1], {"status": "failed", "error": "boom"})
+        w.write_case(study.cases[2], _ok("ccc"))
+        w.finalize()                                 # a complete file with a failed case
+    with ResultsWriter(out, study, resume=True) as w:
+        assert w.done == {study.cases[0].case_id, study.cases[2].case_id}
+        w.write_case(study.cases[1], _ok("bb"))    # the retry
+        w.finalize()
+    assert not parts_dir(out).exists()
+    res = open_results(out)
+    assert {cid: c.attrs["status"] for cid, c in res.cases.items()} == {
+        c.case_id: "ok" for c in study.cases}
+    assert res.cases[study.cases[0].case_id].attrs["performance_index"] == 1.0
+    assert res.cases[study.cases[1].case_id].attrs["performance_index"] == 2.0
+    with h5py.File(out, "r") as f:
+        assert f.attrs["study_name"] == "st" and "parts_base" not in f.attrs
