@@ -1,7 +1,9 @@
 """DAQP, the dual active-set solver of Arnström, Bemporad & Axehill (IEEE TAC 67, 2022),
 direct: the two-sided form of :class:`~sbtv.solvers.qp.QPData` is DAQP's own (simple bounds
 first, then ``blower <= A d <= bupper``, equality rows flagged), so nothing is split or
-stacked twice, and the previous QP's active set can seed the next (``sense`` flags)."""
+stacked twice, and the previous QP's active set can seed the next (``sense`` flags), which
+qpsolvers cannot pass (its DAQP path ignores warm starts): the reason for a direct adapter.
+``daqp-qpsolvers`` is the plain path, against which ``tests/test_qp.py`` checks this one."""
 
 from __future__ import annotations
 
