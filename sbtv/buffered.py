@@ -3,8 +3,32 @@ verification and the model's numeric read-back share it)."""
 
 from __future__ import annotations
 
+import threading
+import weakref
+from collections.abc import Callable
+
 import casadi as ca
 import numpy as np
+
+_THREAD = threading.local()
+"""``_THREAD.table``: this thread's Buffered evaluations, per owner (weakly) and name."""
+
+
+def in_place(owner: object, name: str, build: Callable[[], ca.Function]) -> Buffered:
+    """This thread's :class:`Buffered` of the Function ``build()`` makes, built once per
+    ``owner`` (held weakly: the entry goes with it), ``name`` and thread. Buffers are not
+    shareable between threads, which overwrite each other's inputs."""
+    table = _THREAD.__dict__.setdefault("table", weakref.WeakKeyDictionary())
+    per_owner = table.setdefault(owner, {})
+    if name not in per_owner:
+        per_owner[name] = Buffered(build())
+    return per_owner[name]
+
+
+def densified(fn: ca.Function) -> ca.Function:
+    """``fn`` with every output dense (what :class:`Buffered` needs), the same numbers."""
+    ins = [ca.SX.sym(f"in{k}", fn.size1_in(k), fn.size2_in(k)) for k in range(fn.n_in())]
+    return ca.Function(f"{fn.name()}_dense", ins, [ca.densify(o) for o in fn.call(ins)])
 
 
 class Buffered:

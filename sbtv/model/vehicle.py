@@ -48,7 +48,6 @@ friction-brake torques acting between wheel and upright.
 
 from __future__ import annotations
 
-import threading
 import weakref
 from dataclasses import dataclass, field
 from typing import Any
@@ -56,7 +55,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from sbtv.buffered import Buffered
+from sbtv.buffered import densified, in_place
 from sbtv.model.kinematics import (
     contact_geometry,
     corner_pose,
@@ -120,11 +119,6 @@ def _vee(m: Any) -> Any:
     return ca.vertcat(m[2, 1], m[0, 2], m[1, 0])
 
 
-_NUMERIC = threading.local()
-"""Per thread: ``fns``, the in-place evaluations of the models' Functions (buffers are not
-shareable between threads)."""
-
-
 @dataclass
 class QSSModel:
     """The QSS equations of one vehicle structure as CasADi Functions.
@@ -175,25 +169,12 @@ class QSSModel:
                  ) -> tuple[dict[str, float], dict[str, float]]:
         """Residuals and outputs by name at a numeric point of ``veh`` (evaluated in place,
         :class:`sbtv.buffered.Buffered`: 57 against 170 us a call, the same numbers)."""
-        r, o = self._numeric()(np.asarray(x, float), np.asarray(u, float),
-                               np.array([speed, mu], float), self.param_vector(veh))
+        numeric = in_place(self.function, "dense", lambda: densified(self.function))
+        r, o = numeric(np.asarray(x, float), np.asarray(u, float),
+                       np.array([speed, mu], float), self.param_vector(veh))
         r, o = r.ravel(), o.ravel()
         return dict(zip(self.residual_names, r, strict=True)), dict(
             zip(self.output_names, o, strict=True))
-
-    def _numeric(self) -> Buffered:
-        """This thread's in-place evaluation of :attr:`function` with dense outputs."""
-        per_thread = _NUMERIC.__dict__.setdefault("fns", {})
-        key = id(self.function)
-        hit = per_thread.get(key)
-        if hit is None or hit[0] is not self.function:
-            ins = [ca.SX.sym(f"in{k}", self.function.size1_in(k))
-                   for k in range(self.function.n_in())]
-            r, o = self.function(*ins)
-            dense = ca.Function(f"{self.function.name()}_dense", ins,
-                                [ca.densify(r), ca.densify(o)])
-            hit = per_thread[key] = (self.function, Buffered(dense))
-        return hit[1]
 
     def design_state(self, speed: float, veh: Vehicle) -> np.ndarray:
         """Design-position straight-running state of ``veh`` at ``speed`` (free rolling

@@ -32,8 +32,6 @@ system with the active set held), :attr:`CompiledProblem.sense` and
 from __future__ import annotations
 
 import contextlib
-import threading
-import weakref
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,7 +39,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from sbtv.buffered import Buffered
+from sbtv.buffered import densified, in_place
 from sbtv.errors import ProblemError
 from sbtv.solvers import INF, NLP, SolveResult, solve
 
@@ -344,10 +342,6 @@ class Solution:
         return any(n in pool for n in names)
 
 
-_G_EVAL = threading.local()
-"""Per thread: ``fns``, the in-place constraint evaluation of each compiled problem."""
-
-
 class CompiledProblem:
     """A compiled model: the NLP, name <-> index maps both ways, and the derived functions
     the sensitivities need (owned here, built on first use: :attr:`_functions`, keyed by
@@ -500,12 +494,8 @@ class CompiledProblem:
     def constraint_values(self, xs: np.ndarray, p: np.ndarray) -> np.ndarray:
         """The scaled constraint vector g(x, p) of the NLP (evaluated in place, per
         thread: a third of the plain call's time)."""
-        per_thread = _G_EVAL.__dict__.setdefault("fns", weakref.WeakKeyDictionary())
-        if self not in per_thread:
-            nlp = self.nlp
-            per_thread[self] = Buffered(ca.Function(f"{self.model.name}_g_dense",
-                                                    [nlp.x, nlp.p], [ca.densify(nlp.g)]))
-        (g,) = per_thread[self](np.asarray(xs, float), np.asarray(p, float))
+        (g,) = in_place(self, "g", lambda: densified(self._functions["g"]))(
+            np.asarray(xs, float), np.asarray(p, float))
         return g.ravel()
 
     def eval_g(self, xs: np.ndarray, p: np.ndarray) -> dict[str, np.ndarray]:

@@ -189,18 +189,17 @@ class NLP:
         compiled Functions (``SBTV_JIT=0``)."""
         if not _jit_enabled():
             return None
-        per_thread = _KKT_EVAL.__dict__.setdefault("fns", weakref.WeakKeyDictionary())
-        if self not in per_thread:
-            from sbtv.buffered import Buffered
+        from sbtv.buffered import in_place
 
+        def build() -> ca.Function:
             oracle = self.oracle(True, "ipopt")
             xm, pm = ca.MX.sym("x", self.nx), ca.MX.sym("p", self.p.numel())
             f, gf = oracle["grad_f"](xm, pm)
             g, jg = oracle["jac_g"](xm, pm)
-            fn = ca.Function(f"{self.name}_kkt_eval", [xm, pm],
-                             [ca.densify(f), ca.densify(g), ca.densify(gf), ca.densify(jg)])
-            per_thread[self] = Buffered(fn)
-        buffered = per_thread[self]
+            return ca.Function(f"{self.name}_kkt_eval", [xm, pm],
+                               [ca.densify(f), ca.densify(g), ca.densify(gf), ca.densify(jg)])
+
+        buffered = in_place(self, "kkt", build)
 
         def evaluate(x: np.ndarray, p: np.ndarray) -> list[np.ndarray]:
             f, g, gf, jg = buffered(x, p)
@@ -222,11 +221,6 @@ class NLP:
         return KKTEvaluator(lbx, ubx, lbg, ubg)(np.asarray(x, float), g.ravel(), gf.ravel(),
                                                 jg, np.asarray(lam_g, float),
                                                 np.asarray(lam_x, float))
-
-
-_KKT_EVAL = threading.local()
-"""Per thread: ``fns``, the in-place KKT evaluation of each NLP (buffers are not
-shareable between threads)."""
 
 
 def _jit_enabled() -> bool:

@@ -11,7 +11,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from sbtv.buffered import Buffered
+from sbtv.buffered import in_place
 from sbtv.errors import SolverError
 from sbtv.solvers.base import (
     NLP,
@@ -95,11 +95,10 @@ def _sqp_functions(nlp: NLP, jit: bool) -> tuple[ca.Function, ...]:
 
 @dataclass
 class _Workspace:
-    """What one thread keeps per NLP between SQP solves: QP back-ends by name and
-    evaluation buffers by ``jit``."""
+    """What one thread keeps per NLP between SQP solves: QP back-ends by name (the
+    evaluation buffers: :func:`sbtv.buffered.in_place`)."""
 
     backends: dict[str, Any] = field(default_factory=dict)
-    buffers: dict[bool, tuple[Buffered, ...]] = field(default_factory=dict)
 
 
 _THREAD = threading.local()
@@ -124,19 +123,15 @@ class SQP:
         self.nlp = nlp
         self.s = settings
         ws = _thread_workspace(nlp)
-        # the back-end lives with the NLP and the thread: adapters that keep solver objects
-        # (OSQP's) reuse them across solves of the same NLP, and those objects are not safe
-        # to share between threads (a Dask worker may run several)
+        # the back-end lives with the NLP and the thread (its objects are not safe to share
+        # between threads; a Dask worker may run several); it is reset at the start of
+        # every solve, so only its set-up is reused, never its state
         if settings.qp not in ws.backends:
             ws.backends[settings.qp] = qp_backend(settings.qp)
         self.backend = ws.backends[settings.qp]
         self.jac_pattern = nlp.jacobian_pattern()
-        # evaluation buffers are per thread too: threads sharing them overwrite each other's
-        # inputs between writing and evaluating
-        if settings.jit not in ws.buffers:
-            ws.buffers[settings.jit] = tuple(Buffered(f) for f in
-                                             _sqp_functions(nlp, settings.jit))
-        (self.f_all,) = ws.buffers[settings.jit]
+        self.f_all = in_place(nlp, f"sqp:jit={settings.jit}",
+                              lambda: _sqp_functions(nlp, settings.jit)[0])
 
     def evaluate(self, x: np.ndarray, p: np.ndarray, lam: np.ndarray) -> Evaluation:
         """(f, g, grad f, jac g, hess L) at x with constraint multipliers ``lam``."""
