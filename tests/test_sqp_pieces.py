@@ -229,11 +229,13 @@ def test_infeasibility_needs_a_stationary_point_of_the_violation():
     # one row x <= 1, violated by 1 at x = 2, linear: a step removes all of it
     rows = QPRows.of(np.array([-INF]), np.array([INF]), np.array([-INF]), np.array([1.0]),
                      np.ones((1, 1), bool))
-    red = violation_reduction(be, rows, np.array([2.0]), np.ones((1, 1)), x, 1e6)
+    red = violation_reduction(be, rows, np.array([2.0]), np.ones((1, 1)), x, 1e6,
+                              np.array([-INF]), np.array([1.0]))
     assert red == pytest.approx(1.0, rel=1e-6)
     # rows x >= 1 and x <= 0: at x = 0.5 the violation 0.5 cannot be reduced to first order
     rows2 = QPRows.of(np.array([-INF]), np.array([INF]), np.array([1.0, -INF]),
                       np.array([INF, 0.0]), np.ones((2, 1), bool))
     red2 = violation_reduction(be, rows2, np.array([0.5, 0.5]), np.ones((2, 1)),
-                               np.array([0.5]), 1e6)
+                               np.array([0.5]), 1e6, np.array([1.0, -INF]),
+                               np.array([INF, 0.0]))
     assert abs(red2) < 1e-6

@@ -10,6 +10,7 @@ import numpy as np
 
 from sbtv.solvers.base import INF
 from sbtv.solvers.qp import QPBackend, QPData, QPResult
+from sbtv.solvers.sqp.linalg import merit_violation
 from sbtv.solvers.sqp.settings import ELASTIC_PENALTY, ELASTIC_SLACK_CURVATURE, STEP_CAP
 
 
@@ -105,7 +106,7 @@ FEASIBILITY_REGULARISATION = 1e-8
 
 
 def violation_reduction(backend: QPBackend, rows: QPRows, g: np.ndarray, J: np.ndarray,
-                        x: np.ndarray, cap: float) -> float:
+                        x: np.ndarray, cap: float, lbg: np.ndarray, ubg: np.ndarray) -> float:
     """How much of the l1 violation of g a linearised step can remove at x: the reduction
     viol(g) - viol(g + J d) of the pure feasibility QP (the elastic QP without the
     objective). Zero (up to rounding) at a stationary point of the violation itself, the
@@ -116,15 +117,7 @@ def violation_reduction(backend: QPBackend, rows: QPRows, g: np.ndarray, J: np.n
     res = solve_elastic(backend, data, ELASTIC_PENALTY)
     if not np.all(np.isfinite(res.d)):
         return 0.0
-    lo = np.concatenate([rows.b_eq, rows.l_in])
-    hi = np.concatenate([rows.b_eq, rows.u_in])
-    g_rows = np.concatenate([g[rows.eq], g[rows.inq]])
-    lin = g_rows + np.vstack([J[rows.eq], J[rows.inq]]) @ res.d
-
-    def viol(v: np.ndarray) -> float:
-        return float(np.maximum(np.maximum(lo - v, v - hi), 0.0).sum())
-
-    return viol(g_rows) - viol(lin)
+    return merit_violation(g, lbg, ubg) - merit_violation(g + J @ res.d, lbg, ubg)
 
 
 class StepKind(enum.Enum):

@@ -308,7 +308,7 @@ class SQP:
         viol = merit_violation(g, lbg, ubg)
         if raises >= MAX_PENALTY_RAISES or viol <= self.s.tol_primal:
             return False
-        red = violation_reduction(self.backend, rows, g, J, x, step_cap(x))
+        red = violation_reduction(self.backend, rows, g, J, x, step_cap(x), lbg, ubg)
         if red <= INFEASIBLE_REDUCTION * max(1.0, viol):
             return False
         penalty.raise_(PENALTY_RAISE)
