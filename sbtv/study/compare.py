@@ -72,19 +72,7 @@ def collect_points(grid: dict[str, list[Any]] | None = None, vehicle: str = DEFA
         for v in grid["speeds_kph"]:
             for mu in grid["mu"]:
                 env = sbtv.envelope(veh, mode=mode, speed_kph=v, mu=mu, settings=st)
-                for k, p in enumerate(env.points):
-                    cp = p.solution.problem
-                    inst = p.solution.instance
-                    design = prob.model.design_state(env.speed, veh)
-                    if isinstance(p.spec, FullPoint):
-                        cold = cp.x0({"state": design})
-                    else:
-                        cold = cp.x0({"state": StraightLineModel.reduce_state(design)})
-                    pts.append(PointInstance(
-                        point_id=f"{mode}_{v:g}kph_mu{mu:g}_{k:02d}", mode=mode,
-                        speed_kph=v, mu=mu, kind=p.kind,
-                        ax_target=float("nan") if p.ax_target is None else p.ax_target,
-                        nlp=cp.nlp, instance=inst, cold_x0=inst.bounds.clip(cold)))
+                pts += _points_of(env, veh, prob, f"{mode}_{v:g}kph_mu{mu:g}", v)
     return pts, prob
 
 
@@ -97,7 +85,8 @@ STRESS_SPEEDS_KPH = (20.0, 180.0)
 STRESS_MU = (0.2, 1.2)
 
 
-def _points_of(env: Any, veh: Any, prob: Any, tag: str) -> list[PointInstance]:
+def _points_of(env: Any, veh: Any, prob: Any, tag: str, speed_kph: float
+               ) -> list[PointInstance]:
     """Every point of an envelope as a comparison instance (warm: the envelope's start;
     cold: the free-rolling design state at the envelope's speed)."""
     out = []
@@ -110,7 +99,7 @@ def _points_of(env: Any, veh: Any, prob: Any, tag: str) -> list[PointInstance]:
         else:
             cold = cp.x0({"state": StraightLineModel.reduce_state(design)})
         out.append(PointInstance(
-            point_id=f"{tag}_{k:02d}", mode=env.mode, speed_kph=env.speed * 3.6, mu=env.mu,
+            point_id=f"{tag}_{k:02d}", mode=env.mode, speed_kph=speed_kph, mu=env.mu,
             kind=p.kind, ax_target=float("nan") if p.ax_target is None else p.ax_target,
             nlp=cp.nlp, instance=inst, cold_x0=inst.bounds.clip(cold)))
     return out
@@ -136,16 +125,16 @@ def collect_stress_points(n: int, seed: int = 0, vehicle: str = DEFAULT_VEHICLE
         k = len(configs)
         over = {name: float(base.get(name) * (1 + rng.uniform(-STRESS_SPREAD, STRESS_SPREAD)))
                 for name in STRESS_PARAMETERS}
-        cfg = {"mode": str(rng.choice(MODES)),
-               "speed_kph": float(rng.uniform(*STRESS_SPEEDS_KPH)),
-               "mu": float(rng.uniform(*STRESS_MU)),
-               "slip_limits": str(rng.choice(list(SLIP_PRESETS))), "overrides": over}
+        cfg: dict[str, Any] = {"mode": str(rng.choice(MODES)),
+                               "speed_kph": float(rng.uniform(*STRESS_SPEEDS_KPH)),
+                               "mu": float(rng.uniform(*STRESS_MU)),
+                               "slip_limits": str(rng.choice(list(SLIP_PRESETS))),
+                               "overrides": over}
         configs.append(cfg)
         veh = base.with_overrides(over)
         env = sbtv.envelope(veh, mode=cfg["mode"], speed_kph=cfg["speed_kph"], mu=cfg["mu"],
                             slip_limits=cfg["slip_limits"])
-        pts += [p for p in _points_of(env, veh, prob, f"s{seed}_{k:03d}")
-                if p.instance is not None]
+        pts += _points_of(env, veh, prob, f"s{seed}_{k:03d}", cfg["speed_kph"])
     return pts, prob, configs
 
 
