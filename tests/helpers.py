@@ -21,6 +21,18 @@ def write_study(directory: Path, text: str, name: str = "s.toml") -> Path:
     return p
 
 
+def run_small_study(directory: Path, text: str, name: str) -> Path:
+    """Write the study ``text`` as ``<name>.toml`` in ``directory`` and compute it serially
+    into ``<name>.h5``; the results file."""
+    from sbtv.study import load_study
+    from sbtv.study.runner import run_study
+
+    out = directory / f"{name}.h5"
+    run_study(load_study(write_study(directory, text, f"{name}.toml")), out,
+              executor="serial", quiet=True)
+    return out
+
+
 def solve_steady(model: QSSModel, speed: float, fixed: dict[str, float],
                  extra: Callable[[dict, dict], list] | None = None,
                  x0: np.ndarray | None = None, mu: float = 1.0,

@@ -5,10 +5,10 @@ import json
 import re
 import shutil
 import subprocess
-import textwrap
 
 import numpy as np
 import pytest
+from helpers import run_small_study
 from PIL import Image
 
 from sbtv.report import build_report, export
@@ -35,15 +35,7 @@ method = "exact"
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    from sbtv.study import load_study
-    from sbtv.study.runner import run_study
-
-    d = tmp_path_factory.mktemp("rep")
-    p = d / "rep.toml"
-    p.write_text(textwrap.dedent(STUDY))
-    out = d / "rep.h5"
-    run_study(load_study(p), out, executor="serial", quiet=True)
-    return out
+    return run_small_study(tmp_path_factory.mktemp("rep"), STUDY, "rep")
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,10 @@ text, no file name or id carries it, and headless Chromium runs no script."""
 import re
 import shutil
 import subprocess
-import textwrap
 
 import h5py
 import pytest
+from helpers import run_small_study
 
 from sbtv.report import build_report
 
@@ -34,14 +34,7 @@ method = "exact"
 
 @pytest.fixture(scope="module")
 def hostile_file(tmp_path_factory):
-    from sbtv.study import load_study
-    from sbtv.study.runner import run_study
-
-    d = tmp_path_factory.mktemp("hostile")
-    p = d / "h.toml"
-    p.write_text(textwrap.dedent(STUDY))
-    out = d / "h.h5"
-    run_study(load_study(p), out, executor="serial", quiet=True)
+    out = run_small_study(tmp_path_factory.mktemp("hostile"), STUDY, "h")
     with h5py.File(out, "a") as f:
         f.attrs["study_name"] = PAYLOAD
         f.attrs["study_text"] = PAYLOAD
