@@ -8,6 +8,7 @@ from typing import Any
 
 from sbtv.conventions import DEFAULT_VEHICLE, MODES, MU_RANGE, SPEED_RANGE_KPH, in_range
 from sbtv.errors import ConfigError
+from sbtv.model.architecture import VEHICLE_ARCHITECTURE, Architecture, resolve
 from sbtv.model.params import Vehicle, load_vehicle
 from sbtv.problem.envelope import Envelope, EnvelopeComputer, EnvelopeSettings
 from sbtv.problem.qss import ProblemCache, QSSProblem, SlipLimits, slip_limits
@@ -21,12 +22,16 @@ MIN_STEER_POINTS = 4
 
 
 def get_problem(vehicle: Vehicle, problems: ProblemCache | None = None,
-                settings: EnvelopeSettings | None = None) -> QSSProblem:
+                settings: EnvelopeSettings | None = None,
+                architecture: str | Architecture | None = None) -> QSSProblem:
     """The compiled QSS problem of ``vehicle``'s structure from ``problems`` (default: the
     process's :data:`PROBLEMS`), built on first use; with the self-centring row when
-    ``settings`` require it (``require = "self_centring"``)."""
+    ``settings`` require it (``require = "self_centring"``); for ``architecture`` (a mode
+    name, ``vehicle`` or an :class:`~sbtv.model.architecture.Architecture`; default: the
+    thesis' modes, which share one problem)."""
     sc = settings is not None and settings.require == "self_centring"
-    return (problems or PROBLEMS).get(vehicle, sc)
+    arch = None if architecture is None else resolve(architecture, vehicle)
+    return (problems or PROBLEMS).get(vehicle, sc, arch)
 
 
 def resolve_vehicle(vehicle: str | Vehicle, overrides: Mapping[str, Any] | None = None
@@ -37,9 +42,12 @@ def resolve_vehicle(vehicle: str | Vehicle, overrides: Mapping[str, Any] | None 
     return load_vehicle(vehicle, overrides)
 
 
-def _check(mode: str, speed_kph: float, mu: float, slip: SlipLimits) -> None:
-    if mode not in MODES:
-        raise ConfigError("<arguments>", "mode", f"one of {list(MODES)}", mode)
+def _check(mode: str | Architecture, speed_kph: float, mu: float, slip: SlipLimits) -> None:
+    if isinstance(mode, Architecture):
+        mode.validate("<arguments>", "mode")
+    elif mode not in (*MODES, VEHICLE_ARCHITECTURE):
+        raise ConfigError("<arguments>", "mode",
+                          f"one of {[*MODES, VEHICLE_ARCHITECTURE]} or an Architecture", mode)
     if not in_range(speed_kph, SPEED_RANGE_KPH):
         raise ConfigError("<arguments>", "speed_kph",
                           "a speed in [{:g}, {:g}] km/h".format(*SPEED_RANGE_KPH), speed_kph)
@@ -49,7 +57,7 @@ def _check(mode: str, speed_kph: float, mu: float, slip: SlipLimits) -> None:
     slip_limits(slip)
 
 
-def envelope(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str = "sbtv",
+def envelope(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str | Architecture = "sbtv",
              speed_kph: float = 50.0, mu: float = 1.0, slip_limits: SlipLimits = "drivable",
              solver: str = "ipopt", settings: EnvelopeSettings | None = None,
              overrides: Mapping[str, Any] | None = None, accelerating_only: bool = False,
@@ -60,8 +68,10 @@ def envelope(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str = "sbtv",
     ----------
     vehicle : str or Vehicle
         Bundled vehicle name, TOML path or a :class:`Vehicle`.
-    mode : {"sbw", "sbtv", "combined"}
-        Steering mode.
+    mode : {"sbw", "sbtv", "combined", "vehicle"} or Architecture
+        Steering mode (a thesis mode on the vehicle's powertrain axle), the vehicle file's
+        own ``[architecture]`` (``vehicle``) or any actuator architecture
+        (:class:`sbtv.model.architecture.Architecture`).
     speed_kph : float
         Vehicle speed (km/h).
     mu : float
@@ -90,16 +100,18 @@ def envelope(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str = "sbtv",
     if accelerating_only:
         st.accelerating_only = True
     t0 = time.perf_counter()
-    prob = get_problem(veh, problems, st)
+    prob = get_problem(veh, problems, st, mode)
     build = time.perf_counter() - t0
     comp = EnvelopeComputer(prob, veh, mode, kph_to_mps(speed_kph), mu, slip_limits, st)
     pts = comp.run()
-    return Envelope(mode=mode, speed=comp.speed, mu=mu, slip_limits=slip_limits, settings=st,
-                    points=pts, build_time=build, wall_time=time.perf_counter() - t0,
+    return Envelope(mode=comp.mode, architecture=comp.arch, speed=comp.speed, mu=mu,
+                    slip_limits=slip_limits, settings=st, points=pts, build_time=build,
+                    wall_time=time.perf_counter() - t0,
                     vehicle_name=veh.name, vehicle=veh)
 
 
-def steering_characteristic(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str = "sbtv",
+def steering_characteristic(vehicle: str | Vehicle = DEFAULT_VEHICLE,
+                            mode: str | Architecture = "sbtv",
                             speed_kph: float = 50.0, mu: float = 1.0,
                             slip_limits: SlipLimits = "drivable", solver: str = "ipopt",
                             n_points: int = 10, fit_fraction: float = FIT_FRACTION,
@@ -116,7 +128,7 @@ def steering_characteristic(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str 
         raise ConfigError("<arguments>", "n_points", f"an integer >= {MIN_STEER_POINTS}",
                           n_points)
     veh = resolve_vehicle(vehicle, overrides)
-    prob = get_problem(veh, problems)
+    prob = get_problem(veh, problems, architecture=mode)
     st = EnvelopeSettings(solver=solver)
     comp = EnvelopeComputer(prob, veh, mode, kph_to_mps(speed_kph), mu, slip_limits, st)
     ax0 = None
@@ -127,7 +139,7 @@ def steering_characteristic(vehicle: str | Vehicle = DEFAULT_VEHICLE, mode: str 
         ax0 = comp.ay_at_ax0(eq)
     if not ax0.success:  # recorded, not raised: the failed end point is the result
         nan = float("nan")
-        return SteeringCharacteristic(mode=mode, speed=comp.speed, mu=mu,
+        return SteeringCharacteristic(mode=comp.mode, speed=comp.speed, mu=mu,
                                       wheelbase=veh.wheelbase, points=[ax0],
                                       steering_index=nan, fit_intercept=nan,
                                       fit_range=(nan, nan), fit_points=0,

@@ -165,10 +165,15 @@ def corner_pose(veh: Any, axle: str, side: int, z: Any, delta: Any) -> CornerPos
                       axis_direction=a_z @ d["e_s"])
 
 
-def steer_angle(veh: Any, side: int, rack: Any) -> Any:
-    """Front wheel steer angle (rad, > 0 to the left) for rack travel ``rack`` (m)."""
-    delta_m = rack / veh.steering.steering_arm
-    k = veh.steering.ackermann * veh.front.track / (2 * veh.wheelbase)
+def steer_angle(veh: Any, side: int, rack: Any, axle: str = "front") -> Any:
+    """Wheel steer angle (rad, > 0 to the left) of ``axle`` for rack travel ``rack`` (m):
+    the mean angle rack / arm plus the Ackermann share ``side k delta_m^2`` with
+    k = ackermann T / (2 l) (the inner wheel of a left turn, side +1, turns more); the
+    rear rack is ``rear_steering``'s (a rear wheel steered with the front, in phase, has
+    the same sign)."""
+    st = veh.steering if axle == "front" else veh.rear_steering
+    delta_m = rack / st.steering_arm
+    k = st.ackermann * getattr(veh, axle).track / (2 * veh.wheelbase)
     return delta_m + side * k * delta_m**2
 
 

@@ -38,6 +38,12 @@ from sbtv.errors import ConfigError
 _INF = math.inf
 
 
+Fallback = tuple[Any, str]
+"""What a key missing from a vehicle file takes: ``(value, source)``, where ``value`` is a
+constant or a callable ``get(path) -> value`` of the file's other values (e.g. the second
+axle's motors repeat the first's); the source text is recorded like a file's."""
+
+
 def param(
     unit: str,
     doc: str,
@@ -46,6 +52,7 @@ def param(
     *,
     lo_open: bool = False,
     hi_open: bool = False,
+    fallback: Fallback | None = None,
 ) -> Any:
     """Declare a numeric vehicle parameter.
 
@@ -57,10 +64,13 @@ def param(
         One-line description.
     lo, hi : float
         Admissible range; ``lo_open``/``hi_open`` make the bound strict.
+    fallback : (value, source), optional
+        Only for keys added after vehicle files were in use (the actuator architecture,
+        #17): what a file without the key gets, with its source (:data:`Fallback`).
     """
     return field(
         metadata={"unit": unit, "doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open,
-                  "hi_open": hi_open}
+                  "hi_open": hi_open, "fallback": fallback}
     )
 
 
@@ -69,9 +79,10 @@ def group(cls: type) -> Any:
     return field(metadata={"group": cls})
 
 
-def choice(doc: str, options: tuple[str, ...]) -> Any:
-    """Declare a structural (non-numeric) parameter taking one of ``options``."""
-    return field(metadata={"unit": "", "doc": doc, "options": options})
+def choice(doc: str, options: tuple[str, ...], fallback: Fallback | None = None) -> Any:
+    """Declare a structural (non-numeric) parameter taking one of ``options`` (``fallback``:
+    see :func:`param`)."""
+    return field(metadata={"unit": "", "doc": doc, "options": options, "fallback": fallback})
 
 
 # --------------------------------------------------------------------------- groups
@@ -249,16 +260,59 @@ class Powertrain:
         "reacted along the shaft), 0 off (reacted about the wheel's spin axis)", 0.0, 1.0)
 
 
+_SAME_MOTOR = "not in the file: the same motor as [powertrain] (thesis ch. 9: the extra " \
+    "motors of a four-motor drive taken as the front ones; engineering estimate)"
+
+
+def _same_motor(name: str) -> Fallback:
+    return (lambda get: get(f"powertrain.{name}"), _SAME_MOTOR)
+
+
+@dataclass(frozen=True)
+class SecondMotors:
+    """The motors of the axle the ``[powertrain]`` does not drive, one per wheel, used only
+    by an architecture that drives that axle too (``architecture.front_drive`` /
+    ``rear_drive``, :mod:`sbtv.model.architecture`); they share the powertrain's half-shaft
+    model."""
+
+    motor_torque_max: float = param("N m", "peak motor torque, each motor", 0.0, lo_open=True,
+                                    hi=5000.0, fallback=_same_motor("motor_torque_max"))
+    motor_power_max: float = param("W", "peak motor power, each motor", 0.0, lo_open=True,
+                                   hi=1000000.0, fallback=_same_motor("motor_power_max"))
+    regen_torque_max: float = param("N m", "peak regenerative torque, each motor", 0.0,
+                                    hi=5000.0, fallback=_same_motor("regen_torque_max"))
+    regen_power_max: float = param("W", "peak regenerative power, each motor", 0.0,
+                                   hi=1000000.0, fallback=_same_motor("regen_power_max"))
+    gear_ratio: float = param("-", "motor speed / wheel speed", 0.0, lo_open=True, hi=50.0,
+                              fallback=_same_motor("gear_ratio"))
+    gear_efficiency: float = param("-", "gear efficiency (torque at wheel = eta i T_motor)",
+                                   0.0, 1.0, lo_open=True,
+                                   fallback=_same_motor("gear_efficiency"))
+    rotor_inertia: float = param("kg m^2", "motor rotor inertia (at motor)", 0.0, hi=5.0,
+                                 fallback=_same_motor("rotor_inertia"))
+
+
+_BRAKE_LIMIT = ("not in the file: {} N m per wheel, an engineering estimate of a large SUV's "
+                "disc brake (it locks a wheel carrying ~{} kN on a mu 1 road, radius 0.38 m, "
+                "with a margin); bounds only brake-by-wire's torques")
+
+
 @dataclass(frozen=True)
 class Brakes:
     """Friction brakes on the uprights."""
 
     front_share: float = param("-", "front share of the friction-brake torque", 0.0, 1.0)
+    torque_max_front: float = param(
+        "N m", "largest brake torque of one front wheel (brake-by-wire)", 0.0, lo_open=True,
+        hi=50000.0, fallback=(5000.0, _BRAKE_LIMIT.format(5000, 13)))
+    torque_max_rear: float = param(
+        "N m", "largest brake torque of one rear wheel (brake-by-wire)", 0.0, lo_open=True,
+        hi=50000.0, fallback=(3500.0, _BRAKE_LIMIT.format(3500, 9)))
 
 
 @dataclass(frozen=True)
 class Steering:
-    """Front steering rack and its kinematics."""
+    """A steering rack and its kinematics (``steering``: the front axle's)."""
 
     rack_travel_max: float = param("m", "rack travel either side of centre", 0.0, lo_open=True,
                                    hi=0.3)
@@ -272,6 +326,67 @@ class Steering:
                                      hi=100000.0)
     actuator_force_max: float = param("N", "rack actuator force available (SbW and combined "
                                       "modes)", 0.0, hi=100000.0)
+
+
+_REAR = "not in the file: estimate for a rear-wheel steering actuator: "
+
+
+@dataclass(frozen=True)
+class RearSteering:
+    """The rear axle's rack, used only by an architecture that steers the rear axle
+    (``architecture.rear_steering``); the rear kingpin geometry is ``rear.kingpin``."""
+
+    rack_travel_max: float = param(
+        "m", "rack travel either side of centre", 0.0, lo_open=True, hi=0.3,
+        fallback=(0.0105, _REAR + "+-5 deg of rear steer (production systems: 2.8-10 deg, "
+                  "BMW Integral Active Steering 3 deg) at the 0.12 m/rad arm"))
+    steering_arm: float = param(
+        "m", "rack travel per radian of mean wheel steer", 0.0, lo_open=True,
+        fallback=(0.12, _REAR + "the front's arm"))
+    ackermann: float = param(
+        "-", "fraction of ideal Ackermann (0 = parallel steer)", -1.0, 1.5,
+        fallback=(0.0, _REAR + "parallel (small angles)"))
+    rack_mass: float = param(
+        "kg", "rack mass with reduced actuator/gear masses", 0.0, hi=100.0,
+        fallback=(2.0, _REAR + "a central rear actuator's rack"))
+    rack_friction_max: float = param(
+        "N", "static rack friction the rack can hold in QSS", 0.0, hi=100000.0,
+        fallback=(300.0, _REAR + "the front rack's friction"))
+    actuator_force_max: float = param(
+        "N", "rack actuator force available (rear SbW and combined)", 0.0, hi=100000.0,
+        fallback=(6000.0, _REAR + "half the front actuator (the rear's steering moments are "
+                  "smaller: little caster)"))
+
+
+ARCH_STEERING = ("fixed", "sbw", "sbtv", "combined")
+ARCH_DRIVE = ("none", "equal", "individual")
+ARCH_BRAKES = ("balance", "by_wire")
+_THESIS_ARCH = "not in the file: the thesis' converted X5 (thesis 1.5, 8.4)"
+
+
+@dataclass(frozen=True)
+class ArchitectureSpec:
+    """The vehicle's actuator architecture (:mod:`sbtv.model.architecture`): what each axle's
+    steering and drive can do and how the brakes are split. A study case may override it
+    (``[cases] architectures``); the modes sbw/sbtv/combined are named architectures."""
+
+    front_steering: str = choice(
+        "front axle steering: fixed (no rack), sbw (rack by actuator), sbtv (rack held only by "
+        "friction and the torque difference), combined (both)", ARCH_STEERING,
+        fallback=("combined", _THESIS_ARCH + ": rack actuator and torque vectoring"))
+    rear_steering: str = choice("rear axle steering (as front_steering)", ARCH_STEERING,
+                                fallback=("fixed", _THESIS_ARCH))
+    front_drive: str = choice(
+        "front motors: none, equal (open differential) or individual torques", ARCH_DRIVE,
+        fallback=(lambda get: "individual" if get("powertrain.driven_axle") == "front"
+                  else "none", _THESIS_ARCH + ": the powertrain's axle, individual"))
+    rear_drive: str = choice(
+        "rear motors (as front_drive)", ARCH_DRIVE,
+        fallback=(lambda get: "individual" if get("powertrain.driven_axle") == "rear"
+                  else "none", _THESIS_ARCH + ": the powertrain's axle, individual"))
+    brakes: str = choice("friction brakes: balance (one torque, fixed front share) or by_wire "
+                         "(one torque per wheel)", ARCH_BRAKES,
+                         fallback=("balance", _THESIS_ARCH))
 
 
 @dataclass(frozen=True)
@@ -298,8 +413,11 @@ class Vehicle:
     front: Axle = group(Axle)
     rear: Axle = group(Axle)
     powertrain: Powertrain = group(Powertrain)
+    second_motors: SecondMotors = group(SecondMotors)
     brakes: Brakes = group(Brakes)
     steering: Steering = group(Steering)
+    rear_steering: RearSteering = group(RearSteering)
+    architecture: ArchitectureSpec = group(ArchitectureSpec)
     aero: Aero = group(Aero)
     sources: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
 
@@ -491,6 +609,18 @@ def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
     """
     sources: dict[str, str] = {}
 
+    def get(path: str) -> Any:
+        """The value at ``path`` of the file (or its fallback), for a fallback."""
+        node: Any = data
+        for part in path.split("."):
+            if not isinstance(node, Mapping) or part not in node:
+                fb = leaf_spec(path).metadata.get("fallback")
+                if fb is None:
+                    raise ConfigError(source, path, "a value (the key is missing)")
+                return fb[0](get) if callable(fb[0]) else fb[0]
+            node = node[part]
+        return _unwrap(node, path, source)[0]
+
     def build(cls: type, node: Any, prefix: str) -> Any:
         if not isinstance(node, Mapping):
             raise ConfigError(source, prefix.rstrip(".") or "<root>", "a table", node)
@@ -505,7 +635,16 @@ def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
                 continue
             path = f"{prefix}{f.name}"
             if f.name not in node:
-                raise ConfigError(source, path, "a value (the key is missing)")
+                if "group" in f.metadata and _all_fallback(f.metadata["group"]):
+                    kwargs[f.name] = build(f.metadata["group"], {}, path + ".")
+                    continue
+                fb = f.metadata.get("fallback")
+                if fb is None:
+                    raise ConfigError(source, path, "a value (the key is missing)")
+                value = fb[0](get) if callable(fb[0]) else fb[0]
+                kwargs[f.name] = _check_value(path, value, source)
+                sources[path] = fb[1]
+                continue
             if "group" in f.metadata:
                 kwargs[f.name] = build(f.metadata["group"], node[f.name], path + ".")
             else:
@@ -518,6 +657,11 @@ def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
     veh = build(Vehicle, data, "")
     _check_consistency(veh, source)
     return dataclasses.replace(veh, sources=sources)
+
+
+def _all_fallback(cls: type) -> bool:
+    """Whether every leaf of the group ``cls`` has a fallback (the table may be left out)."""
+    return all(f.metadata.get("fallback") is not None for _, f in _iter_leaves(cls))
 
 
 def _check_consistency(veh: Vehicle, source: str) -> None:
@@ -551,6 +695,12 @@ def _check_consistency(veh: Vehicle, source: str) -> None:
     if not veh.body_mass > 0:
         raise ConfigError(source, "chassis.total_mass",
                           "a mass above the four uprights and wheels", veh.chassis.total_mass)
+    from sbtv.model.architecture import of_vehicle
+
+    try:
+        of_vehicle(veh)
+    except ConfigError as exc:
+        raise ConfigError(source, exc.key, exc.expected, exc.got) from None
 
 
 def load_vehicle(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None

@@ -53,14 +53,12 @@ from typing import Any
 import numpy as np
 
 from sbtv.buffered import in_place
+from sbtv.model.architecture import ModelStructure
 from sbtv.model.params import Vehicle
 from sbtv.model.vehicle import (
-    DYN_NAMES,
-    DYN_POSITIONS,
     DYN_VELOCITIES,
-    INPUT_NAMES,
-    RESIDUAL_NAMES,
-    STATE_NAMES,
+    dyn_names,
+    dyn_positions,
 )
 
 LOOPS = ("held", "open", "closed")
@@ -73,6 +71,9 @@ YAW_PARTICIPATION = 0.25
 
 _POSITION_ROWS = ["chassis_z", "chassis_roll", "chassis_pitch", "susp1", "susp2", "susp3",
                   "susp4", "rack"]
+"""The rows of DYN_POSITIONS (the rear rack's row, ``rack_rear``, has its state's name)."""
+RACK_OF_AXLE = {"front": "rack", "rear": "rack_rear"}
+"""The state (and residual row) of each axle's rack."""
 _VELOCITY_ROWS = ["chassis_y", "chassis_yaw", "spin1", "spin2", "spin3", "spin4"]
 
 
@@ -103,7 +104,8 @@ class PointStability:
     stable: bool
     """max_real < STABILITY_TOL."""
     rack_stiffness: float
-    """Frozen self-centring stiffness dQ_u/du of the rack row (N/m; < 0 self-centres)."""
+    """Frozen self-centring stiffness dQ_u/du of the rack row (N/m; < 0 self-centres): of
+    the first free rack (front, else rear), of the front rack when none is free."""
     yaw_margin: float
     """-Re of the least-damped lateral/yaw mode (1/s; > 0 decays); NaN with a reason when
     no mode is lateral/yaw dominated."""
@@ -133,58 +135,72 @@ class StabilityAnalyser:
     turns the Jacobian Function into a compiled twin: 0.28 against 0.55 ms a call."""
 
     def __init__(self, template: Vehicle,
-                 compile: Callable[[Any], Any] | None = None) -> None:
+                 compile: Callable[[Any], Any] | None = None,
+                 structure: ModelStructure | None = None) -> None:
         import casadi as ca
 
         from sbtv.model.vehicle import build_dynamic_residual, build_qss_model
 
-        self.model = build_qss_model(template)
-        fn = build_dynamic_residual(template)
-        x, u, op = ca.SX.sym("x", len(STATE_NAMES)), ca.SX.sym("u", len(INPUT_NAMES)), \
-            ca.SX.sym("op", 2)
+        self.model = build_qss_model(template, structure)
+        self.structure = self.model.structure
+        fn = build_dynamic_residual(template, self.structure)
+        self.dyn_names = dyn_names(self.structure)
+        x = ca.SX.sym("x", len(self.model.state_names))
+        u = ca.SX.sym("u", len(self.model.input_names))
+        op = ca.SX.sym("op", 2)
         p = ca.SX.sym("p", len(self.model.param_names))
-        dyn = ca.SX.sym("dyn", len(DYN_NAMES))
+        dyn = ca.SX.sym("dyn", len(self.dyn_names))
         r = fn(x, u, op, p, dyn)
         fn = ca.Function(
             "qss_linearisation", [x, u, op, p, dyn],
             [ca.densify(ca.jacobian(r, x)), ca.densify(ca.jacobian(r, dyn)),
              ca.densify(ca.jacobian(r, u))])
         self.jacobians = compile(fn) if compile is not None else fn
-        self._zeros = np.zeros(len(DYN_NAMES))
+        self._zeros = np.zeros(len(self.dyn_names))
+        self._indices: dict[tuple[str, tuple[str, ...]], _Indices] = {}
 
     def linearise(self, x: np.ndarray, u: np.ndarray, speed: float, mu: float,
                   veh: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """dR/dx (15 x 15), dR/d dyn (15 x 22), dR/du (15 x 4) at a QSS point."""
+        """dR/dx (15 x 15), dR/d dyn (15 x 22), dR/du (15 x 4) at a QSS point (more rows
+        and columns with a rear rack, second motors or brake-by-wire)."""
         jac = in_place(self, "jacobians", lambda: self.jacobians)
         jx, jd, ju = jac(np.asarray(x, float), np.asarray(u, float), np.array([speed, mu]),
                          self.model.param_vector(veh), self._zeros)
         return jx, jd, ju
 
     def analyse(self, x: np.ndarray, u: np.ndarray, speed: float, mu: float, veh: Vehicle,
-                loop: str, feedback: RackFeedback | None = None) -> PointStability:
+                loop: str, feedback: RackFeedback | None = None,
+                free: Sequence[str] = ("front",)) -> PointStability:
         """The stability of the QSS point (x, u) at ``speed`` (m/s) and ``mu`` (see module
         docstring); ``feedback`` is the closed loop's controller (default
-        :class:`RackFeedback`)."""
-        return self.analyse_loops(x, u, speed, mu, veh, (loop,), feedback)[0]
+        :class:`RackFeedback`); ``free``: the axles whose rack is free in the ``open`` and
+        ``closed`` loops (the others are held)."""
+        return self.analyse_loops(x, u, speed, mu, veh, (loop,), feedback, free)[0]
 
     def analyse_loops(self, x: np.ndarray, u: np.ndarray, speed: float, mu: float,
                       veh: Vehicle, loops: Sequence[str],
-                      feedback: RackFeedback | None = None) -> list[PointStability]:
+                      feedback: RackFeedback | None = None,
+                      free: Sequence[str] = ("front",)) -> list[PointStability]:
         """:meth:`analyse` for several loops from one linearisation."""
         for loop in loops:
             if loop not in LOOPS:
                 raise ValueError(f"loop must be one of {LOOPS}, got {loop!r}")
+        free = tuple(free)
+        for axle in free:
+            if RACK_OF_AXLE.get(axle) not in self.model.state_names:
+                raise ValueError(f"free rack {axle!r}: this structure has no such rack")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
             return [PointStability.unknown(loop, "the point's state is not finite (failed "
                                            "solve)") for loop in loops]
         jx, jd, ju = self.linearise(x, u, speed, mu, veh)
-        return [self._loop(jx, jd, ju, loop, feedback) for loop in loops]
+        return [self._loop(jx, jd, ju, loop, feedback, free) for loop in loops]
 
     def _loop(self, jx: np.ndarray, jd: np.ndarray, ju: np.ndarray, loop: str,
-              feedback: RackFeedback | None) -> PointStability:
-        rack_row, rack_col = _RACK_ROW, _RACK_COL
-        k_rack = float(jx[rack_row, rack_col])
-        ix = _indices(loop)
+              feedback: RackFeedback | None, free: tuple[str, ...]) -> PointStability:
+        names = self.model
+        first = RACK_OF_AXLE[free[0]] if free else "rack"
+        k_rack = float(jx[names.residual_names.index(first), names.state_names.index(first)])
+        ix = self._index(loop, free)
         k, n, rows = ix.k, ix.n, ix.rows
         E = np.eye(n)
         E[k:, k:] = -jd[ix.mass]
@@ -195,19 +211,27 @@ class StabilityAnalyser:
         A[k:, 2 * k:] = jx[ix.velocity]
         if loop == "closed":
             fb = feedback or RackFeedback()
-            left, right = INPUT_NAMES.index("motor_torque_left"), INPUT_NAMES.index(
-                "motor_torque_right")
-            # dT = T_left - T_right about the held torques: T_left/right +- dT / 2
-            d_dt = 0.5 * (ju[:, left] - ju[:, right])
-            authority = float(d_dt[rack_row])
-            if not abs(authority) > 1e-9:
-                return PointStability.unknown(
-                    loop, "the torque difference has no steering moment here (dQ_u/d dT = "
-                    "0): no closed loop", k_rack)
-            iu = DYN_POSITIONS.index("rack")
-            col = d_dt[rows]
-            A[k:, iu] += col * (-fb.stiffness / authority)
-            A[k:, k + iu] += col * (-fb.damping / authority)
+            wheels = self.structure.motor_wheels()
+            for axle in free:
+                pair = (1, 2) if axle == "front" else (3, 4)
+                if not all(w in wheels for w in pair):
+                    return PointStability.unknown(
+                        loop, f"the {axle} axle has no motors: no torque-difference loop",
+                        k_rack)
+                left = names.input_names.index(wheels[pair[0]][0])
+                right = names.input_names.index(wheels[pair[1]][0])
+                rack = RACK_OF_AXLE[axle]
+                # dT = T_left - T_right about the held torques: T_left/right +- dT / 2
+                d_dt = 0.5 * (ju[:, left] - ju[:, right])
+                authority = float(d_dt[names.residual_names.index(rack)])
+                if not abs(authority) > 1e-9:
+                    return PointStability.unknown(
+                        loop, f"the {axle} torque difference has no steering moment here "
+                        "(dQ_u/d dT = 0): no closed loop", k_rack)
+                iu = ix.positions.index(rack)
+                col = d_dt[rows]
+                A[k:, iu] += col * (-fb.stiffness / authority)
+                A[k:, k + iu] += col * (-fb.damping / authority)
         try:
             abar = np.linalg.solve(E, A)
             lam, right_vecs = np.linalg.eig(abar)
@@ -234,8 +258,38 @@ class StabilityAnalyser:
                               stable=max_real < STABILITY_TOL, rack_stiffness=k_rack,
                               yaw_margin=yaw_margin, reason=reason)
 
+    def _index(self, loop: str, free: tuple[str, ...]) -> _Indices:
+        """Where a loop's E and A blocks sit in the Jacobians (computed once per loop and
+        set of free racks): ``held`` holds every rack, ``open``/``closed`` the racks not in
+        ``free``."""
+        key = (loop, free)
+        hit = self._indices.get(key)
+        if hit is None:
+            m = self.model
+            all_pos = dyn_positions(self.structure)
+            free_states = set() if loop == "held" else {RACK_OF_AXLE[a] for a in free}
+            held = {r for r in RACK_OF_AXLE.values() if r not in free_states}
+            pos = [q for q in all_pos if q not in held]
+            rows_of = dict(zip(_position_rows(all_pos), all_pos, strict=True))
+            rows_p = [r for r, q in rows_of.items() if q in pos]
+            rows = np.array([m.residual_names.index(r) for r in rows_p + _VELOCITY_ROWS])
+            cp = np.array([m.state_names.index(q) for q in pos])
+            cv = np.array([m.state_names.index(q) for q in DYN_VELOCITIES])
+            rate = np.array([all_pos.index(q) for q in pos])
+            n_all = len(all_pos)
+            accel = np.concatenate([n_all + rate, 2 * n_all + np.arange(6)])
+            k = len(pos)
+            hit = self._indices[key] = _Indices(
+                k=k, n=2 * k + len(DYN_VELOCITIES), rows=rows, mass=np.ix_(rows, accel),
+                stiffness=np.ix_(rows, cp), damping=np.ix_(rows, rate),
+                velocity=np.ix_(rows, cv), positions=pos)
+        return hit
 
-_RACK_ROW, _RACK_COL = RESIDUAL_NAMES.index("rack"), STATE_NAMES.index("rack")
+
+def _position_rows(positions: Sequence[str]) -> list[str]:
+    """The residual row of each position state (its own name for the racks)."""
+    return [_POSITION_ROWS[i] if i < len(_POSITION_ROWS) else q
+            for i, q in enumerate(positions)]
 
 
 @dataclass(frozen=True)
@@ -249,27 +303,7 @@ class _Indices:
     stiffness: tuple[np.ndarray, ...]
     damping: tuple[np.ndarray, ...]
     velocity: tuple[np.ndarray, ...]
-
-
-_INDICES: dict[str, _Indices] = {}
-
-
-def _indices(loop: str) -> _Indices:
-    hit = _INDICES.get(loop)
-    if hit is None:
-        pos = [p for p in DYN_POSITIONS if loop != "held" or p != "rack"]
-        rows_p = [r for r in _POSITION_ROWS if loop != "held" or r != "rack"]
-        rows = np.array([RESIDUAL_NAMES.index(n) for n in rows_p + _VELOCITY_ROWS])
-        cp = np.array([STATE_NAMES.index(n) for n in pos])
-        cv = np.array([STATE_NAMES.index(n) for n in DYN_VELOCITIES])
-        rate = np.array([DYN_POSITIONS.index(n) for n in pos])
-        accel = np.concatenate([len(DYN_POSITIONS) + rate, np.arange(16, 22)])
-        k = len(pos)
-        hit = _INDICES[loop] = _Indices(
-            k=k, n=2 * k + len(DYN_VELOCITIES), rows=rows, mass=np.ix_(rows, accel),
-            stiffness=np.ix_(rows, cp), damping=np.ix_(rows, rate),
-            velocity=np.ix_(rows, cv))
-    return hit
+    positions: list[str]
 
 
 _ANALYSERS: dict[int, tuple[Any, StabilityAnalyser]] = {}
@@ -288,6 +322,6 @@ def analyser_for(model: Any, compile: Callable[[Any], Any] | None = None
             return hit[1]
         for key in [k for k, (ref, _) in _ANALYSERS.items() if ref() is None]:
             del _ANALYSERS[key]
-        an = StabilityAnalyser(model.template, compile)
+        an = StabilityAnalyser(model.template, compile, model.structure)
         _ANALYSERS[id(model)] = (weakref.ref(model), an)
         return an

@@ -56,6 +56,7 @@ import casadi as ca
 import numpy as np
 
 from sbtv.buffered import densified, in_place
+from sbtv.model.architecture import ModelStructure
 from sbtv.model.kinematics import (
     contact_geometry,
     corner_pose,
@@ -142,9 +143,14 @@ class QSSModel:
     param_names: list[str]
     output_names: list[str]
     output_units: list[str]
+    structure: ModelStructure = field(default_factory=ModelStructure)
+    """What the actuator architecture put in the graph (rear rack, second motors,
+    brake-by-wire); the names below follow it."""
     state_names: list[str] = field(default_factory=lambda: list(STATE_NAMES))
     input_names: list[str] = field(default_factory=lambda: list(INPUT_NAMES))
     residual_names: list[str] = field(default_factory=lambda: list(RESIDUAL_NAMES))
+    state_units: list[str] = field(default_factory=lambda: list(STATE_UNITS))
+    input_units: list[str] = field(default_factory=lambda: list(INPUT_UNITS))
     _vectors: dict[int, tuple[Any, np.ndarray]] = field(default_factory=dict, repr=False,
                                                         compare=False)
     """Parameter vectors of live vehicles by ``id`` (with a weak reference that proves the
@@ -179,13 +185,21 @@ class QSSModel:
     def design_state(self, speed: float, veh: Vehicle) -> np.ndarray:
         """Design-position straight-running state of ``veh`` at ``speed`` (free rolling
         guess)."""
-        x = np.zeros(len(STATE_NAMES))
+        x = np.zeros(len(self.state_names))
         for i in WHEELS:
             axle = _CORNERS[i][0]
             r_s = float(design_loaded_radius(veh, axle))
             r0 = getattr(veh, axle).tyre.unloaded_radius
-            x[STATE_NAMES.index(f"omega{i}")] = speed / ((2 * r0 + r_s) / 3)
+            x[self.state_names.index(f"omega{i}")] = speed / ((2 * r0 + r_s) / 3)
         return x
+
+    def embed(self, state: dict[str, float], inputs: dict[str, float]
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """State and input vectors of this structure from values by name (a point of
+        another architecture's structure: names it lacks are 0, names this one lacks are
+        dropped); for reduction and dominance checks between architectures."""
+        return (np.array([state.get(n, 0.0) for n in self.state_names], float),
+                np.array([inputs.get(n, 0.0) for n in self.input_names], float))
 
     def straight_line(self) -> StraightLineModel:
         """The symmetric straight-line reduction (thesis eqs. 5.19-5.24)."""
@@ -201,25 +215,44 @@ wheel spins beyond their QSS values are the last 6 ``dyn`` inputs."""
 DYN_NAMES = ([f"{n}_rate" for n in DYN_POSITIONS] + [f"{n}_acc" for n in DYN_POSITIONS]
              + ["sideslip_rate", "yaw_acc"] + [f"omega{i}_acc" for i in WHEELS])
 _Q_OF_POSITION = [2, 3, 4, 6, 7, 8, 9, 10]
-"""Generalised-coordinate index (q) of each DYN_POSITIONS entry."""
+"""Generalised-coordinate index (q) of each DYN_POSITIONS entry (the rear rack, where the
+structure has it, is q[11])."""
 
 
-def build_qss_model(vehicle: Vehicle) -> QSSModel:
+def dyn_positions(structure: ModelStructure) -> list[str]:
+    """The position states of the linearised equations of motion of ``structure``:
+    :data:`DYN_POSITIONS` and the rear rack where there is one."""
+    return [*DYN_POSITIONS, *(["rack_rear"] if structure.rear_rack else [])]
+
+
+def dyn_names(structure: ModelStructure) -> list[str]:
+    """The ``dyn`` inputs of :func:`build_dynamic_residual` for ``structure``
+    (:data:`DYN_NAMES` without a rear rack)."""
+    pos = dyn_positions(structure)
+    return ([f"{n}_rate" for n in pos] + [f"{n}_acc" for n in pos]
+            + ["sideslip_rate", "yaw_acc"] + [f"omega{i}_acc" for i in WHEELS])
+
+
+def build_qss_model(vehicle: Vehicle, structure: ModelStructure | None = None) -> QSSModel:
     """Build the QSS residual of ``vehicle``'s structure with symbolic parameters.
 
     Parameters
     ----------
     vehicle : Vehicle
-        Supplies the structure (driven axle) and the default parameter values.
+        Supplies the driven axle and the default parameter values.
+    structure : ModelStructure, optional
+        What the actuator architecture adds to the graph (default: nothing, the thesis'
+        modes: :mod:`sbtv.model.architecture`).
 
     Returns
     -------
     QSSModel
     """
-    return _build(vehicle, dynamic=False)  # type: ignore[return-value]
+    return _build(vehicle, dynamic=False, structure=structure)  # type: ignore[return-value]
 
 
-def build_dynamic_residual(vehicle: Vehicle) -> ca.Function:
+def build_dynamic_residual(vehicle: Vehicle, structure: ModelStructure | None = None
+                           ) -> ca.Function:
     """The equations of motion about a QSS state, for their linearisation
     (:mod:`sbtv.model.stability`): ``(x[15], u[4], op[2], p[n], dyn[22]) -> residual[15]``,
     the QSS residual (:func:`build_qss_model`) with the terms a motion away from the QSS
@@ -243,43 +276,56 @@ def build_dynamic_residual(vehicle: Vehicle) -> ca.Function:
     Terms of second order in the rates are kept as they fall out; they vanish in the
     linearisation at dyn = 0, where the residual is the QSS one (tested). The speed is
     held (the chassis_x row has no speed acceleration: the longitudinal motion is the
-    slow, imposed one of the QSS point)."""
-    return _build(vehicle, dynamic=True)  # type: ignore[return-value]
+    slow, imposed one of the QSS point).
+
+    With a rear rack (``structure``) its rate and acceleration are two more ``dyn``
+    inputs (:func:`dyn_names`)."""
+    return _build(vehicle, dynamic=True, structure=structure)  # type: ignore[return-value]
 
 
-def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
+def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = None
+           ) -> QSSModel | ca.Function:
     """The QSS model, or with ``dynamic`` the residual of :func:`build_dynamic_residual`;
     the QSS graph is the same in both (the dynamic terms are added, never substituted,
     so the QSS Function is unchanged by them)."""
+    st = structure or ModelStructure.of(vehicle)
+    if st.driven_axle != vehicle.powertrain.driven_axle:
+        raise ValueError(f"structure {st} does not match the vehicle's powertrain axle "
+                         f"{vehicle.powertrain.driven_axle!r}")
+    state_names, input_names = st.state_names(), st.input_names()
     names = vehicle.numeric_paths()
     p = ca.SX.sym("p", len(names))
     veh = vehicle.replace_numeric({n: p[i] for i, n in enumerate(names)})
-    x = ca.SX.sym("x", len(STATE_NAMES))
-    u_in = ca.SX.sym("u", len(INPUT_NAMES))
+    x = ca.SX.sym("x", len(state_names))
+    u_in = ca.SX.sym("u", len(input_names))
     op = ca.SX.sym("op", len(OPERATING_NAMES))
-    sv = {n: x[i] for i, n in enumerate(STATE_NAMES)}
-    iv = {n: u_in[i] for i, n in enumerate(INPUT_NAMES)}
+    sv = {n: x[i] for i, n in enumerate(state_names)}
+    iv = {n: u_in[i] for i, n in enumerate(input_names)}
     speed, mu = op[0], op[1]
     g = veh.gravity
     g_vec = ca.vertcat(0, 0, -g)
-    dyn = ca.SX.sym("dyn", len(DYN_NAMES)) if dynamic else None
+    dyn = ca.SX.sym("dyn", len(dyn_names(st))) if dynamic else None
+    q_of_position = _Q_OF_POSITION + ([11] if st.rear_rack else [])
+    n_pos = len(q_of_position)
 
-    # generalised coordinates: x, y, z, roll, pitch, yaw, z1..z4, u
-    q = ca.SX.sym("q", 11)
+    # generalised coordinates: x, y, z, roll, pitch, yaw, z1..z4, u (and the rear rack)
+    nq = 12 if st.rear_rack else 11
+    q = ca.SX.sym("q", nq)
     q_actual = ca.vertcat(0, 0, sv["heave"], sv["roll"], sv["pitch"], 0,
-                          sv["z1"], sv["z2"], sv["z3"], sv["z4"], sv["rack"])
+                          sv["z1"], sv["z2"], sv["z3"], sv["z4"], sv["rack"],
+                          *([sv["rack_rear"]] if st.rear_rack else []))
     origin = q[0:3]
     rot = rot_z(q[5]) @ rot_y(q[4]) @ rot_x(q[3])
 
     def jac_v(pos: Any) -> Any:
-        return ca.jacobian(pos, q)  # 3 x 11 partial velocities
+        return ca.jacobian(pos, q)  # 3 x nq partial velocities
 
     def jac_w(r_mat: Any) -> Any:
         cols = []
-        for k in range(11):
+        for k in range(nq):
             dr = ca.reshape(ca.jacobian(ca.vec(r_mat), q[k]), 3, 3)
             cols.append(_vee(dr @ r_mat.T))
-        return ca.horzcat(*cols)  # 3 x 11 partial angular velocities
+        return ca.horzcat(*cols)  # 3 x nq partial angular velocities
 
     # ---------------------------------------------------------------- masses
     m_tot = veh.chassis.total_mass
@@ -291,9 +337,14 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
     poses, deltas = {}, {}
     for i in WHEELS:
         axle, side = _CORNERS[i]
-        deltas[i] = steer_angle(veh, side, q[10]) if axle == "front" else ca.SX(0.0)
+        if axle == "front":
+            deltas[i] = steer_angle(veh, side, q[10])
+        elif st.rear_rack:
+            deltas[i] = steer_angle(veh, side, q[11], "rear")
+        else:
+            deltas[i] = ca.SX(0.0)
         poses[i] = corner_pose(veh, axle, side, q[5 + i], deltas[i])
-    design_w = {i: ca.substitute(poses[i].wheel_centre, q, ca.DM.zeros(11)) for i in WHEELS}
+    design_w = {i: ca.substitute(poses[i].wheel_centre, q, ca.DM.zeros(nq)) for i in WHEELS}
     s_c = (m_tot * g_ref - sum((m_up[i] + m_wh[i]) * design_w[i] for i in WHEELS)) / m_c
 
     # ---------------------------------------------------------------- kinematics (H frame)
@@ -315,7 +366,7 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
         """Acceleration of the body point ``pt`` with partial velocities ``jac``."""
         a = a_g + ca.cross(omega, ca.cross(omega, pt - gpt))
         if dyn is not None:
-            jp = jac[:, _Q_OF_POSITION]
+            jp = jac[:, q_of_position]
             a += (jp @ pdd + 2 * ca.cross(omega, jp @ pd) - ca.cross(omega, j_g @ pd)
                   + ca.cross(ca.vertcat(0, 0, r_dot), pt - gpt)
                   + speed * beta_dot * ca.vertcat(-ca.sin(beta), ca.cos(beta), 0))
@@ -326,19 +377,20 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
 
     def body_rates(jw: Any) -> tuple[Any, Any]:
         """Angular velocity and acceleration of a body with partial angular velocities
-        ``jw`` (3 x 11): the yaw frame's, plus the motion away from the QSS state."""
+        ``jw`` (3 x nq): the yaw frame's, plus the motion away from the QSS state."""
         if dyn is None:
             return omega, ca.SX.zeros(3)
-        jp = jw[:, _Q_OF_POSITION]
+        jp = jw[:, q_of_position]
         return (omega + jp @ pd,
                 ca.vertcat(0, 0, r_dot) + jp @ pdd + ca.cross(omega, jp @ pd))
 
     if dyn is not None:
-        pd, pdd = dyn[0:8], dyn[8:16]
-        beta_dot, r_dot, spin_acc = dyn[16], dyn[17], dyn[18:22]
-        j_g = jac_v(gpt)[:, _Q_OF_POSITION]
+        pd, pdd = dyn[0:n_pos], dyn[n_pos:2 * n_pos]
+        beta_dot, r_dot = dyn[2 * n_pos], dyn[2 * n_pos + 1]
+        spin_acc = dyn[2 * n_pos + 2:2 * n_pos + 6]
+        j_g = jac_v(gpt)[:, q_of_position]
 
-    gen = ca.SX.zeros(11)
+    gen = ca.SX.zeros(nq)
     spin_res = []
     outputs: dict[str, tuple[Any, str]] = {}
 
@@ -365,8 +417,8 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
 
     # ---------------------------------------------------------------- powertrain, brakes
     pt_ = veh.powertrain
-    driven = (1, 2) if pt_.driven_axle == "front" else (3, 4)
-    motor = {driven[0]: iv["motor_torque_left"], driven[1]: iv["motor_torque_right"]}
+    motor_wheels = st.motor_wheels()
+    motor = {i: iv[name] for i, (name, _) in motor_wheels.items()}
     omega_w = {i: sv[f"omega{i}"] for i in WHEELS}
     omega_dot = {i: omega_w[i] * v_dot / speed for i in WHEELS}
     if dyn is not None:
@@ -374,14 +426,17 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
     t_drive: dict[int, Any] = {}
     for i in WHEELS:
         if i in motor:
-            t_drive[i] = (pt_.gear_efficiency * pt_.gear_ratio * motor[i]
-                          - pt_.gear_ratio**2 * pt_.rotor_inertia * omega_dot[i])
-            outputs[f"motor_speed{i}"] = (pt_.gear_ratio * omega_w[i], "rad/s")
-            outputs[f"motor_power{i}"] = (pt_.gear_ratio * omega_w[i] * motor[i], "W")
+            mg = getattr(veh, motor_wheels[i][1])  # this wheel's motor data
+            t_drive[i] = (mg.gear_efficiency * mg.gear_ratio * motor[i]
+                          - mg.gear_ratio**2 * mg.rotor_inertia * omega_dot[i])
+            outputs[f"motor_speed{i}"] = (mg.gear_ratio * omega_w[i], "rad/s")
+            outputs[f"motor_power{i}"] = (mg.gear_ratio * omega_w[i] * motor[i], "W")
         else:
             t_drive[i] = 0.0
     bshare = veh.brakes.front_share
     t_brake = {i: iv["brake_torque"] * (bshare if i <= 2 else 1 - bshare) / 2 for i in WHEELS}
+    if st.brake_by_wire:  # one torque per wheel (the balanced one is then held at zero)
+        t_brake = {i: t_brake[i] + iv[f"brake_torque{i}"] for i in WHEELS}
 
     # ---------------------------------------------------------------- corners
     for i in WHEELS:
@@ -397,8 +452,8 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
         r_dyn = (2 * tp.unloaded_radius + geo["r_s"]) / 3
         v_p = vel(p_i)
         if dyn is not None:  # the upright point at the contact
-            v_p += (J_w[i][:, _Q_OF_POSITION] @ pd
-                    + ca.cross(Jw_u[i][:, _Q_OF_POSITION] @ pd, p_i - w_i))
+            v_p += (J_w[i][:, q_of_position] @ pd
+                    + ca.cross(Jw_u[i][:, q_of_position] @ pd, p_i - w_i))
         vx, vy = ca.dot(geo["e_x"], v_p), ca.dot(geo["e_y"], v_p)
         om = omega_w[i]
         v_t = r_dyn * ca.sqrt(om**2 + SPIN_SIGN_EPS**2) + NUMERICAL_SLIP_SPEED
@@ -472,7 +527,7 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
             f"camber{i}": (side * ca.asin(sin_cam), "rad"),
             f"wheel_torque{i}": (t_drive[i], "N m"), f"brake_torque{i}": (t_brake[i], "N m"),
             f"kingpin_torque{i}": (t_k, "N m"), f"kingpin_torque_total{i}": (t_k_total, "N m"),
-            f"steer_rate{i}": (ca.jacobian(deltas[i], q[10]),
+            f"steer_rate{i}": (ca.jacobian(deltas[i], q[10] if i <= 2 else q[nq - 1]),
                                "rad/m"), f"tyre_peak_force{i}": (tyre["f_peak"], "N"),
             f"contact_x{i}": (p_i[0], "m"), f"contact_y{i}": (p_i[1], "m"),
             f"loaded_radius{i}": (geo["r_s"], "m"),
@@ -505,8 +560,8 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
         rot_rate = _vee(ca.reshape(ca.jacobian(ca.vec(pose0.orientation), q[5 + i]), 3, 3)
                         @ pose0.orientation.T)
         p_f = contact_geometry(w_f, pose0.orientation[:, 1])["p"]
-        ratio_p = ca.substitute((rw + ca.cross(rot_rate, p_f - w_f))[2], q, ca.DM.zeros(11))
-        ratio_w = ca.substitute(rw[2], q, ca.DM.zeros(11))
+        ratio_p = ca.substitute((rw + ca.cross(rot_rate, p_f - w_f))[2], q, ca.DM.zeros(nq))
+        ratio_w = ca.substitute(rw[2], q, ca.DM.zeros(nq))
         preload = m_tot * g * share / 2 * ratio_p - (m_up[i] + m_wh[i]) * g * ratio_w
         f_el = (preload + ax.spring_rate * zz[i]
                 + ax.bump_stop_rate * smooth_pos(zz[i] - ax.bump_stop_gap, BUMP_STOP_SMOOTH)
@@ -518,8 +573,13 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
     gen[10] += iv["rack_force"]
     if dyn is not None:
         gen[10] -= veh.steering.rack_mass * pdd[7]
+    if st.rear_rack:
+        gen[11] += iv["rack_force_rear"]
+        if dyn is not None:
+            gen[11] -= veh.rear_steering.rack_mass * pdd[8]
 
-    residual = ca.vertcat(gen, *spin_res)
+    # rows in residual_names() order: the 11 of the thesis' modes, the spins, the rear rack
+    residual = ca.vertcat(gen[0:11], *spin_res, gen[11:])
     residual = ca.substitute(residual, q, q_actual)
     if dyn is not None:
         return ca.Function("qss_dynamic", [x, u_in, op, p, dyn], [residual],
@@ -533,7 +593,10 @@ def _build(vehicle: Vehicle, dynamic: bool) -> QSSModel | ca.Function:
     fn = ca.Function("qss", [x, u_in, op, p], [residual, out_expr],
                      ["x", "u", "op", "p"], ["residual", "out"])
     return QSSModel(template=vehicle, function=fn, param_names=names, output_names=out_names,
-                    output_units=[outputs[n][1] for n in out_names])
+                    output_units=[outputs[n][1] for n in out_names], structure=st,
+                    state_names=state_names, input_names=input_names,
+                    residual_names=st.residual_names(), state_units=st.state_units(),
+                    input_units=st.input_units())
 
 
 # ------------------------------------------------------------------------- straight line
@@ -546,15 +609,23 @@ SL_RESIDUAL_ROWS = ["chassis_x", "chassis_z", "chassis_pitch", "susp1", "susp3",
                     "spin1", "spin3"]
 
 
+def sl_input_names(structure: ModelStructure) -> list[str]:
+    """Inputs of the straight-line reduction of ``structure``: one torque per motor pair and
+    the balanced brake (:data:`SL_INPUT_NAMES`), then the second motors' torque and the
+    brake-by-wire torques per front and rear wheel where present."""
+    return [*SL_INPUT_NAMES, *(["motor_torque_second"] if structure.second_motors else []),
+            *(["brake_torque_front", "brake_torque_rear"] if structure.brake_by_wire else [])]
+
+
 @dataclass
 class StraightLineModel:
     """Symmetric straight-line reduction (thesis eqs. 5.19-5.24).
 
     roll = 0, yaw rate = 0, side slip = 0 (eqs. 5.19, 5.20, 5.22, 5.23),
     z_1 = z_2, z_3 = z_4 (5.21), Omega_1 = Omega_2, Omega_3 = Omega_4 (5.24), equal
-    motor torques and a centred rack. By mirror symmetry the lateral, roll, yaw and
-    rack rows vanish identically and the right-hand rows repeat the left-hand ones,
-    so seven rows remain.
+    motor torques per axle, equal brake torques per axle and centred racks. By mirror
+    symmetry the lateral, roll, yaw and rack rows vanish identically and the right-hand
+    rows repeat the left-hand ones, so seven rows remain.
     """
 
     full: QSSModel
@@ -566,17 +637,41 @@ class StraightLineModel:
     @classmethod
     def from_full(cls, full: QSSModel) -> StraightLineModel:
         """Compose the reduction from the full model's Function."""
+        names = sl_input_names(full.structure)
         xs = ca.SX.sym("xs", len(SL_STATE_NAMES))
-        us = ca.SX.sym("us", len(SL_INPUT_NAMES))
+        us = ca.SX.sym("us", len(names))
         op = ca.SX.sym("op", 2)
         p = ca.SX.sym("p", len(full.param_names))
-        xf = cls.expand_state(xs)
-        uf = ca.vertcat(us[0], us[0], us[1], 0)
+        xf = cls.expand_state(xs, len(full.state_names))
+        uf = cls.expand_inputs(us, full)
         r, o = full.function(xf, uf, op, p)
-        rows = [RESIDUAL_NAMES.index(n) for n in SL_RESIDUAL_ROWS]
+        rows = [full.residual_names.index(n) for n in SL_RESIDUAL_ROWS]
         fn = ca.Function("qss_straight", [xs, us, op, p], [r[rows], o],
                          ["x", "u", "op", "p"], ["residual", "out"])
-        return cls(full=full, function=fn)
+        return cls(full=full, function=fn, input_names=names)
+
+    @staticmethod
+    def expand_inputs(us: Any, full: QSSModel) -> Any:
+        """Full inputs from the reduced ones (SX or numpy): each pair's torque on both of
+        its motors, brakes per axle on both wheels, rack forces zero."""
+        red = dict(zip(sl_input_names(full.structure), [us[i] for i in range(
+            len(sl_input_names(full.structure)))], strict=True))
+        wheel_axle = {1: "front", 2: "front", 3: "rear", 4: "rear"}
+        parts = []
+        for n in full.input_names:
+            if n in ("motor_torque_left", "motor_torque_right"):
+                parts.append(red["motor_torque"])
+            elif n.startswith("motor_torque_"):
+                parts.append(red["motor_torque_second"])
+            elif n == "brake_torque":
+                parts.append(red["brake_torque"])
+            elif n.startswith("brake_torque"):
+                parts.append(red[f"brake_torque_{wheel_axle[int(n[-1])]}"])
+            else:  # rack forces
+                parts.append(0.0)
+        if isinstance(us, ca.SX | ca.MX | ca.DM):
+            return ca.vertcat(*parts)
+        return np.array(parts, dtype=float)
 
     @staticmethod
     def reduce_state(x_full: np.ndarray) -> np.ndarray:
@@ -584,10 +679,12 @@ class StraightLineModel:
         return np.asarray(x_full)[[STATE_NAMES.index(n) for n in SL_FROM_FULL]]
 
     @staticmethod
-    def expand_state(xs: Any) -> Any:
-        """Full QSS state from the reduced one (works for SX and numpy)."""
+    def expand_state(xs: Any, n_full: int = len(STATE_NAMES)) -> Any:
+        """Full QSS state from the reduced one (works for SX and numpy); ``n_full`` > 15
+        appends the rear rack, centred."""
         h, pitch, zf, zr, of, orr, vd = (xs[i] for i in range(7))
         parts = [h, 0, pitch, zf, zf, zr, zr, 0, of, of, orr, orr, 0, 0, vd]
+        parts += [0] * (n_full - len(parts))
         if isinstance(xs, ca.SX | ca.MX | ca.DM):
             return ca.vertcat(*parts)
         return np.array(parts, dtype=float)

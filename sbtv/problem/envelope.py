@@ -27,9 +27,10 @@ from typing import Any
 import numpy as np
 
 from sbtv.conventions import REQUIREMENTS
+from sbtv.model.architecture import Architecture
 from sbtv.model.params import Vehicle
 from sbtv.model.stability import PointStability, analyser_for
-from sbtv.model.vehicle import INPUT_NAMES, STATE_NAMES, StraightLineModel
+from sbtv.model.vehicle import StraightLineModel
 from sbtv.problem.declare import Bounds, Solution
 from sbtv.problem.qss import ENVELOPE_WEIGHTS, SELF_CENTRING_MARGIN, QSSProblem, SlipLimits
 from sbtv.solvers import INF
@@ -40,6 +41,10 @@ CRITERION_NAMES = {
     "TL": "T", "TR": "T", "TL_regen": "T", "TR_regen": "T",
     "PL": "P", "PR": "P", "PL_regen": "P", "PR_regen": "P",
     "rack+": "rack", "rack-": "rack", "F_rack": "F_rack",
+    **{f"{k}{s}_{a}{r}": k for k in ("T", "P") for s in ("L", "R") for a in ("front", "rear")
+       for r in ("", "_regen")},
+    "rack_rear+": "rack_rear", "rack_rear-": "rack_rear", "F_rack_rear": "F_rack_rear",
+    **{f"brake_torque{i}": "B" for i in range(1, 5)},
 }
 """Active-row labels -> border criteria as named in the thesis figures (5.6, 5.7, 7.1)."""
 
@@ -47,7 +52,15 @@ STABILITY_LOOPS = {"sbw": ("held",), "sbtv": ("open", "closed"),
                    "combined": ("open", "closed")}
 """How each mode's rack is treated in the point stability (:mod:`sbtv.model.stability`):
 SbW's actuator holds it; SbTV's and combined's rack is free with dT held (open loop), and
-with the stated dT loop on rack position closed (the issue's definition, thesis ch. 9)."""
+with the stated dT loop on rack position closed (the issue's definition, thesis ch. 9).
+An architecture follows the same rule per axle (:func:`stability_loops`)."""
+
+
+def stability_loops(arch: Architecture) -> tuple[str, ...]:
+    """The loops of an architecture's point stability: ``held`` (every rack held by its
+    actuator or linkage) when no axle is steered by the torque difference, else ``open``
+    and ``closed`` about the free racks (``sbtv``/``combined`` axles; the others held)."""
+    return ("open", "closed") if arch.free_racks else ("held",)
 
 MIN_AREA_POINTS = 3
 """Fewest converged points an envelope area is computed from (two are one trapezoid: the
@@ -230,6 +243,7 @@ class Envelope:
     """A computed performance envelope."""
 
     mode: str
+    """The architecture's name (a thesis mode: ``sbw``, ``sbtv``, ``combined``)."""
     speed: float
     mu: float
     slip_limits: SlipLimits
@@ -240,6 +254,8 @@ class Envelope:
     vehicle_name: str
     vehicle: Vehicle | None = field(default=None, repr=False)
     """The vehicle as computed (the exact sensitivities rebuild its bounds)."""
+    architecture: Architecture | None = None
+    """The actuator architecture computed (None: the thesis mode ``mode``)."""
 
     @property
     def solved(self) -> list[PointResult]:
@@ -346,13 +362,15 @@ def envelope_area(ax: list[float] | np.ndarray, ay: list[float] | np.ndarray) ->
 class EnvelopeComputer:
     """Runs the envelope algorithm for one vehicle, mode and operating point."""
 
-    def __init__(self, problem: QSSProblem, vehicle: Vehicle, mode: str, speed: float,
-                 mu: float, slip: SlipLimits, settings: EnvelopeSettings) -> None:
+    def __init__(self, problem: QSSProblem, vehicle: Vehicle, mode: str | Architecture,
+                 speed: float, mu: float, slip: SlipLimits, settings: EnvelopeSettings
+                 ) -> None:
         settings.validate()
         problem.check_vehicle(vehicle)
         self.prob = problem
         self.veh = vehicle
-        self.mode = mode
+        self.arch = problem.architecture(mode)
+        self.mode = self.arch.name
         self.speed = speed
         self.mu = mu
         self.slip = slip
@@ -369,11 +387,19 @@ class EnvelopeComputer:
                                   "a problem built with the self-centring row "
                                   "(sbtv.api.get_problem(vehicle, settings=...))",
                                   settings.require)
-            if mode != "sbw":  # SbW's actuator holds the rack
-                self.blocks.append("self_centring")
-                self.blocks_free.append("self_centring")
+            # an actuator or a fixed linkage holds an sbw or fixed rack
+            for axle in self.arch.free_racks:
+                block = "self_centring" if axle == "front" else "self_centring_rear"
+                self.blocks.append(block)
+                self.blocks_free.append(block)
         self.slip_bounds = problem.slip_bounds(vehicle, slip, mu)
-        self.rack_limit = problem.rack_force_limit(vehicle, mode)
+        self.rack_limits = problem.rack_force_limits(vehicle, self.arch)
+        self.rack_limit = self.rack_limits["front"]
+        self._input_bounds = problem.input_bounds(vehicle, self.arch)
+        lo, hi = problem.state_bounds(self.arch)
+        v = self.full.model.variables["state"]
+        self._state_bounds = None if (np.array_equal(lo, v.lb) and np.array_equal(hi, v.ub)) \
+            else (lo, hi)
 
     # ------------------------------------------------------------------ primitives
     def _var_default(self, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -387,15 +413,18 @@ class EnvelopeComputer:
         False drops the a_y >= 0 row (a steering point at a_y = 0 would otherwise hold it
         twice), ``spec.brake`` False holds the brake torque at zero."""
         ax_free = spec.ax_target is None
-        lo, hi = self.prob.input_bounds(self.veh)
+        lo, hi = (b.copy() for b in self._input_bounds)
+        names = self.prob.model.input_names
         if not spec.brake:
-            hi[INPUT_NAMES.index("brake_torque")] = 0.0
-        k = INPUT_NAMES.index("rack_force")
-        lo[k], hi[k] = -self.rack_limit, self.rack_limit
+            for k, n in enumerate(names):
+                if n.startswith("brake_torque"):
+                    hi[k] = 0.0
         var_b = {"inputs": (lo, hi)}
+        if self._state_bounds is not None:
+            var_b["state"] = (self._state_bounds[0].copy(), self._state_bounds[1].copy())
         if spec.rack is not None:
-            lo, hi = self._var_default("state")
-            k = STATE_NAMES.index("rack")
+            lo, hi = var_b.get("state") or self._var_default("state")
+            k = self.prob.model.state_names.index("rack")
             lo[k] = hi[k] = spec.rack
             var_b["state"] = (lo, hi)
         con_b = dict(self.slip_bounds)
@@ -433,7 +462,7 @@ class EnvelopeComputer:
             sol = self.full.solve(start.solution, params, bounds, solver=self.s.solver,
                                   duals=same, options=opts)
         else:
-            init = start if isinstance(start, dict) else _as_full_init(start)
+            init = start if isinstance(start, dict) else _as_full_init(start, self.prob.model)
             sol = self.full.solve(init, params, bounds, solver=self.s.solver, options=opts)
         pt = self._record(sol, kind, spec)
         pt.ay_target = ay_target
@@ -458,10 +487,7 @@ class EnvelopeComputer:
     def straight_bounds(self, spec: StraightPoint) -> Bounds:
         """Scaled bounds of a straight-line point (``spec.weight`` 0: the equilibrium, a_x
         imposed; ``spec.brake_free`` False holds the brake torque at zero)."""
-        t_box = self.prob.torque_box(self.veh)
-        var_b: dict[str, tuple[Any, Any]] = {"motor_torque": (-t_box, t_box)}
-        if not spec.brake_free:
-            var_b["brake_torque"] = (0.0, 0.0)
+        var_b = self.prob.straight_input_bounds(self.veh, self.arch, spec.brake_free)
         blocks = ["ax_imposed"] if spec.weight == 0 else []
         return self.prob.straight.bounds(
             blocks, var_b, self.prob.slip_bounds(self.veh, self.slip, self.mu, straight=True))
@@ -493,21 +519,30 @@ class EnvelopeComputer:
             state = sol.x["state"]
             inputs = sol.x["inputs"]
         else:
-            state = StraightLineModel.expand_state(sol.x["state"])
-            t = float(sol.x["motor_torque"][0])
-            inputs = np.array([t, t, float(sol.x["brake_torque"][0]), 0.0])
+            model = self.prob.model
+            state = StraightLineModel.expand_state(sol.x["state"], len(model.state_names))
+            reduced = np.array([float(sol.x[n][0]) for n in self.prob.straight.model.variables
+                                if n != "state"])
+            inputs = StraightLineModel.expand_inputs(reduced, model)
         finite = bool(np.all(np.isfinite(state)) and np.all(np.isfinite(inputs)))
         if finite:
             _, outs = self.prob.model.evaluate(state, inputs, self.speed, self.mu, self.veh)
         else:
             outs = {n: float("nan") for n in self.prob.model.output_names}
         active = list(sol.active)
-        if full_model and self.rack_limit > 0 and "rack_force" in sol.active_bounds:
-            active.append("F_rack")  # a zero limit (SbTV, no friction) is the mode itself
+        for axle, label in (("front", "rack_force"), ("rear", "rack_force_rear")):
+            lim = self.rack_limits.get(axle, INF)
+            # a zero limit (SbTV, no friction) is the mode itself; INF: a fixed linkage
+            if full_model and 0 < lim < INF and label in sol.active_bounds:
+                active.append("F_rack" if axle == "front" else "F_rack_rear")
+        if full_model:  # a brake-by-wire torque at its limit (not at zero)
+            active += [n for n in sol.active_bounds if n.startswith("brake_torque")
+                       and n[-1].isdigit() and float(sol.x["inputs"][
+                           self.prob.model.input_names.index(n)]) > 0]
         border = sorted({CRITERION_NAMES.get(a, a) for a in active})
         ay = 0.0 if not full_model else float(outs["ay"])
         stab: list[PointStability | None] = [None, None]
-        loops = STABILITY_LOOPS[self.mode]
+        loops = stability_loops(self.arch)
         if self.s.stability and not res.success:  # no QSS state to linearise about
             stab[:len(loops)] = [PointStability.unknown(
                 loop, f"the point did not converge ({res.status.value})") for loop in loops]
@@ -516,7 +551,7 @@ class EnvelopeComputer:
 
             an = analyser_for(self.prob.model, compiled)
             stab[:len(loops)] = an.analyse_loops(state, inputs, self.speed, self.mu,
-                                                 self.veh, loops)
+                                                 self.veh, loops, free=self.arch.free_racks)
         first = stab[0]
         rejected = bool(self.s.require == "stable" and res.success and first is not None
                         and first.status == "unstable")
@@ -530,8 +565,8 @@ class EnvelopeComputer:
             if rejected and first is not None else res.message,
             solver=res.solver, iterations=res.iterations, solve_time=res.solve_time,
             kkt_max=res.kkt.max(), attempts=1,
-            state=dict(zip(STATE_NAMES, map(float, state), strict=True)),
-            inputs=dict(zip(INPUT_NAMES, map(float, inputs), strict=True)),
+            state=dict(zip(self.prob.model.state_names, map(float, state), strict=True)),
+            inputs=dict(zip(self.prob.model.input_names, map(float, inputs), strict=True)),
             outputs={k: float(v) for k, v in outs.items()}, border=border,
             active_rows=list(sol.active), spec=spec, solution=sol, stability=first,
             stability_closed=stab[1])
@@ -707,7 +742,8 @@ class EnvelopeComputer:
                 return
 
 
-def _as_full_init(pt: PointResult) -> dict[str, Any]:
-    """Initial values of the full problem from any point (e.g. a straight-line one)."""
-    return {"state": np.array([pt.state[n] for n in STATE_NAMES]),
-            "inputs": np.array([pt.inputs[n] for n in INPUT_NAMES])}
+def _as_full_init(pt: PointResult, model: Any) -> dict[str, Any]:
+    """Initial values of the full problem of ``model`` (a QSSModel) from any point (e.g. a
+    straight-line one, or a point of another architecture: names it lacks start at 0)."""
+    x, u = model.embed(pt.state, pt.inputs)
+    return {"state": x, "inputs": u}

@@ -13,17 +13,24 @@ subject to
 * the 15 QSS residuals of :mod:`sbtv.model.vehicle` (= 0);
 * block ``ax_imposed``: a_x = a_x,des (eq. 5.2; off for the absolute a_y,max point);
 * block ``ay_imposed``: a_y = a_y,des (end-cap envelope points, steering characteristic);
-* block ``equal_drive_torque`` (SbW): T_left = T_right, as with a differential;
-* rack force bounds (variable bounds, set per mode by :meth:`rack_force_limit`):
+* block ``equal_drive_torque`` (SbW): T_left = T_right, as with a differential; with the
+  second axle's motors (:mod:`sbtv.model.architecture`) ``equal_drive_torque_2`` for them;
+* rack force bounds (variable bounds, set per architecture by :meth:`QSSProblem.rack_force_limits`):
   |F_rack| <= F_fr + w F_act, with w = 0 in SbTV (only static rack friction can
   hold the rack, eq. 5.15/7.5) and w = 1 in SbW and combined mode (the same bounded
   rack actuator, thesis 8.4), so the combined mode has every freedom of both single
   modes. (As two inequality rows they would form an equality in SbTV without
-  friction and violate LICQ, which showed as poor complementarity.)
+  friction and violate LICQ, which showed as poor complementarity.) The rear rack, where
+  an architecture steers the rear axle, has the same bound from ``rear_steering``; a
+  ``fixed`` front holds the front rack at centre with a free force (the fixed linkage);
+* brake-by-wire (where the architecture has it): four torques 0 <= T_b,i <= T_b,max,axle
+  (variable bounds) and the balanced brake held at zero; block ``brake_balance`` holds
+  them to the fixed front share instead (the thesis' brake, for reduction checks);
 * drivability slip limits |s_x,i| <= s_x,lim and |s_y,i| <= s_y,lim per wheel
   (thesis 5.6.1, values from a preset; ``off`` relaxes them);
 * motor torque and power limits and their regenerative counterparts (5.6.2),
-  rack travel limits; brake balance is built into the model (one brake torque).
+  rack travel limits (rows ``rack_travel``, ``rack_travel_rear``); without brake-by-wire
+  the brake balance is built into the model (one brake torque).
 
 Straight-line problem (thesis 5.4.2, eqs. 5.19-5.24): the reduced model with equal
 motor torques; ``maximise w a_x`` (w = +1 / -1 for a_x,max / a_x,min, 0 for the
@@ -42,13 +49,10 @@ import numpy as np
 
 from sbtv.conventions import MODES
 from sbtv.errors import ConfigError
+from sbtv.model.architecture import Architecture, ModelStructure, resolve
 from sbtv.model.params import Vehicle
 from sbtv.model.vehicle import (
-    INPUT_NAMES,
-    INPUT_UNITS,
-    RESIDUAL_NAMES,
     STATE_NAMES,
-    STATE_UNITS,
     WHEELS,
     QSSModel,
     StraightLineModel,
@@ -119,11 +123,28 @@ class QSSStructure:
     """Whether the full problem carries the ``self_centring`` row (block): the frozen rack
     stiffness dQ_u/du + margin <= 0 (:data:`SELF_CENTRING_MARGIN`; a third derivative of
     the model in the Hessian, so only problems that need it carry it)."""
+    rear_rack: bool = False
+    """The architecture steers the rear axle (:class:`sbtv.model.architecture.ModelStructure`)."""
+    second_motors: bool = False
+    """The architecture drives the axle the powertrain does not."""
+    brake_by_wire: bool = False
+    """One brake torque per wheel."""
 
     @classmethod
-    def of(cls, vehicle: Vehicle, self_centring: bool = False) -> QSSStructure:
-        """The structure of ``vehicle`` (with the self-centring row or not)."""
-        return cls(driven_axle=vehicle.powertrain.driven_axle, self_centring=self_centring)
+    def of(cls, vehicle: Vehicle, self_centring: bool = False,
+           architecture: Architecture | None = None) -> QSSStructure:
+        """The structure of ``vehicle`` (with the self-centring row or not) for
+        ``architecture`` (default: the thesis' modes, which share one structure)."""
+        ms = ModelStructure.of(vehicle, architecture)
+        return cls(driven_axle=ms.driven_axle, self_centring=self_centring,
+                   rear_rack=ms.rear_rack, second_motors=ms.second_motors,
+                   brake_by_wire=ms.brake_by_wire)
+
+    @property
+    def model(self) -> ModelStructure:
+        """What the model's graph holds."""
+        return ModelStructure(self.driven_axle, self.rear_rack, self.second_motors,
+                              self.brake_by_wire)
 
 
 SlipLimits = str | dict[str, float]
@@ -175,39 +196,128 @@ class QSSProblem:
         return {"vehicle": self.model.param_vector(vehicle), "speed": speed, "mu": mu,
                 "ax_weight": weight, "ax_des": ax_des}
 
-    def blocks(self, mode: str, ax_imposed: bool = True) -> list[str]:
-        """Active blocks of the full problem for a steering mode (``ay_imposed`` is added
-        per point, :meth:`sbtv.problem.envelope.EnvelopeComputer.full_bounds`)."""
-        if mode not in MODES:
-            raise ConfigError("<mode>", "mode", f"one of {list(MODES)}", mode)
+    def architecture(self, mode: str | Architecture) -> Architecture:
+        """The architecture of a mode name (``sbw``, ``sbtv``, ``combined``, ``vehicle``)
+        or an Architecture, checked against this problem's structure."""
+        if isinstance(mode, str) and mode not in (*MODES, "vehicle"):
+            raise ConfigError("<mode>", "mode", f"one of {[*MODES, 'vehicle']} or an "
+                              "Architecture", mode)
+        arch = resolve(mode, self.model.template)
+        want = QSSStructure.of(self.model.template, self.structure.self_centring, arch)
+        if want != self.structure:
+            raise ConfigError("<architecture>", arch.name,
+                              f"an architecture of structure {self.structure} (this one needs "
+                              f"{want}: get its problem with sbtv.api.get_problem(vehicle, "
+                              "architecture=...))", arch.describe())
+        return arch
+
+    def blocks(self, mode: str | Architecture, ax_imposed: bool = True) -> list[str]:
+        """Active blocks of the full problem for a steering mode or architecture
+        (``ay_imposed`` is added per point,
+        :meth:`sbtv.problem.envelope.EnvelopeComputer.full_bounds`)."""
+        arch = self.architecture(mode)
+        st = self.structure.model
         out = ["ax_imposed"] if ax_imposed else []
-        if mode == "sbw":
+        if arch.drive(st.driven_axle) == "equal":
             out.append("equal_drive_torque")
+        if st.second_motors and arch.drive(st.second_axle) == "equal":
+            out.append("equal_drive_torque_2")
         return out
 
-    def rack_force_limit(self, vehicle: Vehicle, mode: str) -> float:
-        """Largest rack force magnitude of a mode (N): friction, plus the actuator in SbW
-        and combined mode."""
-        st = vehicle.steering
-        return st.rack_friction_max + (0.0 if mode == "sbtv" else st.actuator_force_max)
+    def rack_force_limits(self, vehicle: Vehicle, mode: str | Architecture
+                          ) -> dict[str, float]:
+        """Largest rack force magnitude per steered axle of the structure (N): friction,
+        plus the actuator for ``sbw`` and ``combined``; a ``fixed`` axle's rack is held at
+        centre by its state bounds and its force is free (INF)."""
+        arch = self.architecture(mode)
+        out = {}
+        for axle, st in (("front", vehicle.steering), ("rear", vehicle.rear_steering)):
+            if axle == "rear" and not self.structure.rear_rack:
+                continue
+            kind = arch.steering(axle)
+            out[axle] = INF if kind == "fixed" else st.rack_friction_max + (
+                0.0 if kind == "sbtv" else st.actuator_force_max)
+        return out
+
+    def rack_force_limit(self, vehicle: Vehicle, mode: str | Architecture) -> float:
+        """Largest front rack force magnitude of a mode (N): friction, plus the actuator in
+        SbW and combined mode."""
+        return self.rack_force_limits(vehicle, mode)["front"]
 
     def check_vehicle(self, vehicle: Vehicle) -> None:
         """Refuse a vehicle of another structure (its graph is not this problem's)."""
-        if QSSStructure.of(vehicle, self.structure.self_centring) != self.structure:
+        if vehicle.powertrain.driven_axle != self.structure.driven_axle:
             raise ConfigError("<vehicle>", "powertrain.driven_axle",
                               f"a vehicle of structure {self.structure}",
                               QSSStructure.of(vehicle, self.structure.self_centring))
 
     @staticmethod
-    def torque_box(vehicle: Vehicle) -> float:
-        """Half-width of the motor-torque variable box of ``vehicle`` (N m)."""
-        return TORQUE_BOX * float(vehicle.powertrain.motor_torque_max)
+    def torque_box(vehicle: Vehicle, group: str = "powertrain") -> float:
+        """Half-width of the motor-torque variable box of ``vehicle``'s motors in ``group``
+        (``powertrain`` or ``second_motors``) (N m)."""
+        return TORQUE_BOX * float(getattr(vehicle, group).motor_torque_max)
 
-    def input_bounds(self, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
-        """Physical bounds of the full problem's ``inputs`` (motor torques, brake torque,
-        rack force) for ``vehicle``; the rack force is bounded per mode elsewhere."""
-        t = self.torque_box(vehicle)
-        return np.array([-t, -t, 0.0, -INF]), np.array([t, t, INF, INF])
+    def input_bounds(self, vehicle: Vehicle, mode: str | Architecture = "sbtv"
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the full problem's ``inputs`` for ``vehicle`` and an architecture:
+        motor torques in their box (zero on an undriven axle), brake torques >= 0 (each
+        within its limit with brake-by-wire, whose balanced brake is then zero), rack
+        forces within :meth:`rack_force_limits`."""
+        arch = self.architecture(mode)
+        st = self.structure.model
+        names = self.model.input_names
+        lo, hi = np.full(len(names), -INF), np.full(len(names), INF)
+        wheels = st.motor_wheels()
+        racks = self.rack_force_limits(vehicle, arch)
+        for k, n in enumerate(names):
+            if n.startswith("motor_torque"):
+                group = next(g for nm, g in wheels.values() if nm == n)
+                axle = st.driven_axle if group == "powertrain" else st.second_axle
+                t = 0.0 if arch.drive(axle) == "none" else self.torque_box(vehicle, group)
+                lo[k], hi[k] = -t, t
+            elif n == "brake_torque":
+                lo[k], hi[k] = 0.0, 0.0 if st.brake_by_wire else INF
+            elif n.startswith("brake_torque"):
+                b = vehicle.brakes
+                lo[k], hi[k] = 0.0, b.torque_max_front if int(n[-1]) <= 2 else b.torque_max_rear
+            elif n == "rack_force":
+                lo[k], hi[k] = -racks["front"], racks["front"]
+            elif n == "rack_force_rear":
+                lo[k], hi[k] = -racks["rear"], racks["rear"]
+        return lo, hi
+
+    def state_bounds(self, mode: str | Architecture) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the full problem's ``state`` for an architecture: the declared ones,
+        with a ``fixed`` axle's rack held at centre."""
+        arch = self.architecture(mode)
+        v = self.full.model.variables["state"]
+        lo, hi = v.lb.copy(), v.ub.copy()
+        names = self.model.state_names
+        for axle, rack in (("front", "rack"), ("rear", "rack_rear")):
+            if rack in names and arch.steering(axle) == "fixed":
+                lo[names.index(rack)] = hi[names.index(rack)] = 0.0
+        return lo, hi
+
+    def straight_input_bounds(self, vehicle: Vehicle, mode: str | Architecture,
+                              brake: bool = True) -> dict[str, tuple[Any, Any]]:
+        """Variable bounds of the straight-line problem's inputs (``brake`` False holds every
+        brake at zero)."""
+        arch = self.architecture(mode)
+        st = self.structure.model
+        out: dict[str, tuple[Any, Any]] = {}
+        t = 0.0 if arch.drive(st.driven_axle) == "none" else self.torque_box(vehicle)
+        out["motor_torque"] = (-t, t)
+        if st.second_motors:
+            t2 = 0.0 if arch.drive(st.second_axle) == "none" else self.torque_box(
+                vehicle, "second_motors")
+            out["motor_torque_second"] = (-t2, t2)
+        if st.brake_by_wire or not brake:
+            out["brake_torque"] = (0.0, 0.0)
+        if st.brake_by_wire:
+            b = vehicle.brakes
+            out["brake_torque_front"] = (0.0, b.torque_max_front if brake else 0.0)
+            out["brake_torque_rear"] = (0.0, b.torque_max_rear if brake else 0.0)
+        return out
 
     def slip_bounds(self, vehicle: Vehicle, preset: SlipLimits, mu: float,
                     straight: bool = False) -> dict[str, tuple[Any, Any]]:
@@ -234,18 +344,21 @@ class QSSProblem:
         return {"sx": (-sx, sx), "sy": (-sy, sy)}
 
 
-def build_qss_problem(vehicle: Vehicle, self_centring: bool = False) -> QSSProblem:
+def build_qss_problem(vehicle: Vehicle, self_centring: bool = False,
+                      architecture: Architecture | None = None) -> QSSProblem:
     """Build the full and the straight-line QSS problems of ``vehicle``'s structure
-    (``self_centring``: with the self-centring row, :class:`QSSStructure`).
+    (``self_centring``: with the self-centring row, :class:`QSSStructure`) for
+    ``architecture`` (default: the thesis' modes).
 
     Only the structure (:class:`QSSStructure`) of ``vehicle`` is used; prefer
     :class:`ProblemCache` to build each structure once.
     """
     t0 = time.perf_counter()
-    qm = build_qss_model(vehicle)
+    structure = QSSStructure.of(vehicle, self_centring, architecture)
+    qm = build_qss_model(vehicle, structure.model)
     full = _build_full(qm, vehicle, self_centring)
     straight = _build_straight(qm, vehicle)
-    return QSSProblem(structure=QSSStructure.of(vehicle, self_centring), model=qm, full=full,
+    return QSSProblem(structure=structure, model=qm, full=full,
                       straight=straight, build_time=time.perf_counter() - t0)
 
 
@@ -260,22 +373,25 @@ class ProblemCache:
         self._problems: dict[QSSStructure, QSSProblem] = {}
         self._lock = threading.Lock()
 
-    def get(self, vehicle: Vehicle, self_centring: bool = False) -> QSSProblem:
+    def get(self, vehicle: Vehicle, self_centring: bool = False,
+            architecture: Architecture | None = None) -> QSSProblem:
         """The compiled problem of ``vehicle``'s structure (with the self-centring row or
-        not)."""
-        key = QSSStructure.of(vehicle, self_centring)
+        not) for ``architecture`` (default: the thesis' modes)."""
+        key = QSSStructure.of(vehicle, self_centring, architecture)
         with self._lock:
             if key not in self._problems:
-                self._problems[key] = build_qss_problem(vehicle, self_centring)
+                self._problems[key] = build_qss_problem(vehicle, self_centring, architecture)
             return self._problems[key]
 
     def __len__(self) -> int:
         return len(self._problems)
 
 
-def _state_scale_bounds() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _state_scale_bounds(names: list[str] | None = None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     sc, lb, ub = [], [], []
-    for n in STATE_NAMES:
+    for n in names or STATE_NAMES:
+        n = "rack" if n == "rack_rear" else n
         if n.startswith("z"):
             sc.append(0.02)
             lb.append(-0.2)
@@ -294,14 +410,21 @@ def _state_scale_bounds() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _build_full(qm: QSSModel, vehicle: Vehicle, self_centring: bool = False
                 ) -> CompiledProblem:
-    m = Model("qss_full_sc" if self_centring else "qss_full")
-    sc, lb, ub = _state_scale_bounds()
-    x = m.variable("state", len(STATE_NAMES), lb=lb, ub=ub, scale=sc, labels=STATE_NAMES,
-                   unit=",".join(STATE_UNITS), doc="QSS state (sbtv.model.vehicle.STATE_NAMES)")
-    # bounds of the torques come per call from the vehicle (QSSProblem.input_bounds)
-    u = m.variable("inputs", 4, lb=[-INF, -INF, 0.0, -INF], ub=INF,
-                   scale=[TORQUE_SCALE, TORQUE_SCALE, 3000.0, 3000.0],
-                   labels=INPUT_NAMES, unit=",".join(INPUT_UNITS))
+    st = qm.structure
+    suffix = "".join(f"_{k}" for k, on in (("rr", st.rear_rack), ("m4", st.second_motors),
+                                           ("bbw", st.brake_by_wire)) if on)
+    m = Model(("qss_full_sc" if self_centring else "qss_full") + suffix)
+    sc, lb, ub = _state_scale_bounds(qm.state_names)
+    x = m.variable("state", len(qm.state_names), lb=lb, ub=ub, scale=sc,
+                   labels=qm.state_names, unit=",".join(qm.state_units),
+                   doc="QSS state (sbtv.model.vehicle.STATE_NAMES and the architecture's)")
+    # bounds of the inputs come per call from the vehicle and the architecture
+    # (QSSProblem.input_bounds)
+    u_names = qm.input_names
+    u = m.variable("inputs", len(u_names),
+                   lb=[0.0 if n.startswith("brake") else -INF for n in u_names], ub=INF,
+                   scale=[TORQUE_SCALE if n.startswith("motor") else 3000.0 for n in u_names],
+                   labels=u_names, unit=",".join(qm.input_units))
     # no default values: a parameter vector is always made from the call's vehicle
     p_veh = m.parameter("vehicle", len(qm.param_names), np.nan,
                         labels=qm.param_names, doc="numeric vehicle parameters")
@@ -315,7 +438,7 @@ def _build_full(qm: QSSModel, vehicle: Vehicle, self_centring: bool = False
     out = {n: o[k] for k, n in enumerate(qm.output_names)}
     pv = {n: p_veh[k] for k, n in enumerate(qm.param_names)}
 
-    m.equal("residual", r, 0.0, scale=_RESIDUAL_SCALE, labels=RESIDUAL_NAMES)
+    m.equal("residual", r, 0.0, scale=_RESIDUAL_SCALE, labels=qm.residual_names)
     with m.block("ax_imposed"):
         m.equal("ax", out["ax"] - ax_des, 0.0, unit="m/s^2")
     with m.block("ay_imposed"):
@@ -325,17 +448,47 @@ def _build_full(qm: QSSModel, vehicle: Vehicle, self_centring: bool = False
     m.at_least("left_hand", out["ay"], 0.0, unit="m/s^2")
     with m.block("equal_drive_torque"):
         m.equal("equal_drive_torque", u[0] - u[1], 0.0, scale=100.0, unit="N m")
+    ui = {n: u[k] for k, n in enumerate(u_names)}
+    second = [n for n, g in st.motor_wheels().values() if g == "second_motors"]
+    if second:
+        with m.block("equal_drive_torque_2"):
+            m.equal("equal_drive_torque_2", ui[second[0]] - ui[second[1]], 0.0, scale=100.0,
+                    unit="N m")
+    if st.brake_by_wire:
+        share = pv["brakes.front_share"]
+        with m.block("brake_balance"):  # the thesis' fixed balance, three independent rows
+            m.equal("brake_balance", ca.vertcat(
+                ui["brake_torque1"] - ui["brake_torque2"],
+                ui["brake_torque3"] - ui["brake_torque4"],
+                (1 - share) * (ui["brake_torque1"] + ui["brake_torque2"])
+                - share * (ui["brake_torque3"] + ui["brake_torque4"])), 0.0, scale=100.0,
+                unit="N m", labels=["brake_left_right_front", "brake_left_right_rear",
+                                    "brake_front_share"])
     m.subject_to("sx", ca.vertcat(*[out[f"sx{i}"] for i in WHEELS]), -INF, INF, scale=0.1,
                  labels=[f"sx{i}" for i in WHEELS])
     m.subject_to("sy", ca.vertcat(*[out[f"sy{i}"] for i in WHEELS]), -INF, INF, scale=0.1,
                  labels=[f"sy{i}" for i in WHEELS])
-    _drive_limits(m, vehicle, pv, out, [u[0], u[1]])
+    wheels = st.motor_wheels()
+    first = [i for i, (_, g) in wheels.items() if g == "powertrain"]
+    _drive_limits(m, pv, out, [u[0], u[1]], tuple(first))
+    if second:
+        _drive_limits(m, pv, out, [ui[n] for n in second],
+                      tuple(i for i, (_, g) in wheels.items() if g == "second_motors"),
+                      group="second_motors", suffix=f"_{st.second_axle}")
     m.at_most("rack_travel", ca.vertcat(x[STATE_NAMES.index("rack")]
                                         - pv["steering.rack_travel_max"],
                                         -x[STATE_NAMES.index("rack")]
                                         - pv["steering.rack_travel_max"]), 0.0, scale=0.01,
               labels=["rack+", "rack-"], unit="m")
     rack = x[STATE_NAMES.index("rack")]
+    rack_penalty = (rack / RACK_REF) ** 2
+    if st.rear_rack:
+        rack_r = x[qm.state_names.index("rack_rear")]
+        m.at_most("rack_travel_rear",
+                  ca.vertcat(rack_r - pv["rear_steering.rack_travel_max"],
+                             -rack_r - pv["rear_steering.rack_travel_max"]), 0.0, scale=0.01,
+                  labels=["rack_rear+", "rack_rear-"], unit="m")
+        rack_penalty += (rack_r / RACK_REF) ** 2
     if self_centring:
         margin = m.parameter("self_centring_margin", 1, SELF_CENTRING_MARGIN, "N/m",
                              doc="required self-centring: dQ_u/du <= -margin")
@@ -343,6 +496,12 @@ def _build_full(qm: QSSModel, vehicle: Vehicle, self_centring: bool = False
             m.at_most("self_centring",
                       rack_stiffness_function(qm)(x, u, ca.vertcat(speed, mu), p_veh) + margin,
                       0.0, scale=1e5, unit="N/m")
+        if st.rear_rack:
+            with m.block("self_centring_rear"):
+                m.at_most("self_centring_rear",
+                          rack_stiffness_function(qm, "rack_rear")(
+                              x, u, ca.vertcat(speed, mu), p_veh) + margin,
+                          0.0, scale=1e5, unit="N/m")
     # outputs the exact sensitivities differentiate (sbtv.problem.sensitivity): a_y, a_x,
     # the slip-angle difference alpha_f - alpha_r of the steering index (eq. 4.2, axle
     # means) and the rack position
@@ -352,54 +511,59 @@ def _build_full(qm: QSSModel, vehicle: Vehicle, self_centring: bool = False
              0.5 * (out["slip_angle1"] + out["slip_angle2"])
              - 0.5 * (out["slip_angle3"] + out["slip_angle4"]))
     m.output("rack", rack)
-    m.maximize(w[0] * out["ay"] + w[1] * out["ax"] - w[2] * 10.0 * (rack / RACK_REF) ** 2,
-               scale=10.0)
+    m.maximize(w[0] * out["ay"] + w[1] * out["ax"] - w[2] * 10.0 * rack_penalty, scale=10.0)
     return m.compile()
 
 
-def rack_stiffness_function(qm: QSSModel) -> ca.Function:
+def rack_stiffness_function(qm: QSSModel, rack: str = "rack") -> ca.Function:
     """``(x, u, op, p) -> dQ_u/du``: the rack row of the QSS residual differentiated by rack
-    travel, everything else held (N/m; negative: the rack self-centres). The same quantity
-    as :attr:`sbtv.model.stability.PointStability.rack_stiffness`."""
+    travel, everything else held (N/m; negative: the rack self-centres); ``rack`` names the
+    front (``rack``) or rear (``rack_rear``) rack. The same quantity as
+    :attr:`sbtv.model.stability.PointStability.rack_stiffness`."""
     f = qm.function
     x, u = ca.SX.sym("x", f.size1_in(0)), ca.SX.sym("u", f.size1_in(1))
     op, p = ca.SX.sym("op", 2), ca.SX.sym("p", f.size1_in(3))
     r, _ = f(x, u, op, p)
-    k = ca.jacobian(r[RESIDUAL_NAMES.index("rack")], x)[STATE_NAMES.index("rack")]
+    k = ca.jacobian(r[qm.residual_names.index(rack)], x)[qm.state_names.index(rack)]
     return ca.Function("rack_stiffness", [x, u, op, p], [k])
 
 
-def _drive_limits(m: Model, vehicle: Vehicle, pv: dict[str, Any], out: dict[str, Any],
-                  motor: list[Any], wheels: tuple[int, ...] | None = None) -> None:
-    """Motor torque/power limits (thesis 5.6.2) and regeneration limits, per motor."""
-    driven = (1, 2) if vehicle.powertrain.driven_axle == "front" else (3, 4)
-    wheels = wheels or driven
+def _drive_limits(m: Model, pv: dict[str, Any], out: dict[str, Any], motor: list[Any],
+                  wheels: tuple[int, ...], group: str = "powertrain", suffix: str = "") -> None:
+    """Motor torque/power limits (thesis 5.6.2) and regeneration limits, per motor, from the
+    motor data of ``group`` (``powertrain`` or ``second_motors``); rows named ``torque`` and
+    ``power`` plus ``suffix``."""
     tq = ca.vertcat(*motor)
     pw = ca.vertcat(*[out[f"motor_power{i}"] for i in wheels])
-    t_max, t_reg = pv["powertrain.motor_torque_max"], pv["powertrain.regen_torque_max"]
-    p_max, p_reg = pv["powertrain.motor_power_max"], pv["powertrain.regen_power_max"]
-    side = ["L", "R"][: len(wheels)]
-    m.at_most("torque", ca.vertcat(tq - t_max, -tq - t_reg), 0.0, scale=100.0,
+    t_max, t_reg = pv[f"{group}.motor_torque_max"], pv[f"{group}.regen_torque_max"]
+    p_max, p_reg = pv[f"{group}.motor_power_max"], pv[f"{group}.regen_power_max"]
+    side = [f"{s}{suffix}" for s in ["L", "R"][: len(wheels)]]
+    m.at_most("torque" + suffix, ca.vertcat(tq - t_max, -tq - t_reg), 0.0, scale=100.0,
               labels=[f"T{s}" for s in side] + [f"T{s}_regen" for s in side], unit="N m")
-    m.at_most("power", ca.vertcat(pw - p_max, -pw - p_reg), 0.0, scale=1e4,
+    m.at_most("power" + suffix, ca.vertcat(pw - p_max, -pw - p_reg), 0.0, scale=1e4,
               labels=[f"P{s}" for s in side] + [f"P{s}_regen" for s in side], unit="W")
 
 
 def _build_straight(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
     slm = qm.straight_line()
-    m = Model("qss_straight")
+    st = qm.structure
+    m = Model("qss_straight" + "".join(f"_{k}" for k, on in (
+        ("rr", st.rear_rack), ("m4", st.second_motors), ("bbw", st.brake_by_wire)) if on))
     sc_full, lb_full, ub_full = _state_scale_bounds()
     x = m.variable("state", 7, lb=StraightLineModel.reduce_state(lb_full),
                    ub=StraightLineModel.reduce_state(ub_full),
                    scale=StraightLineModel.reduce_state(sc_full), labels=slm.state_names)
     t = m.variable("motor_torque", 1, scale=TORQUE_SCALE, unit="N m")  # box per call
     b = m.variable("brake_torque", 1, 0.0, INF, scale=3000.0, unit="N m")
+    extra = {n: m.variable(n, 1, *((0.0, INF) if n.startswith("brake") else (-INF, INF)),
+                           scale=3000.0 if n.startswith("brake") else TORQUE_SCALE,
+                           unit="N m") for n in slm.input_names[2:]}
     p_veh = m.parameter("vehicle", len(qm.param_names), np.nan, labels=qm.param_names)
     speed = m.parameter("speed", 1, 13.9, "m/s")
     mu = m.parameter("mu", 1, 1.0, "-")
     w = m.parameter("ax_weight", 1, 0.0, "-")
     ax_des = m.parameter("ax_des", 1, 0.0, "m/s^2")
-    r, o = slm.function(x, ca.vertcat(t, b), ca.vertcat(speed, mu), p_veh)
+    r, o = slm.function(x, ca.vertcat(t, b, *extra.values()), ca.vertcat(speed, mu), p_veh)
     out = {n: o[k] for k, n in enumerate(qm.output_names)}
     pv = {n: p_veh[k] for k, n in enumerate(qm.param_names)}
     m.equal("residual", r, 0.0, scale=_RESIDUAL_SCALE, labels=slm.residual_names)
@@ -409,6 +573,14 @@ def _build_straight(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
                  labels=["sx1", "sx3"])
     driven = 1 if vehicle.powertrain.driven_axle == "front" else 3
     # one motor stands for both (symmetry)
-    _drive_limits(m, vehicle, pv, out, [t], wheels=(driven,))
+    _drive_limits(m, pv, out, [t], (driven,))
+    if "motor_torque_second" in extra:
+        _drive_limits(m, pv, out, [extra["motor_torque_second"]], (4 - driven,),
+                      group="second_motors", suffix=f"_{st.second_axle}")
+    if st.brake_by_wire:
+        share = pv["brakes.front_share"]
+        with m.block("brake_balance"):
+            m.equal("brake_balance", (1 - share) * extra["brake_torque_front"]
+                    - share * extra["brake_torque_rear"], 0.0, scale=100.0, unit="N m")
     m.maximize(w * out["ax"], scale=10.0)
     return m.compile()

@@ -101,7 +101,8 @@ def _perturbed(env: Envelope, prob: QSSProblem, name: str, value: float,
         veh = veh.with_overrides({name: value})
     else:
         veh = veh.replace_numeric({name: value})
-    return EnvelopeComputer(prob, veh, env.mode, env.speed, mu, env.slip_limits, env.settings)
+    return EnvelopeComputer(prob, veh, env.architecture or env.mode, env.speed, mu,
+                            env.slip_limits, env.settings)
 
 
 def _vehicle(env: Envelope) -> Vehicle:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from sbtv.model.vehicle import INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS
+from sbtv.model.vehicle import INPUT_NAMES, STATE_NAMES
 
 SCALAR_KEYS = ("performance_index", "performance_index_acc", "steering_index",
                "steering_index_linear", "critical_speed", "ay_max", "ay_at_ax0", "ax_min",
@@ -23,8 +23,14 @@ SCALAR_KEYS = ("performance_index", "performance_index_acc", "steering_index",
 critical speed is NaN unless the SI word is "oversteer")."""
 
 
-def points_table(points: list[Any], output_names: list[str]) -> dict[str, Any]:
-    """Column arrays of a list of PointResult (what the HDF5 envelope group holds)."""
+def points_table(points: list[Any], output_names: list[str],
+                 state_names: list[str] | None = None, input_names: list[str] | None = None
+                 ) -> dict[str, Any]:
+    """Column arrays of a list of PointResult (what the HDF5 envelope group holds); the state
+    and input columns are ``state_names`` / ``input_names`` (default: the thesis modes',
+    :data:`sbtv.model.vehicle.STATE_NAMES`; an architecture has more)."""
+    state_names = state_names or STATE_NAMES
+    input_names = input_names or INPUT_NAMES
     n = len(points)
     nan = float("nan")
     tab: dict[str, Any] = {
@@ -43,10 +49,10 @@ def points_table(points: list[Any], output_names: list[str]) -> dict[str, Any]:
         "solve_time": np.array([p.solve_time for p in points], float),
         "kkt_max": np.array([p.kkt_max for p in points], float),
         "torque_difference": np.array([p.torque_difference for p in points], float),
-        "state": np.array([[p.state[k] for k in STATE_NAMES] for p in points], float).reshape(
-            n, len(STATE_NAMES)),
-        "inputs": np.array([[p.inputs[k] for k in INPUT_NAMES] for p in points],
-                           float).reshape(n, len(INPUT_NAMES)),
+        "state": np.array([[p.state[k] for k in state_names] for p in points],
+                          float).reshape(n, len(state_names)),
+        "inputs": np.array([[p.inputs[k] for k in input_names] for p in points],
+                           float).reshape(n, len(input_names)),
         "outputs": np.array([[p.outputs.get(k, nan) for k in output_names] for p in points],
                             float).reshape(n, len(output_names)),
     }
@@ -55,7 +61,8 @@ def points_table(points: list[Any], output_names: list[str]) -> dict[str, Any]:
 
 
 N_EIGENVALUES = 22
-"""Eigenvalue columns per point (the rack-free loops' 22 states; SbW's 20 pad with NaN)."""
+"""Eigenvalue columns per point (the rack-free loops' 22 states; SbW's 20 pad with NaN); an
+architecture with two free racks has 24, and its case's columns are that wide."""
 
 
 def stability_columns(points: list[Any]) -> dict[str, Any]:
@@ -69,10 +76,11 @@ def stability_columns(points: list[Any]) -> dict[str, Any]:
     nan = float("nan")
     main = [p.stability for p in points]
     closed = [p.stability_closed for p in points]
-    ev = np.full((len(points), N_EIGENVALUES), nan, complex)
+    width = max([N_EIGENVALUES, *(st.eigenvalues.size for st in main if st is not None)])
+    ev = np.full((len(points), width), nan, complex)
     for i, st in enumerate(main):
         if st is not None and st.eigenvalues.size:
-            ev[i, :st.eigenvalues.size] = st.eigenvalues[:N_EIGENVALUES]
+            ev[i, :st.eigenvalues.size] = st.eigenvalues
 
     def col(sts: list[Any], attr: str) -> np.ndarray:
         return np.array([nan if st is None else float(getattr(st, attr)) for st in sts])
@@ -121,19 +129,23 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
     from sbtv.api import get_problem, resolve_vehicle
     from sbtv.problem.envelope import EnvelopeSettings
     from sbtv.problem.steering import FIT_FRACTION
+    from sbtv.study.schema import case_architecture
 
     veh = resolve_vehicle(inputs["vehicle"], inputs["overrides"])
     st = EnvelopeSettings(solver=inputs["solver"], accelerating_only=inputs["accelerating_only"],
                           **inputs["envelope"])
-    env = sbtv.envelope(veh, mode=inputs["mode"], speed_kph=inputs["speed_kph"],
+    arch = case_architecture(inputs)
+    env = sbtv.envelope(veh, mode=arch, speed_kph=inputs["speed_kph"],
                         mu=inputs["mu"], slip_limits=inputs["slip_limits"], settings=st)
-    names = get_problem(veh).model.output_names
-    units = get_problem(veh).model.output_units
+    model = get_problem(veh, settings=st, architecture=arch).model
+    names, units = model.output_names, model.output_units
+    cols = (names, model.state_names, model.input_names)
     out: dict[str, Any] = {
         "status": "ok", "error": "",
-        "columns": {"state": STATE_NAMES, "state_units": STATE_UNITS, "inputs": INPUT_NAMES,
-                    "inputs_units": INPUT_UNITS, "outputs": names, "outputs_units": units},
-        "envelope": points_table(env.points, names),
+        "columns": {"state": model.state_names, "state_units": model.state_units,
+                    "inputs": model.input_names, "inputs_units": model.input_units,
+                    "outputs": names, "outputs_units": units},
+        "envelope": points_table(env.points, *cols),
     }
     sc = {"performance_index": env.pi, "performance_index_acc": env.pi_acc,
           "ay_max": env.ay_max, "ay_at_ax0": env.ay_at_ax0, "ax_min": env.ax_min,
@@ -152,12 +164,12 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
         reasons.append(f"{len(env.failed)} of {len(env.points)} envelope points did not "
                        "converge; the ratings cover the converged ones")
     if inputs["steering"] and not inputs["accelerating_only"]:
-        ch = sbtv.steering_characteristic(veh, mode=inputs["mode"], speed_kph=inputs["speed_kph"],
+        ch = sbtv.steering_characteristic(veh, mode=arch, speed_kph=inputs["speed_kph"],
                                           mu=inputs["mu"], slip_limits=inputs["slip_limits"],
                                           solver=inputs["solver"],
                                           n_points=inputs["steering_points"],
                                           envelope_result=env)
-        tab = points_table(ch.points, names)
+        tab = points_table(ch.points, *cols)
         tab["slip_angle_difference"] = np.array(
             [ch.slip_angle_difference(p) for p in ch.points], float)
         tab["rack"] = tab["state"][:, STATE_NAMES.index("rack")]
@@ -177,15 +189,15 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
         from sbtv.problem.sensitivity import envelope_gradients, steering_index_gradient
 
         names_g = list(inputs["gradients"])
-        grads = envelope_gradients(get_problem(veh, settings=env.settings), env, names_g)
+        prob = get_problem(veh, settings=env.settings, architecture=arch)
+        grads = envelope_gradients(prob, env, names_g)
         out["gradients"] = {"parameter": names_g, **{
             m: np.array([grads[p][m] for p in names_g], float)
             for m in ("pi", "pi_acc", "ay_max")}}
         si = np.full(len(names_g), np.nan)
         end = next((p for p in env.points if p.kind == "ay_at_ax0" and p.success), None)
         if "steering" in out and end is not None and np.isfinite(sc["steering_index"]):
-            g_si = steering_index_gradient(get_problem(veh, settings=env.settings), env,
-                                           ch.points, names_g, FIT_FRACTION)
+            g_si = steering_index_gradient(prob, env, ch.points, names_g, FIT_FRACTION)
             si = np.array([g_si[p] for p in names_g], float)
         out["gradients"]["si"] = si
     out["error"] = "; ".join(reasons)

@@ -63,6 +63,17 @@ class OptimisationSpec:
     """Constraints on other ratings: ``{"metric": "si", "equals": SI_des}`` (eq. 6.1; also
     ``min``/``max``) or ``{"metric": "front_track", "max": 1.75}`` (m, measured on the
     design pose, spacers included)."""
+    architecture: dict[str, str] | None = None
+    """The study's architecture table named ``mode`` (None: ``mode`` is a built-in)."""
+
+    @property
+    def computes(self) -> Any:
+        """What the envelopes compute: the architecture, or the built-in mode name."""
+        if self.architecture is None:
+            return self.mode
+        from sbtv.model.architecture import from_table
+
+        return from_table(self.architecture, "<optimisation>", "architecture")
 
     def validate(self, src: str = "<optimisation>") -> None:
         """Raise ConfigError on an invalid spec."""
@@ -133,7 +144,7 @@ def envelope_evaluator(spec: OptimisationSpec, vehicle: Vehicle,
 
     def evaluate(overrides: Mapping[str, float]) -> Envelope:
         st = EnvelopeSettings(accelerating_only=spec.accelerating_only, **spec.envelope)
-        return envelope(vehicle, mode=spec.mode, speed_kph=spec.speed_kph, mu=spec.mu,
+        return envelope(vehicle, mode=spec.computes, speed_kph=spec.speed_kph, mu=spec.mu,
                         slip_limits=spec.slip_limits, settings=st, overrides=overrides,
                         problems=problems)
 
@@ -146,7 +157,7 @@ def steering_evaluator(spec: OptimisationSpec, vehicle: Vehicle,
     envelope's a_y-at-a_x=0 point."""
 
     def steering(overrides: Mapping[str, float], env: Envelope) -> SteeringCharacteristic:
-        return steering_characteristic(vehicle, mode=spec.mode, speed_kph=spec.speed_kph,
+        return steering_characteristic(vehicle, mode=spec.computes, speed_kph=spec.speed_kph,
                                        mu=spec.mu, slip_limits=spec.slip_limits,
                                        overrides=overrides, envelope_result=env,
                                        problems=problems)
@@ -202,7 +213,8 @@ def optimise(spec: OptimisationSpec, vehicle: Vehicle,
             value = getattr(env, spec.objective)
             grad = {n: float("nan") for n in names}
             if spec.method in GRADIENT_METHODS and np.isfinite(value):
-                g = envelope_gradients(get_problem(vehicle, problems, env.settings), env, names)
+                g = envelope_gradients(get_problem(vehicle, problems, env.settings,
+                                                   spec.computes), env, names)
                 grad = {n: g[n][spec.objective] for n in names}
             si, si_grad = float("nan"), {}
             if any(c["metric"] == "si" for c in spec.constraints):
@@ -211,7 +223,7 @@ def optimise(spec: OptimisationSpec, vehicle: Vehicle,
                 end = next((q for q in env.points if q.kind == "ay_at_ax0" and q.success),
                            None)
                 if end is not None and np.isfinite(si):
-                    prob = get_problem(vehicle, problems, env.settings)
+                    prob = get_problem(vehicle, problems, env.settings, spec.computes)
                     si_grad = steering_index_gradient(prob, env, ch.points, names,
                                                       FIT_FRACTION)
             ev = Evaluation(len(evals), ov, float(value), grad, env.complete, len(env.points),

@@ -318,6 +318,8 @@ def run_optimisation(study: Study, spec: OptimisationSpec, writer: ResultsWriter
                   "envelope": dict(spec.envelope), "mode": spec.mode,
                   "speed_kph": spec.speed_kph, "mu": spec.mu, "slip_limits": spec.slip_limits,
                   "overrides": dict(sorted({**study.base_overrides, **result.optimum}.items()))}
+        if spec.architecture is not None:
+            inputs["architecture"] = dict(spec.architecture)
         case = Case(case_id(inputs), f"optimum_{spec.name}", "optimum", inputs)
         if case.case_id not in writer.done:
             writer.write_case(case, run_case(inputs))

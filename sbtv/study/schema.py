@@ -11,7 +11,7 @@ A study::
     overrides = { "front.spacer_width" = 0.0 }
 
     [cases]
-    modes = ["sbw", "sbtv"]
+    modes = ["sbw", "sbtv"]           # or architectures = ["sbw", {name = "awd", ...}]
     speeds_kph = [50.0]
     mu = [1.0]
     slip_limits = ["drivable"]
@@ -66,6 +66,7 @@ from sbtv.conventions import (
     is_name,
 )
 from sbtv.errors import ConfigError
+from sbtv.model.architecture import VEHICLE_ARCHITECTURE, Architecture, from_table
 from sbtv.model.params import Vehicle, leaf_spec, load_vehicle
 from sbtv.problem.envelope import EnvelopeSettings
 from sbtv.problem.qss import SLIP_PRESETS
@@ -192,8 +193,8 @@ class SensitivityTable:
     absolute_step: float | None = number(None, "finite-difference step (SI units)",
                                          expected="a positive number")
     method: str = choice("finite-difference", "how to differentiate", SENSITIVITY_METHODS)
-    modes: list[str] | None = names(None, "modes (default: the cases' modes)", "mode names",
-                                    MODES, plural="modes")
+    modes: list[str] | None = names(None, "modes or architecture names (default: the cases')",
+                                    "mode or architecture names", plural="names")
     metrics: list[str] | None = names(None, "ratings to differentiate", "metric names")
 
 
@@ -205,7 +206,8 @@ class OptimisationTable:
                             expected=NAME_RULE, check=is_name)
     objective: str = choice("pi_acc", "what to maximise", OBJECTIVES)
     method: str = choice("slsqp", "optimiser", METHODS)
-    mode: str | None = choice(None, "steering mode", MODES)
+    mode: str | None = text(None, "steering mode or architecture name (default: the cases' "
+                            "first)")
     speed_kph: float | None = number(None, "speed", *SPEED_RANGE_KPH, unit="km/h")
     mu: float | None = number(None, "road friction", *MU_RANGE)
     slip_limits: str | None = choice(None, "slip-limit preset", tuple(SLIP_PRESETS))
@@ -266,6 +268,9 @@ class StudySpec:
     grid_axes: dict[str, list[float]]
     sensitivities: list[SensitivitySpec]
     optimisations: list[OptimisationSpec]
+    architectures: dict[str, dict[str, str]] = field(default_factory=dict)
+    """The study's own architectures (``[cases] architectures`` tables) by name, as tables
+    (:meth:`sbtv.model.architecture.Architecture.as_dict`)."""
 
 
 @dataclass
@@ -407,7 +412,18 @@ def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
 
     if raw.get("cases") is None:
         raise _err(src, "cases", "a [cases] table (modes, speeds_kph, ...)")
-    cases = parse_table(src, "cases.", raw["cases"], CasesTable)
+    raw_cases = raw["cases"]
+    archs: dict[str, dict[str, str]] = {}
+    if isinstance(raw_cases, dict) and "architectures" in raw_cases:
+        raw_cases = dict(raw_cases)
+        arch_names, archs = _parse_architectures(src, raw_cases.pop("architectures"), vehicle)
+        if "modes" in raw_cases:
+            raise _err(src, "cases.modes", "either modes or architectures (an architecture "
+                       "list names the modes too: architectures = ['sbw', 'sbtv', {...}])")
+    cases = parse_table(src, "cases.", raw_cases, CasesTable)
+    if archs or raw_cases is not raw["cases"]:
+        cases.modes = arch_names
+    known = [*MODES, VEHICLE_ARCHITECTURE, *archs]
 
     env = parse_table(src, "envelope.", raw.get("envelope", {}), EnvelopeTable).given()
     try:
@@ -429,16 +445,62 @@ def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
             raise _err(src, "grid.parameters", "lists of equal length for combine = 'zip'",
                        {k: len(v) for k, v in axes.items()})
 
-    sens = _parse_sensitivities(raw, src, vehicle, cases)
-    opts = _parse_optimisations(raw, src, vehicle, vt.overrides, cases, env)
+    sens = _parse_sensitivities(raw, src, vehicle, cases, known)
+    opts = _parse_optimisations(raw, src, vehicle, vt.overrides, cases, env, known, archs)
     return StudySpec(src=src, text=text, raw=copy.deepcopy(raw), study=study,
                      vehicle_ref=vehicle_ref, vehicle=vehicle, overrides=dict(vt.overrides),
                      cases=cases, envelope=env, grid_combine=combine, grid_axes=axes,
-                     sensitivities=sens, optimisations=opts)
+                     sensitivities=sens, optimisations=opts, architectures=archs)
 
 
-def _parse_sensitivities(raw: dict[str, Any], src: str, vehicle: Vehicle, cases: CasesTable
-                         ) -> list[SensitivitySpec]:
+def _parse_architectures(src: str, raw: Any, vehicle: Vehicle
+                         ) -> tuple[list[str], dict[str, dict[str, str]]]:
+    """``[cases] architectures``: a non-empty list of built-in names (the thesis modes and
+    ``vehicle``) and tables ``{name, front_steering, rear_steering, front_drive,
+    rear_drive, brakes}`` (:func:`sbtv.model.architecture.from_table`); returns the names
+    in study order and the tables by name."""
+    key = "cases.architectures"
+    builtins = [*MODES, VEHICLE_ARCHITECTURE]
+    if not isinstance(raw, list) or not raw:
+        raise _err(src, key, f"a non-empty list of built-in names {builtins} and tables "
+                   "{name, front_steering, rear_steering, front_drive, rear_drive, brakes}",
+                   raw)
+    order: list[str] = []
+    tables: dict[str, dict[str, str]] = {}
+    for k, entry in enumerate(raw):
+        item = f"{key}[{k}]"
+        if isinstance(entry, str):
+            if entry not in builtins:
+                import difflib
+
+                near = difflib.get_close_matches(entry, builtins, n=1)
+                hint = f" (did you mean {near[0]!r}?)" if near else ""
+                raise _err(src, item, f"a built-in architecture {builtins}{hint} or a table "
+                           "with a name", entry)
+            name = entry
+        else:
+            arch = from_table(entry, src, item)
+            if arch.name in builtins:
+                raise _err(src, f"{item}.name", f"a name that is not a built-in one {builtins}",
+                           arch.name)
+            name = arch.name
+            tables[name] = arch.as_dict()
+        if name in order:
+            raise _err(src, item, "a name no other entry of the list has", name)
+        order.append(name)
+    return order, tables
+
+
+def case_architecture(inputs: dict[str, Any]) -> str | Architecture:
+    """What a case computes: its study's architecture table, or the built-in name."""
+    table = inputs.get("architecture")
+    if table is None:
+        return str(inputs["mode"])
+    return from_table(table, "<case>", "architecture")
+
+
+def _parse_sensitivities(raw: dict[str, Any], src: str, vehicle: Vehicle, cases: CasesTable,
+                         known: list[str]) -> list[SensitivitySpec]:
     sl = raw.get("sensitivity", [])
     if not isinstance(sl, list):
         raise _err(src, "sensitivity", "an array of tables [[sensitivity]]", sl)
@@ -446,6 +508,10 @@ def _parse_sensitivities(raw: dict[str, Any], src: str, vehicle: Vehicle, cases:
     for k, s in enumerate(sl):
         pre = f"sensitivity[{k}]."
         t = parse_table(src, pre, s, SensitivityTable, {"modes": list(cases.modes)})
+        for mname in t.modes or []:
+            if mname not in known:
+                raise _err(src, pre + "modes", f"modes or architecture names from {known}",
+                           mname)
         sname = t.name if t.name is not None else f"sensitivity{k}"
         if sname in {o.name for o in out}:
             raise _err(src, pre + "name", "a name no other [[sensitivity]] has", sname)
@@ -482,7 +548,8 @@ def _parse_sensitivities(raw: dict[str, Any], src: str, vehicle: Vehicle, cases:
 
 
 def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
-                         overrides: dict[str, Any], cases: CasesTable, env: dict[str, Any]
+                         overrides: dict[str, Any], cases: CasesTable, env: dict[str, Any],
+                         known: list[str], archs: dict[str, dict[str, str]]
                          ) -> list[OptimisationSpec]:
     ol = raw.get("optimisation", [])
     if isinstance(ol, dict):
@@ -498,6 +565,8 @@ def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
         o_ = dict(o) if isinstance(o, dict) else o
         cons = o_.pop("constraints", []) if isinstance(o_, dict) else []
         t = parse_table(src, pre, o_, OptimisationTable, inherit)
+        if t.mode not in known:
+            raise _err(src, pre + "mode", f"a mode or architecture name from {known}", t.mode)
         oname = t.name if t.name is not None else f"optimisation{k}"
         if not oname or oname in seen:
             raise _err(src, pre + "name", "a unique non-empty string", oname)
@@ -534,7 +603,8 @@ def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
                                 speed_kph=float(t.speed_kph or 0.0), mu=float(t.mu or 0.0),
                                 slip_limits=str(t.slip_limits), accelerating_only=acc,
                                 max_iterations=t.max_iterations, seed=t.seed,
-                                envelope=dict(env), constraints=[dict(c) for c in cons])
+                                envelope=dict(env), constraints=[dict(c) for c in cons],
+                                architecture=archs.get(str(t.mode)))
         try:
             spec.validate(src)
         except ConfigError as exc:
@@ -578,6 +648,8 @@ def expand(spec: StudySpec) -> Study:
             varied: dict[str, float]) -> str:
         inputs = {**base, "mode": mode, "speed_kph": v, "mu": mu, "slip_limits": slip,
                   "overrides": dict(sorted(ov.items()))}
+        if mode in spec.architectures:  # a study's own architecture (built-ins: by name)
+            inputs["architecture"] = dict(spec.architectures[mode])
         cid = case_id(inputs)
         if cid not in cases:
             cases[cid] = Case(cid, _label(inputs, varied), kind, inputs)
