@@ -363,8 +363,14 @@ class EnvelopeComputer:
     """Runs the envelope algorithm for one vehicle, mode and operating point."""
 
     def __init__(self, problem: QSSProblem, vehicle: Vehicle, mode: str | Architecture,
-                 speed: float, mu: float, slip: SlipLimits, settings: EnvelopeSettings
+                 speed: float, mu: float, slip: SlipLimits, settings: EnvelopeSettings,
+                 hold: dict[str, float] | None = None, extra_blocks: tuple[str, ...] = ()
                  ) -> None:
+        """``hold``: state or input names of the full problem held at a value (a held rack
+        gets a free force: a fixed linkage; e.g. ``{"rack_rear": 0.0,
+        "motor_torque_left_rear": 0.0, ...}`` reduces an architecture to a smaller one);
+        ``extra_blocks``: blocks switched on besides the architecture's (e.g.
+        ``brake_balance``, in the straight-line problem too where it has the block)."""
         settings.validate()
         problem.check_vehicle(vehicle)
         self.prob = problem
@@ -392,11 +398,38 @@ class EnvelopeComputer:
                 block = "self_centring" if axle == "front" else "self_centring_rear"
                 self.blocks.append(block)
                 self.blocks_free.append(block)
+        for b in extra_blocks:
+            if b not in self.full.blocks:
+                from sbtv.errors import ConfigError
+
+                raise ConfigError("<envelope>", "extra_blocks",
+                                  f"blocks of this problem {self.full.blocks}", b)
+        self.blocks += list(extra_blocks)
+        self.blocks_free += list(extra_blocks)
+        self.straight_blocks = [b for b in extra_blocks if b in problem.straight.blocks]
         self.slip_bounds = problem.slip_bounds(vehicle, slip, mu)
         self.rack_limits = problem.rack_force_limits(vehicle, self.arch)
-        self.rack_limit = self.rack_limits["front"]
         self._input_bounds = problem.input_bounds(vehicle, self.arch)
         lo, hi = problem.state_bounds(self.arch)
+        self.hold = dict(hold or {})
+        model = problem.model
+        for name, value in self.hold.items():
+            if name in model.state_names:
+                lo[model.state_names.index(name)] = hi[model.state_names.index(name)] = value
+                force = {"rack": "rack_force", "rack_rear": "rack_force_rear"}.get(name)
+                if force is not None:  # a held rack: a fixed linkage takes any force
+                    k = model.input_names.index(force)
+                    self._input_bounds[0][k], self._input_bounds[1][k] = -INF, INF
+                    self.rack_limits["front" if name == "rack" else "rear"] = INF
+            elif name in model.input_names:
+                k = model.input_names.index(name)
+                self._input_bounds[0][k] = self._input_bounds[1][k] = value
+            else:
+                from sbtv.errors import ConfigError
+
+                raise ConfigError("<envelope>", "hold", "state or input names of the problem "
+                                  f"{model.state_names + model.input_names}", name)
+        self.rack_limit = self.rack_limits["front"]
         v = self.full.model.variables["state"]
         self._state_bounds = None if (np.array_equal(lo, v.lb) and np.array_equal(hi, v.ub)) \
             else (lo, hi)
@@ -488,7 +521,14 @@ class EnvelopeComputer:
         """Scaled bounds of a straight-line point (``spec.weight`` 0: the equilibrium, a_x
         imposed; ``spec.brake_free`` False holds the brake torque at zero)."""
         var_b = self.prob.straight_input_bounds(self.veh, self.arch, spec.brake_free)
-        blocks = ["ax_imposed"] if spec.weight == 0 else []
+        for name, value in self.hold.items():  # the straight line's share of the holds
+            reduced = {"motor_torque_left": "motor_torque",
+                       "motor_torque_right": "motor_torque"}.get(name)
+            if reduced is None and name.startswith("motor_torque_"):
+                reduced = "motor_torque_second"
+            if reduced is not None and reduced in var_b:
+                var_b[reduced] = (value, value)
+        blocks = (["ax_imposed"] if spec.weight == 0 else []) + self.straight_blocks
         return self.prob.straight.bounds(
             blocks, var_b, self.prob.slip_bounds(self.veh, self.slip, self.mu, straight=True))
 
