@@ -132,7 +132,7 @@ def steering_characteristic(vehicle: str | Vehicle = DEFAULT_VEHICLE,
     st = EnvelopeSettings(solver=solver)
     comp = EnvelopeComputer(prob, veh, mode, kph_to_mps(speed_kph), mu, slip_limits, st)
     ax0 = None
-    if envelope_result is not None:
+    if envelope_result is not None and envelope_result.settings.frame == "vehicle":
         ax0 = next((p for p in envelope_result.points if p.kind == "ay_at_ax0"), None)
     if ax0 is None or not ax0.success:
         eq = comp.solve_straight(0.0, None, "equilibrium", brake_free=False)

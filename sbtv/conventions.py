@@ -40,6 +40,10 @@ def in_range(value: float, bounds: tuple[float, float]) -> bool:
     return bounds[0] <= value <= bounds[1]
 
 
+FRAMES = ("vehicle", "velocity")
+"""The frame of an envelope's accelerations: ``vehicle`` (a_x, a_y along and across the
+chassis heading, the thesis') or ``velocity`` (a_t = v', a_n = r v along and across the
+path: the two differ by the side slip, which all-wheel steering makes large)."""
 REQUIREMENTS = ("none", "self_centring", "stable")
 """What an envelope point may be required to be besides feasible
 (:attr:`sbtv.problem.envelope.EnvelopeSettings.require`)."""

@@ -338,3 +338,31 @@ steering = false
     both = body.format(extra="") + 'modes = ["sbw"]\n'
     with pytest.raises(ConfigError, match="either modes or architectures"):
         load_study(write_study(tmp_path, both))
+
+
+def test_velocity_frame_envelope(vehicle):
+    """In the velocity frame a point's a_x is its speed rate v' and its a_y the path's
+    normal acceleration r v; no cornering point of the crabbing all-in architecture then
+    accelerates beyond the straight-line a_x,max (in the vehicle frame it does, by
+    -r v sin beta), and the thesis' front-steered SbW hardly changes (small side slip)."""
+    arch = ARCHS["all_in"][0]
+    veh = vehicle.with_overrides({"rear.kingpin.kingpin_offset": 0.04,
+                                  "rear.kingpin.kingpin_inclination": 0.19})
+    kw = dict(speed_kph=100, mu=1.0)
+    body = sbtv.envelope(veh, mode=arch, **kw)
+    path = sbtv.envelope(veh, mode=arch, settings=EnvelopeSettings(frame="velocity"), **kw)
+    assert body.complete and path.complete
+    assert max(p.ax for p in body.points) > body.ax_max + 0.05  # the frame effect
+    assert max(p.ax for p in path.points) <= path.ax_max + 1e-4
+    for p in path.points:
+        assert p.ax == pytest.approx(p.state["speed_rate"], abs=1e-9)
+        if p.full_model:
+            assert p.ay == pytest.approx(p.state["yaw_rate"] * 100 / 3.6, abs=1e-9)
+    sbw_body = sbtv.envelope(veh, mode="sbw", **kw)
+    sbw_path = sbtv.envelope(veh, mode="sbw", settings=EnvelopeSettings(frame="velocity"), **kw)
+    # SbW's limit side slip of 2-3 deg shifts a_x by a_y sin(beta) <= 0.4 m/s^2 (measured:
+    # PI 60.05 against 61.58, -2.5 %)
+    assert sbw_path.pi == pytest.approx(sbw_body.pi, rel=0.05)
+    assert sbw_path.pi < sbw_body.pi
+    with pytest.raises(ConfigError, match="frame"):
+        EnvelopeSettings(frame="path").validate()

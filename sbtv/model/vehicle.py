@@ -587,6 +587,10 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
 
     outputs["ax"] = (a_g[0], "m/s^2")
     outputs["ay"] = (a_g[1], "m/s^2")
+    # the same acceleration in the velocity (path) frame: with the side slip held, the
+    # velocity turns at the yaw rate, so a_t = v' along the path and a_n = r v across it
+    outputs["a_tangential"] = (v_dot, "m/s^2")
+    outputs["a_normal"] = (r_yaw * speed, "m/s^2")
     outputs["lateral_velocity"] = (speed * ca.sin(beta), "m/s")
     out_names = list(outputs)
     out_expr = ca.substitute(ca.vertcat(*[outputs[n][0] for n in out_names]), q, q_actual)

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from sbtv.conventions import REQUIREMENTS
+from sbtv.conventions import FRAMES, REQUIREMENTS
 from sbtv.model.architecture import Architecture
 from sbtv.model.params import Vehicle
 from sbtv.model.stability import PointStability, analyser_for
@@ -104,6 +104,14 @@ class EnvelopeSettings:
     success false and status ``unstable``, never dropped."""
     self_centring_margin: float = SELF_CENTRING_MARGIN
     """k (N/m) of ``require = "self_centring"``."""
+    frame: str = "vehicle"
+    """Frame of the envelope's a_x and a_y (:data:`sbtv.conventions.FRAMES`): ``vehicle``
+    (along and across the chassis heading, thesis ch. 5) or ``velocity`` (a_t = v' along
+    the path, a_n = r v across it). A front-steered car's side slip is a few degrees, so
+    the two nearly agree; a rear-steered one can crab (-6 deg at the all-in architecture's
+    a_x,max end at 100 km/h), and its vehicle-frame a_x then holds part of the centripetal
+    acceleration (-r v sin beta): 4.03 against the power limit's 3.83 m/s^2 there
+    (docs/architectures.md). The steering characteristic is always in the vehicle frame."""
 
     def validate(self) -> None:
         """Raise ConfigError on inconsistent settings."""
@@ -125,6 +133,9 @@ class EnvelopeSettings:
             raise ConfigError("<envelope settings>", "stability",
                               "true when require = 'stable' (stability decides the points)",
                               self.stability)
+        if self.frame not in FRAMES:
+            raise ConfigError("<envelope settings>", "frame", f"one of {list(FRAMES)}",
+                              self.frame)
         if not (self.self_centring_margin >= 0 and np.isfinite(self.self_centring_margin)):
             raise ConfigError("<envelope settings>", "self_centring_margin",
                               "a finite stiffness >= 0 (N/m)", self.self_centring_margin)
@@ -377,6 +388,7 @@ class EnvelopeComputer:
         self.veh = vehicle
         self.arch = problem.architecture(mode)
         self.mode = self.arch.name
+        self.frame = 1.0 if settings.frame == "velocity" else 0.0
         self.speed = speed
         self.mu = mu
         self.slip = slip
@@ -475,7 +487,7 @@ class EnvelopeComputer:
         """Named parameters of a full-model point for this vehicle and operating point."""
         return self.prob.params(self.veh, self.speed, self.mu, spec.ax_target or 0.0,
                                 spec.ay_target or 0.0, spec.weights,
-                                self.s.self_centring_margin)
+                                self.s.self_centring_margin, self.frame)
 
     def solve_full(self, ax_target: float | None, start: PointResult | dict[str, Any],
                    kind: str, rack: float | None = None, ay_target: float | None = None,
@@ -580,7 +592,8 @@ class EnvelopeComputer:
                        and n[-1].isdigit() and float(sol.x["inputs"][
                            self.prob.model.input_names.index(n)]) > 0]
         border = sorted({CRITERION_NAMES.get(a, a) for a in active})
-        ay = 0.0 if not full_model else float(outs["ay"])
+        ax_key, ay_key = ("a_tangential", "a_normal") if self.frame else ("ax", "ay")
+        ay = 0.0 if not full_model else float(outs[ay_key])
         stab: list[PointStability | None] = [None, None]
         loops = stability_loops(self.arch)
         if self.s.stability and not res.success:  # no QSS state to linearise about
@@ -597,7 +610,7 @@ class EnvelopeComputer:
                         and first.status == "unstable")
         return PointResult(
             kind=kind, ax_target=spec.ax_target if isinstance(spec, FullPoint) else None,
-            ax=float(outs["ax"]), ay=ay, success=res.success and not rejected,
+            ax=float(outs[ax_key]), ay=ay, success=res.success and not rejected,
             status="unstable" if rejected else res.status.value,
             termination=res.termination.value,
             message=(f"rejected: unstable ({first.loop} loop, largest real part "

@@ -11,6 +11,8 @@ envelope point at imposed a_y near the a_x ends, where a_y(a_x) is nearly vertic
 subject to
 
 * the 15 QSS residuals of :mod:`sbtv.model.vehicle` (= 0);
+* a_x, a_y below are the vehicle frame's (along and across the chassis) at parameter
+  ``frame`` = 0 and the velocity frame's (a_t = v', a_n = r v) at 1;
 * block ``ax_imposed``: a_x = a_x,des (eq. 5.2; off for the absolute a_y,max point);
 * block ``ay_imposed``: a_y = a_y,des (end-cap envelope points, steering characteristic);
 * block ``equal_drive_torque`` (SbW): T_left = T_right, as with a differential; with the
@@ -181,11 +183,13 @@ class QSSProblem:
     # ------------------------------------------------------------------ parameters
     def params(self, vehicle: Vehicle, speed: float, mu: float, ax_des: float = 0.0,
                ay_des: float = 0.0, weights: tuple[float, float, float] = ENVELOPE_WEIGHTS,
-               margin: float = SELF_CENTRING_MARGIN) -> dict[str, Any]:
+               margin: float = SELF_CENTRING_MARGIN, frame: float = 0.0) -> dict[str, Any]:
         """Full-problem parameters by name (``weights`` = (w_ay, w_ax, w_rack), see module
-        docstring; ``margin``: the self-centring row's, N/m, where the structure has it)."""
+        docstring; ``margin``: the self-centring row's, N/m, where the structure has it;
+        ``frame`` 0: vehicle frame, 1: velocity frame)."""
         out = {"vehicle": self.model.param_vector(vehicle), "speed": speed, "mu": mu,
-               "ax_des": ax_des, "ay_des": ay_des, "weights": np.asarray(weights, float)}
+               "ax_des": ax_des, "ay_des": ay_des, "weights": np.asarray(weights, float),
+               "frame": frame}
         if self.structure.self_centring:
             out["self_centring_margin"] = margin
         return out
@@ -434,8 +438,14 @@ def _build_full(qm: QSSModel, vehicle: Vehicle, self_centring: bool = False
     ay_des = m.parameter("ay_des", 1, 0.0, "m/s^2")
     w = m.parameter("weights", 3, ENVELOPE_WEIGHTS, "-", labels=["w_ay", "w_ax", "w_rack"],
                     doc="objective weights (see module docstring)")
+    frame = m.parameter("frame", 1, 0.0, "-", doc="0: a_x, a_y along and across the chassis "
+                        "heading (vehicle frame, the thesis'); 1: a_t = v', a_n = r v along "
+                        "and across the path (velocity frame)")
     r, o = qm.function(x, u, ca.vertcat(speed, mu), p_veh)
     out = {n: o[k] for k, n in enumerate(qm.output_names)}
+    # the envelope's a_x and a_y in the frame asked for (exactly the vehicle frame's at 0)
+    out["ax"] = out["ax"] + frame * (out["a_tangential"] - out["ax"])
+    out["ay"] = out["ay"] + frame * (out["a_normal"] - out["ay"])
     pv = {n: p_veh[k] for k, n in enumerate(qm.param_names)}
 
     m.equal("residual", r, 0.0, scale=_RESIDUAL_SCALE, labels=qm.residual_names)

@@ -196,6 +196,33 @@ def _envelope_figure(rep: _Report, cases: list[Any], name: str, title: str) -> M
     return rep.figure(fig, name)
 
 
+def _overlay_figure(rep: _Report, cases: list[Any], name: str, title: str) -> Markup:
+    """Envelopes of a few cases as lines labelled by their mode (architecture) and PI, the
+    unstable points marked, the legend inside (a comparison, not a point-by-point view:
+    the border criteria are in the per-mode figures)."""
+    fig, ax = _subplots(figsize=(7.5, 5.5))
+    seen = False
+    for c in cases:
+        e = c.envelope
+        ok = np.asarray(e["success"], bool)
+        order = np.argsort(e["ax"][ok])
+        a = c.attrs
+        line, = ax.plot(e["ax"][ok][order], e["ay"][ok][order], "-", lw=1.6,
+                        label=f"{a.get('mode')}: PI {a.get('performance_index', float('nan')):.1f}")
+        if "stability" in e:
+            bad = ok & (np.asarray(e["stability"], dtype=object) == "unstable")
+            if bad.any():
+                ax.plot(e["ax"][bad], e["ay"][bad], "^", color=line.get_color(), ms=5,
+                        label=None if seen else "unstable point (ΔT held)")
+                seen = True
+    ax.set_xlabel("a_x [m/s²]")
+    ax.set_ylabel("a_y [m/s²]")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="lower center")
+    return rep.figure(fig, name)
+
+
 def _steering_figure(rep: _Report, cases: list[Any], name: str) -> Markup:
     fig, ax = _subplots(figsize=(7.5, 5))
     for c in cases:
@@ -328,6 +355,116 @@ def _count(table: dict[str, Any], column: str, value: str) -> Any:
     return int(np.sum((col == value) & ok))
 
 
+_BUILTIN_ARCH = {
+    "sbw": "the powertrain axle steered by wire, equal torques (thesis)",
+    "sbtv": "the powertrain axle steered by its torque difference (thesis)",
+    "combined": "the powertrain axle: rack actuator and torque difference (thesis 8.4)",
+    "vehicle": "the vehicle file's [architecture]",
+}
+
+
+def _architecture_text(attrs: dict[str, Any]) -> str:
+    """A case's architecture in words (its study table, or a thesis mode's)."""
+    raw = attrs.get("architecture")
+    mode = str(attrs.get("mode"))
+    if not raw:
+        return _BUILTIN_ARCH.get(mode, mode)
+    from sbtv.model.architecture import from_table
+
+    table = json.loads(raw) if isinstance(raw, str) else dict(raw)
+    return from_table(table, "<results file>", "architecture").describe()
+
+
+def _study_order(res: Any) -> list[str]:
+    """Case ids in the order the study file declares them."""
+    try:
+        return [c["id"] for c in json.loads(res.attrs.get("study_resolved", "{}"))["cases"]]
+    except (KeyError, TypeError, ValueError):
+        return []
+
+
+def _change(attrs: dict[str, Any], base: Any, key: str) -> float:
+    """``attrs[key]`` against the base case's, in % (NaN without a base or a value)."""
+    if base is None:
+        return float("nan")
+    b = float(base.attrs.get(key, float("nan")))
+    return (float(attrs.get(key, float("nan"))) / b - 1) * 100 if b else float("nan")
+
+
+def _wheelbase(attrs: dict[str, Any]) -> float | None:
+    """The wheelbase (m) of a case's vehicle, None when it cannot be loaded here."""
+    from sbtv.errors import ConfigError
+    from sbtv.model.params import load_vehicle
+
+    try:
+        ov = attrs.get("overrides") or "{}"
+        ov = json.loads(ov) if isinstance(ov, str) else dict(ov)
+        return float(load_vehicle(str(attrs.get("vehicle")), ov).wheelbase)
+    except (ConfigError, ValueError, TypeError):
+        return None
+
+
+def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:
+    """The architectures (modes) of each operating point ranked by PI in one table, with
+    their change against the study's first architecture, SI, stability and status, and
+    their envelopes overlaid (a section of a study with more than one mode)."""
+    order = {cid: k for k, cid in enumerate(_study_order(res))}
+    cases = sorted(cases, key=lambda c: order.get(c.case_id, len(order)))
+    modes = list(dict.fromkeys(str(c.attrs.get("mode")) for c in cases))
+    groups: dict[str, list[Any]] = {}
+    for c in cases:
+        a = c.attrs
+        key = (f"{a.get('speed_kph'):g} km/h, mu {a.get('mu'):g}, {a.get('slip_limits')}, "
+               f"{a.get('overrides')}")
+        groups.setdefault(key, []).append(c)
+    rows = []
+    for key, cs in groups.items():
+        base = next((c for c in cs if c.attrs.get("mode") == modes[0]), None)
+        ranked = sorted(cs, key=lambda c: -np.nan_to_num(
+            float(c.attrs.get("performance_index", float("nan"))), nan=-np.inf))
+        for rank, c in enumerate(ranked, 1):
+            a = c.attrs
+            si = float(a.get("steering_index", float("nan")))
+            v = float(a.get("speed_kph", float("nan"))) / 3.6
+            wb = _wheelbase(a)
+            note = ""
+            if wb is not None and np.isfinite(si) and abs(si + wb / v**2) < 2e-5:
+                note = "rack centred: the yaw comes from torque vectoring (SI = -l/v²)"
+            rows.append({
+                "operating_point": key.split(", {")[0], "rank": rank,
+                "architecture": a.get("mode"), "description": _architecture_text(a),
+                "PI": a.get("performance_index"),
+                "dPI_%": _change(a, base, "performance_index"),
+                "PI_acc": a.get("performance_index_acc"),
+                "dPI_acc_%": _change(a, base, "performance_index_acc"),
+                "ay_max": a.get("ay_max"),
+                "SI": si, "SI_word": steering_word(si) if c.steering else "-",
+                "SI_note": note,
+                "unstable_points": _count(c.envelope, "stability", "unstable"),
+                "unstable_closed": _count(c.envelope, "stability_closed", "unstable"),
+                "points": a.get("n_points"), "status": a.get("status")})
+    cols = ["operating_point", "rank", "architecture", "PI", "dPI_%", "PI_acc", "dPI_acc_%",
+            "ay_max", "SI", "SI_word", "SI_note", "unstable_points", "unstable_closed",
+            "points", "status", "description"]
+    body = rep.table(rows, "architectures", cols, html_text(
+        "Ranked by PI per operating point; dPI %, dPI_acc %: against {} at the same point. "
+        "PI, PI_acc in (m/s²)², a_y,max in m/s², SI in rad/(m/s²). Unstable points: "
+        "converged points with an eigenvalue of real part ≥ 1e-3 1/s, with every rack the "
+        "torque difference steers free (ΔT held), the others held; _closed: with the "
+        "stated ΔT loop on each free rack.", modes[0]))
+    for k, (key, cs) in enumerate(groups.items()):
+        done = [c for c in cs if c.attrs.get("status") in ("ok", "partial", "warning")
+                and c.envelope]
+        if not done:
+            continue
+        shown = done[:8]
+        if len(done) > 8:
+            body += html_text("<p>{}: the first 8 of {} architectures.</p>", key, len(done))
+        body += _overlay_figure(rep, shown, f"architectures_{k}",
+                                f"Architectures at {key.split(', {')[0]}")
+    rep.section("architectures", "Architectures ranked", body)
+
+
 def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
     cols = ["case", "kind", "mode", "speed_kph", "mu", "PI", "PI_acc", "ay_max", "SI",
             "v_crit_kph", "points", "failed_points", "unstable_points", "unstable_closed",
@@ -340,6 +477,8 @@ def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
                           "held; SbTV, combined: rack free with ΔT held; _closed: with the "
                           "stated ΔT loop on rack position)"))
     ok = [c for c in cases if c.attrs.get("status") == "ok" and c.envelope]
+    if len({c.attrs.get("mode") for c in cases}) > 1:
+        _architecture_ranking(rep, res, cases)
     # g-g envelopes: overlay by mode when few cases, otherwise one figure per mode
     body = Markup("")
     groups = {"all": ok} if len(ok) <= 8 else {

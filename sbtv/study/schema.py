@@ -58,6 +58,7 @@ import numpy as np
 
 from sbtv.conventions import (
     DEFAULT_VEHICLE,
+    FRAMES,
     MODES,
     MU_RANGE,
     NAME_RULE,
@@ -163,6 +164,8 @@ class EnvelopeTable:
                                  "stable (unstable points rejected)", REQUIREMENTS)
     self_centring_margin: float | None = number(None, "margin k of require = "
                                                 "'self_centring'", 0.0, unit="N/m")
+    frame: str | None = choice(None, "frame of a_x, a_y: vehicle (along/across the "
+                               "chassis, default) or velocity (along/across the path)", FRAMES)
 
     def given(self) -> dict[str, Any]:
         """The settings the file set."""
