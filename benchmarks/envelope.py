@@ -16,6 +16,12 @@ IPOPT's (goal 1e-6 relative).
    settings, with the NLP compiled once per vehicle structure (as sbtv does), then the
    same envelope with the NLP and the IPOPT instance rebuilt for every point, reported
    as a ratio measured in the same process.
+``--architectures``: per-point time of every architecture of studies/architectures.toml
+(the largest: all_in, 27 variables against 19, with a rear rack, four motors and
+brake-by-wire) against SbTV's, on the study's chassis at 50 and 100 km/h, mu 1 and 0.5,
+interleaved, ``--rounds`` times (the best kept per envelope); the goal is <= 1.5x SbTV's
+per point (wall time of whole envelopes over their points, stability included).
+
 2. Accuracy: PI and PI_acc at the default settings against a 300-point adaptive
    reference (100 initial points, refine_tol 1e-7, min_spacing 0.002) for the three
    modes at 50 and 100 km/h, mu 1 and 0.33; the goal is 0.2 %.
@@ -63,7 +69,8 @@ def run(cls: type, prob, veh, mode: str, st: EnvelopeSettings, speed: float = SP
     comp = cls(prob, veh, mode, speed, mu, "drivable", st)
     pts = comp.run()
     wall = time.perf_counter() - t0
-    return Envelope(mode, speed, mu, "drivable", st, pts, 0.0, wall, veh.name, veh), wall
+    return Envelope(mode, speed, mu, "drivable", st, pts, 0.0, wall, veh.name, veh,
+                    comp.arch), wall
 
 
 def accuracy(prob, veh) -> None:
@@ -134,13 +141,65 @@ def whole_envelopes(solvers: list[str], rounds: int) -> None:
               f"{dpi:13.1e} {dpi_ok:9.1e} ({len(both)})")
 
 
+def architectures(rounds: int) -> None:
+    """Per-point time of the study's architectures against SbTV (module docstring)."""
+    from pathlib import Path
+
+    import numpy as np
+
+    import sbtv
+    from sbtv.model.architecture import from_table
+    from sbtv.study.schema import load_spec
+
+    spec = load_spec(Path(__file__).resolve().parent.parent / "studies" / "architectures.toml")
+    veh = default_vehicle().with_overrides(spec.overrides)
+    archs = {m: (from_table(spec.architectures[m], "<study>", m) if m in spec.architectures
+                 else m) for m in spec.cases.modes}
+    ops = [(v, mu) for v in (50, 100) for mu in (1.0, 0.5)]
+    for a in archs.values():  # compile every structure outside the timing
+        sbtv.envelope(veh, mode=a, settings=EnvelopeSettings(n_initial=1, max_points=6))
+    best: dict[tuple[str, tuple], tuple[float, int, float, int]] = {}
+    for _ in range(rounds):
+        for op in ops:
+            for name, a in archs.items():
+                t0 = time.perf_counter()
+                env = sbtv.envelope(veh, mode=a, speed_kph=op[0], mu=op[1])
+                wall = time.perf_counter() - t0
+                solve = sum(p.solve_time for p in env.points)
+                if wall < best.get((name, op), (np.inf,))[0]:
+                    best[(name, op)] = (wall, len(env.points), solve, len(env.failed))
+    ref_wall = sum(best[("sbtv", op)][0] for op in ops)
+    ref_pts = sum(best[("sbtv", op)][1] for op in ops)
+    ref_solve = sum(best[("sbtv", op)][2] for op in ops)
+    print(f"{len(ops)} envelopes per architecture (50/100 km/h x mu 1/0.5), best of {rounds} "
+          "interleaved rounds; per point: wall time (stability included) and NLP solve time")
+    print(f"{'architecture':<22} {'vars':>4} {'points':>6} {'failed':>6} {'ms/pt':>7} "
+          f"{'vs sbtv':>7} {'solve ms/pt':>11} {'vs sbtv':>7}")
+    for name, a in archs.items():
+        wall = sum(best[(name, op)][0] for op in ops)
+        pts = sum(best[(name, op)][1] for op in ops)
+        solve = sum(best[(name, op)][2] for op in ops)
+        failed = sum(best[(name, op)][3] for op in ops)
+        nvar = len(sbtv.api.get_problem(veh, architecture=a).full.x_labels)
+        r_wall = (wall / pts) / (ref_wall / ref_pts)
+        r_solve = (solve / pts) / (ref_solve / ref_pts)
+        print(f"{name:<22} {nvar:4d} {pts:6d} {failed:6d} {1e3 * wall / pts:7.2f} "
+              f"{r_wall:7.2f} {1e3 * solve / pts:11.2f} {r_solve:7.2f}")
+    print("goal: the largest architecture within 1.5x SbTV per point")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rebuild-mode", default="sbtv")
     ap.add_argument("--no-accuracy", action="store_true", help="skip the reference runs")
     ap.add_argument("--solvers", help="comma-separated: the whole-envelope benchmark")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--architectures", action="store_true",
+                    help="per-point time of the architectures against SbTV")
     args = ap.parse_args()
+    if args.architectures:
+        architectures(args.rounds)
+        return
     if args.solvers:
         whole_envelopes(args.solvers.split(","), args.rounds)
         return

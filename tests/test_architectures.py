@@ -2,6 +2,8 @@
 dominance of added freedoms, mirror symmetry and load sums for every architecture, exact
 sensitivities, and the declaration's errors."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -366,3 +368,58 @@ def test_velocity_frame_envelope(vehicle):
     assert sbw_path.pi < sbw_body.pi
     with pytest.raises(ConfigError, match="frame"):
         EnvelopeSettings(frame="path").validate()
+
+
+def test_a_study_of_architectures_with_sensitivity_and_optimisation(tmp_path):
+    """A study declaring an architecture computes it, stores its wider state and input
+    columns by name, and runs an exact sensitivity analysis and an optimisation of it."""
+    from helpers import run_small_study
+
+    from sbtv.store import open_results
+
+    out = run_small_study(tmp_path, """
+[study]
+name = "archopt"
+[cases]
+architectures = ["sbtv", {name = "rear_sbw", front_steering = "sbtv", front_drive = "individual", rear_steering = "sbw", rear_drive = "individual"}]
+steering = false
+accelerating_only = true
+[envelope]
+n_initial = 5
+max_points = 12
+[[sensitivity]]
+name = "rear"
+parameters = ["rear.kingpin.kingpin_offset", "rear_steering.actuator_force_max"]
+method = "exact"
+modes = ["rear_sbw"]
+[[optimisation]]
+name = "arb"
+objective = "pi_acc"
+mode = "rear_sbw"
+method = "slsqp"
+max_iterations = 3
+parameters = { "rear.anti_roll_bar_rate" = [5000.0, 40000.0] }
+""", "archopt")
+    res = open_results(out)
+    cases = {c.attrs["mode"]: c for c in res.cases.values() if c.attrs["kind"] == "grid"}
+    assert set(cases) == {"sbtv", "rear_sbw"}
+    case = cases["rear_sbw"]
+    assert case.envelope["state"].shape[1] == 16 and case.envelope["inputs"].shape[1] == 7
+    assert case.columns["envelope.state"][-1] == "rack_rear"
+    assert case.columns["envelope.inputs"][-3:] == ["motor_torque_left_rear",
+                                                    "motor_torque_right_rear",
+                                                    "rack_force_rear"]
+    # the rear rack's actuator holds it: positions within its travel, by name
+    assert np.all(np.abs(case.column("envelope", "state", "rack_rear")) <= 0.0105 + 1e-9)
+    assert json.loads(case.attrs["architecture"])["rear_steering"] == "sbw"
+    rows = {(r["parameter"], r["metric"]): r for r in res.sensitivity["rear"]}
+    for p in ("rear.kingpin.kingpin_offset", "rear_steering.actuator_force_max"):
+        assert np.isfinite(rows[(p, "pi_acc")]["derivative"])
+        assert np.isfinite(rows[(p, "ay_max")]["derivative"])
+        assert np.isnan(rows[(p, "pi")]["derivative"])  # accelerating_only: PI not computed
+    assert abs(rows[("rear.kingpin.kingpin_offset", "pi_acc")]["derivative"]) > 0.1
+    rec = res.optimisation["arb"]
+    assert rec["attrs"]["complete"]
+    opt_case = res.cases[rec["attrs"]["optimum_case"]]
+    assert opt_case.attrs["mode"] == "rear_sbw" and "architecture" in opt_case.attrs
+    assert opt_case.attrs["performance_index_acc"] == pytest.approx(rec["attrs"]["value"])

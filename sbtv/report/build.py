@@ -212,9 +212,11 @@ def _overlay_figure(rep: _Report, cases: list[Any], name: str, title: str) -> Ma
         if "stability" in e:
             bad = ok & (np.asarray(e["stability"], dtype=object) == "unstable")
             if bad.any():
-                ax.plot(e["ax"][bad], e["ay"][bad], "^", color=line.get_color(), ms=5,
-                        label=None if seen else "unstable point (ΔT held)")
+                ax.plot(e["ax"][bad], e["ay"][bad], "^", color=line.get_color(), ms=5)
                 seen = True
+    if seen:  # one grey legend entry for the markers of every colour
+        ax.plot([], [], "^", color="grey", ms=5,
+                label="unstable point (free racks, ΔT held; held racks held)")
     ax.set_xlabel("a_x [m/s²]")
     ax.set_ylabel("a_y [m/s²]")
     ax.set_title(title)
