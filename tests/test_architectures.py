@@ -377,11 +377,13 @@ def test_a_study_of_architectures_with_sensitivity_and_optimisation(tmp_path):
 
     from sbtv.store import open_results
 
+    rear = ('{name = "rear_sbw", front_steering = "sbtv", front_drive = "individual", '
+            'rear_steering = "sbw", rear_drive = "individual"}')
     out = run_small_study(tmp_path, """
 [study]
 name = "archopt"
 [cases]
-architectures = ["sbtv", {name = "rear_sbw", front_steering = "sbtv", front_drive = "individual", rear_steering = "sbw", rear_drive = "individual"}]
+architectures = ["sbtv", REAR]
 steering = false
 accelerating_only = true
 [envelope]
@@ -399,7 +401,7 @@ mode = "rear_sbw"
 method = "slsqp"
 max_iterations = 3
 parameters = { "rear.anti_roll_bar_rate" = [5000.0, 40000.0] }
-""", "archopt")
+""".replace("REAR", rear), "archopt")
     res = open_results(out)
     cases = {c.attrs["mode"]: c for c in res.cases.values() if c.attrs["kind"] == "grid"}
     assert set(cases) == {"sbtv", "rear_sbw"}
