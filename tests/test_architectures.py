@@ -425,3 +425,22 @@ parameters = { "rear.anti_roll_bar_rate" = [5000.0, 40000.0] }
     opt_case = res.cases[rec["attrs"]["optimum_case"]]
     assert opt_case.attrs["mode"] == "rear_sbw" and "architecture" in opt_case.attrs
     assert opt_case.attrs["performance_index_acc"] == pytest.approx(rec["attrs"]["value"])
+
+
+def test_cli_architecture(capsys):
+    """``sbtv envelope --architecture KEY=VALUE,...`` computes it and says what it was; a bad
+    table is an error naming the key before any work."""
+    from sbtv.cli import main
+
+    rc = main(["envelope", "--architecture",
+               "front_steering=sbw,front_drive=individual,rear_drive=individual",
+               "--frame", "velocity", "--speed", "50"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "front: steering sbw, drive individual; rear: steering fixed, drive individual" in out
+    assert "frame=velocity" in out and "PI = " in out
+    for bad, key in (("front_steering=sbtv,front_drive=equal", "architecture.front_drive"),
+                     ("front_steer=sbw", "architecture.front_steer"),
+                     ("front_steering", "front_steering")):
+        assert main(["envelope", "--architecture", bad]) != 0
+        assert key in capsys.readouterr().err

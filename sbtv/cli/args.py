@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from typing import Any
 
 from sbtv.conventions import DEFAULT_VEHICLE, MODES
 from sbtv.errors import ConfigError
@@ -28,6 +29,23 @@ def parse_set(items: Sequence[str] | None) -> dict[str, float | str]:
     return out
 
 
+def point_mode(args: argparse.Namespace) -> Any:
+    """The mode name, or the Architecture of ``--architecture`` (validated: which key, what
+    was expected)."""
+    if not getattr(args, "architecture", None):
+        return args.mode
+    from sbtv.errors import ConfigError
+    from sbtv.model.architecture import from_table
+
+    table: dict[str, str] = {"name": "cli"}
+    for item in str(args.architecture).split(","):
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError("--architecture", item, "KEY=VALUE pairs separated by commas")
+        table[key.strip()] = value.strip()
+    return from_table(table, "--architecture", "architecture")
+
+
 def add_set_option(p: argparse.ArgumentParser, what: str = "a vehicle parameter") -> None:
     """The repeatable ``--set KEY=VALUE`` option."""
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
@@ -37,7 +55,14 @@ def add_set_option(p: argparse.ArgumentParser, what: str = "a vehicle parameter"
 def add_point_options(p: argparse.ArgumentParser) -> None:
     """Vehicle, mode, speed, friction, slip limits, solver, overrides and a plot file."""
     p.add_argument("--vehicle", default=DEFAULT_VEHICLE, help="bundled name or TOML path")
-    p.add_argument("--mode", default="sbtv", choices=list(MODES))
+    p.add_argument("--mode", default="sbtv", choices=[*MODES, "vehicle"],
+                   help="a thesis mode, or the vehicle file's own [architecture] (default: "
+                   "%(default)s)")
+    p.add_argument("--architecture", metavar="KEY=VALUE,...",
+                   help="any actuator architecture instead of --mode, e.g. "
+                   "front_steering=sbw,front_drive=individual,rear_drive=individual (keys: "
+                   "front_steering, rear_steering, front_drive, rear_drive, brakes; "
+                   "docs/architectures.md)")
     p.add_argument("--speed", type=float, default=50.0, help="speed in km/h")
     p.add_argument("--mu", type=float, default=1.0, help="road friction coefficient")
     p.add_argument("--slip-limits", default="drivable", choices=list(SLIP_PRESET_NAMES),

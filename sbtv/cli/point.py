@@ -4,22 +4,26 @@ from __future__ import annotations
 
 import argparse
 
-from sbtv.cli.args import add_point_options, parse_set
-from sbtv.conventions import REQUIREMENTS
+from sbtv.cli.args import add_point_options, parse_set, point_mode
+from sbtv.conventions import FRAMES, REQUIREMENTS
 
 
 def cmd_envelope(args: argparse.Namespace) -> int:
     """Compute one envelope and print its points, border criteria and ratings."""
     from sbtv.api import envelope
-    from sbtv.problem.envelope import STABILITY_LOOPS, EnvelopeSettings
+    from sbtv.problem.envelope import EnvelopeSettings, stability_loops
 
-    st = EnvelopeSettings(solver=args.solver, require=args.require)
-    env = envelope(args.vehicle, mode=args.mode, speed_kph=args.speed, mu=args.mu,
+    st = EnvelopeSettings(solver=args.solver, require=args.require, frame=args.frame)
+    env = envelope(args.vehicle, mode=point_mode(args), speed_kph=args.speed, mu=args.mu,
                    slip_limits=args.slip_limits, solver=args.solver,
                    overrides=parse_set(args.set), settings=st,
                    accelerating_only=args.accelerating_only)
+    arch = env.architecture
     print(f"{env.vehicle_name}  mode={env.mode}  v={args.speed:g} km/h  mu={env.mu:g}  "
-          f"slip limits={args.slip_limits}  solver={args.solver}  require={args.require}")
+          f"slip limits={args.slip_limits}  solver={args.solver}  require={args.require}  "
+          f"frame={args.frame}")
+    if arch is not None:
+        print(f"architecture: {arch.describe()}")
     print(f"{'kind':<10} {'a_x':>8} {'a_y':>8} {'dT [Nm]':>9} {'rack[mm]':>9}  "
           f"{'status':<10} {'it':>4}  {'stability':<9} {'maxRe[1/s]':>10} "
           f"{'k_rack[kN/m]':>12}  border criterion")
@@ -33,7 +37,8 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     unstable = sum(1 for p in env.points if p.success and p.stability is not None
                    and p.stability.status == "unstable")
     converged = len(env.points) - len(env.failed)
-    print(f"stability ({STABILITY_LOOPS[env.mode][0]} rack): {unstable} of {converged} "
+    loop = stability_loops(arch)[0] if arch is not None else "held"
+    print(f"stability ({loop} rack): {unstable} of {converged} "
           "converged points unstable (largest real part of the linearised motion >= 1e-3 "
           "1/s)")
     if not env.settings.accelerating_only:
@@ -54,7 +59,7 @@ def cmd_steering(args: argparse.Namespace) -> int:
 
     from sbtv.api import steering_characteristic
 
-    sc = steering_characteristic(args.vehicle, mode=args.mode, speed_kph=args.speed,
+    sc = steering_characteristic(args.vehicle, mode=point_mode(args), speed_kph=args.speed,
                                       mu=args.mu, slip_limits=args.slip_limits,
                                       solver=args.solver, n_points=args.points,
                                       overrides=parse_set(args.set))
@@ -86,6 +91,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="what a point must be besides feasible: self_centring (dQ_u/du "
                      "<= -50 kN/m in SbTV and combined) or stable (unstable points "
                      "rejected); default: %(default)s")
+    env.add_argument("--frame", default="vehicle", choices=list(FRAMES),
+                     help="frame of a_x, a_y: vehicle (along/across the chassis) or velocity "
+                     "(along/across the path); default: %(default)s")
     env.add_argument("--accelerating-only", action="store_true",
                      help="only the a_x >= 0 side (thesis ch. 8)")
     env.set_defaults(func=cmd_envelope)
