@@ -444,3 +444,18 @@ def test_cli_architecture(capsys):
                      ("front_steering", "front_steering")):
         assert main(["envelope", "--architecture", bad]) != 0
         assert key in capsys.readouterr().err
+
+
+def test_fixed_front_and_an_undriven_powertrain_axle(vehicle):
+    """A fixed front (rack held at centre, any linkage force) steered only at the rear, driven
+    only by the rear motors: the held values hold at every point, the rear does the work."""
+    arch = Architecture("rear_only", front_steering="fixed", rear_steering="sbw",
+                        front_drive="none", rear_drive="individual")
+    veh = vehicle.with_overrides({"rear.kingpin.kingpin_offset": 0.04})
+    env = sbtv.envelope(veh, mode=arch, settings=EnvelopeSettings(**SETTINGS))
+    assert env.complete and env.pi > 0
+    for p in env.points:
+        assert p.state["rack"] == 0.0
+        assert p.inputs["motor_torque_left"] == 0.0 and p.inputs["motor_torque_right"] == 0.0
+    assert max(abs(p.state["rack_rear"]) for p in env.points) > 1e-3
+    assert max(p.inputs["motor_torque_left_rear"] for p in env.points) > 100.0

@@ -11,13 +11,15 @@ from sbtv.conventions import DEFAULT_VEHICLE
 def cmd_vehicle_show(args: argparse.Namespace) -> int:
     """Print the resolved parameters of a vehicle with units and sources."""
     from sbtv.model.derived import derived_quantities
-    from sbtv.model.params import leaf_spec, load_vehicle
+    from sbtv.model.params import all_leaf_paths, leaf_spec, load_vehicle
     from sbtv.units import display
 
     veh = load_vehicle(args.vehicle, parse_set(args.set))
     print(f"vehicle {veh.name}  (values in SI; display unit in brackets where it differs)")
     groups: dict[str, list[str]] = {}
-    for path in ["name", *veh.numeric_paths(), "powertrain.driven_axle"]:
+    numeric = veh.numeric_paths()
+    structural = [p for p in all_leaf_paths() if p not in numeric and p != "name"]
+    for path in ["name", *numeric, *structural]:
         groups.setdefault(path.rsplit(".", 1)[0] if "." in path else "", []).append(path)
     for group, paths in groups.items():
         print(f"\n[{group or 'vehicle'}]")

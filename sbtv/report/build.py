@@ -366,15 +366,10 @@ _BUILTIN_ARCH = {
 
 
 def _architecture_text(attrs: dict[str, Any]) -> str:
-    """A case's architecture in words (its study table, or a thesis mode's)."""
-    raw = attrs.get("architecture")
+    """A case's architecture in words (as the case stored it, else a thesis mode's)."""
+    text = str(attrs.get("architecture_text") or "")
     mode = str(attrs.get("mode"))
-    if not raw:
-        return _BUILTIN_ARCH.get(mode, mode)
-    from sbtv.model.architecture import from_table
-
-    table = json.loads(raw) if isinstance(raw, str) else dict(raw)
-    return from_table(table, "<results file>", "architecture").describe()
+    return text or _BUILTIN_ARCH.get(mode, mode)
 
 
 def _study_order(res: Any) -> list[str]:
@@ -394,16 +389,9 @@ def _change(attrs: dict[str, Any], base: Any, key: str) -> float:
 
 
 def _wheelbase(attrs: dict[str, Any]) -> float | None:
-    """The wheelbase (m) of a case's vehicle, None when it cannot be loaded here."""
-    from sbtv.errors import ConfigError
-    from sbtv.model.params import load_vehicle
-
-    try:
-        ov = attrs.get("overrides") or "{}"
-        ov = json.loads(ov) if isinstance(ov, str) else dict(ov)
-        return float(load_vehicle(str(attrs.get("vehicle")), ov).wheelbase)
-    except (ConfigError, ValueError, TypeError):
-        return None
+    """The wheelbase (m) of a case's vehicle as the case stored it (None in older files)."""
+    wb = attrs.get("wheelbase")
+    return float(wb) if isinstance(wb, int | float) and np.isfinite(wb) else None
 
 
 def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:

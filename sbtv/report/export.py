@@ -1,14 +1,49 @@
-"""Exports of a results file: envelope points as CSV / JSON, and a g-g-v table.
+"""Exports of a results file: envelope points as CSV / JSON, and g-g-v files that racing-line
+tools load as they are.
 
-``ggv-csv`` writes one row per speed with the columns ``v_mps, ax_max_mps2, ay_max_mps2``
-(the layout racing-line optimisers such as TUM's global trajectory optimisation read):
-the largest acceleration a_x,max and the largest lateral acceleration a_y,max of the
-converged envelope of one mode (and friction level) at that speed.
+``ggv-csv`` — TUM's ``global_racetrajectory_optimization`` (through
+``trajectory_planning_helpers.import_veh_dyn_info``: ``np.loadtxt(fh, comments='#',
+delimiter=",")``, three columns, then ``calc_vel_profile``). Two files:
+
+* ``<out>`` (``v_mps, ax_max_mps2, ay_max_mps2``), the **tyre** limits: that tool uses
+  ``ax_max`` for braking as well as for accelerating (capped by the machines' file on the
+  accelerating side) and adds the drag deceleration F_D/m itself. So
+  ``ax_max = |a_x,min| - F_D/m`` (the braking limit with the drag that helped it removed)
+  and ``ay_max`` is the envelope's a_y where the tyres carry no net longitudinal force,
+  a_x = -F_D/m (linear between the two converged envelope points around it; the tool's
+  combined-slip model takes ay_max at zero tyre a_x);
+* ``<stem>.ax_max_machines.csv`` (``v_mps, ax_max_machines_mps2``), the **drive** limit
+  without drag: ``a_x,max + F_D/m`` (the motors' torque and power, and the driven tyres'
+  traction or slip limits where they bind first; rolling resistance stays in as a loss).
+
+Both carry a ``#`` header (vehicle, mode, mu, slip limits, frame, sbtv version, date, the
+semantics above), which the tool's ``comments='#'`` skips. Rows are the study's speeds,
+ascending; the tool interpolates (``np.interp``, constant outside).
+
+``ggv-polar`` — TUM's ``online_3D_racing_line_planning`` (``src/ggManager.py``): a folder per
+frame (``vehicle_frame``, ``velocity_frame``) with ``v_list.npy`` (m/s), ``g_list.npy``
+(apparent gravity g~ = g + a_z, m/s^2: the cases' ``gravity``), ``alpha_list.npy``
+(rad, N equidistant in [-pi, pi], alpha = atan2(a_x, a_y)), ``rho.npy`` (V x g x alpha:
+the envelope's radius, total accelerations as the planner uses them, drag and rolling
+resistance included, the left-hand envelope mirrored to a_y < 0), and the diamond the
+planner uses by default, per (V, g): ``gg_exponent``, ``ax_min`` (< 0), ``ax_max``,
+``ay_max`` (``.npy``, V x g), fitted here inside the envelope (:func:`fit_diamond`; the
+fit's inscribed check and area ratio are in ``sbtv_ggv.json``). The velocity frame uses
+each point's own a_t = v' and a_n = r v (``a_tangential``, ``a_normal``; the vehicle frame
+rotated by the point's side slip).
+
+Selection (both g-g-v formats): the cases of one mode and one mu, one per speed (and
+gravity); several modes or friction levels need ``mode`` / ``mu``; several variants at a
+speed (grid points, slip presets, envelope settings) need ``case`` (a label pattern); a
+selection that matches nothing, a failed or partial envelope, or a solver-comparison file
+is an error (:class:`sbtv.errors.ConfigError`), never a header-only file.
 """
 
 from __future__ import annotations
 
 import csv
+import datetime as _dt
+import fnmatch
 import json
 import math
 from pathlib import Path
@@ -18,7 +53,11 @@ import numpy as np
 
 from sbtv.errors import ConfigError
 
-FORMATS = ("csv", "json", "ggv-csv")
+FORMATS = ("csv", "json", "ggv-csv", "ggv-polar")
+ALPHA_POINTS = 250
+"""Polar angles of ``ggv-polar`` (the planner's own generator uses 250 in [-pi, pi])."""
+USABLE = ("ok", "warning")
+"""Case statuses whose envelope is complete (``warning``: only the SI was not determined)."""
 
 
 def _jsonable(v: Any) -> Any:
@@ -34,17 +73,30 @@ def _jsonable(v: Any) -> Any:
 
 
 def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str | None = None,
-           mu: float | None = None) -> Path:
-    """Export ``path`` in format ``fmt`` to ``out`` (default next to the file)."""
+           mu: float | None = None, case: str | None = None) -> Path:
+    """Export ``path`` in format ``fmt`` to ``out`` (default next to the file); ``mode``,
+    ``mu`` and ``case`` (a label pattern, ``fnmatch``) select the g-g-v's cases. Returns the
+    file (``ggv-polar``: the folder) written."""
     from sbtv.store import open_results
+    from sbtv.store.hdf5 import check_results_file
 
     if fmt not in FORMATS:
         raise ConfigError("<command line>", "--format", f"one of {list(FORMATS)}", fmt)
+    path = check_results_file(path)
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("kind", "study") == "solver_comparison":
+            raise ConfigError(str(path), "<file>", "a study's results file (this is a solver "
+                              "comparison: `sbtv report` shows it)")
     res = open_results(path)
-    path = Path(path)
-    suffix = {"csv": ".csv", "json": ".json", "ggv-csv": ".ggv.csv"}[fmt]
+    suffix = {"csv": ".csv", "json": ".json", "ggv-csv": ".ggv.csv", "ggv-polar": ".ggv"}[fmt]
     out = Path(out) if out else path.with_suffix(suffix)
-    ok = [c for c in res.cases.values() if c.attrs.get("status") == "ok" and c.envelope]
+    if fmt in ("ggv-csv", "ggv-polar"):
+        sel = select_ggv_cases(res, str(path), mode, mu, case)
+        if fmt == "ggv-csv":
+            return write_ggv_csv(sel, res, path, out)
+        return write_ggv_polar(sel, res, path, out)
     if fmt == "csv":
         with open(out, "w", newline="") as f:
             w = csv.writer(f)
@@ -57,7 +109,7 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
                                 c.attrs.get("mu"), repr(float(e["ax"][k])),
                                 repr(float(e["ay"][k])), bool(e["success"][k]), e["status"][k],
                                 e["kind"][k], e["border"][k]])
-    elif fmt == "json":
+    else:
         cases: list[dict[str, Any]] = []
         doc = {"attrs": {k: _jsonable(v) for k, v in res.attrs.items()}, "cases": cases}
         for c in res.cases.values():
@@ -66,26 +118,298 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
                 "envelope": {k: _jsonable(v) for k, v in c.envelope.items()
                              if np.ndim(v) == 1}})
         out.write_text(json.dumps(doc, indent=1))
-    else:
-        modes = sorted({c.attrs["mode"] for c in ok})
-        mode = mode or (modes[0] if modes else None)
-        sel = [c for c in ok if c.attrs["mode"] == mode]
-        mus = sorted({c.attrs["mu"] for c in sel})
-        if mu is None and len(mus) > 1:
-            raise ConfigError("<command line>", "--mu", f"one of {mus} (the file has several "
-                              "friction levels)")
-        mu = mu if mu is not None else (mus[0] if mus else None)
-        sel = [c for c in sel if c.attrs["mu"] == mu]
-        by_speed: dict[float, Any] = {}
-        for c in sel:  # one case per speed: the base vehicle (no grid overrides) first
-            v = float(c.attrs["speed_kph"]) / 3.6
-            if v not in by_speed or c.attrs.get("kind") == "grid" and c.attrs.get(
-                    "overrides") in ("{}", None):
-                by_speed[v] = c
-        with open(out, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["v_mps", "ax_max_mps2", "ay_max_mps2"])
-            for v in sorted(by_speed):
-                a = by_speed[v].attrs
-                w.writerow([repr(v), repr(float(a["ax_max"])), repr(float(a["ay_max"]))])
+    return out
+
+
+# ------------------------------------------------------------------------------ selection
+_VARIANT_KEYS = ("overrides", "slip_limits", "envelope", "solver", "accelerating_only", "kind",
+                 "architecture", "vehicle")
+
+
+def select_ggv_cases(res: Any, src: str, mode: str | None, mu: float | None,
+                     case: str | None) -> list[Any]:
+    """The cases of one g-g-v (see module docstring), sorted by speed and gravity."""
+    cases = [c for c in res.cases.values() if c.envelope]
+    if case is not None:
+        cases = [c for c in cases if fnmatch.fnmatchcase(c.label, case)]
+        if not cases:
+            raise ConfigError(src, "--case", "a pattern matching case labels (e.g. "
+                              f"{_examples(res)})", case)
+    modes = sorted({str(c.attrs.get("mode")) for c in cases})
+    if mode is None:
+        if len(modes) != 1:
+            raise ConfigError(src, "--mode", f"one of {modes} (the file has several modes)"
+                              if modes else "a file with computed envelopes")
+        mode = modes[0]
+    if mode not in modes:
+        raise ConfigError(src, "--mode", f"one of {modes}", mode)
+    cases = [c for c in cases if c.attrs.get("mode") == mode]
+    mus = sorted({float(c.attrs.get("mu")) for c in cases})
+    if mu is None:
+        if len(mus) != 1:
+            raise ConfigError(src, "--mu", f"one of {mus} (the file has several friction "
+                              "levels)")
+        mu = mus[0]
+    if not any(math.isclose(mu, m) for m in mus):
+        raise ConfigError(src, "--mu", f"one of {mus} (mode {mode})", mu)
+    cases = [c for c in cases if math.isclose(float(c.attrs["mu"]), mu)]
+    groups: dict[tuple[float, float], list[Any]] = {}
+    for c in cases:
+        groups.setdefault((float(c.attrs["speed_kph"]), _gravity(c)), []).append(c)
+    for key, cs in groups.items():
+        variants = {json.dumps({k: str(c.attrs.get(k)) for k in _VARIANT_KEYS}, sort_keys=True)
+                    for c in cs}
+        if len(variants) > 1:
+            raise ConfigError(src, "--case", "a label pattern choosing one variant (at "
+                              f"{key[0]:g} km/h there are {len(cs)}: "
+                              f"{', '.join(sorted(c.label for c in cs)[:6])})")
+    chosen = [groups[k][0] for k in sorted(groups)]
+    bad = [c for c in chosen if c.attrs.get("status") not in USABLE]
+    if bad:
+        raise ConfigError(src, "<cases>", "complete envelopes (a g-g-v is not made of failed "
+                          "or partial ones)", ", ".join(f"{c.label}: {c.attrs.get('status')}"
+                                                        for c in bad))
+    return chosen
+
+
+def _examples(res: Any) -> str:
+    labels = sorted(c.label for c in res.cases.values())[:3]
+    return ", ".join(repr(x) for x in labels)
+
+
+def _gravity(case: Any) -> float:
+    g = case.attrs.get("gravity")
+    return float(g) if isinstance(g, int | float) else float("nan")
+
+
+def _drag(case: Any) -> float:
+    d = case.attrs.get("drag_deceleration")
+    if not isinstance(d, int | float) or not math.isfinite(d):
+        raise ConfigError(str(case.label), "drag_deceleration", "a results file written by "
+                          "sbtv >= the g-g-v export (re-run the study: the drag per case is "
+                          "needed to remove it)")
+    return float(d)
+
+
+def _header(res: Any, path: Path, cases: list[Any], what: list[str]) -> list[str]:
+    from sbtv import __version__
+
+    a = cases[0].attrs
+    env = a.get("envelope", "{}")
+    frame = json.loads(env).get("frame", "vehicle") if isinstance(env, str) else "vehicle"
+    return [f"sbtv {__version__} g-g-v export, {_dt.datetime.now(_dt.UTC).isoformat()}",
+            f"results: {path.name} (study {res.attrs.get('study_name', '?')})",
+            f"vehicle: {a.get('vehicle')}; overrides: {a.get('overrides')}",
+            f"mode: {a.get('mode')}; mu: {a.get('mu')}; slip limits: {a.get('slip_limits')}; "
+            f"envelope frame: {frame}",
+            *what]
+
+
+def _converged(case: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """a_x, a_y and the case's own point order of the converged envelope points, by a_x."""
+    e = case.envelope
+    ok = np.asarray(e["success"], bool)
+    ax, ay = np.asarray(e["ax"], float)[ok], np.asarray(e["ay"], float)[ok]
+    order = np.argsort(ax)
+    return ax[order], ay[order], np.flatnonzero(ok)[order]
+
+
+def ay_at(case: Any, ax_target: float) -> float:
+    """The envelope's a_y at ``ax_target`` (m/s^2): linear between the two converged points
+    around it (a point of the curve, not an extrapolation: outside the a_x range is an
+    error)."""
+    ax, ay, _ = _converged(case)
+    if not ax[0] <= ax_target <= ax[-1]:
+        raise ConfigError(case.label, "envelope", f"an envelope covering a_x = {ax_target:g}",
+                          (float(ax[0]), float(ax[-1])))
+    # the upper branch: at one a_x the curve has one a_y except at the steep ends
+    return float(np.interp(ax_target, ax, ay))
+
+
+# ------------------------------------------------------------------------------ ggv-csv
+def write_ggv_csv(cases: list[Any], res: Any, path: Path, out: Path) -> Path:
+    """The two files of TUM's global racing-line tool (module docstring); returns ``out``."""
+    if len({_gravity(c) for c in cases}) > 1:
+        raise ConfigError(str(path), "gravity", "one gravity (ggv-csv is a g-g-v at g; "
+                          "ggv-polar exports the g~ dimension)")
+    rows, machines = [], []
+    for c in cases:
+        a = c.attrs
+        v = float(a["speed_kph"]) / 3.6
+        d = _drag(c)
+        ax_min, ax_max = float(a["ax_min"]), float(a["ax_max"])
+        rows.append((v, -ax_min - d, ay_at(c, -d)))
+        machines.append((v, ax_max + d))
+    head = _header(res, path, cases, [
+        "ax_max_mps2: tyre limit = |a_x,min| - F_D/m (braking, drag removed: the consumer "
+        "uses it for braking and accelerating and adds drag itself)",
+        "ay_max_mps2: the envelope's a_y at a_x = -F_D/m (no net longitudinal tyre force), "
+        "linear between converged envelope points",
+        "drive limit: see the ax_max_machines file next to this one"])
+    with open(out, "w", newline="") as f:
+        for line in head:
+            f.write(f"# {line}\n")
+        f.write("# v_mps,ax_max_mps2,ay_max_mps2\n")
+        for r in rows:
+            f.write(",".join(repr(float(x)) for x in r) + "\n")
+    mpath = out.with_name(out.name.replace(".ggv.csv", "") + ".ax_max_machines.csv") \
+        if out.name.endswith(".ggv.csv") else out.with_name(out.stem + "_ax_max_machines.csv")
+    head = _header(res, path, cases, [
+        "ax_max_machines_mps2: drive limit without drag = a_x,max + F_D/m (motors' torque and "
+        "power, or the driven tyres' traction/slip limits where they bind first; rolling "
+        "resistance included)"])
+    with open(mpath, "w", newline="") as f:
+        for line in head:
+            f.write(f"# {line}\n")
+        f.write("# v_mps,ax_max_machines_mps2\n")
+        for m in machines:
+            f.write(",".join(repr(float(x)) for x in m) + "\n")
+    return out
+
+
+# ------------------------------------------------------------------------------ ggv-polar
+def polar_radius(ax: np.ndarray, ay: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """The envelope's radius at polar angles ``alpha`` = atan2(a_x, a_y) (rad): the
+    left-hand points (a_y >= 0) mirrored to a_y < 0, the curve's (a_x, a_y) interpolated
+    linearly in the angle (periodic), rho = |(a_x, a_y)|."""
+    axm = np.concatenate([ax, ax[::-1]])
+    aym = np.concatenate([ay, -ay[::-1]])
+    ang = np.arctan2(axm, aym)
+    order = np.argsort(ang)
+    ang, axm, aym = ang[order], axm[order], aym[order]
+    keep = np.concatenate([[True], np.diff(ang) > 1e-12])
+    ang, axm, aym = ang[keep], axm[keep], aym[keep]
+    x = np.interp(alpha, ang, axm, period=2 * np.pi)
+    y = np.interp(alpha, ang, aym, period=2 * np.pi)
+    return np.hypot(x, y)
+
+
+def diamond_radius(alpha: np.ndarray, p: float, ax_min: float, ax_max: float, ay_max: float
+                   ) -> np.ndarray:
+    """Radius of the planner's diamond at ``alpha``: |a_x| <= |a_x,min| (1 - (|a_y| /
+    a_y,max)^p)^(1/p), a_x <= a_x,max, |a_y| <= a_y,max (``point_mass_model.py``)."""
+    t = np.abs(np.tan(np.clip(np.abs(alpha), 0.0, np.pi / 2 - 1e-9)))
+    am = abs(ax_min)
+    ay = (am**p / (t**p + (am / ay_max) ** p)) ** (1.0 / p)  # on the superellipse
+    rho = np.hypot(ay * t, ay)
+    up = alpha > 0
+    rho[up] = np.minimum(rho[up], ax_max / np.sin(alpha[up]))
+    rho[np.abs(alpha) > np.pi / 2] = np.nan  # the planner's diamond lives in a_y >= 0 halves
+    return rho
+
+
+FIT_ANGLES = 3001
+"""Angles in [-pi/2, pi/2] the diamond is fitted (and checked) on, besides the envelope's own
+points: every tenth of the planner-side checks' 301 (a subset, so inscribed there too)."""
+
+
+def fit_envelope_diamond(ax: np.ndarray, ay: np.ndarray) -> dict[str, float]:
+    """:func:`fit_diamond` of an envelope's points (left-hand, a_y >= 0), evaluated at
+    :data:`FIT_ANGLES` angles and at the points' own angles."""
+    a = np.union1d(np.linspace(-np.pi / 2, np.pi / 2, FIT_ANGLES), np.arctan2(ax, ay))
+    return fit_diamond(a, polar_radius(ax, ay, a))
+
+
+def fit_diamond(alpha: np.ndarray, rho: np.ndarray) -> dict[str, float]:
+    """The diamond (:func:`diamond_radius`) of largest area inside the envelope's polar
+    radius ``rho(alpha)`` (a_y >= 0 half; ``alpha`` ascending).
+
+    A ray-star-shaped envelope lies outside the diamond along every angle iff each of its
+    points (x, y) = rho (sin alpha, cos alpha) has (|x| / |a_x,min|)^p + (y / a_y,max)^p
+    >= 1 or, on the accelerating side, x >= a_x,max. So for an exponent p and a lateral
+    limit a_y,max (grids: p in [1, 2] by 0.04, a_y,max in [0.3, 1] of rho(0) by 0.01) the
+    largest inscribed |a_x,min| is the smallest |x| / (1 - (y / a_y,max)^p)^(1/p) over the
+    braking points with y < a_y,max (and at most rho(-pi/2)), and the largest a_x,max the
+    smallest x of the accelerating points still inside that superellipse (at most
+    rho(pi/2)); the pair with the largest area wins. Returns the parameters,
+    ``area_ratio`` (diamond area over the envelope's) and ``max_excess`` (largest
+    rho_diamond - rho at ``alpha``, m/s^2: <= 0 inscribed, up to rounding)."""
+    half = (alpha >= -np.pi / 2) & (alpha <= np.pi / 2)
+    a, r = alpha[half], rho[half]
+    x, y = r * np.sin(a), r * np.cos(a)
+    r_brake, r_lat = float(np.interp(-np.pi / 2, a, r)), float(np.interp(0.0, a, r))
+    r_acc = float(np.interp(np.pi / 2, a, r))
+    area_env = 0.5 * np.trapezoid(r**2, a)
+    brake, acc = a <= 0, a > 0
+    best: dict[str, float] = {}
+    for p in np.linspace(1.0, 2.0, 26):
+        for f in np.linspace(0.3, 1.0, 71):
+            b = f * r_lat
+            q = np.clip(y / b, 0.0, None) ** p
+            inner = brake & (q < 1.0)
+            lim = np.abs(x[inner]) / (1.0 - q[inner]) ** (1.0 / p)
+            am = float(min(r_brake, lim.min())) if lim.size else r_brake
+            if not am > 0:
+                continue
+            inside = acc & ((np.abs(x) / am) ** p + q < 1.0)
+            ax_max = float(min(r_acc, x[inside].min())) if inside.any() else r_acc
+            rd = diamond_radius(a, float(p), -am, max(ax_max, 1e-9), b)
+            area = 0.5 * np.trapezoid(rd**2, a)
+            if not best or area > best["area"]:
+                best = {"gg_exponent": float(p), "ax_min": -am, "ax_max": ax_max,
+                        "ay_max": float(b), "area": float(area),
+                        "area_ratio": float(area / area_env),
+                        "max_excess": float(np.max(rd - r))}
+    best.pop("area")
+    return best
+
+
+def _frame_points(case: Any, frame: str) -> tuple[np.ndarray, np.ndarray]:
+    """The converged points' accelerations in ``frame`` (vehicle: the outputs a_x, a_y;
+    velocity: a_t, a_n, or in files without them the vehicle frame's rotated by the
+    point's side slip beta: a_t = cos b a_x + sin b a_y, a_n = -sin b a_x + cos b a_y)."""
+    ok = np.asarray(case.envelope["success"], bool)
+    ax = case.column("envelope", "outputs", "ax")[ok]
+    ay = case.column("envelope", "outputs", "ay")[ok]
+    if frame == "vehicle":
+        return ax, ay
+    if "a_tangential" in case.columns.get("envelope.outputs", []):
+        return (case.column("envelope", "outputs", "a_tangential")[ok],
+                case.column("envelope", "outputs", "a_normal")[ok])
+    b = case.column("envelope", "state", "sideslip")[ok]
+    return np.cos(b) * ax + np.sin(b) * ay, -np.sin(b) * ax + np.cos(b) * ay
+
+
+def write_ggv_polar(cases: list[Any], res: Any, path: Path, out: Path) -> Path:
+    """The folders of TUM's online planner (module docstring); returns ``out``."""
+    speeds = sorted({float(c.attrs["speed_kph"]) / 3.6 for c in cases})
+    gs = sorted({_gravity(c) for c in cases})
+    if any(not math.isfinite(g) for g in gs):
+        raise ConfigError(str(path), "gravity", "a results file written by sbtv >= the g-g-v "
+                          "export (re-run the study)")
+    grid = {(float(c.attrs["speed_kph"]) / 3.6, _gravity(c)): c for c in cases}
+    missing = [(v, g) for v in speeds for g in gs if (v, g) not in grid]
+    if missing:
+        raise ConfigError(str(path), "<cases>", "a full speed x gravity grid (missing "
+                          f"{', '.join(f'{v * 3.6:g} km/h at g {g:g}' for v, g in missing[:4])})")
+    alpha = np.linspace(-np.pi, np.pi, ALPHA_POINTS)
+    fits: dict[str, list[list[dict[str, float]]]] = {}
+    for frame in ("vehicle", "velocity"):
+        rho = np.zeros((len(speeds), len(gs), alpha.size))
+        dia = np.zeros((4, len(speeds), len(gs)))
+        fits[frame] = []
+        for i, v in enumerate(speeds):
+            row = []
+            for j, g in enumerate(gs):
+                x, y = _frame_points(grid[(v, g)], frame)
+                rho[i, j] = polar_radius(x, y, alpha)
+                fit = fit_envelope_diamond(x, y)
+                dia[:, i, j] = [fit["gg_exponent"], fit["ax_min"], fit["ax_max"], fit["ay_max"]]
+                row.append({"speed_mps": v, "g_tilde": g, **fit})
+            fits[frame].append(row)
+        d = out / f"{frame}_frame"
+        d.mkdir(parents=True, exist_ok=True)
+        np.save(d / "v_list.npy", np.array(speeds))
+        np.save(d / "g_list.npy", np.array(gs))
+        np.save(d / "alpha_list.npy", alpha)
+        np.save(d / "rho.npy", rho)
+        for k, name in enumerate(("gg_exponent", "ax_min", "ax_max", "ay_max")):
+            np.save(d / f"{name}.npy", dia[k])
+    meta = {"header": _header(res, path, cases, [
+        "rho: total accelerations (drag and rolling resistance included), the left-hand "
+        "envelope mirrored to a_y < 0; alpha = atan2(a_x, a_y)",
+        "velocity frame: each point's a_t = v', a_n = r v",
+        "diamond: fitted inside the envelope (sbtv.report.export.fit_diamond)"]),
+        "cases": [c.label for c in cases], "diamond_fit": fits}
+    (out / "sbtv_ggv.json").write_text(json.dumps(meta, indent=1))
     return out

@@ -152,7 +152,13 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
           "ax_max": env.ax_max, "steering_index": float("nan"),
           "steering_index_linear": float("nan"), "critical_speed": float("nan")}
     meta = {"n_points": len(env.points), "n_failed": len(env.failed),
-            "envelope_complete": env.complete}
+            "envelope_complete": env.complete, "wheelbase": float(veh.wheelbase),
+            # drag as a deceleration at the case speed, F_D / m (exports remove or add it)
+            "drag_deceleration": float(0.5 * veh.aero.air_density * veh.aero.frontal_area
+                                       * veh.aero.drag_coefficient * env.speed**2
+                                       / veh.chassis.total_mass),
+            "gravity": float(veh.gravity),
+            "architecture_text": env.architecture.describe() if env.architecture else ""}
     reasons = []
     main = "performance_index_acc" if inputs["accelerating_only"] else "performance_index"
     why = env.pi_reason(accelerating=inputs["accelerating_only"])
