@@ -127,14 +127,18 @@ def test_exports_round_trip(results, tmp_path):
         assert [float(r["ay_mps2"]) for r in mine] == list(c.envelope["ay"])
     doc = json.loads(export(results, "json", tmp_path / "e.json").read_text())
     assert {c["case_id"] for c in doc["cases"]} == set(res.cases)
-    ggv = list(csv.DictReader(open(export(results, "ggv-csv", tmp_path / "g.csv",
-                                          mode="sbw"))))
-    assert [float(r["v_mps"]) for r in ggv] == pytest.approx([50 / 3.6, 75 / 3.6])
-    for r in ggv:
+    # the g-g-v as TUM's tool reads it (tests/test_export_ggv.py has its semantics): the
+    # tyre limits, braking with drag removed, and the drive limit in its own file
+    path = export(results, "ggv-csv", tmp_path / "g.ggv.csv", mode="sbw")
+    ggv = np.loadtxt(path, comments="#", delimiter=",")
+    machines = np.loadtxt(tmp_path / "g.ax_max_machines.csv", comments="#", delimiter=",")
+    assert ggv[:, 0] == pytest.approx([50 / 3.6, 75 / 3.6])
+    for (v, ax_tyre, _), (_, ax_drive) in zip(ggv, machines, strict=True):
         c = next(c for c in res.cases.values() if c.attrs["mode"] == "sbw"
-                 and abs(c.attrs["speed_kph"] / 3.6 - float(r["v_mps"])) < 1e-9)
-        assert float(r["ay_max_mps2"]) == c.attrs["ay_max"]
-        assert float(r["ax_max_mps2"]) == c.attrs["ax_max"]
+                 and abs(c.attrs["speed_kph"] / 3.6 - v) < 1e-9)
+        d = c.attrs["drag_deceleration"]
+        assert ax_tyre == pytest.approx(-c.attrs["ax_min"] - d, abs=1e-12)
+        assert ax_drive == pytest.approx(c.attrs["ax_max"] + d, abs=1e-12)
 
 
 def test_solver_comparison_report(tmp_path):

@@ -22,6 +22,35 @@ from sbtv.cli import point, results, solvers, study, vehicle  # noqa: E402
 from sbtv.errors import SbtvError  # noqa: E402
 
 
+class _Parser(argparse.ArgumentParser):
+    """A sub-command's parser: ``--help`` shows every option's default."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+
+
+def _did_you_mean(parser: argparse.ArgumentParser, argv: Sequence[str]) -> str | None:
+    """The error for a misspelt (sub-)command, with the nearest ones, or None."""
+    import difflib
+
+    action: object = parser
+    words = list(argv)
+    while words and not words[0].startswith("-"):
+        subs = next((a for a in getattr(action, "_actions", [])
+                     if isinstance(a, argparse._SubParsersAction)), None)
+        if subs is None:
+            return None
+        word = words.pop(0)
+        if word not in subs.choices:
+            near = difflib.get_close_matches(word, list(subs.choices), n=3, cutoff=0.5)
+            hint = f"; did you mean {' or '.join(repr(n) for n in near)}?" if near else ""
+            return (f"sbtv: error: unknown command {word!r}{hint} (commands: "
+                    f"{', '.join(subs.choices)})")
+        action = subs.choices[word]
+    return None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``sbtv`` command."""
     parser = argparse.ArgumentParser(
@@ -35,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
             """),
     )
     parser.add_argument("--version", action="version", version=f"sbtv {__version__}")
-    sub = parser.add_subparsers(dest="command")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
     for group in (vehicle, point, study, solvers, results):
         group.register(sub)
@@ -63,6 +92,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, terminate)  # SIGTERM stops a run as Ctrl-C does
     parser = build_parser()
+    wrong = _did_you_mean(parser, list(sys.argv[1:] if argv is None else argv))
+    if wrong:
+        print(wrong, file=sys.stderr)
+        return 2
     args = parser.parse_args(argv)
     if not hasattr(args, "func"):
         parser.print_help()

@@ -16,16 +16,31 @@ checks that the two agree, so the CLI need not import CasADi to build its parser
 
 
 def parse_set(items: Sequence[str] | None) -> dict[str, float | str]:
-    """``KEY=VALUE`` overrides from ``--set`` options: numbers as floats, else strings."""
+    """``KEY=VALUE`` overrides from ``--set`` options: a number in SI units or with a unit
+    (``front.spacer_width=35mm``, ``front.kingpin.caster_angle=7deg``: the units the display
+    uses, :data:`sbtv.units.INPUT_UNITS`), a string for a structural key."""
+    from sbtv.model.params import all_leaf_paths, leaf_spec
+    from sbtv.units import parse_quantity
+
     out: dict[str, float | str] = {}
     for item in items or []:
         if "=" not in item:
-            raise ConfigError("<command line>", item, "KEY=VALUE (e.g. front.spacer_width=0.035)")
-        key, val = item.split("=", 1)
+            raise ConfigError("--set", item, "KEY=VALUE (e.g. front.spacer_width=35mm)")
+        key, val = (s.strip() for s in item.split("=", 1))
+        if key not in all_leaf_paths():
+            import difflib
+
+            near = difflib.get_close_matches(key, all_leaf_paths(), n=2, cutoff=0.6)
+            hint = f"did you mean {', '.join(near)}" if near else "see `sbtv vehicle show`"
+            raise ConfigError("--set", key, f"a vehicle parameter ({hint})")
+        meta = leaf_spec(key).metadata
+        if "options" in meta:
+            out[key] = val
+            continue
         try:
-            out[key.strip()] = float(val)
-        except ValueError:
-            out[key.strip()] = val.strip()
+            out[key] = parse_quantity(val, meta["unit"])
+        except ValueError as exc:
+            raise ConfigError("--set", key, str(exc), val) from None
     return out
 
 
@@ -49,7 +64,8 @@ def point_mode(args: argparse.Namespace) -> Any:
 def add_set_option(p: argparse.ArgumentParser, what: str = "a vehicle parameter") -> None:
     """The repeatable ``--set KEY=VALUE`` option."""
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help=f"override {what} (SI units), repeatable")
+                   help=f"override {what}: SI, or with a unit (35mm, 7deg, 12kN, 84kW, "
+                   "30kN/m), repeatable")
 
 
 def add_point_options(p: argparse.ArgumentParser) -> None:
@@ -69,4 +85,16 @@ def add_point_options(p: argparse.ArgumentParser) -> None:
                    help="drivability slip-limit preset")
     p.add_argument("--solver", default="ipopt", help="NLP solver (see `sbtv solvers list`)")
     add_set_option(p)
-    p.add_argument("--plot", metavar="PNG", help="write a plot to this file")
+    p.add_argument("--plot", metavar="PNG", help="write a plot to this file (its folder must "
+                   "exist)")
+
+
+def check_plot_path(path: str | None) -> None:
+    """Refuse a ``--plot`` file whose folder does not exist, before any work."""
+    if path:
+        from pathlib import Path
+
+        parent = Path(path).expanduser().resolve().parent
+        if not parent.is_dir():
+            raise ConfigError("--plot", path, f"a file in an existing folder ({parent} does "
+                              "not exist)")

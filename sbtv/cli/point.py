@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from sbtv.cli.args import add_point_options, parse_set, point_mode
+from sbtv.cli.args import add_point_options, check_plot_path, parse_set, point_mode
 from sbtv.conventions import FRAMES, REQUIREMENTS
 
 
@@ -13,10 +13,15 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     from sbtv.api import envelope
     from sbtv.problem.envelope import EnvelopeSettings, stability_loops
 
-    st = EnvelopeSettings(solver=args.solver, require=args.require, frame=args.frame)
+    check_plot_path(args.plot)
+    overrides = parse_set(args.set)
+    given = {k: v for k, v in (("n_initial", args.initial_points),
+                               ("max_points", args.points)) if v is not None}
+    st = EnvelopeSettings(solver=args.solver, require=args.require, frame=args.frame, **given)
+    st.validate()
     env = envelope(args.vehicle, mode=point_mode(args), speed_kph=args.speed, mu=args.mu,
                    slip_limits=args.slip_limits, solver=args.solver,
-                   overrides=parse_set(args.set), settings=st,
+                   overrides=overrides, settings=st,
                    accelerating_only=args.accelerating_only)
     arch = env.architecture
     print(f"{env.vehicle_name}  mode={env.mode}  v={args.speed:g} km/h  mu={env.mu:g}  "
@@ -59,14 +64,16 @@ def cmd_steering(args: argparse.Namespace) -> int:
 
     from sbtv.api import steering_characteristic
 
+    check_plot_path(args.plot)
     sc = steering_characteristic(args.vehicle, mode=point_mode(args), speed_kph=args.speed,
                                       mu=args.mu, slip_limits=args.slip_limits,
                                       solver=args.solver, n_points=args.points,
                                       overrides=parse_set(args.set))
     from sbtv.ratings import NEUTRAL_SI, critical_speed_text
 
-    print(f"steering characteristic: {args.vehicle}, {args.mode}, {args.speed:g} km/h, "
-          f"mu = {args.mu:g}, slip limits {args.slip_limits}")
+    mode = args.mode if not args.architecture else f"architecture {args.architecture}"
+    print(f"steering characteristic: {args.vehicle}, {mode}, {args.speed:g} km/h, "
+          f"mu = {args.mu:g}, slip limits {args.slip_limits}, solver {args.solver}")
     print(f"{'a_y[m/s^2]':>10} {'rack[mm]':>9} {'af-ar[deg]':>11}  status")
     for p in sc.points:
         print(f"{p.ay:10.3f} {p.state['rack'] * 1e3:9.2f} "
@@ -91,6 +98,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="what a point must be besides feasible: self_centring (dQ_u/du "
                      "<= -50 kN/m in SbTV and combined) or stable (unstable points "
                      "rejected); default: %(default)s")
+    env.add_argument("--points", type=int,
+                     help="most envelope points, characteristic points included (a study's "
+                     "[envelope] max_points; default: the envelope's, 41)")
+    env.add_argument("--initial-points", type=int,
+                     help="equidistant a_x points before refinement ([envelope] n_initial; "
+                     "default: the envelope's, 9)")
     env.add_argument("--frame", default="vehicle", choices=list(FRAMES),
                      help="frame of a_x, a_y: vehicle (along/across the chassis) or velocity "
                      "(along/across the path); default: %(default)s")
@@ -99,5 +112,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     env.set_defaults(func=cmd_envelope)
     st = sub.add_parser("steering", help="compute a steering characteristic, SI and v_crit")
     add_point_options(st)
-    st.add_argument("--points", type=int, default=10, help="rack positions")
+    st.add_argument("--points", type=int, default=10,
+                    help="points of the characteristic (imposed a_y)")
     st.set_defaults(func=cmd_steering)

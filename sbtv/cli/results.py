@@ -7,10 +7,36 @@ import argparse
 from sbtv.report.export import FORMATS
 
 
+def _check_exists(path: str) -> None:
+    """A missing results file is an error naming the study that makes it (a study file under
+    ./studies whose [study] name is the file's stem), before any work."""
+    import tomllib
+    from pathlib import Path
+
+    from sbtv.errors import ConfigError
+    from sbtv.store.hdf5 import parts_dir
+
+    p = Path(path)
+    if p.exists() or (parts_dir(p) / "header.h5").is_file():  # or an interrupted run's parts
+        return
+    makers = []
+    for f in sorted(Path("studies").rglob("*.toml")) if Path("studies").is_dir() else []:
+        try:
+            name = tomllib.loads(f.read_text()).get("study", {}).get("name")
+        except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError):
+            continue
+        if name == p.stem.removesuffix(".parts"):
+            makers.append(str(f))
+    hint = f"`sbtv run {makers[0]}` makes it" if makers else \
+        "`sbtv run STUDY.toml` makes results/<study name>.h5"
+    raise ConfigError(str(p), "<file>", f"an existing results file ({hint})")
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     """Write the HTML report of a results file."""
     from sbtv.report import build_report
 
+    _check_exists(args.results)
     index = build_report(args.results, args.out)
     print(f"report written to {index}")
     return 0
@@ -20,6 +46,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     """Export envelopes as CSV / JSON / g-g-v table."""
     from sbtv.report import export
 
+    _check_exists(args.results)
     out = export(args.results, args.format, args.out, args.mode, args.mu, args.case)
     print(f"exported to {out}")
     return 0

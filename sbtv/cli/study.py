@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from sbtv.conventions import EXECUTORS
 
@@ -38,23 +39,67 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"{summary.failed} failed, {summary.partial} partial (some envelope points did not "
           f"converge), {summary.warnings} with a rating not determined (status 'warning'); "
           f"{summary.wall_time:.1f} s -> {summary.path}")
-    from sbtv.ratings import steering_word
     from sbtv.store.hdf5 import open_results
 
-    res = open_results(out)
-    print(f"{'case':<40} {'PI':>8} {'PI_acc':>8} {'ay_max':>7} {'SI':>10} {'':<14} "
-          f"{'v_crit':>8}  status")
-    for rec in res.cases.values():
+    print_summary(open_results(out), [c.case_id for c in study.cases])
+    return summary.exit_code
+
+
+def print_summary(res: Any, order: list[str]) -> None:
+    """The cases in study order with aligned, unit-labelled columns; then every sensitivity
+    analysis sorted by |elasticity| and every optimisation's result."""
+    import json
+    import math
+
+    from sbtv.ratings import steering_word
+
+    cases = res.cases
+    rank = {cid: k for k, cid in enumerate(order)}
+    recs = sorted(cases.values(), key=lambda r: rank.get(r.case_id, len(rank)))
+    width = max([4, *(len(r.label) for r in recs)])
+    print(f"{'case':<{width}} {'PI':>8} {'PI_acc':>8} {'ay_max':>8} {'SI':>10} "
+          f"{'SI word':<14} {'v_crit':>8}  status")
+    print(f"{'':<{width}} {'(m/s²)²':>8} {'(m/s²)²':>8} {'m/s²':>8} {'rad/(m/s²)':>10} "
+          f"{'':<14} {'km/h':>8}")
+    for rec in recs:
         a = rec.attrs
         vc = a.get("critical_speed", float("nan"))
-        vc_s = "-" if not vc == vc else f"{vc * 3.6:.0f}km/h"
+        vc_s = "-" if not vc == vc else f"{vc * 3.6:.0f}"
         si = a.get("steering_index", float("nan"))
         word = steering_word(si) if rec.steering else "-"
-        print(f"{rec.label:<40} {a.get('performance_index', float('nan')):8.2f} "
+        print(f"{rec.label:<{width}} {a.get('performance_index', float('nan')):8.2f} "
               f"{a.get('performance_index_acc', float('nan')):8.2f} "
-              f"{a.get('ay_max', float('nan')):7.3f} {si:10.5f} {word:<14}"
+              f"{a.get('ay_max', float('nan')):8.3f} {si:10.5f} {word:<14}"
               f" {vc_s:>8}  {a.get('status')}")
-    return summary.exit_code
+    for name, rows in res.sensitivity.items():
+        if not rows:
+            continue
+        rows = sorted(rows, key=lambda r: (not math.isfinite(r["elasticity"]),
+                                           -abs(r["elasticity"]) if math.isfinite(
+                                               r["elasticity"]) else 0.0))
+        pw = max(len(r["parameter"]) for r in rows)
+        print(f"\nsensitivity {name} (sorted by |elasticity|: % of the metric per % of the "
+              "parameter)")
+        print(f"{'parameter':<{pw}} {'unit':<8} {'mode':<10} {'km/h':>5} {'mu':>4} "
+              f"{'metric':<7} {'base':>10} {'d metric/d p':>13} {'elasticity':>10}  note")
+        for r in rows:
+            print(f"{r['parameter']:<{pw}} {r['unit']:<8} {r['mode']:<10} "
+                  f"{r['speed_kph']:5g} {r['mu']:4g} {r['metric']:<7} {r['base_value']:10.4g} "
+                  f"{r['derivative']:13.4g} {r['elasticity']:10.4f}  {r.get('reason', '')}")
+    for name, rec in res.optimisation.items():
+        a = rec["attrs"]
+        spec = json.loads(a.get("spec", "{}"))
+        opt = json.loads(a.get("optimum", "{}") or "{}")
+        n = len(rec.get("history", {}).get("value", []))
+        print(f"\noptimisation {name}: {spec.get('method')} maximising "
+              f"{spec.get('objective')} ({spec.get('mode')}, {spec.get('speed_kph'):g} km/h, "
+              f"mu {spec.get('mu'):g}); {n} evaluations; "
+              f"{'converged' if a.get('success') else 'not converged'}: {a.get('message')}")
+        print(f"  objective {a.get('initial_value', float('nan')):.4f} -> "
+              f"{a.get('value', float('nan')):.4f} (m/s²)²")
+        for p, v in opt.items():
+            lo, hi = spec.get("parameters", {}).get(p, [float("nan")] * 2)
+            print(f"  {p} = {v:.6g} (bounds [{lo:g}, {hi:g}])")
 
 
 def _positive_int(text: str) -> int:

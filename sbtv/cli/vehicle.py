@@ -43,6 +43,38 @@ def cmd_vehicle_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_vehicle_init(args: argparse.Namespace) -> int:
+    """Write a commented vehicle file to start from: the bundled default's every value with
+    its unit and source, renamed; validated by loading it back."""
+    from importlib import resources
+    from pathlib import Path
+
+    from sbtv.conventions import NAME_RULE, is_name
+    from sbtv.errors import ConfigError
+    from sbtv.model.params import load_vehicle
+
+    if not is_name(args.name):
+        raise ConfigError("sbtv vehicle init", "NAME", NAME_RULE, args.name)
+    out = Path(args.out) if args.out else Path(f"{args.name}.toml")
+    if out.exists() and not args.overwrite:
+        raise ConfigError(str(out), "<file>", "a new file (it exists: --overwrite replaces it)")
+    text = resources.files("sbtv.model").joinpath(f"data/{DEFAULT_VEHICLE}.toml").read_text()
+    lines = text.splitlines()
+    body = [f'name = "{args.name}"' if ln.startswith("name = ") else ln for ln in lines]
+    head = [
+        f"# {args.name}: a vehicle for sbtv, started from the bundled {DEFAULT_VEHICLE}.",
+        "# Edit the values (SI units; { value = 7.0, unit = \"deg\" } and \"mm\" are read too)",
+        "# and replace each source with yours; `sbtv vehicle show " + str(out) + "` checks the",
+        "# file and lists every parameter with its unit, range and source. Every key is",
+        "# described by `sbtv vehicle show` and in sbtv/model/params.py.",
+        "#",
+    ]
+    out.write_text("\n".join(head + body) + "\n")
+    load_vehicle(out)  # the file must load as written
+    print(f"vehicle file written to {out} (a copy of {DEFAULT_VEHICLE} named {args.name})")
+    return 0
+
+
 def cmd_vehicle_list(args: argparse.Namespace) -> int:
     """List the bundled vehicles."""
     from sbtv.model.params import bundled_vehicles
@@ -53,7 +85,7 @@ def cmd_vehicle_list(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``vehicle show`` and ``vehicle list``."""
+    """Add ``vehicle show``, ``vehicle list`` and ``vehicle init``."""
     veh = sub.add_parser("vehicle", help="inspect vehicle parameter sets")
     vsub = veh.add_subparsers(dest="vehicle_command")
     show = vsub.add_parser("show", help="print resolved parameters with units and sources")
@@ -64,3 +96,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.set_defaults(func=cmd_vehicle_show)
     lst = vsub.add_parser("list", help="list bundled vehicles")
     lst.set_defaults(func=cmd_vehicle_list)
+    ini = vsub.add_parser("init", help="write a commented vehicle file to start from")
+    ini.add_argument("name", help="the vehicle's name (letters, digits, _ and -)")
+    ini.add_argument("--out", help="file to write (default NAME.toml)")
+    ini.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    ini.set_defaults(func=cmd_vehicle_init)

@@ -1,0 +1,92 @@
+"""A command line that explains itself: did-you-mean, defaults in --help, units in --set,
+errors before any work, a vehicle file to start from, and where a missing file comes from."""
+
+import pytest
+
+from sbtv.cli import main
+
+
+def _run(capsys, *argv):
+    rc = main(list(argv))
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_misspelt_commands_get_a_suggestion(capsys):
+    rc, _, err = _run(capsys, "envelop")
+    assert rc == 2 and "did you mean 'envelope'" in err
+    rc, _, err = _run(capsys, "vehicle", "shwo")
+    assert rc == 2 and "did you mean 'show'" in err
+    rc, _, err = _run(capsys, "xyzzy")
+    assert rc == 2 and "unknown command 'xyzzy'" in err and "commands:" in err
+
+
+def test_help_shows_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["envelope", "--help"])
+    out = capsys.readouterr().out
+    assert "(default: 50.0)" in out and "(default: x5_e70_sbtv)" in out
+
+
+def test_set_takes_the_display_units(capsys):
+    rc, out, _ = _run(capsys, "vehicle", "show", "--set", "front.spacer_width=35mm",
+                      "--set", "front.kingpin.caster_angle=7.5deg", "--brief")
+    assert rc == 0
+    assert "0.035 m  [35 mm]" in out and "[7.5 deg]" in out
+    rc, _, err = _run(capsys, "vehicle", "show", "--set", "front.spacer_width=35deg")
+    assert rc == 2 and "front.spacer_width" in err and "mm" in err
+    rc, _, err = _run(capsys, "vehicle", "show", "--set", "front.spacer_widht=0.01")
+    assert rc == 2 and "did you mean front.spacer_width" in err
+
+
+def test_plot_into_a_missing_folder_fails_before_computing(capsys, tmp_path):
+    rc, out, err = _run(capsys, "envelope", "--plot", str(tmp_path / "no" / "gg.png"))
+    assert rc == 2 and "existing folder" in err and out == ""
+
+
+def test_vehicle_init_writes_a_file_that_loads(capsys, tmp_path):
+    from sbtv.model.params import default_vehicle, load_vehicle, to_dict
+
+    out = tmp_path / "mine.toml"
+    rc, text, _ = _run(capsys, "vehicle", "init", "mine", "--out", str(out))
+    assert rc == 0 and out.is_file()
+    veh = load_vehicle(out)
+    assert veh.name == "mine"
+    assert {k: v for k, v in to_dict(veh).items() if k != "name"} == {
+        k: v for k, v in to_dict(default_vehicle()).items() if k != "name"}
+    assert out.read_text().startswith("# mine: a vehicle for sbtv")
+    rc, _, err = _run(capsys, "vehicle", "init", "mine", "--out", str(out))
+    assert rc == 2 and "--overwrite" in err
+    rc, _, err = _run(capsys, "vehicle", "init", "../evil")
+    assert rc == 2 and "NAME" in err
+
+
+def test_a_missing_results_file_names_its_study(capsys, tmp_path, monkeypatch):
+    (tmp_path / "studies").mkdir()
+    (tmp_path / "studies" / "mine.toml").write_text('[study]\nname = "speeds"\n')
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = _run(capsys, "export", "results/speeds.h5", "--format", "ggv-csv")
+    assert rc == 2 and "sbtv run studies/mine.toml" in err
+    rc, _, err = _run(capsys, "report", "results/other.h5")
+    assert rc == 2 and "sbtv run STUDY.toml" in err
+
+
+def test_run_summary_in_study_order_with_units(capsys, tmp_path):
+    study = tmp_path / "s.toml"
+    study.write_text("""
+[study]
+name = "order"
+[cases]
+modes = ["sbtv", "sbw"]
+speeds_kph = [80.0, 40.0]
+steering = false
+[envelope]
+n_initial = 5
+max_points = 12
+""")
+    rc, out, _ = _run(capsys, "run", str(study), "--out", str(tmp_path / "o.h5"),
+                      "--executor", "serial", "--quiet")
+    assert rc == 0
+    lines = [ln.split()[0] for ln in out.splitlines() if ln.startswith(("sbw_", "sbtv_"))]
+    assert lines == ["sbtv_80kph_mu1", "sbtv_40kph_mu1", "sbw_80kph_mu1", "sbw_40kph_mu1"]
+    assert "(m/s²)²" in out and "km/h" in out
