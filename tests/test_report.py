@@ -112,10 +112,20 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
     assert shot.is_file()
     px = np.asarray(Image.open(shot).convert("L"), float)
     assert px.std() > 10.0 and (px < 128).mean() > 0.01   # text and plots drawn
-    dom = subprocess.run([c for c in cmd if not c.startswith("--screenshot")] + ["--dump-dom"],
+    dom = subprocess.run([c for c in cmd if not c.startswith("--screenshot")]
+                         + ["--virtual-time-budget=20000", "--dump-dom"],
                          capture_output=True, text=True, timeout=120).stdout
     for src in re.findall(r'<img src="([^"]+)"', dom):      # every image file is there
         assert (report.parent / src).is_file(), src
+    # the interactive figures rendered (plotly.js inlined: the page needs no network), and
+    # no script raised an error (the page counts them on <html>)
+    head = dom[:dom.index("<head>")]
+    assert "data-js-errors" not in head, head
+    n_divs = len(re.findall(r'<div class="plot" id="iplot-', report.read_text()))
+    assert n_divs >= 1
+    assert re.search(r'data-plots="(\d+)"', head) and int(
+        re.search(r'data-plots="(\d+)"', head).group(1)) == n_divs
+    assert not re.search(r"<script[^>]*\bsrc=", report.read_text())  # nothing fetched
 
 
 def test_exports_round_trip(results, tmp_path):
@@ -192,3 +202,52 @@ def test_stability_is_stored_and_reported(report, results):
         unstable = int(np.sum(ok & (e["stability"] == "unstable")))
         assert rows[c.label]["unstable_points"] == str(unstable)
     assert 'id="stability"' in report.read_text()
+
+
+def test_report_reads_like_a_design_review(tmp_path):
+    """The comparison against SbW comes first; a 1-D parameter sweep becomes line plots of
+    the ratings, a 2-D scan a heat map with its best point; the border-criterion key is
+    there; the cases are in study order."""
+    from helpers import run_small_study
+
+    sweep = run_small_study(tmp_path, """
+[study]
+name = "sweep"
+[cases]
+modes = ["sbtv", "sbw"]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+stability = false
+[grid]
+[grid.parameters]
+"front.spacer_width" = [0.0, 0.02, 0.04]
+""", "sweep")
+    text = build_report(sweep, tmp_path / "r1").read_text()
+    sections = re.findall(r'<section id="([^"]+)">', text)
+    assert sections[0] == "comparison" and "against sbw" in text
+    assert "sweeps" in sections and (tmp_path / "r1/figures/sweep_front_spacer_width.png"
+                                     ).is_file()
+    assert "F_rack the rack force available" in text and "1 front left" in text
+    rows = list(csv.DictReader(open(tmp_path / "r1/tables/cases.csv")))
+    assert [r["mode"] for r in rows] == ["sbtv", "sbw"] * 3  # study order (grid point outer)
+    scan = run_small_study(tmp_path, """
+[study]
+name = "scan"
+[cases]
+modes = ["sbtv"]
+steering = false
+accelerating_only = true
+[envelope]
+n_initial = 3
+max_points = 8
+stability = false
+[grid]
+[grid.parameters]
+"front.spacer_width" = [0.0, 0.04]
+"front.wheel_x_offset" = [-0.02, 0.02]
+""", "scan")
+    text = build_report(scan, tmp_path / "r2").read_text()
+    assert (tmp_path / "r2/figures/heatmap_0.png").is_file()
+    assert "comparison" not in re.findall(r'<section id="([^"]+)">', text)  # one mode

@@ -52,7 +52,10 @@ def test_hostile_strings_are_text_and_never_paths(hostile_file, tmp_path):
     text = index.read_text()
     assert "<script>document.title" not in text and "<img src=x" not in text
     assert "&lt;script&gt;" in text                 # the payload is there, as text
-    for attr in re.findall(r'(?:id|href|src)="([^"]*)"', text):
+    # the page's own scripts (the error counter, plotly.js, one call per interactive
+    # figure) hold JSON, not markup: the attributes of the HTML outside them
+    markup = re.sub(r"<script>.*?</script>", "", text, flags=re.S)
+    for attr in re.findall(r'(?:id|href|src)="([^"]*)"', markup):
         assert re.fullmatch(r"[#A-Za-z0-9_./-]*", attr), attr
     made = [p for p in (tmp_path / "rep").rglob("*")]
     assert all(p.resolve().is_relative_to((tmp_path / "rep").resolve()) for p in made)
@@ -72,7 +75,12 @@ def test_no_script_runs_in_a_browser(hostile_file, tmp_path):
     assert title is not None                       # the page loaded and was dumped
     assert title.group(1) != "PWNED"               # the payload would set exactly this
     assert title.group(1).startswith("sbtv report")
-    assert "<script>" not in dom and "<img src=\"x\"" not in dom
+    assert "<img src=\"x\"" not in dom
+    # the only scripts are the page's own: the error counter, plotly.js and one per
+    # interactive figure, and none of them raised an error
+    n_plots = len(re.findall(r'<div class="plot" id="iplot-', index.read_text()))
+    assert len(re.findall(r"<script>", dom)) == 2 + n_plots
+    assert "data-js-errors" not in dom[:dom.index("<head>")]
 
 
 def test_the_default_report_folder_stays_under_reports(hostile_file, tmp_path, monkeypatch):

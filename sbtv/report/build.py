@@ -18,7 +18,7 @@ from markupsafe import Markup
 
 from sbtv.ratings import steering_word
 from sbtv.store.comparison import performance_profile, read_comparison, summary
-from sbtv.style import MARKERS
+from sbtv.style import CRITERION_KEY, MARKERS, mode_colours
 
 
 def _subplots(nrows: int = 1, ncols: int = 1, figsize: tuple[float, float] = (7.5, 5.0)
@@ -40,8 +40,22 @@ th, td { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
 th { background: #eee; } caption { text-align: left; font-weight: bold; }
 img { max-width: 100%; border: 1px solid #ddd; } figure { margin: 0.5em 0; }
 .files { font-size: 0.8em; } pre { background: #f6f6f6; padding: 0.5em; overflow-x: auto; }
-.fail { color: #b00; }
-</style></head><body>
+.fail { color: #b00; } .plot { width: 100%; height: 560px; } .key { font-size: 0.85em; }
+</style>
+<script>
+// every script error is counted on the page (the report test reads it in a browser)
+window.addEventListener("error", function (e) {
+  var n = Number(document.documentElement.dataset.jsErrors || 0) + 1;
+  document.documentElement.dataset.jsErrors = String(n);
+  document.documentElement.dataset.jsError = String(e.message);
+});
+window.addEventListener("load", function () {
+  document.documentElement.dataset.plots =
+    String(document.querySelectorAll(".js-plotly-plot").length);
+});
+</script>
+{% if plotly_js %}<script>{{ plotly_js }}</script>{% endif %}
+</head><body>
 <h1>{{ title }}</h1><nav><ol>
 {% for s in sections %}<li><a href="#{{ s.id }}">{{ s.title }}</a></li>{% endfor %}
 </ol></nav>
@@ -84,6 +98,7 @@ class _Report:
         (out / "figures").mkdir(parents=True, exist_ok=True)
         (out / "tables").mkdir(parents=True, exist_ok=True)
         self.sections: list[dict[str, Any]] = []
+        self.n_interactive = 0
 
     def figure(self, fig: Any, name: str) -> Markup:
         file = safe_name(name)
@@ -114,11 +129,77 @@ class _Report:
         """Add a section; a plain-text ``body`` is escaped, Markup goes in as it is."""
         self.sections.append({"id": safe_name(sid), "title": title, "body": body})
 
+    def interactive(self, traces: list[dict[str, Any]], layout: dict[str, Any], name: str
+                    ) -> Markup:
+        """A figure the reader can hover (plotly.js, inlined once per page: no network at
+        view time). ``traces`` and ``layout`` are plotly's JSON; every string in them is
+        HTML-escaped, and the JSON is made safe inside a script element."""
+        self.n_interactive += 1
+        div = f"iplot-{safe_name(name)}-{self.n_interactive}"
+        data = json.dumps(_escape_strings(traces), allow_nan=False, default=float)
+        lay = json.dumps(_escape_strings(layout), allow_nan=False, default=float)
+        js = (f'Plotly.newPlot("{div}", {data}, {lay}, {{"responsive": true}});'
+              ).replace("</", "<\\/")
+        return Markup(f'<div class="plot" id="{div}"></div><script>{js}</script>')
+
     def write(self, title: str) -> Path:
-        page = _ENV.from_string(PAGE).render(title=title, sections=self.sections)
+        plotly_js = Markup("")
+        if self.n_interactive:
+            from plotly.offline import get_plotlyjs
+
+            plotly_js = Markup(get_plotlyjs().replace("</script", "<\\/script"))
+        page = _ENV.from_string(PAGE).render(title=title, sections=self.sections,
+                                             plotly_js=plotly_js)
         path = self.out / "index.html"
         path.write_text(page)
         return path
+
+
+def _escape_strings(obj: Any) -> Any:
+    """``obj`` (plotly JSON) with every string HTML-escaped and every non-finite number
+    None (plotly draws a gap)."""
+    import html
+
+    if isinstance(obj, str):
+        return html.escape(obj)
+    if isinstance(obj, dict):
+        return {k: _escape_strings(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_escape_strings(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(float(obj)) else None
+    if isinstance(obj, np.integer | np.bool_):
+        return obj.item()
+    return obj
+
+
+def _interactive_envelopes(rep: _Report, cases: list[Any], name: str, title: str) -> Markup:
+    """The envelopes as hoverable lines: case, point, kind, a_x, a_y, border criterion,
+    torque difference, rack position and stability of every converged point."""
+    traces = []
+    colours = mode_colours(list(dict.fromkeys(str(c.attrs.get("mode")) for c in cases)))
+    for c in cases:
+        e = c.envelope
+        ok = np.flatnonzero(np.asarray(e["success"], bool))
+        ok = ok[np.argsort(np.asarray(e["ax"])[ok])]
+        rack = c.column("envelope", "state", "rack")[ok] * 1e3 if "envelope.state" in \
+            c.columns else np.full(ok.size, np.nan)
+        stab = np.asarray(e["stability"], dtype=object)[ok] if "stability" in e else \
+            np.array(["-"] * ok.size, dtype=object)
+        text = [f"{c.label}<br>point {k} ({e['kind'][k]})<br>a_x {e['ax'][k]:.3f}, "
+                f"a_y {e['ay'][k]:.3f} m/s²<br>criterion {e['border'][k] or 'none'}<br>"
+                f"ΔT {e['torque_difference'][k]:.1f} N m, rack {r:.2f} mm<br>stability {st}"
+                for k, r, st in zip(ok, rack, stab, strict=True)]
+        traces.append({"type": "scatter", "mode": "lines+markers", "name": c.label,
+                       "x": [float(v) for v in np.asarray(e["ax"])[ok]],
+                       "y": [float(v) for v in np.asarray(e["ay"])[ok]],
+                       "text": text, "hoverinfo": "text",
+                       "line": {"color": colours[str(c.attrs.get("mode"))]},
+                       "marker": {"size": 5}})
+    layout = {"title": {"text": title}, "xaxis": {"title": {"text": "a_x [m/s²]"}},
+              "yaxis": {"title": {"text": "a_y [m/s²]"}}, "hovermode": "closest",
+              "legend": {"font": {"size": 10}}, "margin": {"t": 40}}
+    return rep.interactive(traces, layout, name)
 
 
 def _fmt(v: Any) -> str:
@@ -268,11 +349,13 @@ def _xy_figure(rep: _Report, cases: list[Any], name: str, x: str, y: str, xl: st
     return rep.figure(fig, name)
 
 
-def _tornado(rep: _Report, rows: list[dict[str, Any]], name: str) -> Markup:
-    sel = [r for r in rows if r["metric"] == "pi" and np.isfinite(r["elasticity"])]
+def _tornado(rep: _Report, rows: list[dict[str, Any]], name: str, metric: str,
+             colours: dict[str, str]) -> Markup:
+    """Elasticities of one metric per parameter, a bar per mode in the modes' colours."""
+    sel = [r for r in rows if r["metric"] == metric and np.isfinite(r["elasticity"])]
     if not sel:
-        sel = [r for r in rows if r["metric"] == "pi_acc" and np.isfinite(r["elasticity"])]
-    modes = sorted({r["mode"] for r in sel})
+        return html_text("<p>{}: no finite elasticity (see the table's notes).</p>", metric)
+    modes = list(dict.fromkeys(str(r["mode"]) for r in sel))
     params = sorted({r["parameter"] for r in sel},
                     key=lambda p: -max(abs(r["elasticity"]) for r in sel if r["parameter"] == p))
     fig, ax = _subplots(figsize=(7.5, 0.45 * len(params) + 1.5))
@@ -280,16 +363,189 @@ def _tornado(rep: _Report, rows: list[dict[str, Any]], name: str) -> Markup:
     for k, m in enumerate(modes):
         vals = [next((r["elasticity"] for r in sel if r["parameter"] == p and r["mode"] == m),
                      0.0) for p in params]
-        ax.barh(np.arange(len(params)) + k * h, vals, height=h, label=m)
+        ax.barh(np.arange(len(params)) + k * h, vals, height=h, label=m, color=colours[m])
     ax.set_yticks(np.arange(len(params)) + 0.4 - h / 2)
     ax.set_yticklabels(params, fontsize=8)
     ax.invert_yaxis()
     ax.axvline(0, color="k", lw=0.8)
-    metric = sel[0]["metric"] if sel else "pi"
-    ax.set_xlabel(f"elasticity (d{metric}/{metric}) / (dp/p)")
-    ax.set_title("Sensitivity (tornado)")
+    ax.set_xlabel(f"elasticity of {metric}: (d{metric}/{metric}) / (dp/p)")
+    ax.set_title(f"Sensitivity of {_METRIC_NAMES.get(metric, metric)}")
     ax.legend(fontsize=8)
     return rep.figure(fig, name)
+
+
+_METRIC_NAMES = {"pi": "PI", "pi_acc": "PI_acc", "ay_max": "a_y,max", "si": "SI"}
+_METRIC_UNITS = {"pi": "(m/s²)²", "pi_acc": "(m/s²)²", "ay_max": "m/s²", "si": "rad/(m/s²)"}
+
+
+def _sensitivity_pivot(rep: _Report, name: str, rows: list[dict[str, Any]]) -> Markup:
+    """Parameter x metric: elasticity and derivative (metric unit per parameter unit) per
+    parameter, mode and operating point, sorted by the largest |elasticity|."""
+    metrics = list(dict.fromkeys(str(r["metric"]) for r in rows))
+    table: dict[tuple[Any, ...], dict[str, Any]] = {}
+    for r in rows:
+        key = (r["parameter"], r["mode"], r["speed_kph"], r["mu"])
+        row = table.setdefault(key, {"parameter": r["parameter"], "unit": r["unit"],
+                                     "mode": r["mode"], "speed_kph": r["speed_kph"],
+                                     "mu": r["mu"], "base_value": r["base_value"]})
+        row[f"e_{r['metric']}"] = r["elasticity"]
+        row[f"d_{r['metric']}"] = r["derivative"]
+    out = sorted(table.values(), key=lambda row: -max(
+        [abs(v) for k, v in row.items() if k.startswith("e_") and np.isfinite(v)] or [0.0]))
+    cols = ["parameter", "unit", "mode", "speed_kph", "mu", "base_value",
+            *[f"e_{m}" for m in metrics], *[f"d_{m}" for m in metrics]]
+    units = "; ".join(f"d_{m} in {_METRIC_UNITS.get(m, '')} per parameter unit"
+                      for m in metrics)
+    return rep.table(out, f"sensitivity_{name}_pivot", cols, html_text(
+        "Parameter × metric, sorted by the largest |elasticity|: e_<metric> the elasticity "
+        "(% of the metric per % of the parameter, -), {}.", units))
+
+
+def _optimisation(rep: _Report, name: str, rec: dict[str, Any]) -> Markup:
+    """The result as a table (method, optimum per parameter with unit and bounds,
+    objective before and after, evaluations, time) and the history, labelled."""
+    a = rec["attrs"]
+    spec = json.loads(a["spec"])
+    obj = _METRIC_NAMES.get(spec.get("objective"), spec.get("objective"))
+    unit = _METRIC_UNITS.get(spec.get("objective"), "")
+    opt = json.loads(a.get("optimum") or "{}")
+    h = rec.get("history", {})
+    times = h.get("wall_time")
+    rows = [{"item": "method", "value": spec.get("method")},
+            {"item": "case", "value": f"{spec.get('mode')}, {spec.get('speed_kph'):g} km/h, "
+                                      f"mu {spec.get('mu'):g}"},
+            {"item": f"objective {obj} before [{unit}]", "value": a.get("initial_value")},
+            {"item": f"objective {obj} after [{unit}]", "value": a.get("value")},
+            {"item": "evaluations", "value": len(h.get("value", []))},
+            {"item": "time [s]", "value": float(np.nansum(times)) if times is not None
+             else "not recorded"},
+            {"item": "outcome", "value": str(a.get("message", "interrupted"))}]
+    for p, (lo, hi) in spec.get("parameters", {}).items():
+        rows.append({"item": f"{p} (bounds [{lo:g}, {hi:g}] SI)", "value": opt.get(p, "-")})
+    body = rep.table(rows, f"optimisation_{name}_result", ["item", "value"],
+                     html_text("Optimisation {}: maximise {}", name, obj))
+    if h:
+        fig, ax = _subplots(1, 2, figsize=(10, 4))
+        ax[0].plot(h["value"], "o-")
+        ax[0].set_xlabel("evaluation")
+        ax[0].set_ylabel(f"{obj} [{unit}]")
+        ax[0].set_title(f"objective: {obj} ({spec.get('method')})")
+        ax[0].grid(True, alpha=0.3)
+        for j, c in enumerate(rec["columns"]):
+            ax[1].plot(h["parameters"][:, j], "o-", label=c)
+        ax[1].set_xlabel("evaluation")
+        ax[1].set_ylabel("parameter value (SI)")
+        ax[1].set_title("parameters")
+        ax[1].legend(fontsize=7)
+        ax[1].grid(True, alpha=0.3)
+        body += rep.figure(fig, f"optimisation_{name}")
+        hist_rows = [{"evaluation": k, "value": float(h["value"][k]),
+                      **{c: float(h["parameters"][k, j]) for j, c in
+                         enumerate(rec["columns"])}} for k in range(len(h["value"]))]
+        body += rep.table(hist_rows, f"optimisation_{name}",
+                          ["evaluation", "value", *rec["columns"]], f"history ({obj})")
+    return body
+
+
+_SWEEP_METRICS = (("performance_index", "PI [(m/s²)²]"),
+                  ("performance_index_acc", "PI_acc [(m/s²)²]"),
+                  ("ay_max", "a_y,max [m/s²]"), ("steering_index", "SI [rad/(m/s²)]"))
+MAX_LINES = 8
+"""Most lines of one sweep figure (more are left out, with a note)."""
+
+
+def _overrides(c: Any) -> dict[str, Any]:
+    ov = c.attrs.get("overrides") or "{}"
+    return json.loads(ov) if isinstance(ov, str) else dict(ov)
+
+
+def _sweeps(rep: _Report, cases: list[Any]) -> None:
+    """1-D sweeps (a grid parameter, the speed or mu with >= 3 values) as line plots of PI,
+    PI_acc, a_y,max and SI, one line per combination of the other inputs; a 2-D grid as a
+    heat map of PI (or PI_acc) per mode and operating point with its optimum marked."""
+    grid = [c for c in cases if c.attrs.get("kind") == "grid"]
+    if len(grid) < 3:
+        return
+    ovs = [_overrides(c) for c in grid]
+    keys = sorted({k for o in ovs for k in o})
+    varied = [k for k in keys if len({json.dumps(o.get(k)) for o in ovs}) > 1]
+    axes = [(k, f"{k}") for k in varied]
+    for k, lab in (("speed_kph", "speed [km/h]"), ("mu", "mu [-]")):
+        if len({c.attrs.get(k) for c in grid}) >= 3:
+            axes.append((k, lab))
+    body = Markup("")
+    main = "performance_index_acc" if any(c.attrs.get("accelerating_only") for c in grid) \
+        else "performance_index"
+    if len(varied) == 2:
+        body += _heat_maps(rep, grid, varied, main)
+    for k, lab in axes if len(varied) != 2 else axes[2:]:
+        def x_of(c: Any, k: str = k) -> float:
+            return float(_overrides(c)[k]) if k in varied else float(c.attrs.get(k))
+
+        def rest(c: Any, k: str = k) -> str:
+            other = {**_overrides(c), "mode": c.attrs.get("mode"),
+                     "speed_kph": c.attrs.get("speed_kph"), "mu": c.attrs.get("mu"),
+                     "slip": c.attrs.get("slip_limits")}
+            other.pop(k, None)
+            return ", ".join(f"{n}={v:g}" if isinstance(v, float) else f"{n}={v}"
+                             for n, v in other.items() if n not in varied or n == k)
+        lines: dict[str, list[Any]] = {}
+        for c in grid:
+            lines.setdefault(rest(c), []).append(c)
+        shown = list(lines.items())[:MAX_LINES]
+        fig, axs = _subplots(2, 2, figsize=(11, 7.5))
+        for ax, (metric, ylab) in zip(axs.ravel(), _SWEEP_METRICS, strict=True):
+            for label, cs in shown:
+                cs = sorted(cs, key=x_of)
+                ax.plot([x_of(c) for c in cs], [float(c.attrs.get(metric, float("nan")))
+                                                for c in cs], "o-", ms=4, label=label)
+            ax.set_xlabel(lab)
+            ax.set_ylabel(ylab)
+            ax.grid(True, alpha=0.3)
+        axs[0, 0].legend(fontsize=7)
+        fig.suptitle(f"Sweep over {lab}")
+        if len(lines) > MAX_LINES:
+            body += html_text("<p>Sweep over {}: the first {} of {} lines (study order).</p>",
+                              lab, MAX_LINES, len(lines))
+        body += rep.figure(fig, f"sweep_{k.replace('.', '_')}")
+    if body:
+        rep.section("sweeps", "Sweeps and scans", body)
+
+
+def _heat_maps(rep: _Report, grid: list[Any], varied: list[str], metric: str) -> Markup:
+    """PI (``metric``) over a 2-D parameter grid, one map per mode and operating point (the
+    first four), the best grid point marked."""
+    kx, ky = varied
+    groups: dict[str, list[Any]] = {}
+    for c in grid:
+        a = c.attrs
+        groups.setdefault(f"{a.get('mode')}, {a.get('speed_kph'):g} km/h, mu {a.get('mu'):g}",
+                          []).append(c)
+    body = Markup("")
+    for k, (label, cs) in enumerate(list(groups.items())[:4]):
+        xs = sorted({float(_overrides(c)[kx]) for c in cs})
+        ys = sorted({float(_overrides(c)[ky]) for c in cs})
+        z = np.full((len(ys), len(xs)), np.nan)
+        for c in cs:
+            o = _overrides(c)
+            z[ys.index(float(o[ky])), xs.index(float(o[kx]))] = float(
+                c.attrs.get(metric, float("nan")))
+        fig, ax = _subplots(figsize=(7.0, 5.5))
+        mesh = ax.pcolormesh(xs, ys, z, shading="nearest", cmap="viridis")
+        name = "PI_acc" if metric.endswith("_acc") else "PI"
+        fig.colorbar(mesh, ax=ax, label=f"{name} [(m/s²)²]")
+        if np.isfinite(z).any():
+            j, i = np.unravel_index(np.nanargmax(z), z.shape)
+            ax.plot(xs[i], ys[j], "r*", ms=16, label=f"best: {z[j, i]:.2f}")
+            ax.legend(fontsize=8)
+        ax.set_xlabel(kx)
+        ax.set_ylabel(ky)
+        ax.set_title(f"{name} over the grid: {label}")
+        body += rep.figure(fig, f"heatmap_{k}")
+    if len(groups) > 4:
+        body += html_text("<p>Heat maps: the first 4 of {} (mode, operating point) groups.</p>",
+                          len(groups))
+    return body
 
 
 def _provenance(attrs: dict[str, Any]) -> Markup:
@@ -394,13 +650,23 @@ def _wheelbase(attrs: dict[str, Any]) -> float | None:
     return float(wb) if isinstance(wb, int | float) and np.isfinite(wb) else None
 
 
+MAX_OVERLAYS = 6
+"""Most operating points whose architectures are overlaid in the comparison."""
+
+
 def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:
     """The architectures (modes) of each operating point ranked by PI in one table, with
     their change against the study's first architecture, SI, stability and status, and
     their envelopes overlaid (a section of a study with more than one mode)."""
     order = {cid: k for k, cid in enumerate(_study_order(res))}
-    cases = sorted(cases, key=lambda c: order.get(c.case_id, len(order)))
+    cases = sorted([c for c in cases if c.attrs.get("kind") == "grid"],
+                   key=lambda c: order.get(c.case_id, len(order)))
     modes = list(dict.fromkeys(str(c.attrs.get("mode")) for c in cases))
+    if len(modes) < 2:
+        return
+    if "sbw" in modes:  # the thesis' reference: every other mode against SbW
+        modes.remove("sbw")
+        modes.insert(0, "sbw")
     groups: dict[str, list[Any]] = {}
     for c in cases:
         a = c.attrs
@@ -428,21 +694,29 @@ def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:
                 "PI_acc": a.get("performance_index_acc"),
                 "dPI_acc_%": _change(a, base, "performance_index_acc"),
                 "ay_max": a.get("ay_max"),
+                "ay_max_ratio": (float(a.get("ay_max", float("nan")))
+                                 / float(base.attrs.get("ay_max", float("nan"))))
+                if base is not None else float("nan"),
                 "SI": si, "SI_word": steering_word(si) if c.steering else "-",
+                "v_crit_kph": float(a.get("critical_speed", float("nan"))) * 3.6,
                 "SI_note": note,
                 "unstable_points": _count(c.envelope, "stability", "unstable"),
                 "unstable_closed": _count(c.envelope, "stability_closed", "unstable"),
                 "points": a.get("n_points"), "status": a.get("status")})
     cols = ["operating_point", "rank", "architecture", "PI", "dPI_%", "PI_acc", "dPI_acc_%",
-            "ay_max", "SI", "SI_word", "SI_note", "unstable_points", "unstable_closed",
-            "points", "status", "description"]
+            "ay_max", "ay_max_ratio", "SI", "SI_word", "v_crit_kph", "SI_note",
+            "unstable_points", "unstable_closed", "points", "status", "description"]
     body = rep.table(rows, "architectures", cols, html_text(
-        "Ranked by PI per operating point; dPI %, dPI_acc %: against {} at the same point. "
-        "PI, PI_acc in (m/s²)², a_y,max in m/s², SI in rad/(m/s²). Unstable points: "
+        "Ranked by PI per operating point; dPI %, dPI_acc %, a_y,max ratio: against {} at the "
+        "same point. PI, PI_acc in (m/s²)², a_y,max in m/s², SI in rad/(m/s²), v_crit in km/h "
+        "(oversteer only). Unstable points: "
         "converged points with an eigenvalue of real part ≥ 1e-3 1/s, with every rack the "
         "torque difference steers free (ΔT held), the others held; _closed: with the "
         "stated ΔT loop on each free rack.", modes[0]))
-    for k, (key, cs) in enumerate(groups.items()):
+    if len(groups) > MAX_OVERLAYS:
+        body += html_text("<p>Overlays: the first {} of {} operating points (study order); "
+                          "the table has them all.</p>", MAX_OVERLAYS, len(groups))
+    for k, (key, cs) in enumerate(list(groups.items())[:MAX_OVERLAYS]):
         done = [c for c in cs if c.attrs.get("status") in ("ok", "partial", "warning")
                 and c.envelope]
         if not done:
@@ -452,10 +726,14 @@ def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:
             body += html_text("<p>{}: the first 8 of {} architectures.</p>", key, len(done))
         body += _overlay_figure(rep, shown, f"architectures_{k}",
                                 f"Architectures at {key.split(', {')[0]}")
-    rep.section("architectures", "Architectures ranked", body)
+    rep.section("comparison", f"Comparison: modes and architectures against {modes[0]}",
+                body)
 
 
 def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
+    order = {cid: k for k, cid in enumerate(_study_order(res))}
+    cases = sorted(cases, key=lambda c: order.get(c.case_id, len(order)))  # study order
+    _architecture_ranking(rep, res, cases)
     cols = ["case", "kind", "mode", "speed_kph", "mu", "PI", "PI_acc", "ay_max", "SI",
             "v_crit_kph", "points", "failed_points", "unstable_points", "unstable_closed",
             "status"]
@@ -467,18 +745,19 @@ def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
                           "held; SbTV, combined: rack free with ΔT held; _closed: with the "
                           "stated ΔT loop on rack position)"))
     ok = [c for c in cases if c.attrs.get("status") == "ok" and c.envelope]
-    if len({c.attrs.get("mode") for c in cases}) > 1:
-        _architecture_ranking(rep, res, cases)
+    _sweeps(rep, cases)
     # g-g envelopes: overlay by mode when few cases, otherwise one figure per mode
-    body = Markup("")
+    body = html_text("<p class=\"key\">{}</p>", CRITERION_KEY)
+    modes = list(dict.fromkeys(str(c.attrs.get("mode")) for c in ok))
     groups = {"all": ok} if len(ok) <= 8 else {
-        m: [c for c in ok if c.attrs.get("mode") == m] for m in sorted(
-            {c.attrs.get("mode") for c in ok})}
+        m: [c for c in ok if c.attrs.get("mode") == m] for m in modes}
     for g, cs in groups.items():
         if len(cs) > 12:
             cs = sorted(cs, key=lambda c: -float(c.attrs.get("performance_index_acc", 0)))[:12]
             body += html_text("<p>{}: the 12 cases with the largest PI_acc of {}.</p>", g,
                               len([c for c in ok if g == "all" or c.attrs.get("mode") == g]))
+        body += _interactive_envelopes(rep, cs, f"ienvelope_{g}",
+                                       f"Performance envelopes ({g}): hover a point")
         body += _envelope_figure(rep, cs, f"envelope_{g}", f"Performance envelopes ({g})")
     rep.section("envelopes", "g-g envelopes with border criteria", body or "none")
     st = [c for c in ok if c.steering]
@@ -506,37 +785,16 @@ def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
     for name, rows in res.sensitivity.items():
         if not rows:
             continue
+        body = _sensitivity_pivot(rep, name, rows)
         cols = ["parameter", "unit", "mode", "metric", "base_value", "step", "value",
                 "difference", "difference_percent", "elasticity", "method"]
-        body = rep.table(rows, f"sensitivity_{name}", cols, f"Sensitivity table {name}")
-        body += _tornado(rep, rows, f"tornado_{name}")
+        body += rep.table(rows, f"sensitivity_{name}", cols, f"All rows of {name}")
+        colours = mode_colours(list(dict.fromkeys(str(r["mode"]) for r in rows)))
+        for metric in dict.fromkeys(str(r["metric"]) for r in rows):
+            body += _tornado(rep, rows, f"tornado_{name}_{metric}", metric, colours)
         rep.section(f"sens_{name}", f"Sensitivity: {name}", body)
     for name, rec in res.optimisation.items():
-        a = rec["attrs"]
-        body = html_text("<p>method {}; {}; optimum {}; value {} (initial {})</p>",
-                         str(json.loads(a["spec"]).get("method")),
-                         str(a.get("message", "interrupted")), str(a.get("optimum", "-")),
-                         _fmt(a.get("value")), _fmt(a.get("initial_value")))
-        if "history" in rec:
-            h = rec["history"]
-            fig, ax = _subplots(1, 2, figsize=(10, 4))
-            ax[0].plot(h["value"], "o-")
-            ax[0].set_xlabel("evaluation")
-            ax[0].set_ylabel("objective")
-            ax[0].grid(True, alpha=0.3)
-            for j, c in enumerate(rec["columns"]):
-                ax[1].plot(h["parameters"][:, j], "o-", label=c)
-            ax[1].set_xlabel("evaluation")
-            ax[1].set_ylabel("parameter value (SI)")
-            ax[1].legend(fontsize=7)
-            ax[1].grid(True, alpha=0.3)
-            body += rep.figure(fig, f"optimisation_{name}")
-            hist_rows = [{"evaluation": k, "value": float(h["value"][k]),
-                          **{c: float(h["parameters"][k, j]) for j, c in
-                             enumerate(rec["columns"])}} for k in range(len(h["value"]))]
-            body += rep.table(hist_rows, f"optimisation_{name}",
-                              ["evaluation", "value", *rec["columns"]], "history")
-        rep.section(f"opt_{name}", f"Optimisation: {name}", body)
+        rep.section(f"opt_{name}", f"Optimisation: {name}", _optimisation(rep, name, rec))
     fails = []
     for c in cases:
         if c.attrs.get("status") != "ok":

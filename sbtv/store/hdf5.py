@@ -346,6 +346,8 @@ class ResultsWriter:
                 hg.create_dataset("success", data=np.array([e.success for e in evaluations]))
                 hg.create_dataset("n_points", data=np.array([e.n_points for e in evaluations]))
                 hg.create_dataset("n_failed", data=np.array([e.n_failed for e in evaluations]))
+                hg.create_dataset("wall_time", data=np.array(
+                    [getattr(e, "wall_time", np.nan) for e in evaluations], float))
                 hg.attrs["columns"] = json.dumps(names)
 
         _atomic_h5(self.parts / "optimisation" / f"{name}.h5", fill)

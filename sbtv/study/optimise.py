@@ -18,6 +18,7 @@ optimiser then replays them without solving and continues where it stopped.
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -117,6 +118,8 @@ class Evaluation:
     cached: bool = False
     si: float = float("nan")
     si_gradient: dict[str, float] = field(default_factory=dict)
+    wall_time: float = 0.0
+    """Seconds this evaluation took (0 for a cached one)."""
 
 
 @dataclass
@@ -209,6 +212,7 @@ def optimise(spec: OptimisationSpec, vehicle: Vehicle,
         else:
             p = lo + z * span
             ov = dict(zip(names, map(float, p), strict=True))
+            t0 = time.perf_counter()
             env = evaluate(ov)
             value = getattr(env, spec.objective)
             grad = {n: float("nan") for n in names}
@@ -227,7 +231,8 @@ def optimise(spec: OptimisationSpec, vehicle: Vehicle,
                     si_grad = steering_index_gradient(prob, env, ch.points, names,
                                                       FIT_FRACTION)
             ev = Evaluation(len(evals), ov, float(value), grad, env.complete, len(env.points),
-                            len(env.failed), si=si, si_gradient=si_grad)
+                            len(env.failed), si=si, si_gradient=si_grad,
+                            wall_time=time.perf_counter() - t0)
             cache[key] = ev
         evals.append(ev)
         if on_evaluation is not None:
