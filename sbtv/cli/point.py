@@ -52,6 +52,9 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     print(f"{len(env.points)} points, {len(env.failed)} failed"
           + ("" if env.complete else "  (PI covers the converged points only)")
           + f"; wall time {env.wall_time:.2f} s")
+    from sbtv.style import CRITERION_KEY
+
+    print(CRITERION_KEY)
     if args.plot:
         env.plot(args.plot)
         print(f"plot written to {args.plot}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from sbtv.style import MARKERS, criterion_key
+from sbtv.style import CRITERION_KEY, MARKERS, criterion_key
 
 if TYPE_CHECKING:
     from sbtv.problem.envelope import Envelope
@@ -46,16 +46,22 @@ def plot_envelope(env: Envelope, path: str | None = None, ax: Any = None, label:
         ax.plot(p.ax_target if p.ax_target is not None else p.ax, 0.0, "x", color="red",
                 ms=8, label="failed" if "failed" not in seen else None)
         seen.add("failed")
-    return _finish(fig, ax, path, "a_x (m/s²)", "a_y (m/s²)")
+    if path and not getattr(fig, "_sbtv_key", False):  # the key under the plot, once
+        fig.subplots_adjust(bottom=0.3)
+        fig.text(0.02, 0.01, CRITERION_KEY, fontsize=6, wrap=True, va="bottom")
+        fig._sbtv_key = True
+    return _finish(fig, ax, path, "a_x (m/s²)", "a_y (m/s²)", tight=False)
 
 
-def _finish(fig: Any, ax: Any, path: str | None, xlabel: str, ylabel: str) -> Any:
+def _finish(fig: Any, ax: Any, path: str | None, xlabel: str, ylabel: str,
+            tight: bool = True) -> Any:
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     if path:
-        fig.tight_layout()
+        if tight:
+            fig.tight_layout()
         fig.savefig(path, dpi=120)
     return ax
 
