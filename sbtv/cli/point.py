@@ -29,12 +29,12 @@ def cmd_envelope(args: argparse.Namespace) -> int:
           f"frame={args.frame}")
     if arch is not None:
         print(f"architecture: {arch.describe()}")
-    print(f"{'kind':<10} {'a_x':>8} {'a_y':>8} {'dT [Nm]':>9} {'rack[mm]':>9}  "
+    print(f"{'kind':<10} {'a_x[m/s²]':>9} {'a_y[m/s²]':>9} {'dT[N m]':>9} {'rack[mm]':>9}  "
           f"{'status':<10} {'it':>4}  {'stability':<9} {'maxRe[1/s]':>10} "
           f"{'k_rack[kN/m]':>12}  border criterion")
     for p in sorted(env.points, key=lambda q: q.ax if q.success else (q.ax_target or 0.0)):
         s = p.stability
-        print(f"{p.kind:<10} {p.ax:8.3f} {p.ay:8.3f} {p.torque_difference:9.1f} "
+        print(f"{p.kind:<10} {p.ax:9.3f} {p.ay:9.3f} {p.torque_difference:9.1f} "
               f"{p.state['rack'] * 1e3:9.2f}  {p.status:<10} {p.iterations:4d}  "
               f"{s.status if s else '-':<9} {s.max_real if s else float('nan'):10.3f} "
               f"{s.rack_stiffness / 1e3 if s else float('nan'):12.1f}  "
