@@ -237,21 +237,49 @@ def _criterion_markers(cases: list[Any]) -> dict[str, str]:
     return keys
 
 
+def short_labels(cases: list[Any]) -> list[str]:
+    """Labels naming only what differs between ``cases`` (mode, speed, mu, slip limits, the
+    grid parameters that vary), in study order; the full labels are in the cases table."""
+    def parts(c: Any) -> dict[str, str]:
+        a = c.attrs
+        ov = _overrides(c)
+        return {"mode": str(a.get("mode")), "speed": f"{a.get('speed_kph'):g} km/h",
+                "mu": f"mu {a.get('mu'):g}", "slip": str(a.get("slip_limits")),
+                **{k: f"{k.rsplit('.', 1)[-1]}={v:g}" if isinstance(v, int | float)
+                   else f"{k}={v}" for k, v in ov.items()}}
+    ps = [parts(c) for c in cases]
+    keys = list(dict.fromkeys(k for p in ps for k in p))
+    varied = [k for k in keys if len({p.get(k) for p in ps}) > 1] or ["mode"]
+    return [", ".join(p[k] for k in varied if k in p) for p in ps]
+
+
+CRITERIA_UP_TO = 4
+"""Most cases in one static g-g figure whose points are marked by criterion (beyond, the
+lines alone; the interactive figure shows every point's criterion on hover)."""
+
+
 def _envelope_figure(rep: _Report, cases: list[Any], name: str, title: str) -> Markup:
+    """g-g overlay of a few cases (study order, the first thick: the base), every point
+    marked by its border criterion, unstable and failed points marked; short labels."""
     fig, ax = _subplots(figsize=(7.5, 5.5))
     markers = _criterion_markers(cases)
     seen: set[str] = set()
-    for c in cases:
+    labels = short_labels(cases)
+    for n, c in enumerate(cases):
         e = c.envelope
         if not e:
             continue
         ok = np.asarray(e["success"], bool)
         order = np.argsort(e["ax"][ok])
         a = c.attrs
-        lab = f"{c.label}: PI={a.get('performance_index', float('nan')):.1f}, " \
+        lab = f"{labels[n]}{' (base)' if n == 0 and len(cases) > 1 else ''}: " \
+              f"PI={a.get('performance_index', float('nan')):.1f}, " \
               f"PI_acc={a.get('performance_index_acc', float('nan')):.1f}"
-        line, = ax.plot(e["ax"][ok][order], e["ay"][ok][order], "-", lw=1.2, label=lab)
+        line, = ax.plot(e["ax"][ok][order], e["ay"][ok][order], "-",
+                        lw=2.6 if n == 0 and len(cases) > 1 else 1.2, label=lab)
         for x, y, b in zip(e["ax"][ok], e["ay"][ok], np.asarray(e["border"])[ok], strict=True):
+            if len(cases) > CRITERIA_UP_TO:
+                break  # many lines: the criteria are in the hover figure and per mode
             key = b or "none"
             ax.plot(x, y, markers[key], color=line.get_color(), mfc="none", ms=6,
                     label=f"criterion {key}" if key not in seen else None)
@@ -752,9 +780,11 @@ def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
     groups = {"all": ok} if len(ok) <= 8 else {
         m: [c for c in ok if c.attrs.get("mode") == m] for m in modes}
     for g, cs in groups.items():
-        if len(cs) > 12:
-            cs = sorted(cs, key=lambda c: -float(c.attrs.get("performance_index_acc", 0)))[:12]
-            body += html_text("<p>{}: the 12 cases with the largest PI_acc of {}.</p>", g,
+        if len(cs) > MAX_LINES:
+            cs = cs[:MAX_LINES]
+            body += html_text("<p>{}: the first {} cases of {} in study order (the cases "
+                              "table has them all; a sweep or scan is in its own section)."
+                              "</p>", g, MAX_LINES,
                               len([c for c in ok if g == "all" or c.attrs.get("mode") == g]))
         body += _interactive_envelopes(rep, cs, f"ienvelope_{g}",
                                        f"Performance envelopes ({g}): hover a point")
