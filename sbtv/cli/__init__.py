@@ -22,11 +22,21 @@ from sbtv.cli import point, results, solvers, study, vehicle  # noqa: E402
 from sbtv.errors import SbtvError  # noqa: E402
 
 
+class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
+    """Help that states an option's default where it has one (not for flags and options
+    without a default)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default in (None, False, argparse.SUPPRESS) or not action.option_strings:
+            return action.help
+        return super()._get_help_string(action)
+
+
 class _Parser(argparse.ArgumentParser):
     """A sub-command's parser: ``--help`` shows every option's default."""
 
     def __init__(self, *args: object, **kwargs: object) -> None:
-        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        kwargs.setdefault("formatter_class", _Defaults)
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
 
 

@@ -272,9 +272,10 @@ def _envelope_figure(rep: _Report, cases: list[Any], name: str, title: str) -> M
         ok = np.asarray(e["success"], bool)
         order = np.argsort(e["ax"][ok])
         a = c.attrs
+        pi = float(a.get("performance_index", float("nan")))
         lab = f"{labels[n]}{' (base)' if n == 0 and len(cases) > 1 else ''}: " \
-              f"PI={a.get('performance_index', float('nan')):.1f}, " \
-              f"PI_acc={a.get('performance_index_acc', float('nan')):.1f}"
+              + (f"PI={pi:.1f}, " if math.isfinite(pi) else "") \
+              + f"PI_acc={a.get('performance_index_acc', float('nan')):.1f}"
         line, = ax.plot(e["ax"][ok][order], e["ay"][ok][order], "-",
                         lw=2.6 if n == 0 and len(cases) > 1 else 1.2, label=lab)
         for x, y, b in zip(e["ax"][ok], e["ay"][ok], np.asarray(e["border"])[ok], strict=True):
@@ -733,7 +734,10 @@ def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:
                 "points": a.get("n_points"), "status": a.get("status")})
     cols = ["operating_point", "rank", "architecture", "PI", "dPI_%", "PI_acc", "dPI_acc_%",
             "ay_max", "ay_max_ratio", "SI", "SI_word", "v_crit_kph", "SI_note",
-            "unstable_points", "unstable_closed", "points", "status", "description"]
+            "unstable_points", "unstable_closed", "points", "status"]
+    if not any(r["SI_note"] for r in rows):
+        cols.remove("SI_note")
+    described = {str(r["architecture"]): str(r["description"]) for r in rows}
     body = rep.table(rows, "architectures", cols, html_text(
         "Ranked by PI per operating point; dPI %, dPI_acc %, a_y,max ratio: against {} at the "
         "same point. PI, PI_acc in (m/s²)², a_y,max in m/s², SI in rad/(m/s²), v_crit in km/h "
@@ -741,6 +745,9 @@ def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:
         "converged points with an eigenvalue of real part ≥ 1e-3 1/s, with every rack the "
         "torque difference steers free (ΔT held), the others held; _closed: with the "
         "stated ΔT loop on each free rack.", modes[0]))
+    body += rep.table([{"architecture": k, "what it is": v} for k, v in described.items()],
+                      "architectures_described", ["architecture", "what it is"],
+                      "The modes and architectures")
     if len(groups) > MAX_OVERLAYS:
         body += html_text("<p>Overlays: the first {} of {} operating points (study order); "
                           "the table has them all.</p>", MAX_OVERLAYS, len(groups))
@@ -753,7 +760,7 @@ def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:
         if len(done) > 8:
             body += html_text("<p>{}: the first 8 of {} architectures.</p>", key, len(done))
         body += _overlay_figure(rep, shown, f"architectures_{k}",
-                                f"Architectures at {key.split(', {')[0]}")
+                                f"Modes and architectures at {key.split(', {')[0]}")
     rep.section("comparison", f"Comparison: modes and architectures against {modes[0]}",
                 body)
 
