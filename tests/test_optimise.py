@@ -100,6 +100,18 @@ parameters = { "front.kingpin.caster_trail" = [0.0, 0.06] }
     assert opt_case.attrs["performance_index_acc"] == pytest.approx(rec["attrs"]["value"])
     again = run_study(st, out, executor="serial", quiet=True, resume=True)
     assert again.computed == 0
+    # the report's optimisation table: objective before and after, evaluations, time
+    import csv
+
+    from sbtv.report import build_report
+
+    build_report(out, tmp_path / "rep")
+    table = {r["item"]: r["value"] for r in csv.DictReader(
+        open(tmp_path / "rep" / "tables" / "optimisation_trail_result.csv"))}
+    assert float(table["objective PI_acc after [(m/s²)²]"]) == pytest.approx(rec["attrs"]["value"])
+    assert int(table["evaluations"]) == len(rec["history"]["value"])
+    assert float(table["time [s]"]) > 0
+    assert "front.kingpin.caster_trail (bounds [0, 0.06] SI)" in table
 
 
 def test_constraints_on_track_and_steering_index(vehicle):

@@ -46,9 +46,19 @@ def report(results, tmp_path_factory):
 
 def test_report_has_every_section(report, results):
     text = report.read_text()
-    for sid in ("cases", "envelopes", "steering", "demand", "sens_geo", "failures",
-                "provenance"):
+    for sid in ("comparison", "cases", "envelopes", "steering", "demand", "sens_geo",
+                "failures", "provenance"):
         assert f'id="{sid}"' in text, sid
+    # the sensitivity as parameter x metric (elasticity and derivative), a tornado per metric
+    tables = report.parent / "tables"
+    pivot = list(csv.DictReader(open(tables / "sensitivity_geo_pivot.csv")))
+    assert pivot and {"e_pi", "d_pi", "e_si", "d_si"} <= set(pivot[0])
+    for metric in ("pi", "pi_acc", "ay_max", "si"):
+        assert (report.parent / "figures" / f"tornado_geo_{metric}.png").is_file(), metric
+    # the comparison: every sbtv point against sbw at the same operating point
+    comp = list(csv.DictReader(open(tables / "architectures.csv")))
+    assert {r["architecture"] for r in comp} == {"sbw", "sbtv"}
+    assert all(float(r["dPI_%"]) == 0.0 for r in comp if r["architecture"] == "sbw")
     # the cases table shows every case's label with its own PI and PI_acc, as displayed
     # (5 significant digits), in one row, under a caption that gives the units
     assert "<caption>PI, PI_acc in (m/s²)²" in text
