@@ -524,10 +524,15 @@ def _sweeps(rep: _Report, cases: list[Any]) -> None:
         shown = list(lines.items())[:MAX_LINES]
         fig, axs = _subplots(2, 2, figsize=(11, 7.5))
         for ax, (metric, ylab) in zip(axs.ravel(), _SWEEP_METRICS, strict=True):
+            drawn = False
             for label, cs in shown:
                 cs = sorted(cs, key=x_of)
-                ax.plot([x_of(c) for c in cs], [float(c.attrs.get(metric, float("nan")))
-                                                for c in cs], "o-", ms=4, label=label)
+                ys = [float(c.attrs.get(metric, float("nan"))) for c in cs]
+                drawn |= any(math.isfinite(y) for y in ys)
+                ax.plot([x_of(c) for c in cs], ys, "o-", ms=4, label=label)
+            if not drawn:
+                ax.text(0.5, 0.5, "not computed in this study", ha="center",
+                        transform=ax.transAxes, color="grey")
             ax.set_xlabel(lab)
             ax.set_ylabel(ylab)
             ax.grid(True, alpha=0.3)
