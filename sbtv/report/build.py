@@ -312,12 +312,14 @@ def _overlay_figure(rep: _Report, cases: list[Any], name: str, title: str) -> Ma
     the border criteria are in the per-mode figures)."""
     fig, ax = _subplots(figsize=(7.5, 5.5))
     seen = False
+    colours = mode_colours(list(dict.fromkeys(str(c.attrs.get("mode")) for c in cases)))
     for c in cases:
         e = c.envelope
         ok = np.asarray(e["success"], bool)
         order = np.argsort(e["ax"][ok])
         a = c.attrs
         line, = ax.plot(e["ax"][ok][order], e["ay"][ok][order], "-", lw=1.6,
+                        color=colours[str(a.get("mode"))],
                         label=f"{a.get('mode')}: PI {a.get('performance_index', float('nan')):.1f}")
         if "stability" in e:
             bad = ok & (np.asarray(e["stability"], dtype=object) == "unstable")

@@ -298,9 +298,11 @@ def diamond_radius(alpha: np.ndarray, p: float, ax_min: float, ax_max: float, ay
     return rho
 
 
-FIT_ANGLES = 3001
+FIT_ANGLES = 601
 """Angles in [-pi/2, pi/2] the diamond is fitted (and checked) on, besides the envelope's own
-points: every tenth of the planner-side checks' 301 (a subset, so inscribed there too)."""
+points (where the envelope bends): a superset of the tests' 301, so inscribed there too
+(3001 angles gave area ratios within 0.002 at five times the cost; the parameters themselves
+may move more, e.g. a_y,max by 0.26 m/s^2 between nearly equal-area diamonds)."""
 
 
 def fit_envelope_diamond(ax: np.ndarray, ay: np.ndarray) -> dict[str, float]:
@@ -331,25 +333,31 @@ def fit_diamond(alpha: np.ndarray, rho: np.ndarray) -> dict[str, float]:
     r_acc = float(np.interp(np.pi / 2, a, r))
     area_env = 0.5 * np.trapezoid(r**2, a)
     brake, acc = a <= 0, a > 0
+    t = np.abs(np.tan(np.clip(np.abs(a), 0.0, np.pi / 2 - 1e-9)))
+    sin_a = np.sin(a)
+    fs = np.linspace(0.3, 1.0, 71)[:, None]  # a_y,max as a fraction of rho(0): one row each
     best: dict[str, float] = {}
-    for p in np.linspace(1.0, 2.0, 26):
-        for f in np.linspace(0.3, 1.0, 71):
-            b = f * r_lat
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for p in np.linspace(1.0, 2.0, 26):
+            b = fs * r_lat
             q = np.clip(y / b, 0.0, None) ** p
             inner = brake & (q < 1.0)
-            lim = np.abs(x[inner]) / (1.0 - q[inner]) ** (1.0 / p)
-            am = float(min(r_brake, lim.min())) if lim.size else r_brake
-            if not am > 0:
-                continue
+            lim = np.where(inner, np.abs(x) / (1.0 - q) ** (1.0 / p), np.inf)
+            am = np.minimum(r_brake, lim.min(axis=1, keepdims=True))
             inside = acc & ((np.abs(x) / am) ** p + q < 1.0)
-            ax_max = float(min(r_acc, x[inside].min())) if inside.any() else r_acc
-            rd = diamond_radius(a, float(p), -am, max(ax_max, 1e-9), b)
-            area = 0.5 * np.trapezoid(rd**2, a)
-            if not best or area > best["area"]:
-                best = {"gg_exponent": float(p), "ax_min": -am, "ax_max": ax_max,
-                        "ay_max": float(b), "area": float(area),
-                        "area_ratio": float(area / area_env),
-                        "max_excess": float(np.max(rd - r))}
+            ax_max = np.minimum(r_acc, np.where(inside, x, np.inf).min(axis=1, keepdims=True))
+            ay_d = (am**p / (t**p + (am / b) ** p)) ** (1.0 / p)
+            rd = np.hypot(ay_d * t, ay_d)
+            rd = np.where(acc, np.minimum(rd, np.maximum(ax_max, 1e-9) / np.where(
+                acc, sin_a, 1.0)), rd)
+            area = 0.5 * np.trapezoid(rd**2, a, axis=1)
+            area[~(am[:, 0] > 0)] = -np.inf
+            k = int(np.argmax(area))
+            if not best or area[k] > best["area"]:
+                best = {"gg_exponent": float(p), "ax_min": -float(am[k, 0]),
+                        "ax_max": float(ax_max[k, 0]), "ay_max": float(b[k, 0]),
+                        "area": float(area[k]), "area_ratio": float(area[k] / area_env),
+                        "max_excess": float(np.max(rd[k] - r))}
     best.pop("area")
     return best
 
