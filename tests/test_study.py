@@ -290,6 +290,14 @@ def test_dead_worker_is_a_failed_case(serial_result, tmp_path, monkeypatch):
     assert res.cases[victim].attrs["status"] == "failed"
     assert "worker process died" in res.cases[victim].attrs["error"]
     assert all(c.attrs["status"] == "ok" for k, c in res.cases.items() if k != victim)
+    # no worker of the broken pool outlives the run (one left writing its result into a
+    # pipe nobody reads blocked pytest's exit after its summary)
+    import multiprocessing
+
+    deadline = time.time() + 10
+    while multiprocessing.active_children() and time.time() < deadline:
+        time.sleep(0.05)
+    assert multiprocessing.active_children() == []
 
 
 def test_road_friction_sensitivity_perturbs_the_case_mu(tmp_path):

@@ -127,7 +127,14 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
             _stop(pool)
             raise
         finally:
-            pool.shutdown(wait=not broken, cancel_futures=True)
+            if broken:
+                # a broken pool's other workers are killed too: their cases are re-run
+                # alone below, and a worker left writing its result into a pipe nobody
+                # reads would block the interpreter's exit (seen: pytest hung after its
+                # summary, twice in one day)
+                _stop(pool)
+            else:
+                pool.shutdown(wait=True, cancel_futures=True)
         if broken:
             # a worker died: run each suspect alone once; a second death marks it failed
             seen: set[str] = set()
