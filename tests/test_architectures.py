@@ -459,3 +459,17 @@ def test_fixed_front_and_an_undriven_powertrain_axle(vehicle):
         assert p.inputs["motor_torque_left"] == 0.0 and p.inputs["motor_torque_right"] == 0.0
     assert max(abs(p.state["rack_rear"]) for p in env.points) > 1e-3
     assert max(p.inputs["motor_torque_left_rear"] for p in env.points) > 100.0
+
+
+def test_ay_max_is_the_largest_ay(vehicle):
+    """Brake-by-wire SbTV at 100 km/h has local optima: the a_y,max solve from the a_x = 0
+    point once ended at 4.5 m/s^2 below grid points at 6.2. The envelope now solves it again
+    from the highest converged point, so a_y,max is the envelope's largest a_y."""
+    veh = vehicle.with_overrides({"rear.kingpin.kingpin_offset": 0.04,
+                                  "rear.kingpin.kingpin_inclination": 0.19199,
+                                  "rear.kingpin.caster_angle": 0.05236,
+                                  "rear.kingpin.caster_trail": 0.010})
+    env = sbtv.envelope(veh, mode=ARCHS["bbw_sbtv"][0], speed_kph=100, mu=1.0)
+    assert env.ay_max >= max(p.ay for p in env.solved) - 1e-9
+    assert env.ay_max > 6.0
+    assert next(p for p in env.points if p.kind == "ay_max").attempts >= 2

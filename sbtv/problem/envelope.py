@@ -720,7 +720,32 @@ class EnvelopeComputer:
             pt.mesh = ("grid", float(t), i_lo, i_hi)
             self.points.append(pt)
         self._refine()
+        self._recheck_ay_max()
         return self.points
+
+    AY_MAX_TOL = 1e-4
+    """How far (m/s^2) a converged point's a_y may exceed the a_y,max point's before that
+    point is solved again (the solves' own accuracy is ~1e-5)."""
+
+    def _recheck_ay_max(self) -> None:
+        """The absolute a_y,max point (a_x free) must be the envelope's largest a_y. Where a
+        converged point lies above it, the solve ended in a local optimum (seen with
+        brake-by-wire at 100 km/h: 4.4 against 6.2 m/s^2), so it is solved again from that
+        point and kept if it converges higher (its ``attempts`` counts the extra solve)."""
+        k = next((i for i, q in enumerate(self.points) if q.kind == "ay_max"), None)
+        if k is None:
+            return
+        old = self.points[k]
+        full = [q for q in self.points if q.success and q.full_model and q is not old]
+        if not full:
+            return
+        top = max(full, key=lambda q: q.ay)
+        if old.success and top.ay <= old.ay + self.AY_MAX_TOL:
+            return
+        new = self.solve_full(None, top, "ay_max")
+        if new.success and (not old.success or new.ay > old.ay):
+            new.attempts = old.attempts + 1
+            self.points[k] = new
 
     def _index(self, kind: str) -> int:
         return next(k for k, q in enumerate(self.points) if q.kind == kind)
