@@ -419,6 +419,7 @@ parameters = { "rear.anti_roll_bar_rate" = [5000.0, 40000.0] }
         assert np.isfinite(rows[(p, "pi_acc")]["derivative"])
         assert np.isfinite(rows[(p, "ay_max")]["derivative"])
         assert np.isnan(rows[(p, "pi")]["derivative"])  # accelerating_only: PI not computed
+        assert "accelerating_only" in rows[(p, "pi")]["reason"]
     assert abs(rows[("rear.kingpin.kingpin_offset", "pi_acc")]["derivative"]) > 0.1
     rec = res.optimisation["arb"]
     assert rec["attrs"]["complete"]

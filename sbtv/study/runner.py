@@ -364,8 +364,16 @@ def _nan_reason(value: float, metric: str, cases: dict[str, dict[str, Any]]) -> 
     needed and their statuses."""
     if np.isfinite(value):
         return ""
-    bad = [f"{tag} case {a.get('label', '?')}: {a.get('status', 'missing')}"
-           + (f" ({a.get('error')})" if a.get("error") else "")
+    def why(a: dict[str, Any]) -> str:
+        if metric == "pi" and a.get("accelerating_only"):
+            return "not computed (accelerating_only: PI_acc is its area)"
+        if metric == "si" and (a.get("accelerating_only") or not a.get("steering", True)):
+            return "not computed (no steering characteristic: steering = false or " \
+                   "accelerating_only)"
+        return str(a.get("status", "missing")) + (f" ({a.get('error')})" if a.get("error")
+                                                   else "")
+
+    bad = [f"{tag} case {a.get('label', '?')}: {why(a)}"
            for tag, a in cases.items() if not np.isfinite(float(a.get(_METRIC_ATTR[metric],
                                                                      np.nan)))]
     return f"{metric} not determined for " + "; ".join(bad) if bad else "not determined"
