@@ -719,8 +719,9 @@ class EnvelopeComputer:
             pt = self._solve_with_retries(("ax", float(a), 0.0), "grid")
             pt.mesh = ("grid", float(t), i_lo, i_hi)
             self.points.append(pt)
+        self._recheck_ay_max()  # before refinement: the mesh follows the true peak
         self._refine()
-        self._recheck_ay_max()
+        self._recheck_ay_max()  # a refined point may still lie above it
         return self.points
 
     AY_MAX_TOL = 1e-4

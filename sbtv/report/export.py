@@ -23,7 +23,8 @@ ascending; the tool interpolates (``np.interp``, constant outside).
 ``ggv-polar`` — TUM's ``online_3D_racing_line_planning`` (``src/ggManager.py``): a folder per
 frame (``vehicle_frame``, ``velocity_frame``) with ``v_list.npy`` (m/s), ``g_list.npy``
 (apparent gravity g~ = g + a_z, m/s^2: the cases' ``gravity``), ``alpha_list.npy``
-(rad, N equidistant in [-pi, pi], alpha = atan2(a_x, a_y)), ``rho.npy`` (V x g x alpha:
+(rad, :data:`ALPHA_POINTS` equidistant in [-pi, pi], alpha = atan2(a_x, a_y)),
+``rho.npy`` (V x g x alpha:
 the envelope's radius, total accelerations as the planner uses them, drag and rolling
 resistance included, the left-hand envelope mirrored to a_y < 0), and the diamond the
 planner uses by default, per (V, g): ``gg_exponent``, ``ax_min`` (< 0), ``ax_max``,
@@ -54,8 +55,11 @@ import numpy as np
 from sbtv.errors import ConfigError
 
 FORMATS = ("csv", "json", "ggv-csv", "ggv-polar")
-ALPHA_POINTS = 250
-"""Polar angles of ``ggv-polar`` (the planner's own generator uses 250 in [-pi, pi])."""
+ALPHA_POINTS = 721
+"""Polar angles of ``ggv-polar`` in [-pi, pi] (0.5 deg apart; the planner's own generator
+uses 250 and reads any number from ``alpha_list.npy``): sbtv's envelopes have kinks where a
+limit switches, and at 250 angles the chord across the sharpest of them (SbTV's braking-side
+a_y peak at 150 km/h) fell 2.3 % inside the envelope's own point."""
 USABLE = ("ok", "warning")
 """Case statuses whose envelope is complete (``warning``: only the SI was not determined)."""
 
