@@ -47,6 +47,7 @@ import datetime as _dt
 import fnmatch
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -231,6 +232,18 @@ def ay_at(case: Any, ax_target: float) -> float:
 
 
 # ------------------------------------------------------------------------------ ggv-csv
+def _write_commented_csv(path: Path, head: list[str], columns: list[str],
+                         rows: Sequence[tuple[float, ...]]) -> None:
+    """A CSV whose header lines, column names included, are ``#`` comments (what
+    ``np.loadtxt(comments='#', delimiter=',')`` skips), the numbers at full precision."""
+    with open(path, "w", newline="") as f:
+        for line in [*head, ",".join(columns)]:
+            f.write(f"# {line}\n")
+        for r in rows:
+            f.write(",".join(repr(float(x)) for x in r) + "\n")
+
+
+
 def write_ggv_csv(cases: list[Any], res: Any, path: Path, out: Path) -> Path:
     """The two files of TUM's global racing-line tool (module docstring); returns ``out``."""
     if len({_gravity(c) for c in cases}) > 1:
@@ -250,24 +263,14 @@ def write_ggv_csv(cases: list[Any], res: Any, path: Path, out: Path) -> Path:
         "ay_max_mps2: the envelope's a_y at a_x = -F_D/m (no net longitudinal tyre force), "
         "linear between converged envelope points",
         "drive limit: see the ax_max_machines file next to this one"])
-    with open(out, "w", newline="") as f:
-        for line in head:
-            f.write(f"# {line}\n")
-        f.write("# v_mps,ax_max_mps2,ay_max_mps2\n")
-        for r in rows:
-            f.write(",".join(repr(float(x)) for x in r) + "\n")
+    _write_commented_csv(out, head, ["v_mps", "ax_max_mps2", "ay_max_mps2"], rows)
     mpath = out.with_name(out.name.replace(".ggv.csv", "") + ".ax_max_machines.csv") \
         if out.name.endswith(".ggv.csv") else out.with_name(out.stem + "_ax_max_machines.csv")
     head = _header(res, path, cases, [
         "ax_max_machines_mps2: drive limit without drag = a_x,max + F_D/m (motors' torque and "
         "power, or the driven tyres' traction/slip limits where they bind first; rolling "
         "resistance included)"])
-    with open(mpath, "w", newline="") as f:
-        for line in head:
-            f.write(f"# {line}\n")
-        f.write("# v_mps,ax_max_machines_mps2\n")
-        for m in machines:
-            f.write(",".join(repr(float(x)) for x in m) + "\n")
+    _write_commented_csv(mpath, head, ["v_mps", "ax_max_machines_mps2"], machines)
     return out
 
 
