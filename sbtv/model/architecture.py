@@ -47,6 +47,9 @@ from sbtv.model.params import ARCH_BRAKES, ARCH_DRIVE, ARCH_STEERING, Vehicle
 AXLES = ("front", "rear")
 VEHICLE_ARCHITECTURE = "vehicle"
 """The name that selects the vehicle file's own ``[architecture]``."""
+RACKS = {"front": ("rack", "rack_force"), "rear": ("rack_rear", "rack_force_rear")}
+"""Each axle's rack: its state (travel, also the name of its residual row) and its input
+(force), as the model names them."""
 KEYS = ("front_steering", "rear_steering", "front_drive", "rear_drive", "brakes")
 """The keys of an architecture table (a vehicle file's ``[architecture]`` or a study
 case's entry of ``architectures``), besides ``name``."""

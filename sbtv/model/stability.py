@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from sbtv.buffered import in_place
-from sbtv.model.architecture import ModelStructure
+from sbtv.model.architecture import RACKS, ModelStructure
 from sbtv.model.params import Vehicle
 from sbtv.model.vehicle import (
     DYN_VELOCITIES,
@@ -72,7 +72,7 @@ YAW_PARTICIPATION = 0.25
 _POSITION_ROWS = ["chassis_z", "chassis_roll", "chassis_pitch", "susp1", "susp2", "susp3",
                   "susp4", "rack"]
 """The rows of DYN_POSITIONS (the rear rack's row, ``rack_rear``, has its state's name)."""
-RACK_OF_AXLE = {"front": "rack", "rear": "rack_rear"}
+RACK_OF_AXLE = {axle: state for axle, (state, _) in RACKS.items()}
 """The state (and residual row) of each axle's rack."""
 _VELOCITY_ROWS = ["chassis_y", "chassis_yaw", "spin1", "spin2", "spin3", "spin4"]
 

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from sbtv.conventions import FRAMES, REQUIREMENTS
-from sbtv.model.architecture import Architecture
+from sbtv.model.architecture import RACKS, Architecture
 from sbtv.model.params import Vehicle
 from sbtv.model.stability import PointStability, analyser_for
 from sbtv.model.vehicle import StraightLineModel
@@ -48,18 +48,12 @@ CRITERION_NAMES = {
 }
 """Active-row labels -> border criteria as named in the thesis figures (5.6, 5.7, 7.1)."""
 
-STABILITY_LOOPS = {"sbw": ("held",), "sbtv": ("open", "closed"),
-                   "combined": ("open", "closed")}
-"""How each mode's rack is treated in the point stability (:mod:`sbtv.model.stability`):
-SbW's actuator holds it; SbTV's and combined's rack is free with dT held (open loop), and
-with the stated dT loop on rack position closed (the issue's definition, thesis ch. 9).
-An architecture follows the same rule per axle (:func:`stability_loops`)."""
-
-
 def stability_loops(arch: Architecture) -> tuple[str, ...]:
-    """The loops of an architecture's point stability: ``held`` (every rack held by its
-    actuator or linkage) when no axle is steered by the torque difference, else ``open``
-    and ``closed`` about the free racks (``sbtv``/``combined`` axles; the others held)."""
+    """How the racks are treated in a point's stability (:mod:`sbtv.model.stability`):
+    ``held`` (every rack held by its actuator or linkage: SbW) when no axle is steered by
+    the torque difference, else ``open`` (the free racks of ``sbtv``/``combined`` axles with
+    dT held, the others held: SbTV, combined) and ``closed`` (the stated dT loop on each
+    free rack's position; the issue's definition, thesis ch. 9)."""
     return ("open", "closed") if arch.free_racks else ("held",)
 
 MIN_AREA_POINTS = 3
@@ -213,7 +207,7 @@ class PointResult:
     ay_target: float | None = None
     """Imposed a_y (m/s^2) of an end-cap envelope point or a steering point, else None."""
     stability: PointStability | None = None
-    """The point's linearised stability (:data:`STABILITY_LOOPS` of its mode, first loop);
+    """The point's linearised stability (the first of :func:`stability_loops`);
     None when not computed (``EnvelopeSettings.stability`` off)."""
     stability_closed: PointStability | None = None
     """SbTV and combined: the same with the stated dT loop on rack position closed."""
@@ -425,14 +419,15 @@ class EnvelopeComputer:
         lo, hi = problem.state_bounds(self.arch)
         self.hold = dict(hold or {})
         model = problem.model
+        held_racks = {state: (axle, force) for axle, (state, force) in RACKS.items()}
         for name, value in self.hold.items():
             if name in model.state_names:
                 lo[model.state_names.index(name)] = hi[model.state_names.index(name)] = value
-                force = {"rack": "rack_force", "rack_rear": "rack_force_rear"}.get(name)
-                if force is not None:  # a held rack: a fixed linkage takes any force
+                if name in held_racks:  # a held rack: a fixed linkage takes any force
+                    axle, force = held_racks[name]
                     k = model.input_names.index(force)
                     self._input_bounds[0][k], self._input_bounds[1][k] = -INF, INF
-                    self.rack_limits["front" if name == "rack" else "rear"] = INF
+                    self.rack_limits[axle] = INF
             elif name in model.input_names:
                 k = model.input_names.index(name)
                 self._input_bounds[0][k] = self._input_bounds[1][k] = value
@@ -441,7 +436,6 @@ class EnvelopeComputer:
 
                 raise ConfigError("<envelope>", "hold", "state or input names of the problem "
                                   f"{model.state_names + model.input_names}", name)
-        self.rack_limit = self.rack_limits["front"]
         v = self.full.model.variables["state"]
         self._state_bounds = None if (np.array_equal(lo, v.lb) and np.array_equal(hi, v.ub)) \
             else (lo, hi)
@@ -582,10 +576,10 @@ class EnvelopeComputer:
         else:
             outs = {n: float("nan") for n in self.prob.model.output_names}
         active = list(sol.active)
-        for axle, label in (("front", "rack_force"), ("rear", "rack_force_rear")):
+        for axle, (_, force) in RACKS.items():
             lim = self.rack_limits.get(axle, INF)
             # a zero limit (SbTV, no friction) is the mode itself; INF: a fixed linkage
-            if full_model and 0 < lim < INF and label in sol.active_bounds:
+            if full_model and 0 < lim < INF and force in sol.active_bounds:
                 active.append("F_rack" if axle == "front" else "F_rack_rear")
         if full_model:  # a brake-by-wire torque at its limit (not at zero)
             active += [n for n in sol.active_bounds if n.startswith("brake_torque")

@@ -51,7 +51,7 @@ import numpy as np
 
 from sbtv.conventions import MODES
 from sbtv.errors import ConfigError
-from sbtv.model.architecture import Architecture, ModelStructure, resolve
+from sbtv.model.architecture import RACKS, Architecture, ModelStructure, resolve
 from sbtv.model.params import Vehicle
 from sbtv.model.vehicle import (
     STATE_NAMES,
@@ -273,6 +273,7 @@ class QSSProblem:
         lo, hi = np.full(len(names), -INF), np.full(len(names), INF)
         wheels = st.motor_wheels()
         racks = self.rack_force_limits(vehicle, arch)
+        force_of = {force: axle for axle, (_, force) in RACKS.items()}
         for k, n in enumerate(names):
             if n.startswith("motor_torque"):
                 group = next(g for nm, g in wheels.values() if nm == n)
@@ -284,10 +285,8 @@ class QSSProblem:
             elif n.startswith("brake_torque"):
                 b = vehicle.brakes
                 lo[k], hi[k] = 0.0, b.torque_max_front if int(n[-1]) <= 2 else b.torque_max_rear
-            elif n == "rack_force":
-                lo[k], hi[k] = -racks["front"], racks["front"]
-            elif n == "rack_force_rear":
-                lo[k], hi[k] = -racks["rear"], racks["rear"]
+            elif n in force_of:
+                lo[k], hi[k] = -racks[force_of[n]], racks[force_of[n]]
         return lo, hi
 
     def state_bounds(self, mode: str | Architecture) -> tuple[np.ndarray, np.ndarray]:
@@ -297,7 +296,7 @@ class QSSProblem:
         v = self.full.model.variables["state"]
         lo, hi = v.lb.copy(), v.ub.copy()
         names = self.model.state_names
-        for axle, rack in (("front", "rack"), ("rear", "rack_rear")):
+        for axle, (rack, _) in RACKS.items():
             if rack in names and arch.steering(axle) == "fixed":
                 lo[names.index(rack)] = hi[names.index(rack)] = 0.0
         return lo, hi

@@ -690,13 +690,12 @@ MAX_OVERLAYS = 6
 """Most operating points whose architectures are overlaid in the comparison."""
 
 
-def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:
+def _architecture_ranking(rep: _Report, cases: list[Any]) -> None:
     """The architectures (modes) of each operating point ranked by PI in one table, with
-    their change against the study's first architecture, SI, stability and status, and
-    their envelopes overlaid (a section of a study with more than one mode)."""
-    order = {cid: k for k, cid in enumerate(_study_order(res))}
-    cases = sorted([c for c in cases if c.attrs.get("kind") == "grid"],
-                   key=lambda c: order.get(c.case_id, len(order)))
+    their change against SbW (else the study's first architecture), SI, stability and
+    status, and their envelopes overlaid (a section of a study with more than one mode);
+    ``cases`` in study order."""
+    cases = [c for c in cases if c.attrs.get("kind") == "grid"]
     modes = list(dict.fromkeys(str(c.attrs.get("mode")) for c in cases))
     if len(modes) < 2:
         return
@@ -775,7 +774,7 @@ def _architecture_ranking(rep: _Report, res: Any, cases: list[Any]) -> None:
 def _study_report(rep: _Report, res: Any, cases: list[Any]) -> None:
     order = {cid: k for k, cid in enumerate(_study_order(res))}
     cases = sorted(cases, key=lambda c: order.get(c.case_id, len(order)))  # study order
-    _architecture_ranking(rep, res, cases)
+    _architecture_ranking(rep, cases)
     cols = ["case", "kind", "mode", "speed_kph", "mu", "PI", "PI_acc", "ay_max", "SI",
             "v_crit_kph", "points", "failed_points", "unstable_points", "unstable_closed",
             "status"]
