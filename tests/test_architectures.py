@@ -271,6 +271,9 @@ def test_problem_refuses_an_architecture_of_another_structure(vehicle):
     prob = get_problem(vehicle)
     with pytest.raises(ConfigError, match="get_problem"):
         prob.blocks(ARCHS["all_in"][0])
+    with pytest.raises(ConfigError, match=r"<mode>: key 'mode': expected one of \['sbw', "
+                       r"'sbtv', 'combined', 'vehicle'\] or an Architecture, got 'xyz'"):
+        prob.blocks("xyz")
 
 
 def test_vehicle_file_without_architecture_keys_gets_sourced_fallbacks(tmp_path, vehicle):

@@ -164,7 +164,7 @@ def builtin(name: str, vehicle: Vehicle) -> Architecture:
     if name == VEHICLE_ARCHITECTURE:
         return of_vehicle(vehicle)
     if name not in MODES:
-        raise ConfigError("<architecture>", "mode",
+        raise ConfigError("<mode>", "mode",
                           f"one of {[*MODES, VEHICLE_ARCHITECTURE]} or an Architecture", name)
     axle = vehicle.powertrain.driven_axle
     drive = "equal" if name == "sbw" else "individual"

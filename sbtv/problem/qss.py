@@ -49,7 +49,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from sbtv.conventions import MODES
 from sbtv.errors import ConfigError
 from sbtv.model.architecture import RACKS, Architecture, ModelStructure, resolve
 from sbtv.model.params import Vehicle
@@ -202,10 +201,8 @@ class QSSProblem:
 
     def architecture(self, mode: str | Architecture) -> Architecture:
         """The architecture of a mode name (``sbw``, ``sbtv``, ``combined``, ``vehicle``)
-        or an Architecture, checked against this problem's structure."""
-        if isinstance(mode, str) and mode not in (*MODES, "vehicle"):
-            raise ConfigError("<mode>", "mode", f"one of {[*MODES, 'vehicle']} or an "
-                              "Architecture", mode)
+        or an Architecture (an unknown name is refused by :func:`resolve`), checked against
+        this problem's structure."""
         arch = resolve(mode, self.model.template)
         want = QSSStructure.of(self.model.template, self.structure.self_centring, arch)
         if want != self.structure:
