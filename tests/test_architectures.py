@@ -301,6 +301,11 @@ def test_vehicle_file_without_architecture_keys_gets_sourced_fallbacks(tmp_path,
     # the fallback follows the file's own motor
     raw["powertrain"]["motor_torque_max"] = 250.0
     assert from_dict(raw, "old.toml").second_motors.motor_torque_max == 250.0
+    # a table without fallbacks is still required
+    raw.pop("front")
+    with pytest.raises(ConfigError, match=r"old.toml: key 'front': expected a value \(the key "
+                       r"is missing\)"):
+        from_dict(raw, "old.toml")
 
 
 def test_vehicle_architecture_is_validated(vehicle):

@@ -609,15 +609,20 @@ def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
     """
     sources: dict[str, str] = {}
 
+    def fallback(path: str, meta: Mapping[str, Any]) -> tuple[Any, str]:
+        """A missing key's (value, source) from its declaration ``meta``, or the
+        missing-key error."""
+        fb = meta.get("fallback")
+        if fb is None:
+            raise ConfigError(source, path, "a value (the key is missing)")
+        return (fb[0](get) if callable(fb[0]) else fb[0]), fb[1]
+
     def get(path: str) -> Any:
         """The value at ``path`` of the file (or its fallback), for a fallback."""
         node: Any = data
         for part in path.split("."):
             if not isinstance(node, Mapping) or part not in node:
-                fb = leaf_spec(path).metadata.get("fallback")
-                if fb is None:
-                    raise ConfigError(source, path, "a value (the key is missing)")
-                return fb[0](get) if callable(fb[0]) else fb[0]
+                return fallback(path, leaf_spec(path).metadata)[0]
             node = node[part]
         return _unwrap(node, path, source)[0]
 
@@ -638,12 +643,8 @@ def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
                 if "group" in f.metadata and _all_fallback(f.metadata["group"]):
                     kwargs[f.name] = build(f.metadata["group"], {}, path + ".")
                     continue
-                fb = f.metadata.get("fallback")
-                if fb is None:
-                    raise ConfigError(source, path, "a value (the key is missing)")
-                value = fb[0](get) if callable(fb[0]) else fb[0]
+                value, sources[path] = fallback(path, f.metadata)
                 kwargs[f.name] = _check_value(path, value, source)
-                sources[path] = fb[1]
                 continue
             if "group" in f.metadata:
                 kwargs[f.name] = build(f.metadata["group"], node[f.name], path + ".")
