@@ -1,5 +1,5 @@
 """Shared test helpers: study files, square equilibrium solves of the QSS model (scipy +
-CasADi Jacobian)."""
+CasADi Jacobian), the mirror image of a QSS point."""
 
 from __future__ import annotations
 
@@ -92,3 +92,41 @@ def solve_square(model: QSSModel, speed: float, fixed: dict[str, float],
                               model.template)
     assert max(abs(v) for v in res.values()) < 1e-6, res
     return zfull, res, out
+
+
+def mirror_point(model: QSSModel, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The left-right mirror image of a state and inputs of ``model`` (any architecture's
+    structure): roll, racks, side slip and yaw rate change sign, left and right travels,
+    spins, motors and brakes swap, rack forces change sign."""
+    sx = dict(zip(model.state_names, x, strict=True))
+    m = dict(sx)
+    for k in ("roll", "rack", "rack_rear", "sideslip", "yaw_rate"):
+        if k in m:
+            m[k] = -sx[k]
+    for a, b in (("z1", "z2"), ("z3", "z4"), ("omega1", "omega2"), ("omega3", "omega4")):
+        m[a], m[b] = sx[b], sx[a]
+    su = dict(zip(model.input_names, u, strict=True))
+    n = dict(su)
+    for k in ("rack_force", "rack_force_rear"):
+        if k in n:
+            n[k] = -su[k]
+    pairs = [("motor_torque_left", "motor_torque_right"),
+             ("motor_torque_left_rear", "motor_torque_right_rear"),
+             ("brake_torque1", "brake_torque2"), ("brake_torque3", "brake_torque4")]
+    for a, b in pairs:
+        if a in n:
+            n[a], n[b] = su[b], su[a]
+    return (np.array([m[k] for k in model.state_names]),
+            np.array([n[k] for k in model.input_names]))
+
+
+def mirror_residual(r: dict[str, float]) -> dict[str, float]:
+    """The residual rows (by name) the mirror image of a point has: the lateral, roll, yaw
+    and rack rows change sign, left and right rows swap."""
+    m = dict(r)
+    for k in ("chassis_y", "chassis_roll", "chassis_yaw", "rack", "rack_rear"):
+        if k in m:
+            m[k] = -r[k]
+    for a, b in (("susp1", "susp2"), ("susp3", "susp4"), ("spin1", "spin2"), ("spin3", "spin4")):
+        m[a], m[b] = r[b], r[a]
+    return m

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import mirror_point, mirror_residual
 
 import sbtv
 from sbtv.api import get_problem
@@ -130,38 +131,12 @@ def test_an_added_freedom_never_lowers_ay(still, thesis, small, large, overrides
     assert checked >= 4
 
 
-def _mirror(model, x, u):
-    sx = dict(zip(model.state_names, x, strict=True))
-    m = dict(sx)
-    for k in ("roll", "rack", "rack_rear", "sideslip", "yaw_rate"):
-        if k in m:
-            m[k] = -sx[k]
-    for a, b in (("z1", "z2"), ("z3", "z4"), ("omega1", "omega2"), ("omega3", "omega4")):
-        m[a], m[b] = sx[b], sx[a]
-    su = dict(zip(model.input_names, u, strict=True))
-    n = dict(su)
-    for k in ("rack_force", "rack_force_rear"):
-        if k in n:
-            n[k] = -su[k]
-    pairs = [("motor_torque_left", "motor_torque_right"),
-             ("motor_torque_left_rear", "motor_torque_right_rear"),
-             ("brake_torque1", "brake_torque2"), ("brake_torque3", "brake_torque4")]
-    for a, b in pairs:
-        if a in n:
-            n[a], n[b] = su[b], su[a]
-    return (np.array([m[k] for k in model.state_names]),
-            np.array([n[k] for k in model.input_names]))
-
-
 @pytest.mark.parametrize("name", list(ARCHS))
 def test_mirror_symmetry(vehicle, name):
     """A mirrored state and mirrored inputs give the mirrored residual, for every
     architecture's model (left/right motors, brakes and wheels swap, racks change sign)."""
     model = get_problem(vehicle, architecture=ARCHS[name][0]).model
     rng = np.random.default_rng(7)
-    odd = {"chassis_y", "chassis_roll", "chassis_yaw", "rack", "rack_rear"}
-    swap = {"susp1": "susp2", "susp2": "susp1", "susp3": "susp4", "susp4": "susp3",
-            "spin1": "spin2", "spin2": "spin1", "spin3": "spin4", "spin4": "spin3"}
     for _ in range(10):
         x = model.design_state(15.0, vehicle)
         x[:8] += rng.uniform(-1, 1, 8) * np.array([0.01, 0.04, 0.01] + [0.03] * 4 + [0.01])
@@ -172,12 +147,12 @@ def test_mirror_symmetry(vehicle, name):
                       rng.uniform(-3000, 3000) if n.startswith("rack") else
                       rng.uniform(-300, 300) for n in model.input_names])
         r, o = model.evaluate(x, u, 15.0, 1.0, vehicle)
-        xm, um = _mirror(model, x, u)
+        xm, um = mirror_point(model, x, u)
         rm, om = model.evaluate(xm, um, 15.0, 1.0, vehicle)
         scale = max(abs(v) for v in r.values())
+        want = mirror_residual(r)
         for k in model.residual_names:
-            want = -r[k] if k in odd else r[swap.get(k, k)]
-            assert rm[k] == pytest.approx(want, abs=1e-9 * scale), k
+            assert rm[k] == pytest.approx(want[k], abs=1e-9 * scale), k
         assert om["ay"] == pytest.approx(-o["ay"], abs=1e-12)
 
 

@@ -5,6 +5,7 @@ car), the mass matrix, mirror invariance, and a self-steering geometry flagged."
 import casadi as ca
 import numpy as np
 import pytest
+from helpers import mirror_point
 
 from sbtv.api import get_problem
 from sbtv.model import default_vehicle
@@ -247,19 +248,6 @@ def test_critical_speed_of_an_oversteering_car(stiff):
     assert st.status == "unstable" and st.yaw_margin < 0
 
 
-def _mirror(x, u):
-    xm, um = x.copy(), u.copy()
-    s = {n: i for i, n in enumerate(STATE_NAMES)}
-    for n in ("roll", "rack", "sideslip", "yaw_rate"):
-        xm[s[n]] = -x[s[n]]
-    for a_, b_ in (("z1", "z2"), ("z3", "z4"), ("omega1", "omega2"), ("omega3", "omega4")):
-        xm[s[a_]], xm[s[b_]] = x[s[b_]], x[s[a_]]
-    i_l, i_r = INPUT_NAMES.index("motor_torque_left"), INPUT_NAMES.index("motor_torque_right")
-    um[i_l], um[i_r] = u[i_r], u[i_l]
-    um[INPUT_NAMES.index("rack_force")] = -u[INPUT_NAMES.index("rack_force")]
-    return xm, um
-
-
 @pytest.mark.parametrize("loop", ["held", "open", "closed"])
 def test_eigenvalues_are_mirror_invariant(loop):
     import sbtv
@@ -268,8 +256,8 @@ def test_eigenvalues_are_mirror_invariant(loop):
                         settings=EnvelopeSettings(n_initial=3, max_points=8))
     pt = next(p for p in env.points if p.kind == "ay_max")
     x, u = _xu(pt)
-    xm, um = _mirror(x, u)
     qm = build_qss_model(BASE)
+    xm, um = mirror_point(qm, x, u)
     r, _ = qm.function(xm, um, [70 / 3.6, 1.0], qm.param_vector(BASE))
     assert np.abs(np.array(r)).max() < 1e-6 * max(1.0, np.abs(np.array(
         qm.function(x, u, [70 / 3.6, 1.0], qm.param_vector(BASE))[0])).max()) + 1e-3

@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 import scipy.optimize as so
-from helpers import solve_steady
+from helpers import mirror_point, mirror_residual, solve_steady
 
 from sbtv.model.kinematics import contact_geometry, corner_pose, design_loaded_radius, rot_x, rot_y
 from sbtv.model.vehicle import (
@@ -132,28 +132,6 @@ def test_lateral_load_transfer_split_by_roll_stiffness(vehicle):
     assert share == pytest.approx(stiff["front"] / (stiff["front"] + stiff["rear"]), rel=tol)
 
 
-def _mirror_x(x):
-    n = dict(zip(STATE_NAMES, x, strict=True))
-    m = dict(n)
-    m.update(roll=-n["roll"], rack=-n["rack"], sideslip=-n["sideslip"],
-             yaw_rate=-n["yaw_rate"], z1=n["z2"], z2=n["z1"], z3=n["z4"], z4=n["z3"],
-             omega1=n["omega2"], omega2=n["omega1"], omega3=n["omega4"], omega4=n["omega3"])
-    return np.array([m[k] for k in STATE_NAMES])
-
-
-def _mirror_u(u):
-    return np.array([u[1], u[0], u[2], -u[3]])
-
-
-def _mirror_r(r):
-    m = dict(r)
-    for k in ("chassis_y", "chassis_roll", "chassis_yaw", "rack"):
-        m[k] = -r[k]
-    for a, b in (("susp1", "susp2"), ("susp3", "susp4"), ("spin1", "spin2"), ("spin3", "spin4")):
-        m[a], m[b] = r[b], r[a]
-    return m
-
-
 def _random_state(model, rng, speed):
     x = model.design_state(speed, model.template)
     x[:8] += rng.uniform(-1, 1, 8) * np.array([0.01, 0.04, 0.01, 0.03, 0.03, 0.03, 0.03, 0.03])
@@ -169,8 +147,8 @@ def test_mirrored_states_give_mirrored_residuals(model):
     for _ in range(20):
         x, u = _random_state(model, rng, 15.0)
         r, o = model.evaluate(x, u, 15.0, 1.0, model.template)
-        rm, om = model.evaluate(_mirror_x(x), _mirror_u(u), 15.0, 1.0, model.template)
-        expect = _mirror_r(r)
+        rm, om = model.evaluate(*mirror_point(model, x, u), 15.0, 1.0, model.template)
+        expect = mirror_residual(r)
         scale = max(abs(v) for v in r.values())
         for k in RESIDUAL_NAMES:
             assert rm[k] == pytest.approx(expect[k], abs=1e-9 * scale), k
