@@ -179,3 +179,13 @@ max_points = 12
         export(path, "ggv-csv", tmp_path / "t.ggv.csv")
     out = export(path, "ggv-csv", tmp_path / "t.ggv.csv", mode="sbw")
     assert _load_like_tph(out).shape == (1, 3)
+
+
+def test_a_diamond_that_cannot_fit_is_nan_with_a_reason():
+    from sbtv.report.export import fit_diamond
+
+    alpha = np.linspace(-np.pi, np.pi, 721)
+    rho = np.where(alpha < 0, 0.0, 5.0)  # no braking at all: no diamond has |a_x,min| > 0
+    fit = fit_diamond(alpha, rho)
+    assert all(math.isnan(fit[k]) for k in ("gg_exponent", "ax_min", "ax_max", "ay_max"))
+    assert "no diamond" in fit["reason"]

@@ -312,14 +312,14 @@ points (where the envelope bends): a superset of the tests' 301, so inscribed th
 may move more, e.g. a_y,max by 0.26 m/s^2 between nearly equal-area diamonds)."""
 
 
-def fit_envelope_diamond(ax: np.ndarray, ay: np.ndarray) -> dict[str, float]:
+def fit_envelope_diamond(ax: np.ndarray, ay: np.ndarray) -> dict[str, Any]:
     """:func:`fit_diamond` of an envelope's points (left-hand, a_y >= 0), evaluated at
     :data:`FIT_ANGLES` angles and at the points' own angles."""
     a = np.union1d(np.linspace(-np.pi / 2, np.pi / 2, FIT_ANGLES), np.arctan2(ax, ay))
     return fit_diamond(a, polar_radius(ax, ay, a))
 
 
-def fit_diamond(alpha: np.ndarray, rho: np.ndarray) -> dict[str, float]:
+def fit_diamond(alpha: np.ndarray, rho: np.ndarray) -> dict[str, Any]:
     """The diamond (:func:`diamond_radius`) of largest area inside the envelope's polar
     radius ``rho(alpha)`` (a_y >= 0 half; ``alpha`` ascending).
 
@@ -332,7 +332,8 @@ def fit_diamond(alpha: np.ndarray, rho: np.ndarray) -> dict[str, float]:
     smallest x of the accelerating points still inside that superellipse (at most
     rho(pi/2)); the pair with the largest area wins. Returns the parameters,
     ``area_ratio`` (diamond area over the envelope's) and ``max_excess`` (largest
-    rho_diamond - rho at ``alpha``, m/s^2: <= 0 inscribed, up to rounding)."""
+    rho_diamond - rho at ``alpha``, m/s^2: <= 0 inscribed, up to rounding); all NaN with a
+    ``reason`` when no diamond fits (never a diamond outside the envelope)."""
     half = (alpha >= -np.pi / 2) & (alpha <= np.pi / 2)
     a, r = alpha[half], rho[half]
     x, y = r * np.sin(a), r * np.cos(a)
@@ -365,6 +366,11 @@ def fit_diamond(alpha: np.ndarray, rho: np.ndarray) -> dict[str, float]:
                         "ax_max": float(ax_max[k, 0]), "ay_max": float(b[k, 0]),
                         "area": float(area[k]), "area_ratio": float(area[k] / area_env),
                         "max_excess": float(np.max(rd[k] - r))}
+    if not np.isfinite(best["area"]):  # no diamond fits inside (a degenerate envelope)
+        nan = float("nan")
+        return {"gg_exponent": nan, "ax_min": nan, "ax_max": nan, "ay_max": nan,
+                "area_ratio": nan, "max_excess": nan,
+                "reason": "no diamond with a braking limit > 0 fits inside the envelope"}
     best.pop("area")
     return best
 
@@ -398,7 +404,7 @@ def write_ggv_polar(cases: list[Any], res: Any, path: Path, out: Path) -> Path:
         raise ConfigError(str(path), "<cases>", "a full speed x gravity grid (missing "
                           f"{', '.join(f'{v * 3.6:g} km/h at g {g:g}' for v, g in missing[:4])})")
     alpha = np.linspace(-np.pi, np.pi, ALPHA_POINTS)
-    fits: dict[str, list[list[dict[str, float]]]] = {}
+    fits: dict[str, list[list[dict[str, Any]]]] = {}
     for frame in ("vehicle", "velocity"):
         rho = np.zeros((len(speeds), len(gs), alpha.size))
         dia = np.zeros((4, len(speeds), len(gs)))
