@@ -399,7 +399,8 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
     theta_f = ca.vertcat(ca.horzcat(ch.ixx, 0, -ch.ixz), ca.horzcat(0, ch.iyy, 0),
                          ca.horzcat(-ch.ixz, 0, ch.izz))
     theta_c = rot @ theta_f @ rot.T
-    f_c = m_c * g_vec
+    # Any: CasADi 3.8.2's stubs type vertcat(0, 0, -g) as DM, so SX += SX would not check
+    f_c: Any = m_c * g_vec
     m_cc = ca.SX.zeros(3)
     aero = veh.aero
     q_dyn = 0.5 * aero.air_density * aero.frontal_area * speed**2
