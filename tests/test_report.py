@@ -138,6 +138,47 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
     assert not re.search(r"<script[^>]*\bsrc=", report.read_text())  # nothing fetched
 
 
+HOVER_PROBE = """<script>
+window.addEventListener("load", () => setTimeout(() => {
+  const div = document.querySelector("div.plot");
+  Plotly.Fx.hover(div, [{curveNumber: 0, pointNumber: 0}]);
+  const t = div.querySelector(".hoverlayer .hovertext text");
+  const lines = t ? Array.from(t.querySelectorAll("tspan.line")).map(l => l.textContent) : [];
+  document.documentElement.setAttribute("data-hover", JSON.stringify(
+    {text: t ? t.textContent : null, lines: lines}));
+}, 300));
+</script>"""
+"""Hovers the first point of the page's first interactive figure (plotly's own hover, as
+a pointer would) and writes the tooltip's rendered text and lines onto <html>."""
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
+                    "(.ci/run installs Debian's chromium)")
+def test_tooltip_renders_its_lines_not_markup(report, results, tmp_path):
+    """The tooltip of a g-g point, as Chromium renders it on hover: one line per field
+    (the template's <br> are line breaks, never literal text), the case's label first."""
+    import html
+
+    probe = report.parent / "hover_probe.html"
+    probe.write_text(report.read_text().replace("</body>", HOVER_PROBE + "</body>"))
+    cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
+           "--window-size=1200,1600", "--virtual-time-budget=20000", "--dump-dom",
+           probe.as_uri()]
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
+    m = re.search(r"data-hover=\"([^\"]*)\"", dom[:dom.index("<head>")])
+    assert m, "the probe did not run"
+    hover = json.loads(html.unescape(m.group(1)))
+    assert hover["text"] is not None, "no tooltip was drawn"
+    assert "<br>" not in hover["text"] and "&lt;" not in hover["text"], hover
+    lines = hover["lines"]
+    first = open_results(results).cases
+    labels = {c.label for c in first.values()}
+    assert len(lines) == 6 and lines[0] in labels, lines
+    assert lines[2].startswith("a_x ") and lines[3].startswith("criterion "), lines
+
+
 def test_exports_round_trip(results, tmp_path):
     res = open_results(results)
     out = export(results, "csv", tmp_path / "e.csv")

@@ -156,10 +156,13 @@ class _Report:
 
 
 def _escape_strings(obj: Any) -> Any:
-    """``obj`` (plotly JSON) with every string HTML-escaped and every non-finite number
-    None (plotly draws a gap)."""
+    """``obj`` (plotly JSON) with every string HTML-escaped, except :class:`Markup` built by
+    :func:`html_text` (whose fields were escaped when it was made, so a tooltip's own
+    ``<br>`` stays a line break), and every non-finite number None (plotly draws a gap)."""
     import html
 
+    if isinstance(obj, Markup):  # the template's own markup (html_text): args escaped
+        return str(obj)
     if isinstance(obj, str):
         return html.escape(obj)
     if isinstance(obj, dict):
@@ -186,9 +189,11 @@ def _interactive_envelopes(rep: _Report, cases: list[Any], name: str, title: str
             c.columns else np.full(ok.size, np.nan)
         stab = np.asarray(e["stability"], dtype=object)[ok] if "stability" in e else \
             np.array(["-"] * ok.size, dtype=object)
-        text = [f"{c.label}<br>point {k} ({e['kind'][k]})<br>a_x {e['ax'][k]:.3f}, "
-                f"a_y {e['ay'][k]:.3f} m/s²<br>criterion {e['border'][k] or 'none'}<br>"
-                f"ΔT {e['torque_difference'][k]:.1f} N m, rack {r:.2f} mm<br>stability {st}"
+        text = [html_text("{}<br>point {} ({})<br>a_x {}, a_y {} m/s²<br>criterion {}<br>"
+                          "ΔT {} N m, rack {} mm<br>stability {}", c.label, int(k),
+                          e["kind"][k], f"{e['ax'][k]:.3f}", f"{e['ay'][k]:.3f}",
+                          e["border"][k] or "none", f"{e['torque_difference'][k]:.1f}",
+                          f"{r:.2f}", st)
                 for k, r, st in zip(ok, rack, stab, strict=True)]
         traces.append({"type": "scatter", "mode": "lines+markers", "name": c.label,
                        "x": [float(v) for v in np.asarray(e["ax"])[ok]],
