@@ -38,6 +38,10 @@ class _Parser(argparse.ArgumentParser):
     def __init__(self, *args: object, **kwargs: object) -> None:
         kwargs.setdefault("formatter_class", _Defaults)
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self.add_argument("--no-compile", action="store_true",
+                          help="evaluate the model's functions interpreted: no C compiler "
+                               "needed and no compile wait on a new structure, each "
+                               "envelope 2-2.5x slower once warm; the same as SBTV_JIT=0")
 
 
 def _did_you_mean(parser: argparse.ArgumentParser, argv: Sequence[str]) -> str | None:
@@ -107,6 +111,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(wrong, file=sys.stderr)
         return 2
     args = parser.parse_args(argv)
+    if getattr(args, "no_compile", False):
+        os.environ["SBTV_JIT"] = "0"  # read by sbtv.solvers.jit, inherited by the workers
     if not hasattr(args, "func"):
         parser.print_help()
         return 0 if args.command is None else 2

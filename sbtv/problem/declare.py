@@ -132,6 +132,8 @@ class Model:
         self._sense = 1.0
         self._obj_scale = 1.0
         self._block: str | None = None
+        self._apart: set[str] = set()
+        """Blocks whose rows are differentiated and compiled apart (:meth:`block`)."""
 
     # ------------------------------------------------------------------ declarations
     def _check_name(self, name: str) -> None:
@@ -215,9 +217,18 @@ class Model:
         self._objective, self._sense, self._obj_scale = ca.SX(expr), -1.0, scale
 
     @contextlib.contextmanager
-    def block(self, name: str) -> Iterator[None]:
-        """Constraints declared inside belong to block ``name`` (switchable at solve time)."""
+    def block(self, name: str, compile_apart: bool = False) -> Iterator[None]:
+        """Constraints declared inside belong to block ``name`` (switchable at solve time).
+
+        ``compile_apart``: the block's rows get derivative Functions of their own
+        (:attr:`sbtv.solvers.base.NLP.apart`), compiled beside the rest's and summed: for
+        rows whose derivatives dwarf the others' (a row that is itself a derivative of the
+        model), so no single generated C function holds both and gcc's superlinear time
+        and memory stay those of the parts.
+        """
         prev, self._block = self._block, name
+        if compile_apart:
+            self._apart.add(name)
         try:
             yield
         finally:
@@ -242,7 +253,16 @@ class Model:
         ubx = np.concatenate([_scale_bound(v.ub, v.scale) for v in self.variables.values()])
         lbg = np.concatenate([_scale_bound(c.lb, c.scale) for c in self.constraints.values()])
         ubg = np.concatenate([_scale_bound(c.ub, c.scale) for c in self.constraints.values()])
-        nlp = NLP(x=xs, p=ps, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, name=self.name)
+        apart: list[np.ndarray] = []
+        k = 0
+        groups: dict[str, list[int]] = {}
+        for c in self.constraints.values():
+            if c.block in self._apart:
+                groups.setdefault(c.block, []).extend(range(k, k + c.size))
+            k += c.size
+        apart = [np.array(rows, dtype=int) for rows in groups.values()]
+        nlp = NLP(x=xs, p=ps, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, name=self.name,
+                  apart=tuple(apart))
         return CompiledProblem(self, nlp)
 
 

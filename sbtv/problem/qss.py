@@ -498,12 +498,14 @@ def _build_full(qm: QSSModel, vehicle: Vehicle, self_centring: bool = False
     if self_centring:
         margin = m.parameter("self_centring_margin", 1, SELF_CENTRING_MARGIN, "N/m",
                              doc="required self-centring: dQ_u/du <= -margin")
-        with m.block("self_centring"):
+        # apart: the row is a derivative of the model, so its Hessian holds third
+        # derivatives; one C function for it and the rest took gcc 65 s and 2.2 GB
+        with m.block("self_centring", compile_apart=True):
             m.at_most("self_centring",
                       rack_stiffness_function(qm)(x, u, ca.vertcat(speed, mu), p_veh) + margin,
                       0.0, scale=1e5, unit="N/m")
         if st.rear_rack:
-            with m.block("self_centring_rear"):
+            with m.block("self_centring_rear", compile_apart=True):
                 m.at_most("self_centring_rear",
                           rack_stiffness_function(qm, "rack_rear")(
                               x, u, ca.vertcat(speed, mu), p_veh) + margin,

@@ -122,6 +122,10 @@ class NLP:
     lbg: np.ndarray
     ubg: np.ndarray
     name: str = "nlp"
+    apart: tuple[np.ndarray, ...] = ()
+    """Row groups (indices into g) whose derivative Functions are built and compiled apart
+    from the other rows' (:meth:`oracle`; declared with
+    ``Model.block(..., compile_apart=True)``)."""
     _derivatives: ca.Function | None = field(default=None, repr=False)
     """Built by :meth:`derivatives` on first use."""
     _oracles: dict[str, dict[str, ca.Function]] = field(default_factory=dict, repr=False)
@@ -165,23 +169,78 @@ class NLP:
         if key not in self._oracles:
             from sbtv.solvers.jit import compiled_many
 
-            x, p, f, g = self.x, self.p, self.f, self.g
-            lam_f = ca.SX.sym("lam_f")
-            lam_g = ca.SX.sym("lam_g", self.ng)
-            hess = ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]
-            grad, jac = ca.gradient(f, x), ca.jacobian(g, x)
-            fns: dict[str, ca.Function] = {}
-            if plugin == "ipopt":
-                fns["grad_f"] = ca.Function(f"{self.name}_grad_f", [x, p], [f, grad])
-                fns["jac_g"] = ca.Function(f"{self.name}_jac_g", [x, p], [g, jac])
-                fns["hess_lag"] = ca.Function(f"{self.name}_hess_l", [x, p, lam_f, lam_g],
-                                              [ca.triu(hess)])
-            else:
-                fns["jac_fg"] = ca.Function(f"{self.name}_jac_fg", [x, p], [f, grad, g, jac])
-                fns["hess_lag"] = ca.Function(f"{self.name}_hess_full", [x, p, lam_f, lam_g],
-                                              [hess])
-            self._oracles[key] = dict(zip(fns, compiled_many(list(fns.values())), strict=True))
+            if "_parts" not in self._oracles:  # shared by the plugins' oracles
+                parts = self._oracle_parts()
+                self._oracles["_parts"] = dict(zip(parts, compiled_many(list(parts.values())),
+                                                   strict=True))
+            self._oracles[key] = self._composed_oracle(self._oracles["_parts"], plugin)
         return self._oracles[key]
+
+    def _row_groups(self) -> list[np.ndarray]:
+        """Rows of g by derivative group: the rows outside :attr:`apart` first (possibly
+        none), then each apart group."""
+        inside = np.zeros(self.ng, dtype=bool)
+        for rows in self.apart:
+            inside[rows] = True
+        return [np.flatnonzero(~inside), *self.apart]
+
+    def _oracle_parts(self) -> dict[str, ca.Function]:
+        """The SX Functions compiled for :meth:`oracle`: ``grad_f`` ``(x, p) -> (f, grad
+        f)``, and per row group k (:meth:`_row_groups`) ``jac_g{k}`` ``(x, p) -> (g_k, jac
+        g_k)`` and the upper triangle ``hess_l{k}`` ``(x, p, lam_f, lam_k) -> triu hess
+        (lam_f f [k = 0 only] + lam_k . g_k)``. Without apart groups the names and the
+        Functions are the monolithic ones (``_jac_g``, ``_hess_l``), which keeps their
+        cache keys."""
+        x, p, f, g = self.x, self.p, self.f, self.g
+        lam_f = ca.SX.sym("lam_f")
+        parts = {"grad_f": ca.Function(f"{self.name}_grad_f", [x, p], [f, ca.gradient(f, x)])}
+        groups = self._row_groups()
+        for k, rows in enumerate(groups):
+            tag = "" if len(groups) == 1 else str(k)
+            gk = g[[int(r) for r in rows]] if len(groups) > 1 else g
+            lam = ca.SX.sym("lam_g", gk.numel())
+            lag = lam_f * f + ca.dot(lam, gk) if k == 0 else ca.dot(lam, gk)
+            hess = ca.hessian(lag, x)[0]
+            parts[f"jac_g{tag}"] = ca.Function(f"{self.name}_jac_g{tag}", [x, p],
+                                               [gk, ca.jacobian(gk, x)])
+            parts[f"hess_l{tag}"] = ca.Function(f"{self.name}_hess_l{tag}",
+                                                [x, p, lam_f, lam], [ca.triu(hess)])
+        return parts
+
+    def _composed_oracle(self, parts: dict[str, ca.Function], plugin: str
+                         ) -> dict[str, ca.Function]:
+        """The nlpsol oracle of ``plugin`` from :meth:`_oracle_parts`' (compiled) Functions:
+        the parts themselves without apart groups, else MX Functions that call them, put
+        the rows back in g's order and sum the Hessians."""
+        groups = self._row_groups()
+        if len(groups) == 1:
+            grad_f, jac_g, hess_l = parts["grad_f"], parts["jac_g"], parts["hess_l"]
+        else:
+            x, p = ca.MX.sym("x", self.nx), ca.MX.sym("p", self.p.numel())
+            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
+            order = np.concatenate(groups)
+            back = [int(i) for i in np.argsort(order)]  # row r of g is row back[r] of the stack
+            gs, js, hs = [], [], []
+            for k, rows in enumerate(groups):
+                gk, jk = parts[f"jac_g{k}"](x, p)
+                gs.append(gk)
+                js.append(jk)
+                hs.append(parts[f"hess_l{k}"](x, p, lam_f, lam_g[[int(r) for r in rows]]))
+            grad_f = parts["grad_f"]
+            jac_g = ca.Function(f"{self.name}_jac_g", [x, p],
+                                [ca.vertcat(*gs)[back], ca.vertcat(*js)[back, :]])
+            hess_l = ca.Function(f"{self.name}_hess_l", [x, p, lam_f, lam_g],
+                                 [sum(hs[1:], hs[0])])
+        if plugin == "ipopt":
+            return {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_l}
+        x, p = ca.MX.sym("x", self.nx), ca.MX.sym("p", self.p.numel())
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
+        f, gf = grad_f(x, p)
+        g, jg = jac_g(x, p)
+        hu = hess_l(x, p, lam_f, lam_g)
+        return {"jac_fg": ca.Function(f"{self.name}_jac_fg", [x, p], [f, gf, g, jg]),
+                "hess_lag": ca.Function(f"{self.name}_hess_full", [x, p, lam_f, lam_g],
+                                        [hu + hu.T - ca.diag(ca.diag(hu))])}
 
     def _kkt_evaluation(self) -> Any:
         """(x, p) -> dense (f, g, grad f, jac g) through the compiled IPOPT oracle, evaluated

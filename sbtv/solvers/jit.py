@@ -1,17 +1,21 @@
 """Compiled CasADi Functions with an on-disk cache, and a clean fallback.
 
-The SQP evaluates f, g, their derivatives and the Hessian of the Lagrangian in one
-CasADi call per iteration; on the QSS problem that call takes 0.8 ms in CasADi's
-SX virtual machine and 0.04 ms compiled and evaluated in place (measured here, gcc -O1,
-``Function.buffer``). IPOPT and sqpmethod get compiled derivatives too
-(:meth:`sbtv.solvers.base.NLP.oracle`). Compiling takes ~20 s per Function (misses
-compile in parallel), so the shared library is cached under ``$SBTV_CACHE`` (default
-``~/.cache/sbtv``), keyed by a hash of the serialised Function and the compiler
-flags: the cost is paid once per machine and vehicle structure. If there is no C
-compiler, or compiling or loading fails, the interpreted Function is used and the
-reason is kept in :data:`LAST_FALLBACK`. ``SBTV_JIT=0`` in the environment switches
-compilation off (every Function runs interpreted). A compilation is announced on the
-``sbtv.solvers.jit`` logger (INFO; the CLI shows it on stderr).
+The SQP evaluates f, g, their derivatives and the Hessian of the Lagrangian in one call
+per iteration; on the QSS problem that call takes 0.8 ms in CasADi's SX virtual machine
+and 0.07 ms compiled (gcc -O1, evaluated in place with ``Function.buffer``): it is composed
+from the compiled IPOPT oracle (:meth:`sbtv.solvers.base.NLP.oracle`), which IPOPT,
+sqpmethod and the KKT verification use too, so each structure compiles one Hessian
+(a second, all-in-one Function evaluated in 0.054 ms against 0.069 ms, but cost 26 s and
+1 GB of gcc more per structure). A model structure compiles in 26-40 s on 2 cores with
+gcc at most ~1 GB (``python benchmarks/compile.py``; misses compile in parallel, the
+largest first), so the shared library is cached under ``$SBTV_CACHE`` (default
+``~/.cache/sbtv``), keyed by a hash of the serialised Function and the compiler flags:
+the cost is paid once per machine and vehicle structure. If there is no C compiler, or
+compiling or loading fails, the interpreted Function is used and the reason is kept in
+:data:`LAST_FALLBACK`. ``SBTV_JIT=0`` in the environment (``--no-compile`` on the command
+line) switches compilation off: every Function runs interpreted. A compilation is
+announced on the ``sbtv.solvers.jit`` logger with its estimated time, then each Function
+as it completes (INFO; the CLI shows it on stderr, the test suite on the terminal).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -39,6 +44,12 @@ MIN_INSTRUCTIONS = 5000
 """Smaller Functions stay interpreted: compiling them costs more than it saves (the QSS
 problems' derivative Functions have ~150 000 instructions, their f and g alone ~6600, which
 took 47 us interpreted against 7 us compiled; the Hock-Schittkowski problems < 1000)."""
+COMPILE_RATE = 5000.0
+"""Instructions per second one gcc process compiles at :data:`CFLAGS`, two at a time (the
+estimate of :func:`estimate_seconds`): fitted to ``python benchmarks/compile.py`` on an
+idle 2-core machine, 2026-12-21, where the default structure (5 Functions, 248 000
+instructions, the largest the full problem's Hessian at 143 000) took 26 s, the
+self-centring one 40 s and the largest architecture 28 s; estimated 29, 39 and 34 s."""
 LAST_FALLBACK: dict[str, str] = {}
 """Function name -> why it runs interpreted (empty when compiled)."""
 
@@ -113,38 +124,81 @@ def _compile_lock(needed: bool) -> Iterator[None]:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
+def estimate_seconds(n_instructions: list[int], cores: int | None = None) -> float:
+    """Wall time (s) gcc is expected to take for Functions of these instruction counts,
+    compiled ``cores`` at a time (default: this machine's): each takes
+    ``n / COMPILE_RATE`` s, and the batch at least its longest Function and at least the
+    total spread over the cores. An estimate from :data:`COMPILE_RATE`, measured on an idle
+    2-core machine (benchmarks/compile.py); a loaded machine takes longer."""
+    if not n_instructions:
+        return 0.0
+    each = [n / COMPILE_RATE for n in n_instructions]
+    k = max(1, cores or os.cpu_count() or 1)
+    return max(max(each), sum(each) / k)
+
+
 def _compile(cc: str | None, fns: list[ca.Function], missing: list[tuple[int, Path]]
              ) -> None:
-    """Compile the ``missing`` Functions (index into ``fns``, target library) in parallel."""
+    """Compile the ``missing`` Functions (index into ``fns``, target library) in parallel,
+    announcing the batch with its estimated time and each Function as it completes."""
     if not missing:
         return
+    sizes = [fns[i].n_instructions() for i, _ in missing]
+    cores = max(1, os.cpu_count() or 1)
     names = ", ".join(fns[i].name() for i, _ in missing)
-    LOG.info("compiling %s (once per machine and vehicle structure, about 20 s each; "
-             "cached in %s; SBTV_JIT=0 skips this)", names, cache_dir())
+    LOG.info("compiling %d function(s) of this model structure (%s): about %.0f s on %d "
+             "core(s), once per machine and structure, cached in %s; SBTV_JIT=0 or "
+             "--no-compile runs them interpreted instead (no wait, each envelope 2-2.5x "
+             "slower)", len(missing), names,
+             estimate_seconds(sizes, cores), cores, cache_dir())
+    t_start = time.perf_counter()
+    done = 0
     with tempfile.TemporaryDirectory() as tmp:
-        running: list[tuple[int, Path, Path, subprocess.Popen[bytes]]] = []
-        queue = list(missing)
+        running: list[tuple[int, Path, Path, subprocess.Popen[bytes], float]] = []
+        # the largest first, and a free core takes the next as soon as any gcc ends: the
+        # batch then takes about its longest Function or its total over the cores
+        queue = sorted(missing, key=lambda job: -fns[job[0]].n_instructions())
         while queue or running:
-            while queue and len(running) < max(1, os.cpu_count() or 1):
+            while queue and len(running) < cores:
                 i, lib = queue.pop(0)
                 try:
                     running.append((i, lib, *_start_compile(cc or "gcc", fns[i], lib,
-                                                            Path(tmp))))
+                                                            Path(tmp)), time.perf_counter()))
                 except (OSError, RuntimeError) as exc:
                     LAST_FALLBACK[fns[i].name()] = f"{type(exc).__name__}: {exc}"
             if not running:  # every remaining start failed
                 continue
-            i, lib, out_so, proc = running.pop(0)
+            k = _first_done(running)
+            i, lib, out_so, proc, t0 = running.pop(k)
             try:
-                _, err = proc.communicate(timeout=COMPILE_TIMEOUT)
+                proc.wait(timeout=max(1.0, COMPILE_TIMEOUT - (time.perf_counter() - t0)))
                 if proc.returncode != 0:
+                    err = (Path(tmp) / lib.stem / "gcc.err").read_bytes()
                     raise RuntimeError(f"{cc} failed: {err.decode(errors='replace')[-500:]}")
                 lib.parent.mkdir(parents=True, exist_ok=True)
                 os.replace(out_so, lib)  # atomic: concurrent runs never load half a file
+                done += 1
+                LOG.info("compiled %s (%d of %d) in %.1f s", fns[i].name(), done,
+                         len(missing), time.perf_counter() - t0)
             except (subprocess.SubprocessError, OSError, RuntimeError) as exc:
                 proc.kill()
                 out_so.unlink(missing_ok=True)
                 LAST_FALLBACK[fns[i].name()] = f"{type(exc).__name__}: {exc}"
+                LOG.warning("compiling %s failed; it runs interpreted (%s)", fns[i].name(),
+                            LAST_FALLBACK[fns[i].name()][:200])
+    LOG.info("compiling done: %d of %d function(s) in %.1f s", done, len(missing),
+             time.perf_counter() - t_start)
+
+
+def _first_done(running: list[tuple[int, Path, Path, subprocess.Popen[bytes], float]]
+                ) -> int:
+    """Index of a finished gcc in ``running`` (polling every 50 ms), or of one past
+    :data:`COMPILE_TIMEOUT` (its ``communicate`` then times out at once)."""
+    while True:
+        for k, job in enumerate(running):
+            if job[3].poll() is not None or time.perf_counter() - job[4] > COMPILE_TIMEOUT:
+                return k
+        time.sleep(0.05)
 
 
 def _start_compile(cc: str, fn: ca.Function, lib: Path, tmp: Path
@@ -159,6 +213,9 @@ def _start_compile(cc: str, fn: ca.Function, lib: Path, tmp: Path
     # the output must live on the cache's file system for os.replace to be atomic
     out = lib.parent / f".{lib.name}.{os.getpid()}.tmp"
     lib.parent.mkdir(parents=True, exist_ok=True)
-    proc = subprocess.Popen([cc, *CFLAGS, str(src), "-o", str(out), "-lm"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # gcc's messages go to a file: a pipe nobody reads while others compile could fill up
+    # and stall it
+    with open(work / "gcc.err", "wb") as err:
+        proc = subprocess.Popen([cc, *CFLAGS, str(src), "-o", str(out), "-lm"],
+                                stdout=subprocess.DEVNULL, stderr=err)
     return out, proc

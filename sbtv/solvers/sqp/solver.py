@@ -73,25 +73,42 @@ _FUNCTIONS_LOCK = threading.Lock()
 
 def _sqp_functions(nlp: NLP, jit: bool) -> tuple[ca.Function, ...]:
     """``(x, p, lam) -> (f, g, grad f, jac g, hess L)`` and ``(x, p) -> (f, g)`` (the line
-    search's trial points) of ``nlp``, dense, built once."""
+    search's trial points) of ``nlp``, dense, built once.
+
+    With ``jit`` the first is composed (MX) from the compiled IPOPT oracle the KKT
+    verification needs anyway (:meth:`NLP.oracle`: ``grad_f``, ``jac_g`` and the upper
+    triangle ``hess_lag`` at ``lam_f = 1``, mirrored, ``H = U + U^T - diag U``), so a
+    structure compiles its Hessian once, not twice: a separately compiled all-in-one
+    Function was the largest compilation of every structure (26 s and 1 GB of gcc for the
+    default full problem, against the oracle's 9 s + 19 s; benchmarks/compile.py).
+    """
     with _FUNCTIONS_LOCK:
         per_nlp = _FUNCTIONS.setdefault(nlp, {})
         if jit not in per_nlp:
-            lam = ca.SX.sym("lam", nlp.ng)
-            lag = nlp.f + ca.dot(lam, nlp.g)
-            h = ca.hessian(lag, nlp.x)[0]
             dense = ca.densify
-            fns: tuple[ca.Function, ...] = (
-                ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
-                            [dense(nlp.f), dense(nlp.g), dense(ca.gradient(nlp.f, nlp.x)),
-                             dense(ca.jacobian(nlp.g, nlp.x)), dense(h)]),
-                ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p], [dense(nlp.f), dense(nlp.g)]),
-            )
+            fg = ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p],
+                             [dense(nlp.f), dense(nlp.g)])
             if jit:
-                from sbtv.solvers.jit import compiled_many
+                from sbtv.solvers.jit import compiled
 
-                fns = tuple(compiled_many(list(fns)))
-            per_nlp[jit] = fns
+                oracle = nlp.oracle(True, "ipopt")
+                xm, pm = ca.MX.sym("x", nlp.nx), ca.MX.sym("p", nlp.p.numel())
+                lm = ca.MX.sym("lam", nlp.ng)
+                f, gf = oracle["grad_f"](xm, pm)
+                g, jg = oracle["jac_g"](xm, pm)
+                hu = oracle["hess_lag"](xm, pm, 1.0, lm)
+                hm = hu + hu.T - ca.diag(ca.diag(hu))
+                every = ca.Function(f"{nlp.name}_sqp_all", [xm, pm, lm],
+                                    [dense(f), dense(g), dense(gf), dense(jg), dense(hm)])
+                fg = compiled(fg)
+            else:
+                lam = ca.SX.sym("lam", nlp.ng)
+                h = ca.hessian(nlp.f + ca.dot(lam, nlp.g), nlp.x)[0]
+                every = ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
+                                    [dense(nlp.f), dense(nlp.g),
+                                     dense(ca.gradient(nlp.f, nlp.x)),
+                                     dense(ca.jacobian(nlp.g, nlp.x)), dense(h)])
+            per_nlp[jit] = (every, fg)
         return per_nlp[jit]
 
 
