@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 KPH = 1.0 / 3.6
 """One km/h in m/s."""
@@ -31,6 +32,7 @@ INPUT_UNITS: dict[str, tuple[str, float]] = {
     "N/m": ("N/m", 1.0), "N/mm": ("N/m", 1e3), "kN/m": ("N/m", 1e3),
     "Ns/m": ("N s/m", 1.0), "N s/m": ("N s/m", 1.0), "kgm^2": ("kg m^2", 1.0),
     "kg m^2": ("kg m^2", 1.0), "m/s^2": ("m/s^2", 1.0), "%": ("-", 0.01),
+    "m/s": ("m/s", 1.0), "kph": ("m/s", KPH), "km/h": ("m/s", KPH),
 }
 """Units a command-line value may carry (``--set front.spacer_width=35mm``): the SI unit
 each converts to and its factor."""
@@ -40,8 +42,6 @@ def parse_quantity(text: str, si_unit: str) -> float:
     """``text`` (a number, optionally followed by a unit of :data:`INPUT_UNITS`, e.g.
     ``35mm``, ``7 deg``) in the SI unit ``si_unit``; raises ValueError naming the units that
     fit."""
-    import re
-
     m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*", text)
     if m is None:
         raise ValueError(f"a number, optionally with a unit ({', '.join(units_for(si_unit))})")
@@ -67,3 +67,15 @@ def display(value: float, unit: str) -> tuple[float, str]:
     if unit == "m" and abs(value) < 0.2:
         return value * 1000.0, "mm"
     return value, unit
+
+
+def speed_kph(text: str) -> float:
+    """A command-line speed in km/h: a plain number is km/h (the CLI's unit), one with a
+    unit (``50kph``, ``50km/h``, ``13.9m/s``) is converted; raises ValueError."""
+    return mps_to_kph(parse_quantity(text, "m/s")) if re.search(r"[a-zA-Z/]", text) \
+        else float(text)
+
+
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """``"1 case"``, ``"3 cases"``."""
+    return f"{n} {word if n == 1 else (many or word + 's')}"

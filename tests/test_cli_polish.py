@@ -90,3 +90,33 @@ max_points = 12
     lines = [ln.split()[0] for ln in out.splitlines() if ln.startswith(("sbw_", "sbtv_"))]
     assert lines == ["sbtv_80kph_mu1", "sbtv_40kph_mu1", "sbw_80kph_mu1", "sbw_40kph_mu1"]
     assert "(m/s²)²" in out and "km/h" in out
+
+
+def test_speed_takes_units_and_the_header_says_both(capsys, monkeypatch):
+    from sbtv.units import speed_kph
+
+    monkeypatch.setenv("SBTV_JIT", "1")  # restored after --no-compile sets it to 0
+
+    assert speed_kph("50") == 50.0 and speed_kph("50kph") == pytest.approx(50.0)
+    assert speed_kph("50 km/h") == pytest.approx(50.0)
+    assert speed_kph("13.9m/s") == pytest.approx(13.9 * 3.6)
+    with pytest.raises(ValueError, match="m/s"):
+        speed_kph("13.9mph")
+    with pytest.raises(SystemExit):
+        main(["envelope", "--speed", "13.9mph"])
+    err = capsys.readouterr().err
+    assert "argument --speed: '13.9mph': a speed in km/h, or with a unit" in err
+    rc, out, _ = _run(capsys, "envelope", "--mode", "sbw", "--speed", "13.9m/s", "--points",
+                      "8", "--initial-points", "3", "--no-compile")
+    assert rc == 0 and "v=50.04 km/h (13.90 m/s)" in out and "mode=sbw" in out
+
+
+def test_plurals_and_the_rated_si_is_named(capsys, monkeypatch):
+    from sbtv.units import plural
+
+    monkeypatch.setenv("SBTV_JIT", "1")
+
+    assert plural(1, "case") == "1 case" and plural(2, "case") == "2 cases"
+    assert plural(0, "case") == "0 cases"
+    rc, out, _ = _run(capsys, "steering", "--mode", "sbw", "--points", "4", "--no-compile")
+    assert rc == 0 and "SI (the rating) = " in out and "not a rating" in out

@@ -68,6 +68,17 @@ def add_set_option(p: argparse.ArgumentParser, what: str = "a vehicle parameter"
                    "30kN/m), repeatable")
 
 
+def _speed(text: str) -> float:
+    """``--speed`` in km/h (argparse reports a ValueError as an invalid value)."""
+    from sbtv.units import speed_kph
+
+    try:
+        return speed_kph(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: a speed in km/h, or with a unit (50kph, 50km/h, 13.9m/s)") from None
+
+
 def add_point_options(p: argparse.ArgumentParser) -> None:
     """Vehicle, mode, speed, friction, slip limits, solver, overrides and a plot file."""
     p.add_argument("--vehicle", default=DEFAULT_VEHICLE, help="bundled name or TOML path")
@@ -79,7 +90,8 @@ def add_point_options(p: argparse.ArgumentParser) -> None:
                    "front_steering=sbw,front_drive=individual,rear_drive=individual (keys: "
                    "front_steering, rear_steering, front_drive, rear_drive, brakes; "
                    "docs/architectures.md)")
-    p.add_argument("--speed", type=float, default=50.0, help="speed in km/h")
+    p.add_argument("--speed", type=_speed, default=50.0,
+                   help="speed: km/h, or with a unit (50kph, 50km/h, 13.9m/s)")
     p.add_argument("--mu", type=float, default=1.0, help="road friction coefficient")
     p.add_argument("--slip-limits", default="drivable", choices=list(SLIP_PRESET_NAMES),
                    help="drivability slip-limit preset")

@@ -24,7 +24,10 @@ def cmd_envelope(args: argparse.Namespace) -> int:
                    overrides=overrides, settings=st,
                    accelerating_only=args.accelerating_only)
     arch = env.architecture
-    print(f"{env.vehicle_name}  mode={env.mode}  v={args.speed:g} km/h  mu={env.mu:g}  "
+    mode = f"architecture={arch.name}" if args.architecture and arch is not None else \
+        f"mode={env.mode}"
+    print(f"{env.vehicle_name}  {mode}  v={args.speed:g} km/h ({args.speed / 3.6:.2f} m/s)  "
+          f"mu={env.mu:g}  "
           f"slip limits={args.slip_limits}  solver={args.solver}  require={args.require}  "
           f"frame={args.frame}")
     if arch is not None:
@@ -75,15 +78,18 @@ def cmd_steering(args: argparse.Namespace) -> int:
     from sbtv.ratings import NEUTRAL_SI, critical_speed_text
 
     mode = args.mode if not args.architecture else f"architecture {args.architecture}"
-    print(f"steering characteristic: {args.vehicle}, {mode}, {args.speed:g} km/h, "
+    print(f"steering characteristic: {args.vehicle}, {mode}, {args.speed:g} km/h "
+          f"({args.speed / 3.6:.2f} m/s), "
           f"mu = {args.mu:g}, slip limits {args.slip_limits}, solver {args.solver}")
     print(f"{'a_y[m/s^2]':>10} {'rack[mm]':>9} {'af-ar[deg]':>11}  status")
     for p in sc.points:
         print(f"{p.ay:10.3f} {p.state['rack'] * 1e3:9.2f} "
               f"{math.degrees(sc.slip_angle_difference(p)):11.4f}  {p.status}")
-    print(f"SI = {sc.steering_index:.5g} rad/(m/s^2) (fit over a_y in "
-          f"[{sc.fit_range[0]:.2f}, {sc.fit_range[1]:.2f}] m/s^2, {sc.fit_points} points); "
-          f"SI at a_y -> 0 = {sc.steering_index_linear:.5g} rad/(m/s^2)")
+    print(f"SI (the rating) = {sc.steering_index:.5g} rad/(m/s^2): the slope of the fit "
+          f"over a_y in [{sc.fit_range[0]:.2f}, {sc.fit_range[1]:.2f}] m/s^2 "
+          f"({sc.fit_points} points, thesis eq. 4.2)")
+    print(f"  for reference, not a rating: the slope at a_y -> 0 = "
+          f"{sc.steering_index_linear:.5g} rad/(m/s^2)")
     print(f"{sc.word} (neutral band |SI| <= {NEUTRAL_SI:g}); v_crit = "
           f"{critical_speed_text(sc.steering_index, sc.wheelbase)}"
           + (f"; {sc.reason}" if sc.reason else ""))

@@ -13,6 +13,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from sbtv.study.schema import MAX_CASES_WITHOUT_CONFIRM, count_cases, expand, load_spec
+    from sbtv.units import plural
 
     spec = load_spec(args.study)
     bound = count_cases(spec)  # before expanding: a huge grid is refused at once
@@ -23,7 +24,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     study = expand(spec)
     n = len(study.cases)
     out = Path(args.out) if args.out else Path("results") / f"{study.name}.h5"
-    print(f"study {study.name}: {n} cases "
+    print(f"study {study.name}: {plural(n, 'case')} "
           f"({sum(c.kind == 'grid' for c in study.cases)} grid, "
           f"{sum(c.kind == 'sensitivity' for c in study.cases)} sensitivity) -> {out}")
     if args.dry_run:
@@ -35,7 +36,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     summary = run_study(study, out, executor=args.executor, workers=args.workers,
                         scheduler=args.scheduler, resume=args.resume, overwrite=args.overwrite,
                         quiet=args.quiet)
-    print(f"{summary.computed} cases computed, {summary.skipped} already in the file, "
+    print(f"{plural(summary.computed, 'case')} computed, {summary.skipped} already in the file, "
           f"{summary.failed} failed, {summary.partial} partial (some envelope points did not "
           f"converge), {summary.warnings} with a rating not determined (status 'warning'); "
           f"{summary.wall_time:.1f} s -> {summary.path}")

@@ -77,8 +77,9 @@ class SteeringCharacteristic:
 
     @property
     def critical_speed(self) -> float:
-        """v_crit = sqrt(l / -SI) (m/s) for an oversteering SI beyond the neutral band,
-        eq. (4.11); NaN otherwise (see :attr:`word` for why)."""
+        """Critical speed in m/s (the CLI and reports print km/h): v_crit = sqrt(l / -SI)
+        for an oversteering SI beyond the neutral band, eq. (4.11); NaN otherwise (see
+        :attr:`word` for why)."""
         return critical_speed(self.steering_index, self.wheelbase)
 
     @property
