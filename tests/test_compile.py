@@ -44,7 +44,7 @@ def test_rows_compiled_apart_compose_to_the_monolithic_derivatives(monkeypatch, 
     assert whole.apart == () and [list(r) for r in apart.apart] == [[2]]
     # each group is its own Function: the stiffness row's Hessian is not in the main one
     parts = apart._oracle_parts()
-    assert {"grad_f", "jac_g0", "hess_l0", "jac_g1", "hess_l1"} == set(parts)
+    assert {"grad_f", "fg", "jac_g0", "hess_l0", "jac_g1", "hess_l1"} == set(parts)
     assert parts["jac_g0"].size1_out(0) == 3 and parts["jac_g1"].size1_out(0) == 1
     rng = np.random.default_rng(3)
     for _ in range(5):

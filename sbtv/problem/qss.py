@@ -61,6 +61,7 @@ from sbtv.model.vehicle import (
 )
 from sbtv.problem.declare import CompiledProblem, Model
 from sbtv.solvers import INF
+from sbtv.solvers.base import compile_parts, jit_enabled
 
 OFF_GUARD = 1.1
 """Slip guard of the ``off`` preset as a multiple of the largest peak slip s_M."""
@@ -358,6 +359,8 @@ def build_qss_problem(vehicle: Vehicle, self_centring: bool = False,
     qm = build_qss_model(vehicle, structure.model)
     full = _build_full(qm, vehicle, self_centring)
     straight = _build_straight(qm, vehicle)
+    if jit_enabled():  # both problems' Functions in one batch of compilations
+        compile_parts([full.nlp, straight.nlp])
     return QSSProblem(structure=structure, model=qm, full=full,
                       straight=straight, build_time=time.perf_counter() - t0)
 

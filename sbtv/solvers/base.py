@@ -12,6 +12,7 @@ import enum
 import threading
 import time
 import weakref
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -167,14 +168,15 @@ class NLP:
             return {}
         key = plugin
         if key not in self._oracles:
-            from sbtv.solvers.jit import compiled_many
-
-            if "_parts" not in self._oracles:  # shared by the plugins' oracles
-                parts = self._oracle_parts()
-                self._oracles["_parts"] = dict(zip(parts, compiled_many(list(parts.values())),
-                                                   strict=True))
-            self._oracles[key] = self._composed_oracle(self._oracles["_parts"], plugin)
+            self._oracles[key] = self._composed_oracle(self.compiled_parts(), plugin)
         return self._oracles[key]
+
+    def compiled_parts(self) -> dict[str, ca.Function]:
+        """:meth:`_oracle_parts`, compiled (:func:`compile_parts`), built once and shared
+        by every plugin's oracle and the SQP."""
+        if "_parts" not in self._oracles:
+            compile_parts([self])
+        return self._oracles["_parts"]
 
     def _row_groups(self) -> list[np.ndarray]:
         """Rows of g by derivative group: the rows outside :attr:`apart` first (possibly
@@ -186,14 +188,17 @@ class NLP:
 
     def _oracle_parts(self) -> dict[str, ca.Function]:
         """The SX Functions compiled for :meth:`oracle`: ``grad_f`` ``(x, p) -> (f, grad
-        f)``, and per row group k (:meth:`_row_groups`) ``jac_g{k}`` ``(x, p) -> (g_k, jac
+        f)``, ``fg`` ``(x, p) -> (f, g)`` dense (the SQP's line-search trial points), and per
+        row group k (:meth:`_row_groups`) ``jac_g{k}`` ``(x, p) -> (g_k, jac
         g_k)`` and the upper triangle ``hess_l{k}`` ``(x, p, lam_f, lam_k) -> triu hess
         (lam_f f [k = 0 only] + lam_k . g_k)``. Without apart groups the names and the
         Functions are the monolithic ones (``_jac_g``, ``_hess_l``), which keeps their
         cache keys."""
         x, p, f, g = self.x, self.p, self.f, self.g
         lam_f = ca.SX.sym("lam_f")
-        parts = {"grad_f": ca.Function(f"{self.name}_grad_f", [x, p], [f, ca.gradient(f, x)])}
+        parts = {"grad_f": ca.Function(f"{self.name}_grad_f", [x, p], [f, ca.gradient(f, x)]),
+                 "fg": ca.Function(f"{self.name}_sqp_fg", [x, p],
+                                   [ca.densify(f), ca.densify(g)])}
         groups = self._row_groups()
         for k, rows in enumerate(groups):
             tag = "" if len(groups) == 1 else str(k)
@@ -246,7 +251,7 @@ class NLP:
         """(x, p) -> dense (f, g, grad f, jac g) through the compiled IPOPT oracle, evaluated
         in place (:class:`sbtv.buffered.Buffered`), per thread; None without
         compiled Functions (``SBTV_JIT=0``)."""
-        if not _jit_enabled():
+        if not jit_enabled():
             return None
         from sbtv.buffered import in_place
 
@@ -282,7 +287,23 @@ class NLP:
                                                 np.asarray(lam_x, float))
 
 
-def _jit_enabled() -> bool:
+def compile_parts(nlps: Sequence[NLP]) -> None:
+    """Compile the derivative Functions of several NLPs in one batch (one announcement,
+    every core busy: a structure's full and straight-line problems compiled one after the
+    other left a core idle for most of the straight one's), and keep them on each NLP
+    (:meth:`NLP.compiled_parts`). Interpreted Functions where ``SBTV_JIT=0``."""
+    from sbtv.solvers.jit import compiled_many
+
+    todo = [n for n in nlps if "_parts" not in n._oracles]
+    parts = [n._oracle_parts() for n in todo]
+    flat = compiled_many([fn for ps in parts for fn in ps.values()])
+    k = 0
+    for n, ps in zip(todo, parts, strict=True):
+        n._oracles["_parts"] = dict(zip(ps, flat[k:k + len(ps)], strict=True))
+        k += len(ps)
+
+
+def jit_enabled() -> bool:
     """Whether compiled Functions are allowed (``SBTV_JIT=0`` switches them off)."""
     import os
 

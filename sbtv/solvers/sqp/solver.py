@@ -89,8 +89,7 @@ def _sqp_functions(nlp: NLP, jit: bool) -> tuple[ca.Function, ...]:
             fg = ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p],
                              [dense(nlp.f), dense(nlp.g)])
             if jit:
-                from sbtv.solvers.jit import compiled
-
+                fg = nlp.compiled_parts()["fg"]
                 oracle = nlp.oracle(True, "ipopt")
                 xm, pm = ca.MX.sym("x", nlp.nx), ca.MX.sym("p", nlp.p.numel())
                 lm = ca.MX.sym("lam", nlp.ng)
@@ -100,7 +99,6 @@ def _sqp_functions(nlp: NLP, jit: bool) -> tuple[ca.Function, ...]:
                 hm = hu + hu.T - ca.diag(ca.diag(hu))
                 every = ca.Function(f"{nlp.name}_sqp_all", [xm, pm, lm],
                                     [dense(f), dense(g), dense(gf), dense(jg), dense(hm)])
-                fg = compiled(fg)
             else:
                 lam = ca.SX.sym("lam", nlp.ng)
                 h = ca.hessian(nlp.f + ca.dot(lam, nlp.g), nlp.x)[0]

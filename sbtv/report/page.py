@@ -1,0 +1,221 @@
+"""The report page: the HTML templates, escaping, and the Report that writes figures,
+tables and sections."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import numpy as np
+from markupsafe import Markup
+
+
+def subplots(nrows: int = 1, ncols: int = 1, figsize: tuple[float, float] = (7.5, 5.0)
+              ) -> tuple[Any, Any]:
+    """A figure and axes without pyplot (no backend is selected or changed: the report
+    writes files only, through the figure's own Agg canvas)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols)
+
+
+PAGE = """<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{{ title }}</title>
+<style>
+body { font-family: sans-serif; margin: 2em; max-width: 1200px; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.85em; }
+th, td { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
+th { background: #eee; } caption { text-align: left; font-weight: bold; }
+img { max-width: 100%; border: 1px solid #ddd; } figure { margin: 0.5em 0; }
+.files { font-size: 0.8em; } pre { background: #f6f6f6; padding: 0.5em; overflow-x: auto; }
+.fail { color: #b00; } .plot { width: 100%; height: 560px; } .key { font-size: 0.85em; }
+</style>
+<script>
+// every script error is counted on the page (the report test reads it in a browser)
+window.addEventListener("error", function (e) {
+  var n = Number(document.documentElement.dataset.jsErrors || 0) + 1;
+  document.documentElement.dataset.jsErrors = String(n);
+  document.documentElement.dataset.jsError = String(e.message);
+});
+window.addEventListener("load", function () {
+  document.documentElement.dataset.plots =
+    String(document.querySelectorAll(".js-plotly-plot").length);
+});
+</script>
+{% if plotly_js %}<script>{{ plotly_js }}</script>{% endif %}
+</head><body>
+<h1>{{ title }}</h1><nav><ol>
+{% for s in sections %}<li><a href="#{{ s.id }}">{{ s.title }}</a></li>{% endfor %}
+</ol></nav>
+{% for s in sections %}<section id="{{ s.id }}"><h2>{{ s.title }}</h2>{{ s.body }}</section>
+{% endfor %}
+</body></html>
+"""
+"""The page: every value is escaped by Jinja2's autoescaping (titles, ids, bodies that are
+not already :class:`markupsafe.Markup` built here)."""
+TABLE = """<table>{% if caption %}<caption>{{ caption }}</caption>{% endif %}<thead><tr>
+{%- for c in columns %}<th>{{ c }}</th>{% endfor %}</tr></thead><tbody>
+{%- for r in rows %}<tr>{% for v in r %}<td>{{ v }}</td>{% endfor %}</tr>{% endfor -%}
+</tbody></table><p class="files"><a href="tables/{{ file }}.csv">CSV</a> ·
+<a href="tables/{{ file }}.tex">LaTeX</a></p>"""
+FIGURE = """<figure><img src="figures/{{ file }}.png" alt="{{ name }}"><figcaption>
+<a href="figures/{{ file }}.svg">SVG</a></figcaption></figure>"""
+ENV = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
+
+
+def html_text(template: str, *args: Any) -> Markup:
+    """A fragment of HTML from a trusted ``template`` with ``{}`` fields: every argument is
+    escaped (markupsafe, the escaping of Jinja2) unless it is already Markup."""
+    return Markup(template).format(*args)
+
+
+def safe_name(name: str) -> str:
+    """A file-name and HTML-id safe form of ``name``: letters, digits, ``_`` and ``-`` kept,
+    anything else replaced, with a short hash appended when something was replaced (so two
+    names never share a file). Names in new results files are validated identifiers
+    already; this also covers files written before that or by other tools."""
+    clean = re.sub(r"[^A-Za-z0-9_-]", "_", name)[:64] or "_"
+    if clean == name:
+        return name
+    return f"{clean}-{hashlib.sha1(name.encode()).hexdigest()[:8]}"
+
+
+class Report:
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        (out / "figures").mkdir(parents=True, exist_ok=True)
+        (out / "tables").mkdir(parents=True, exist_ok=True)
+        self.sections: list[dict[str, Any]] = []
+        self.n_interactive = 0
+
+    def figure(self, fig: Any, name: str) -> Markup:
+        file = safe_name(name)
+        fig.tight_layout()
+        fig.savefig(self.out / "figures" / f"{file}.png", dpi=110)
+        fig.savefig(self.out / "figures" / f"{file}.svg")
+        return Markup(ENV.from_string(FIGURE).render(file=file, name=name))
+
+    def table(self, rows: Sequence[dict[str, Any]], name: str, columns: Sequence[str],
+              caption: str = "") -> Markup:
+        file = safe_name(name)
+        with open(self.out / "tables" / f"{file}.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(columns)
+            for r in rows:
+                w.writerow([csv_cell(r.get(c)) for c in columns])
+        with open(self.out / "tables" / f"{file}.tex", "w") as f:
+            f.write("\\begin{tabular}{" + "l" * len(columns) + "}\n\\hline\n")
+            f.write(" & ".join(tex_text(c) for c in columns) + " \\\\\n\\hline\n")
+            for r in rows:
+                f.write(" & ".join(tex_text(fmt_cell(r.get(c))) for c in columns) + " \\\\\n")
+            f.write("\\hline\n\\end{tabular}\n")
+        return Markup(ENV.from_string(TABLE).render(
+            caption=caption, columns=list(columns), file=file,
+            rows=[[fmt_cell(r.get(c)) for c in columns] for r in rows]))
+
+    def section(self, sid: str, title: str, body: Markup | str) -> None:
+        """Add a section; a plain-text ``body`` is escaped, Markup goes in as it is."""
+        self.sections.append({"id": safe_name(sid), "title": title, "body": body})
+
+    def interactive(self, traces: list[dict[str, Any]], layout: dict[str, Any], name: str
+                    ) -> Markup:
+        """A figure the reader can hover (plotly.js, inlined once per page: no network at
+        view time). ``traces`` and ``layout`` are plotly's JSON; every string in them is
+        HTML-escaped, and the JSON is made safe inside a script element."""
+        self.n_interactive += 1
+        div = f"iplot-{safe_name(name)}-{self.n_interactive}"
+        data = json.dumps(escape_strings(traces), allow_nan=False, default=float)
+        lay = json.dumps(escape_strings(layout), allow_nan=False, default=float)
+        js = (f'Plotly.newPlot("{div}", {data}, {lay}, {{"responsive": true}});'
+              ).replace("</", "<\\/")
+        return Markup(f'<div class="plot" id="{div}"></div><script>{js}</script>')
+
+    def write(self, title: str) -> Path:
+        plotly_js = Markup("")
+        if self.n_interactive:
+            from plotly.offline import get_plotlyjs
+
+            plotly_js = Markup(get_plotlyjs().replace("</script", "<\\/script"))
+        page = ENV.from_string(PAGE).render(title=title, sections=self.sections,
+                                             plotly_js=plotly_js)
+        path = self.out / "index.html"
+        path.write_text(page)
+        return path
+
+
+def escape_strings(obj: Any) -> Any:
+    """``obj`` (plotly JSON) with every string HTML-escaped, except :class:`Markup` built by
+    :func:`html_text` (whose fields were escaped when it was made, so a tooltip's own
+    ``<br>`` stays a line break), and every non-finite number None (plotly draws a gap)."""
+    import html
+
+    if isinstance(obj, Markup):  # the template's own markup (html_text): args escaped
+        return str(obj)
+    if isinstance(obj, str):
+        return html.escape(obj)
+    if isinstance(obj, dict):
+        return {k: escape_strings(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [escape_strings(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(float(obj)) else None
+    if isinstance(obj, np.integer | np.bool_):
+        return obj.item()
+    return obj
+
+
+def fmt_cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float | np.floating):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return f"{v:.5g}"
+    return str(v)
+
+
+def csv_cell(v: Any) -> Any:
+    if isinstance(v, float | np.floating):
+        return repr(float(v))
+    return v
+
+
+TEX = {"\\": "\\textbackslash{}", "_": "\\_", "%": "\\%", "&": "\\&", "#": "\\#",
+        "$": "\\$", "{": "\\{", "}": "\\}", "^": "\\^{}", "~": "\\~{}"}
+
+
+def tex_text(s: str) -> str:
+    """``s`` as LaTeX text (every special character escaped)."""
+    return "".join(TEX.get(ch, ch) for ch in s)
+
+
+def count_points(table: dict[str, Any], column: str, value: str) -> Any:
+    """How many of a table's converged points have ``value`` in ``column`` ("-" when the
+    column is absent, e.g. a file written before stability was computed, or nothing in it
+    was computed)."""
+    if not table or column not in table:
+        return "-"
+    col = np.asarray(table[column], dtype=object)
+    ok = np.asarray(table["success"], bool)
+    if not np.any(col[ok] != "not computed"):
+        return "-"
+    return int(np.sum((col == value) & ok))
+
+
+def provenance(attrs: dict[str, Any]) -> Markup:
+    keys = [k for k in sorted(attrs) if k not in ("study_text", "study_resolved", "meta")]
+    rows = Markup("").join(html_text("<tr><th>{}</th><td>{}</td></tr>", k, fmt_cell(attrs[k]))
+                           for k in keys)
+    text = attrs.get("study_text", "")
+    return (html_text("<table>{}</table>", rows)
+            + (html_text("<h3>Study file</h3><pre>{}</pre>", text) if text else Markup("")))

@@ -1,0 +1,138 @@
+"""The report of a study results file: its sections in order."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+from sbtv.ratings import steering_word
+from sbtv.report.architectures import architecture_ranking
+from sbtv.report.figures import (
+    envelope_figure,
+    interactive_envelopes,
+    steering_figure,
+    tornado,
+    xy_figure,
+)
+from sbtv.report.optimisation import optimisation
+from sbtv.report.page import Report, count_points, html_text, provenance
+from sbtv.report.sensitivity import sensitivity_pivot
+from sbtv.report.sweeps import MAX_LINES, sweeps
+from sbtv.style import CRITERION_KEY, mode_colours
+
+
+def case_rows(cases: list[Any]) -> list[dict[str, Any]]:
+    rows = []
+    for c in cases:
+        a = c.attrs
+        vc = a.get("critical_speed", float("nan"))
+        rows.append({"case": c.label, "kind": a.get("kind"), "mode": a.get("mode"),
+                     "speed_kph": a.get("speed_kph"), "mu": a.get("mu"),
+                     "PI": a.get("performance_index"), "PI_acc": a.get("performance_index_acc"),
+                     "ay_max": a.get("ay_max"), "SI": a.get("steering_index"),
+                     "SI_word": (steering_word(a.get("steering_index", float("nan")))
+                                 if c.steering else "-"),
+                     "v_crit_kph": vc * 3.6 if isinstance(vc, float) else vc,
+                     "points": a.get("n_points"), "failed_points": a.get("n_failed"),
+                     "unstable_points": count_points(c.envelope, "stability", "unstable"),
+                     "unstable_closed": count_points(c.envelope, "stability_closed", "unstable"),
+                     "status": a.get("status"), "case_id": c.case_id})
+    return rows
+
+
+def study_order(res: Any) -> list[str]:
+    """Case ids in the order the study file declares them."""
+    try:
+        return [c["id"] for c in json.loads(res.attrs.get("study_resolved", "{}"))["cases"]]
+    except (KeyError, TypeError, ValueError):
+        return []
+
+
+def study_report(rep: Report, res: Any, cases: list[Any]) -> None:
+    order = {cid: k for k, cid in enumerate(study_order(res))}
+    cases = sorted(cases, key=lambda c: order.get(c.case_id, len(order)))  # study order
+    architecture_ranking(rep, cases)
+    cols = ["case", "kind", "mode", "speed_kph", "mu", "PI", "PI_acc", "ay_max", "SI",
+            "v_crit_kph", "points", "failed_points", "unstable_points", "unstable_closed",
+            "status"]
+    rep.section("cases", "Cases and ratings",
+                rep.table(case_rows(cases), "cases", cols,
+                          "PI, PI_acc in (m/s²)², a_y,max in m/s², SI in rad/(m/s²); "
+                          "unstable points: converged envelope points whose linearised "
+                          "motion has an eigenvalue with real part ≥ 1e-3 1/s (SbW: rack "
+                          "held; SbTV, combined: rack free with ΔT held; _closed: with the "
+                          "stated ΔT loop on rack position)"))
+    ok = [c for c in cases if c.attrs.get("status") == "ok" and c.envelope]
+    sweeps(rep, cases)
+    # g-g envelopes: overlay by mode when few cases, otherwise one figure per mode
+    body = html_text("<p class=\"key\">{}</p>", CRITERION_KEY)
+    modes = list(dict.fromkeys(str(c.attrs.get("mode")) for c in ok))
+    groups = {"all": ok} if len(ok) <= 8 else {
+        m: [c for c in ok if c.attrs.get("mode") == m] for m in modes}
+    for g, cs in groups.items():
+        if len(cs) > MAX_LINES:
+            cs = cs[:MAX_LINES]
+            body += html_text("<p>{}: the first {} cases of {} in study order (the cases "
+                              "table has them all; a sweep or scan is in its own section)."
+                              "</p>", g, MAX_LINES,
+                              len([c for c in ok if g == "all" or c.attrs.get("mode") == g]))
+        body += interactive_envelopes(rep, cs, f"ienvelope_{g}",
+                                       f"Performance envelopes ({g}): hover a point")
+        body += envelope_figure(rep, cs, f"envelope_{g}", f"Performance envelopes ({g})")
+    rep.section("envelopes", "g-g envelopes with border criteria", body or "none")
+    st = [c for c in ok if c.steering]
+    if st:
+        rep.section("steering", "Steering characteristics",
+                    steering_figure(rep, st[:12], "steering"))
+    if ok:
+        sel = ok[:12]
+        body = xy_figure(rep, sel, "torque_difference", "ay", "torque_difference",
+                          "a_y [m/s²]", "Δtrq (right − left) [N m]",
+                          "Torque-difference demand (thesis fig. 7.2)")
+        body += xy_figure(rep, sel, "rack_position", "ax", "rack", "a_x [m/s²]",
+                           "rack position [mm]", "Rack position over a_x (thesis fig. 7.4)",
+                           yscale=1e3)
+        rep.section("demand", "Torque-difference demand and rack position", body)
+        withstab = [c for c in sel if "max_real_eigenvalue" in c.envelope]
+        if withstab:
+            body = xy_figure(rep, withstab, "stability_max_real", "ax", "max_real_eigenvalue",
+                              "a_x [m/s²]", "largest real part of the eigenvalues [1/s]",
+                              "Point stability (> 0: unstable)")
+            body += xy_figure(rep, withstab, "rack_stiffness", "ax", "rack_stiffness",
+                               "a_x [m/s²]", "rack self-centring stiffness dQ_u/du [kN/m]",
+                               "Frozen rack stiffness: < 0 self-centres", yscale=1e-3)
+            rep.section("stability", "Point stability and rack self-centring", body)
+    for name, rows in res.sensitivity.items():
+        if not rows:
+            continue
+        body = sensitivity_pivot(rep, name, rows)
+        cols = ["parameter", "unit", "mode", "metric", "base_value", "step", "value",
+                "difference", "difference_percent", "elasticity", "method"]
+        body += rep.table(rows, f"sensitivity_{name}", cols, f"All rows of {name}")
+        colours = mode_colours(list(dict.fromkeys(str(r["mode"]) for r in rows)))
+        for metric in dict.fromkeys(str(r["metric"]) for r in rows):
+            body += tornado(rep, rows, f"tornado_{name}_{metric}", metric, colours)
+        rep.section(f"sens_{name}", f"Sensitivity: {name}", body)
+    for name, rec in res.optimisation.items():
+        rep.section(f"opt_{name}", f"Optimisation: {name}", optimisation(rep, name, rec))
+    fails = []
+    for c in cases:
+        if c.attrs.get("status") != "ok":
+            fails.append({"case": c.label, "point": "(whole case)", "kind": "",
+                          "ax_target": None, "status": "failed",
+                          "message": str(c.attrs.get("error", ""))[-300:]})
+        for part in ("envelope", "steering"):
+            tab = getattr(c, part)
+            if not tab:
+                continue
+            for k in np.flatnonzero(~np.asarray(tab["success"], bool)):
+                fails.append({"case": c.label, "point": f"{part}[{k}]",
+                              "kind": str(tab["kind"][k]), "ax_target": float(tab["ax_target"][k]),
+                              "status": str(tab["status"][k]), "message": str(tab["message"][k])})
+    rep.section("failures", f"Failed points and cases ({len(fails)})",
+                rep.table(fails, "failures", ["case", "point", "kind", "ax_target", "status",
+                                              "message"]) if fails else
+                "Every point and case converged.")
+    rep.section("provenance", "Provenance", provenance(res.attrs))
