@@ -120,3 +120,12 @@ def test_plurals_and_the_rated_si_is_named(capsys, monkeypatch):
     assert plural(0, "case") == "0 cases"
     rc, out, _ = _run(capsys, "steering", "--mode", "sbw", "--points", "4", "--no-compile")
     assert rc == 0 and "SI (the rating) = " in out and "not a rating" in out
+
+
+def test_vehicle_show_prints_each_range_as_the_readme_says(capsys):
+    rc, out, _ = _run(capsys, "vehicle", "show")
+    assert rc == 0
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("total_mass"))
+    assert "range (0, 10000]" in line and "thesis Table 1-2" in line
+    share = next(ln for ln in out.splitlines() if ln.strip().startswith("front_share"))
+    assert "range [0, 1]" in share

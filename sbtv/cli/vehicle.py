@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
+from typing import Any
 
 from sbtv.cli.args import add_set_option, parse_set
 from sbtv.conventions import DEFAULT_VEHICLE
@@ -15,7 +17,8 @@ def cmd_vehicle_show(args: argparse.Namespace) -> int:
     from sbtv.units import display
 
     veh = load_vehicle(args.vehicle, parse_set(args.set))
-    print(f"vehicle {veh.name}  (values in SI; display unit in brackets where it differs)")
+    print(f"vehicle {veh.name}  (values in SI; display unit in brackets where it differs; "
+          "the admissible range in SI; the source)")
     groups: dict[str, list[str]] = {}
     numeric = veh.numeric_paths()
     structural = [p for p in all_leaf_paths() if p not in numeric and p != "name"]
@@ -34,6 +37,8 @@ def cmd_vehicle_show(args: argparse.Namespace) -> int:
                 shown = f"{value:.6g} {unit}" + (f"  [{dv:.4g} {du}]" if du != unit else "")
             src = "" if path == "name" else veh.sources.get(path, "(no source given)")
             line = f"  {path.rsplit('.', 1)[-1]:<28} {shown:<30}"
+            if not isinstance(value, str) and "lo" in spec:
+                line += f" {_range_text(spec):<22}"
             print(line + "  " + src if not args.brief else line)
     print("\n[derived]")
     for name, (value, unit, how) in derived_quantities(veh).items():
@@ -41,6 +46,17 @@ def cmd_vehicle_show(args: argparse.Namespace) -> int:
         shown = f"{value:.6g} {unit}" + (f"  [{dv:.4g} {du}]" if du != unit else "")
         print(f"  {name:<36} {shown:<32} {how}")
     return 0
+
+
+def _range_text(spec: Mapping[str, Any]) -> str:
+    """A parameter's admissible range as an interval, e.g. ``(0, inf)``, ``[0, 1]``."""
+    def num(v: float) -> str:
+        return "inf" if v == float("inf") else "-inf" if v == float("-inf") else f"{v:g}"
+
+    lo, hi = spec.get("lo", float("-inf")), spec.get("hi", float("inf"))
+    left = "(" if spec.get("lo_open") or lo == float("-inf") else "["
+    right = ")" if spec.get("hi_open") or hi == float("inf") else "]"
+    return f"range {left}{num(lo)}, {num(hi)}{right}"
 
 
 def cmd_vehicle_init(args: argparse.Namespace) -> int:
