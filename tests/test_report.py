@@ -59,14 +59,18 @@ def test_report_has_every_section(report, results):
     comp = list(csv.DictReader(open(tables / "architectures.csv")))
     assert {r["architecture"] for r in comp} == {"sbw", "sbtv"}
     assert all(float(r["dPI_%"]) == 0.0 for r in comp if r["architecture"] == "sbw")
-    # the cases table shows every case's label with its own PI and PI_acc, as displayed
-    # (5 significant digits), in one row, under a caption that gives the units
-    assert "<caption>PI, PI_acc in (m/s²)²" in text
+    # the cases table shows every case's label with its own PI and PI_acc, rounded to what
+    # the model can claim (0.1 (m/s²)², sbtv.report.columns), in one row, under headers a
+    # person reads, with their units; nothing is shown as "nan"
+    for head in ("<th>PI [(m/s²)²]</th>", "<th>PI_acc [(m/s²)²]</th>",
+                 "<th>a_y,max [m/s²]</th>", "<th>speed [km/h]</th>", "<th>v_crit [km/h]</th>"):
+        assert head in text, head
+    assert "<th>speed_kph</th>" not in text and "<td>nan</td>" not in text
     rows = re.findall(r"<tr>(.*?)</tr>", text)
     for c in open_results(results).cases.values():
         cells = [f"<td>{c.label}</td>",
-                 f"<td>{c.attrs['performance_index']:.5g}</td>",
-                 f"<td>{c.attrs['performance_index_acc']:.5g}</td>"]
+                 f"<td>{c.attrs['performance_index']:.1f}</td>",
+                 f"<td>{c.attrs['performance_index_acc']:.1f}</td>"]
         assert any(all(cell in r for cell in cells) for r in rows), c.label
     assert "sbtv_version" in text and "[study]" in text
 
@@ -302,3 +306,26 @@ stability = false
     text = build_report(scan, tmp_path / "r2").read_text()
     assert (tmp_path / "r2/figures/heatmap_0.png").is_file()
     assert "comparison" not in re.findall(r'<section id="([^"]+)">', text)  # one mode
+
+
+def test_tables_read_like_tables_not_dumps(tmp_path):
+    """Headers with units, rounding per column, '-' for what was not computed, long notes
+    as numbered footnotes (each text once), and the CSV keeping names and every digit."""
+    from sbtv.report.columns import cell, header
+    from sbtv.report.page import Report
+
+    assert header("v_crit_kph") == "v_crit [km/h]" and header("dPI_%") == "ΔPI [%]"
+    assert header("e_si") == "elasticity of SI [-]"
+    assert cell("PI", 66.6666) == "66.7" and cell("SI", -0.0052841) == "-0.0053"
+    assert cell("dPI_%", 0.0) == "0.0" and cell("dPI_%", 12.345) == "+12.3"
+    assert cell("v_crit_kph", float("nan")) == "-" and cell("points", 41.0) == "41"
+    rep = Report(tmp_path)
+    note = "rack centred: the yaw comes from torque vectoring (SI = -l/v²)"
+    rows = [{"architecture": "a", "PI": 1.23456, "SI_note": note},
+            {"architecture": "b", "PI": float("nan"), "SI_note": ""},
+            {"architecture": "c", "PI": 2.0, "SI_note": note}]
+    html = str(rep.table(rows, "t", ["architecture", "PI", "SI_note"], "caption"))
+    assert html.count(note) == 1 and html.count("<td>[1]</td>") == 2
+    assert "<td>1.2</td>" in html and "<td>-</td>" in html and "nan" not in html
+    saved = list(csv.DictReader(open(tmp_path / "tables" / "t.csv")))
+    assert saved[0]["PI"] == "1.23456" and saved[1]["PI"] == "nan" and saved[2]["SI_note"] == note

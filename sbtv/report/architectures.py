@@ -98,12 +98,11 @@ def architecture_ranking(rep: Report, cases: list[Any]) -> None:
         cols.remove("SI_note")
     described = {str(r["architecture"]): str(r["description"]) for r in rows}
     body = rep.table(rows, "architectures", cols, html_text(
-        "Ranked by PI per operating point; dPI %, dPI_acc %, a_y,max ratio: against {} at the "
-        "same point. PI, PI_acc in (m/s²)², a_y,max in m/s², SI in rad/(m/s²), v_crit in km/h "
-        "(oversteer only). Unstable points: "
-        "converged points with an eigenvalue of real part ≥ 1e-3 1/s, with every rack the "
-        "torque difference steers free (ΔT held), the others held; _closed: with the "
-        "stated ΔT loop on each free rack.", modes[0]))
+        "Ranked by PI per operating point; ΔPI, ΔPI_acc and the a_y,max ratio against {} "
+        "at the same point. v_crit only for oversteer. Unstable: converged points with an "
+        "eigenvalue of real part ≥ 1e-3 1/s, with every rack the torque difference steers "
+        "free (ΔT held), the others held; closed loop: the stated ΔT loop on each free "
+        "rack. -: not computed.", modes[0]))
     body += rep.table([{"architecture": k, "what it is": v} for k, v in described.items()],
                       "architectures_described", ["architecture", "what it is"],
                       "The modes and architectures")

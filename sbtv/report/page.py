@@ -16,6 +16,8 @@ import jinja2
 import numpy as np
 from markupsafe import Markup
 
+from sbtv.report.columns import NOTE_COLUMNS, cell, header
+
 
 def subplots(nrows: int = 1, ncols: int = 1, figsize: tuple[float, float] = (7.5, 5.0)
               ) -> tuple[Any, Any]:
@@ -37,6 +39,8 @@ th { background: #eee; } caption { text-align: left; font-weight: bold; }
 img { max-width: 100%; border: 1px solid #ddd; } figure { margin: 0.5em 0; }
 .files { font-size: 0.8em; } pre { background: #f6f6f6; padding: 0.5em; overflow-x: auto; }
 .fail { color: #b00; } .plot { width: 100%; height: 560px; } .key { font-size: 0.85em; }
+.wide { overflow-x: auto; max-width: 100%; } td:first-child, th:first-child { text-align: left; }
+.notes { font-size: 0.8em; color: #444; margin: 0.2em 0 0.5em; }
 </style>
 <script>
 // every script error is counted on the page (the report test reads it in a browser)
@@ -61,11 +65,12 @@ window.addEventListener("load", function () {
 """
 """The page: every value is escaped by Jinja2's autoescaping (titles, ids, bodies that are
 not already :class:`markupsafe.Markup` built here)."""
-TABLE = """<table>{% if caption %}<caption>{{ caption }}</caption>{% endif %}<thead><tr>
-{%- for c in columns %}<th>{{ c }}</th>{% endfor %}</tr></thead><tbody>
+TABLE = """<div class="wide"><table>{% if caption %}<caption>{{ caption }}</caption>{% endif %}
+<thead><tr>{%- for c in columns %}<th>{{ c }}</th>{% endfor %}</tr></thead><tbody>
 {%- for r in rows %}<tr>{% for v in r %}<td>{{ v }}</td>{% endfor %}</tr>{% endfor -%}
-</tbody></table><p class="files"><a href="tables/{{ file }}.csv">CSV</a> ·
-<a href="tables/{{ file }}.tex">LaTeX</a></p>"""
+</tbody></table></div>{% if notes %}<ol class="notes">{% for n in notes %}<li>{{ n }}</li>
+{% endfor %}</ol>{% endif %}<p class="files"><a href="tables/{{ file }}.csv">CSV</a> ·
+<a href="tables/{{ file }}.tex">LaTeX</a> (machine column names, every digit)</p>"""
 FIGURE = """<figure><img src="figures/{{ file }}.png" alt="{{ name }}"><figcaption>
 <a href="figures/{{ file }}.svg">SVG</a></figcaption></figure>"""
 ENV = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
@@ -105,21 +110,36 @@ class Report:
 
     def table(self, rows: Sequence[dict[str, Any]], name: str, columns: Sequence[str],
               caption: str = "") -> Markup:
+        """A table: CSV with the machine column names and every digit, LaTeX and HTML with
+        the headers and rounding of :mod:`sbtv.report.columns`, the text of its note
+        columns as numbered footnotes."""
         file = safe_name(name)
         with open(self.out / "tables" / f"{file}.csv", "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(columns)
             for r in rows:
                 w.writerow([csv_cell(r.get(c)) for c in columns])
+        notes: list[str] = []
+
+        def shown(c: str, v: Any) -> str:
+            if c in NOTE_COLUMNS and v:
+                if str(v) not in notes:
+                    notes.append(str(v))
+                return f"[{notes.index(str(v)) + 1}]"
+            return cell(c, v)
+
+        body = [[shown(c, r.get(c)) for c in columns] for r in rows]
+        heads = [header(c) for c in columns]
         with open(self.out / "tables" / f"{file}.tex", "w") as f:
             f.write("\\begin{tabular}{" + "l" * len(columns) + "}\n\\hline\n")
-            f.write(" & ".join(tex_text(c) for c in columns) + " \\\\\n\\hline\n")
-            for r in rows:
-                f.write(" & ".join(tex_text(fmt_cell(r.get(c))) for c in columns) + " \\\\\n")
+            f.write(" & ".join(tex_text(h) for h in heads) + " \\\\\n\\hline\n")
+            for row in body:
+                f.write(" & ".join(tex_text(v) for v in row) + " \\\\\n")
             f.write("\\hline\n\\end{tabular}\n")
+            for k, n in enumerate(notes, 1):
+                f.write(f"% [{k}] {n}\n")
         return Markup(ENV.from_string(TABLE).render(
-            caption=caption, columns=list(columns), file=file,
-            rows=[[fmt_cell(r.get(c)) for c in columns] for r in rows]))
+            caption=caption, columns=heads, file=file, rows=body, notes=notes))
 
     def section(self, sid: str, title: str, body: Markup | str) -> None:
         """Add a section; a plain-text ``body`` is escaped, Markup goes in as it is."""

@@ -29,6 +29,13 @@ def sensitivity_pivot(rep: Report, name: str, rows: list[dict[str, Any]]) -> Mar
             *[f"e_{m}" for m in metrics], *[f"d_{m}" for m in metrics]]
     units = "; ".join(f"d_{m} in {METRIC_UNITS.get(m, '')} per parameter unit"
                       for m in metrics)
+    negative = sorted({str(r["metric"]) for r in rows
+                       if np.isfinite(r.get("value", np.nan)) and r.get("value", 0) < 0})
+    sign = (" An elasticity is (∂f/f)/(∂p/p), so for a rating that is negative here ({}: "
+            "SbTV's SI oversteers) a positive elasticity means the rating grows in magnitude "
+            "(more oversteer), a negative one that it moves towards zero." if negative
+            else "")
     return rep.table(out, f"sensitivity_{name}_pivot", cols, html_text(
-        "Parameter × metric, sorted by the largest |elasticity|: e_<metric> the elasticity "
-        "(% of the metric per % of the parameter, -), {}.", units))
+        "Parameter × rating, sorted by the largest |elasticity|: the elasticity is the % "
+        "change of the rating per % of the parameter; ∂/∂p in the rating's unit per unit of "
+        "the parameter ({})." + sign, units, ", ".join(negative)))

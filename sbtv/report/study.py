@@ -59,11 +59,11 @@ def study_report(rep: Report, res: Any, cases: list[Any]) -> None:
             "status"]
     rep.section("cases", "Cases and ratings",
                 rep.table(case_rows(cases), "cases", cols,
-                          "PI, PI_acc in (m/s²)², a_y,max in m/s², SI in rad/(m/s²); "
-                          "unstable points: converged envelope points whose linearised "
-                          "motion has an eigenvalue with real part ≥ 1e-3 1/s (SbW: rack "
-                          "held; SbTV, combined: rack free with ΔT held; _closed: with the "
-                          "stated ΔT loop on rack position)"))
+                          "Unstable: converged envelope points whose linearised motion "
+                          "has an eigenvalue with real part ≥ 1e-3 1/s (SbW: rack held; "
+                          "SbTV, combined: rack free, ΔT held; closed loop: the stated ΔT "
+                          "loop on rack position). SI is negative when oversteering; "
+                          "v_crit only for oversteer. -: not computed."))
     ok = [c for c in cases if c.attrs.get("status") == "ok" and c.envelope]
     sweeps(rep, cases)
     # g-g envelopes: overlay by mode when few cases, otherwise one figure per mode

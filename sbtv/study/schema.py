@@ -336,7 +336,9 @@ def _label(inputs: dict[str, Any], varied: dict[str, float]) -> str:
     parts = [inputs["mode"], f"{inputs['speed_kph']:g}kph", f"mu{inputs['mu']:g}"]
     if inputs["slip_limits"] != "drivable":
         parts.append(str(inputs["slip_limits"]))
-    parts += [f"{k}={v:g}" for k, v in varied.items()]
+    # an operating-point input varied by a sensitivity (mu, the speed) is in the label
+    # already: sbw_50kph_mu0.95, not sbw_50kph_mu0.95_mu=0.95
+    parts += [f"{k}={v:g}" for k, v in varied.items() if k not in ("mu", "speed_kph")]
     return "_".join(parts)
 
 
