@@ -9,6 +9,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +19,11 @@ from sbtv.store import open_results
 from sbtv.study import load_study
 from sbtv.study.runner import run_study
 
-pytestmark = pytest.mark.skipif(shutil.which("dask") is None, reason="no dask command")
+DASK = (str(Path(sys.executable).with_name("dask"))
+        if Path(sys.executable).with_name("dask").is_file() else shutil.which("dask"))
+"""The dask command of the interpreter running the tests (the venv's, which is not on PATH
+when the venv's python is called directly, as the README's command does), else PATH's."""
+pytestmark = pytest.mark.skipif(DASK is None, reason="no dask command")
 
 STUDY = """
 [study]
@@ -61,9 +66,9 @@ def test_a_real_cluster_survives_a_killed_worker(tmp_path):
     addr = f"tcp://127.0.0.1:{port}"
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
            "MKL_NUM_THREADS": "1"}
-    sched = _start(["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port),
+    sched = _start([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port),
                     "--no-dashboard"], env)
-    workers = [_start(["dask", "worker", addr, "--nthreads", "1", "--nworkers", "1",
+    workers = [_start([DASK, "worker", addr, "--nthreads", "1", "--nworkers", "1",
                        "--no-dashboard", "--name", f"w{k}"], env) for k in range(2)]
     try:
         from distributed import Client

@@ -276,7 +276,8 @@ def test_two_processes_compile_a_function_once(tmp_path):
                               stderr=subprocess.STDOUT, text=True) for _ in range(2)]
     outs = [p.communicate(timeout=300)[0] for p in procs]
     assert all("EXTERNAL" in o for o in outs), outs
-    assert sum(o.count("compiling twice_compiled") for o in outs) == 1, outs
+    assert sum(o.count("compiling 1 function(s)") for o in outs) == 1, outs
+    assert sum(o.count("compiled twice_compiled (1 of 1)") for o in outs) == 1, outs
 
 
 @pytest.mark.parametrize("solver", SQP_SOLVERS)
