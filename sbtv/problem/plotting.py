@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from sbtv.style import CRITERION_KEY, MARKERS, criterion_key
+from sbtv.style import CRITERION_FAMILIES, CRITERION_KEY, MARKERS, criterion_family
 
 if TYPE_CHECKING:
     from sbtv.problem.envelope import Envelope
@@ -36,11 +36,14 @@ def plot_envelope(env: Envelope, path: str | None = None, ax: Any = None, label:
     seen = set(ax.get_legend_handles_labels()[1])
     keys: dict[str, str] = getattr(ax, "_sbtv_markers", {})
     ax._sbtv_markers = keys
+    names = dict(CRITERION_FAMILIES)
     for p in pts:
-        key = criterion_key(p.border)
+        key = criterion_family(p.border)  # a marker per family: a few shapes, not 13-30
         mk = keys.setdefault(key, MARKERS[len(keys) % len(MARKERS)])
+        text = " + ".join(names.get(k, k) for k in key.split("+")) if key != "none" else \
+            "no limit active"
         ax.plot(p.ax, p.ay, mk, color=line.get_color(), ms=6, mfc="none",
-                label=key if key not in seen else None)
+                label=f"{key}: {text}" if key not in seen else None)
         seen.add(key)
     for p in env.failed:
         ax.plot(p.ax_target if p.ax_target is not None else p.ax, 0.0, "x", color="red",

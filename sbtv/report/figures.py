@@ -12,7 +12,14 @@ from markupsafe import Markup
 
 from sbtv.ratings import steering_word
 from sbtv.report.page import Report, html_text, subplots
-from sbtv.style import MARKERS, mode_colours
+from sbtv.style import (
+    CRITERION_FAMILIES,
+    LINE_STYLES,
+    MARKERS,
+    PALETTE,
+    criterion_family,
+    mode_colours,
+)
 
 METRIC_NAMES = {"pi": "PI", "pi_acc": "PI_acc", "ay_max": "a_y,max", "si": "SI"}
 METRIC_UNITS = {"pi": "(m/s²)²", "pi_acc": "(m/s²)²", "ay_max": "m/s²", "si": "rad/(m/s²)"}
@@ -27,8 +34,9 @@ def interactive_envelopes(rep: Report, cases: list[Any], name: str, title: str) 
     """The envelopes as hoverable lines: case, point, kind, a_x, a_y, border criterion,
     torque difference, rack position and stability of every converged point."""
     traces = []
-    colours = mode_colours(list(dict.fromkeys(str(c.attrs.get("mode")) for c in cases)))
-    for c in cases:
+    dash = {"-": "solid", "--": "dash", ":": "dot", "-.": "dashdot"}
+    for c, (colour, style), short in zip(cases, case_styles(cases), short_labels(cases),
+                                         strict=True):
         e = c.envelope
         ok = np.flatnonzero(np.asarray(e["success"], bool))
         ok = ok[np.argsort(np.asarray(e["ax"])[ok])]
@@ -42,11 +50,11 @@ def interactive_envelopes(rep: Report, cases: list[Any], name: str, title: str) 
                           e["border"][k] or "none", f"{e['torque_difference'][k]:.1f}",
                           f"{r:.2f}", st)
                 for k, r, st in zip(ok, rack, stab, strict=True)]
-        traces.append({"type": "scatter", "mode": "lines+markers", "name": c.label,
+        traces.append({"type": "scatter", "mode": "lines+markers", "name": short,
                        "x": [float(v) for v in np.asarray(e["ax"])[ok]],
                        "y": [float(v) for v in np.asarray(e["ay"])[ok]],
                        "text": text, "hoverinfo": "text",
-                       "line": {"color": colours[str(c.attrs.get("mode"))]},
+                       "line": {"color": colour, "dash": dash[style]},
                        "marker": {"size": 5}})
     layout = {"title": {"text": title}, "xaxis": {"title": {"text": "a_x [m/s²]"}},
               "yaxis": {"title": {"text": "a_y [m/s²]"}}, "hovermode": "closest",
@@ -55,16 +63,25 @@ def interactive_envelopes(rep: Report, cases: list[Any], name: str, title: str) 
 
 
 def criterion_markers(cases: list[Any]) -> dict[str, str]:
+    """A marker per criterion family (:func:`~sbtv.style.criterion_family`) of the points of
+    ``cases``, in order of appearance."""
     keys: dict[str, str] = {}
     for c in cases:
         for b in c.envelope.get("border", []):
-            keys.setdefault(b or "none", MARKERS[len(keys) % len(MARKERS)])
+            keys.setdefault(criterion_family(b or "none"), MARKERS[len(keys) % len(MARKERS)])
     return keys
 
 
-def short_labels(cases: list[Any]) -> list[str]:
-    """Labels naming only what differs between ``cases`` (mode, speed, mu, slip limits, the
-    grid parameters that vary), in study order; the full labels are in the cases table."""
+def family_text(family: str) -> str:
+    """A criterion family's key in words, e.g. ``s_x+drive: longitudinal slip + motor``."""
+    names = dict(CRITERION_FAMILIES)
+    return f"{family}: " + " + ".join(names.get(k, k) for k in family.split("+")) \
+        if family != "none" else "none: no limit active"
+
+
+def case_parts(cases: list[Any]) -> tuple[list[dict[str, str]], list[str]]:
+    """Each case's inputs as short texts (mode, speed, mu, slip limits, overrides), and the
+    keys that vary between ``cases`` in the order they first appear (at least ``mode``)."""
     def parts(c: Any) -> dict[str, str]:
         a = c.attrs
         ov = overrides(c)
@@ -75,7 +92,35 @@ def short_labels(cases: list[Any]) -> list[str]:
     ps = [parts(c) for c in cases]
     keys = list(dict.fromkeys(k for p in ps for k in p))
     varied = [k for k in keys if len({p.get(k) for p in ps}) > 1] or ["mode"]
+    return ps, varied
+
+
+def short_labels(cases: list[Any]) -> list[str]:
+    """Labels naming only what differs between ``cases`` (mode, speed, mu, slip limits, the
+    grid parameters that vary), in study order; the full labels are in the cases table."""
+    ps, varied = case_parts(cases)
     return [", ".join(p[k] for k in varied if k in p) for p in ps]
+
+
+def case_styles(cases: list[Any]) -> list[tuple[str, str]]:
+    """(colour, line style) per case: a colour per case (the modes' own colours when every
+    case is another mode, else :data:`~sbtv.style.PALETTE`'s 20 in order) and a line style
+    per value of the second input that varies (speed, mu, a parameter), so no two lines of
+    one figure look alike and a variant can be told from its base."""
+    ps, varied = case_parts(cases)
+    modes = [p["mode"] for p in ps]
+    if len(set(modes)) == len(modes):
+        by_mode = mode_colours(modes)
+        colours = [by_mode[m] for m in modes]
+    else:
+        colours = [PALETTE[k % len(PALETTE)] for k in range(len(cases))]
+    second = [k for k in varied if k != "mode"]
+    key = second[0] if second and "mode" in varied else (second[1] if len(second) > 1
+                                                         else None)
+    values = list(dict.fromkeys(p.get(key, "") for p in ps)) if key else [""]
+    styles = [LINE_STYLES[values.index(p.get(key, "")) % len(LINE_STYLES)] if key else "-"
+              for p in ps]
+    return list(zip(colours, styles, strict=True))
 
 
 CRITERIA_UP_TO = 4
@@ -85,11 +130,13 @@ lines alone; the interactive figure shows every point's criterion on hover)."""
 
 def envelope_figure(rep: Report, cases: list[Any], name: str, title: str) -> Markup:
     """g-g overlay of a few cases (study order, the first thick: the base), every point
-    marked by its border criterion, unstable and failed points marked; short labels."""
-    fig, ax = subplots(figsize=(7.5, 5.5))
+    marked by its criterion family, unstable and failed points marked; short labels, the
+    legend beside the axes."""
+    fig, ax = subplots(figsize=(9.5, 5.5))
     markers = criterion_markers(cases)
     seen: set[str] = set()
     labels = short_labels(cases)
+    styles = case_styles(cases)
     for n, c in enumerate(cases):
         e = c.envelope
         if not e:
@@ -101,20 +148,19 @@ def envelope_figure(rep: Report, cases: list[Any], name: str, title: str) -> Mar
         lab = f"{labels[n]}{' (base)' if n == 0 and len(cases) > 1 else ''}: " \
               + (f"PI={pi:.1f}, " if math.isfinite(pi) else "") \
               + f"PI_acc={a.get('performance_index_acc', float('nan')):.1f}"
-        line, = ax.plot(e["ax"][ok][order], e["ay"][ok][order], "-",
-                        lw=2.6 if n == 0 and len(cases) > 1 else 1.2, label=lab)
+        colour, style = styles[n]
+        ax.plot(e["ax"][ok][order], e["ay"][ok][order], style, color=colour,
+                lw=2.6 if n == 0 and len(cases) > 1 else 1.4, label=lab)
         for x, y, b in zip(e["ax"][ok], e["ay"][ok], np.asarray(e["border"])[ok], strict=True):
             if len(cases) > CRITERIA_UP_TO:
                 break  # many lines: the criteria are in the hover figure and per mode
-            key = b or "none"
-            ax.plot(x, y, markers[key], color=line.get_color(), mfc="none", ms=6,
-                    label=f"criterion {key}" if key not in seen else None)
-            seen.add(key)
+            key = criterion_family(b or "none")
+            ax.plot(x, y, markers[key], color=colour, mfc="none", ms=6)
         if "stability" in e:
             unstable = ok & (np.asarray(e["stability"], dtype=object) == "unstable")
             if unstable.any():
-                ax.plot(e["ax"][unstable], e["ay"][unstable], "^", color="crimson", ms=9,
-                        mfc="crimson", alpha=0.6,
+                ax.plot(e["ax"][unstable], e["ay"][unstable], "^", color="crimson", ms=10,
+                        mfc="crimson", alpha=0.55,
                         label="unstable point" if "unstable" not in seen else None)
                 seen.add("unstable")
         bad = ~ok
@@ -123,85 +169,101 @@ def envelope_figure(rep: Report, cases: list[Any], name: str, title: str) -> Mar
             ax.plot(xt, np.zeros(bad.sum()), "x", color="red", ms=9,
                     label="failed point" if "failed" not in seen else None)
             seen.add("failed")
+    if len(cases) <= CRITERIA_UP_TO:  # one grey legend entry per family
+        for key, mk in markers.items():
+            ax.plot([], [], mk, color="grey", mfc="none", ms=6, label=family_text(key))
     ax.set_xlabel("a_x [m/s²]")
     ax.set_ylabel("a_y [m/s²]")
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     return rep.figure(fig, name)
 
 
 def overlay_figure(rep: Report, cases: list[Any], name: str, title: str) -> Markup:
     """Envelopes of a few cases as lines labelled by their mode (architecture) and PI, the
-    unstable points marked, the legend inside (a comparison, not a point-by-point view:
-    the border criteria are in the per-mode figures)."""
-    fig, ax = subplots(figsize=(7.5, 5.5))
+    unstable points marked, the legend beside the axes (a comparison, not a point-by-point
+    view: the border criteria are in the per-mode figures)."""
+    fig, ax = subplots(figsize=(9.5, 5.5))
     seen = False
-    colours = mode_colours(list(dict.fromkeys(str(c.attrs.get("mode")) for c in cases)))
-    for c in cases:
+    styles = case_styles(cases)
+    labels = short_labels(cases)
+    for c, (colour, style), lab in zip(cases, styles, labels, strict=True):
         e = c.envelope
         ok = np.asarray(e["success"], bool)
         order = np.argsort(e["ax"][ok])
         a = c.attrs
-        line, = ax.plot(e["ax"][ok][order], e["ay"][ok][order], "-", lw=1.6,
-                        color=colours[str(a.get("mode"))],
-                        label=f"{a.get('mode')}: PI {a.get('performance_index', float('nan')):.1f}")
+        ax.plot(e["ax"][ok][order], e["ay"][ok][order], style, lw=1.6, color=colour,
+                label=f"{lab}: PI {a.get('performance_index', float('nan')):.1f}")
         if "stability" in e:
             bad = ok & (np.asarray(e["stability"], dtype=object) == "unstable")
             if bad.any():
-                ax.plot(e["ax"][bad], e["ay"][bad], "^", color=line.get_color(), ms=5)
+                ax.plot(e["ax"][bad], e["ay"][bad], "^", color=colour, ms=8, mfc="none",
+                        mew=1.3)
                 seen = True
     if seen:  # one grey legend entry for the markers of every colour
-        ax.plot([], [], "^", color="grey", ms=5,
-                label="unstable point (free racks, ΔT held; held racks held)")
+        ax.plot([], [], "^", color="grey", ms=8, mfc="none", mew=1.3,
+                label="unstable point\n(free racks, ΔT held;\nheld racks held)")
     ax.set_xlabel("a_x [m/s²]")
     ax.set_ylabel("a_y [m/s²]")
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="lower center")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     return rep.figure(fig, name)
 
 
 def steering_figure(rep: Report, cases: list[Any], name: str) -> Markup:
-    fig, ax = subplots(figsize=(7.5, 5))
-    for c in cases:
+    """alpha_f - alpha_r over a_y per case with its SI fit (dashed), the legend below."""
+    fig, ax = subplots(figsize=(8.5, 5.5))
+    labels = short_labels(cases)
+    for c, (colour, style), short in zip(cases, case_styles(cases), labels, strict=True):
         s = c.steering
         ok = np.asarray(s["success"], bool)
         a = c.attrs
         si = a.get("steering_index", float("nan"))
         vc = a.get("critical_speed", float("nan"))
-        lab = f"{c.label}: SI={si:.4g} rad/(m/s²) ({steering_word(si)})"
+        lab = f"{short}: SI={si:.4g} rad/(m/s²) ({steering_word(si)})"
         if isinstance(vc, float) and math.isfinite(vc):
             lab += f", v_crit={vc * 3.6:.0f} km/h"
-        line, = ax.plot(s["ay"][ok], np.degrees(s["slip_angle_difference"][ok]), "o-", ms=3,
-                        label=lab)
+        ax.plot(s["ay"][ok], np.degrees(s["slip_angle_difference"][ok]), "o" + style, ms=3,
+                color=colour, label=lab)
         lo, hi = a.get("fit_ay_min", float("nan")), a.get("fit_ay_max", float("nan"))
         if all(isinstance(v, float) and math.isfinite(v) for v in (lo, hi, si)):
             xs = np.linspace(lo, hi, 5)
-            ax.plot(xs, np.degrees(a.get("fit_intercept", 0.0) + si * xs), "--", lw=2,
-                    color=line.get_color(), alpha=0.6)
+            ax.plot(xs, np.degrees(a.get("fit_intercept", 0.0) + si * xs), "--", lw=2.5,
+                    color=colour, alpha=0.45)
     ax.set_xlabel("a_y [m/s²]")
     ax.set_ylabel("α_f − α_r [deg]")
     ax.set_title("Steering characteristic (dashed: SI fit over its range)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=1)
     return rep.figure(fig, name)
 
 
 def xy_figure(rep: Report, cases: list[Any], name: str, x: str, y: str, xl: str, yl: str,
-               title: str, yscale: float = 1.0) -> Markup:
-    fig, ax = subplots(figsize=(7.5, 5))
-    for c in cases:
+              title: str, yscale: float = 1.0, split_braking: bool = False) -> Markup:
+    """``y`` over ``x`` of every converged envelope point, a colour per case, the legend
+    beside the axes; ``split_braking``: accelerating points (a_x >= 0) filled circles and
+    braking ones open triangles, so a hysteresis between the two shows."""
+    fig, ax = subplots(figsize=(9.5, 5))
+    for c, (colour, _), lab in zip(cases, case_styles(cases), short_labels(cases),
+                                   strict=True):
         e = c.envelope
         ok = np.asarray(e["success"], bool)
         xs = e[x][ok] if x in e else c.column("envelope", "state", x)[ok]
-        ys = e[y][ok] if y in e else c.column("envelope", "state", y)[ok]
-        ax.plot(xs, ys * yscale, "o", ms=4, label=c.label)
+        ys = (e[y][ok] if y in e else c.column("envelope", "state", y)[ok]) * yscale
+        if not split_braking:
+            ax.plot(xs, ys, "o", ms=4, color=colour, label=lab)
+            continue
+        acc = np.asarray(e["ax"])[ok] >= 0
+        ax.plot(xs[acc], ys[acc], "o", ms=5, color=colour, label=f"{lab}: accelerating")
+        ax.plot(xs[~acc], ys[~acc], "^", ms=6, color=colour, mfc="none",
+                label=f"{lab}: braking")
     ax.set_xlabel(xl)
     ax.set_ylabel(yl)
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     return rep.figure(fig, name)
 
 

@@ -25,7 +25,7 @@ def subplots(nrows: int = 1, ncols: int = 1, figsize: tuple[float, float] = (7.5
     writes files only, through the figure's own Agg canvas)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize)
+    fig = Figure(figsize=figsize, layout="constrained")  # room for labels and legends
     return fig, fig.subplots(nrows, ncols)
 
 
@@ -103,9 +103,10 @@ class Report:
 
     def figure(self, fig: Any, name: str) -> Markup:
         file = safe_name(name)
-        fig.tight_layout()
-        fig.savefig(self.out / "figures" / f"{file}.png", dpi=110)
-        fig.savefig(self.out / "figures" / f"{file}.svg")
+        # a legend beside or below the axes is kept whole by the tight bounding box at
+        # saving; tight_layout cannot place it and would only warn on stderr
+        fig.savefig(self.out / "figures" / f"{file}.png", dpi=110, bbox_inches="tight")
+        fig.savefig(self.out / "figures" / f"{file}.svg", bbox_inches="tight")
         return Markup(ENV.from_string(FIGURE).render(file=file, name=name))
 
     def table(self, rows: Sequence[dict[str, Any]], name: str, columns: Sequence[str],

@@ -90,7 +90,7 @@ def study_report(rep: Report, res: Any, cases: list[Any]) -> None:
         sel = ok[:12]
         body = xy_figure(rep, sel, "torque_difference", "ay", "torque_difference",
                           "a_y [m/s²]", "Δtrq (right − left) [N m]",
-                          "Torque-difference demand (thesis fig. 7.2)")
+                          "Torque-difference demand (thesis fig. 7.2)", split_braking=True)
         body += xy_figure(rep, sel, "rack_position", "ax", "rack", "a_x [m/s²]",
                            "rack position [mm]", "Rack position over a_x (thesis fig. 7.4)",
                            yscale=1e3)
