@@ -135,52 +135,98 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
     # no script raised an error (the page counts them on <html>)
     head = dom[:dom.index("<head>")]
     assert "data-js-errors" not in head, head
-    n_divs = len(re.findall(r'<div class="plot" id="iplot-', report.read_text()))
+    n_divs = len(re.findall(r'<div class="h?plot" id="iplot-', report.read_text()))
     assert n_divs >= 1
     assert re.search(r'data-plots="(\d+)"', head) and int(
         re.search(r'data-plots="(\d+)"', head).group(1)) == n_divs
     assert not re.search(r"<script[^>]*\bsrc=", report.read_text())  # nothing fetched
 
 
-HOVER_PROBE = """<script>
+PLOTLY_PROBE = """<script>
 window.addEventListener("load", () => setTimeout(() => {
   const div = document.querySelector("div.plot");
   Plotly.Fx.hover(div, [{curveNumber: 0, pointNumber: 0}]);
   const t = div.querySelector(".hoverlayer .hovertext text");
   const lines = t ? Array.from(t.querySelectorAll("tspan.line")).map(l => l.textContent) : [];
   document.documentElement.setAttribute("data-hover", JSON.stringify(
-    {text: t ? t.textContent : null, lines: lines}));
+    {text: t ? t.textContent : null, lines: lines, shown: !!t}));
 }, 300));
 </script>"""
-"""Hovers the first point of the page's first interactive figure (plotly's own hover, as
-a pointer would) and writes the tooltip's rendered text and lines onto <html>."""
+"""Hovers the first point of the page's first plotly figure (plotly's own hover, as a
+pointer would) and writes the tooltip's rendered text and lines onto <html>."""
+OWN_PROBE = """<script>
+window.addEventListener("load", () => setTimeout(() => {
+  const div = document.querySelector("div.hplot");
+  const c = div.querySelector("circle");
+  const r = c.getBoundingClientRect();
+  c.dispatchEvent(new MouseEvent("mouseover", {bubbles: true, clientX: r.x, clientY: r.y}));
+  const t = div.querySelector(".tip");
+  document.documentElement.setAttribute("data-hover", JSON.stringify(
+    {text: t.textContent, lines: Array.from(t.children).map(l => l.textContent),
+     shown: getComputedStyle(t).display !== "none"}));
+}, 300));
+</script>"""
+"""Moves the pointer onto the first point of the page's first own hoverable figure and
+writes the tooltip's rendered lines onto <html>."""
+CHROMIUM = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+            "--no-first-run", "--disable-background-networking", "--disable-component-update",
+            "--disable-sync", "--window-size=1200,1600"]
 
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
                     "(.ci/run installs Debian's chromium)")
-def test_tooltip_renders_its_lines_not_markup(report, results, tmp_path):
+@pytest.mark.parametrize("plotly", [False, True], ids=["own-plotter", "plotly"])
+def test_tooltip_renders_its_lines_not_markup(results, tmp_path, plotly):
     """The tooltip of a g-g point, as Chromium renders it on hover: one line per field
-    (the template's <br> are line breaks, never literal text), the case's label first."""
+    (never literal <br> or escaped markup), the case's label first."""
     import html
 
-    probe = report.parent / "hover_probe.html"
-    probe.write_text(report.read_text().replace("</body>", HOVER_PROBE + "</body>"))
-    cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-           "--no-first-run", "--disable-background-networking", "--disable-component-update",
-           "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
-           "--window-size=1200,1600", "--virtual-time-budget=20000", "--dump-dom",
-           probe.as_uri()]
-    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
+    index = build_report(results, tmp_path / "rep", plotly=plotly)
+    probe = index.parent / "hover_probe.html"
+    probe.write_text(index.read_text().replace(
+        "</body>", (PLOTLY_PROBE if plotly else OWN_PROBE) + "</body>"))
+    dom = subprocess.run([*CHROMIUM, f"--user-data-dir={tmp_path / 'profile'}",
+                          "--virtual-time-budget=20000", "--dump-dom", probe.as_uri()],
+                         capture_output=True, text=True, timeout=120).stdout
     m = re.search(r"data-hover=\"([^\"]*)\"", dom[:dom.index("<head>")])
     assert m, "the probe did not run"
     hover = json.loads(html.unescape(m.group(1)))
-    assert hover["text"] is not None, "no tooltip was drawn"
+    assert hover["shown"] and hover["text"], "no tooltip was drawn"
     assert "<br>" not in hover["text"] and "&lt;" not in hover["text"], hover
     lines = hover["lines"]
-    first = open_results(results).cases
-    labels = {c.label for c in first.values()}
+    labels = {c.label for c in open_results(results).cases.values()}
     assert len(lines) == 6 and lines[0] in labels, lines
     assert lines[2].startswith("a_x ") and lines[3].startswith("criterion "), lines
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
+                    "(.ci/run installs Debian's chromium)")
+def test_single_file_report_is_whole_and_small(results, tmp_path):
+    """--single-file: one page that references no file (figures and tables embedded as
+    data URIs), small (no plotly.js), and every image decodes in a browser."""
+    page = build_report(results, tmp_path / "sent" / "report.html", single_file=True)
+    assert page == tmp_path / "sent" / "report.html" and page.is_file()
+    assert [p.name for p in (tmp_path / "sent").iterdir()] == ["report.html"]
+    text = page.read_text()
+    refs = re.findall(r'(?:src|href)="([^"]*)"', text)
+    assert refs and all(r.startswith(("data:", "#")) for r in refs), \
+        [r for r in refs if not r.startswith(("data:", "#"))]
+    assert 'src="data:image/png;base64,' in text and 'href="data:text/csv;base64,' in text
+    assert page.stat().st_size < 2_000_000, page.stat().st_size
+    probe = """<script>window.addEventListener("load", () => {
+      const imgs = Array.from(document.images);
+      document.documentElement.setAttribute("data-images",
+        imgs.length + "/" + imgs.filter(i => i.complete && i.naturalWidth > 0).length);
+    });</script>"""
+    shown = tmp_path / "probe.html"
+    shown.write_text(text.replace("</body>", probe + "</body>"))
+    dom = subprocess.run([*CHROMIUM, f"--user-data-dir={tmp_path / 'profile'}",
+                          "--virtual-time-budget=10000", "--dump-dom", shown.as_uri()],
+                         capture_output=True, text=True, timeout=120).stdout
+    head = dom[:dom.index("<head>")]
+    n, ok = re.search(r'data-images="(\d+)/(\d+)"', head).groups()
+    assert int(n) >= 5 and n == ok, head
+    assert "data-js-errors" not in head and 'data-plots="0"' not in head, head
 
 
 def test_exports_round_trip(results, tmp_path):

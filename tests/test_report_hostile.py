@@ -47,14 +47,15 @@ def hostile_file(tmp_path_factory):
     return out
 
 
-def test_hostile_strings_are_text_and_never_paths(hostile_file, tmp_path):
-    index = build_report(hostile_file, tmp_path / "rep")
+@pytest.mark.parametrize("plotly", [False, True], ids=["own-plotter", "plotly"])
+def test_hostile_strings_are_text_and_never_paths(hostile_file, tmp_path, plotly):
+    index = build_report(hostile_file, tmp_path / "rep", plotly=plotly)
     text = index.read_text()
     assert "<script>document.title" not in text and "<img src=x" not in text
     assert "&lt;script&gt;" in text                 # the payload is there, as text
     # the page's own scripts (the error counter, plotly.js, one call per interactive
     # figure) hold JSON, not markup: the attributes of the HTML outside them
-    markup = re.sub(r"<script>.*?</script>", "", text, flags=re.S)
+    markup = re.sub(r"<script[^>]*>.*?</script>", "", text, flags=re.S)
     for attr in re.findall(r'(?:id|href|src)="([^"]*)"', markup):
         assert re.fullmatch(r"[#A-Za-z0-9_./-]*", attr), attr
     made = [p for p in (tmp_path / "rep").rglob("*")]
@@ -64,8 +65,9 @@ def test_hostile_strings_are_text_and_never_paths(hostile_file, tmp_path):
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
                     "(.ci/run installs Debian's chromium)")
-def test_no_script_runs_in_a_browser(hostile_file, tmp_path):
-    index = build_report(hostile_file, tmp_path / "rep")
+@pytest.mark.parametrize("plotly", [False, True], ids=["own-plotter", "plotly"])
+def test_no_script_runs_in_a_browser(hostile_file, tmp_path, plotly):
+    index = build_report(hostile_file, tmp_path / "rep", plotly=plotly)
     cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",
            f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=3000",
@@ -76,10 +78,16 @@ def test_no_script_runs_in_a_browser(hostile_file, tmp_path):
     assert title.group(1) != "PWNED"               # the payload would set exactly this
     assert title.group(1).startswith("sbtv report")
     assert "<img src=\"x\"" not in dom
-    # the only scripts are the page's own: the error counter, plotly.js and one per
-    # interactive figure, and none of them raised an error
-    n_plots = len(re.findall(r'<div class="plot" id="iplot-', index.read_text()))
-    assert len(re.findall(r"<script>", dom)) == 2 + n_plots
+    # the only scripts are the page's own: the error counter, the plotter (own or
+    # plotly.js) and, with plotly, one call per interactive figure (the own plotter's
+    # figures are JSON data blocks, which never run), and none of them raised an error
+    page = index.read_text()
+    n_plotly = len(re.findall(r'<div class="plot" id="iplot-', page))
+    n_own = len(re.findall(r'<div class="hplot" id="iplot-', page))
+    assert (n_plotly if plotly else n_own) >= 1 and (n_own if plotly else n_plotly) == 0
+    assert len(re.findall(r"<script>", dom)) == 2 + n_plotly
+    assert len(re.findall(r'<script type="application/json">', dom)) == n_own
+    assert len(re.findall(r"<script", dom)) == 2 + n_plotly + n_own
     assert "data-js-errors" not in dom[:dom.index("<head>")]
 
 

@@ -37,8 +37,12 @@ def cmd_report(args: argparse.Namespace) -> int:
     from sbtv.report import build_report
 
     _check_exists(args.results)
-    index = build_report(args.results, args.out)
-    print(f"report written to {index}")
+    index = build_report(args.results, args.out, single_file=args.single_file,
+                         plotly=args.plotly)
+    size = index.stat().st_size if args.single_file else sum(
+        f.stat().st_size for f in index.parent.rglob("*") if f.is_file())
+    print(f"report written to {index} ({size / 1e6:.1f} MB"
+          + (", one file to send)" if args.single_file else " in its folder)"))
     return 0
 
 
@@ -56,7 +60,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``report`` and ``export``."""
     rp = sub.add_parser("report", help="HTML report (figures, tables) of a results file")
     rp.add_argument("results", help="results file (.h5): a study or a solver comparison")
-    rp.add_argument("--out", help="output folder (default reports/<file stem>/)")
+    rp.add_argument("--out", help="output folder (default reports/<file stem>/); with "
+                    "--single-file the page's file (default reports/<file stem>.html)")
+    rp.add_argument("--single-file", action="store_true",
+                    help="one HTML file with every figure and table embedded, to send as it "
+                    "is")
+    rp.add_argument("--plotly", action="store_true",
+                    help="draw the hoverable figures with plotly.js (zoom and pan; adds "
+                    "4.8 MB) instead of the report's own 6 kB plotter")
     rp.set_defaults(func=cmd_report)
     ex = sub.add_parser("export", help="export envelopes (csv, json) or g-g-v files for "
                         "racing-line tools (ggv-csv: TUM global_racetrajectory_optimization; "

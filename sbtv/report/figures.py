@@ -44,22 +44,18 @@ def interactive_envelopes(rep: Report, cases: list[Any], name: str, title: str) 
             c.columns else np.full(ok.size, np.nan)
         stab = np.asarray(e["stability"], dtype=object)[ok] if "stability" in e else \
             np.array(["-"] * ok.size, dtype=object)
-        text = [html_text("{}<br>point {} ({})<br>a_x {}, a_y {} m/s²<br>criterion {}<br>"
-                          "ΔT {} N m, rack {} mm<br>stability {}", c.label, int(k),
-                          e["kind"][k], f"{e['ax'][k]:.3f}", f"{e['ay'][k]:.3f}",
-                          e["border"][k] or "none", f"{e['torque_difference'][k]:.1f}",
-                          f"{r:.2f}", st)
-                for k, r, st in zip(ok, rack, stab, strict=True)]
-        traces.append({"type": "scatter", "mode": "lines+markers", "name": short,
+        tips = [[str(c.label), f"point {int(k)} ({e['kind'][k]})",
+                 f"a_x {e['ax'][k]:.3f}, a_y {e['ay'][k]:.3f} m/s²",
+                 f"criterion {e['border'][k] or 'none'}",
+                 f"ΔT {e['torque_difference'][k]:.1f} N m, rack {r:.2f} mm",
+                 f"stability {st}"] for k, r, st in zip(ok, rack, stab, strict=True)]
+        pi = float(c.attrs.get("performance_index", float("nan")))
+        traces.append({"name": f"{short}: PI {pi:.1f}" if math.isfinite(pi) else short,
+                       "colour": colour, "dash": dash[style],
                        "x": [float(v) for v in np.asarray(e["ax"])[ok]],
-                       "y": [float(v) for v in np.asarray(e["ay"])[ok]],
-                       "text": text, "hoverinfo": "text",
-                       "line": {"color": colour, "dash": dash[style]},
-                       "marker": {"size": 5}})
-    layout = {"title": {"text": title}, "xaxis": {"title": {"text": "a_x [m/s²]"}},
-              "yaxis": {"title": {"text": "a_y [m/s²]"}}, "hovermode": "closest",
-              "legend": {"font": {"size": 10}}, "margin": {"t": 40}}
-    return rep.interactive(traces, layout, name)
+                       "y": [float(v) for v in np.asarray(e["ay"])[ok]], "tips": tips})
+    return rep.interactive(traces, {"title": title, "xlabel": "a_x [m/s²]",
+                                    "ylabel": "a_y [m/s²]"}, name)
 
 
 def criterion_markers(cases: list[Any]) -> dict[str, str]:

@@ -3,6 +3,7 @@ tables and sections."""
 
 from __future__ import annotations
 
+import base64
 import csv
 import hashlib
 import json
@@ -50,10 +51,11 @@ window.addEventListener("error", function (e) {
   document.documentElement.dataset.jsError = String(e.message);
 });
 window.addEventListener("load", function () {
-  document.documentElement.dataset.plots =
-    String(document.querySelectorAll(".js-plotly-plot").length);
+  document.documentElement.dataset.plots = String(
+    document.querySelectorAll(".js-plotly-plot, .hplot[data-drawn]").length);
 });
 </script>
+{% if hover_js %}<style>{{ hover_css }}</style><script>{{ hover_js }}</script>{% endif %}
 {% if plotly_js %}<script>{{ plotly_js }}</script>{% endif %}
 </head><body>
 <h1>{{ title }}</h1><nav><ol>
@@ -65,14 +67,20 @@ window.addEventListener("load", function () {
 """
 """The page: every value is escaped by Jinja2's autoescaping (titles, ids, bodies that are
 not already :class:`markupsafe.Markup` built here)."""
+TABLE_FILES = """<a href="tables/{{ file }}.csv">CSV</a> ·
+<a href="tables/{{ file }}.tex">LaTeX</a>"""
+TABLE_EMBEDDED = """<a href="data:text/csv;base64,{{ csv }}" download="{{ file }}.csv">CSV</a> ·
+<a href="data:application/x-tex;base64,{{ tex }}" download="{{ file }}.tex">LaTeX</a>"""
 TABLE = """<div class="wide"><table>{% if caption %}<caption>{{ caption }}</caption>{% endif %}
 <thead><tr>{%- for c in columns %}<th>{{ c }}</th>{% endfor %}</tr></thead><tbody>
 {%- for r in rows %}<tr>{% for v in r %}<td>{{ v }}</td>{% endfor %}</tr>{% endfor -%}
 </tbody></table></div>{% if notes %}<ol class="notes">{% for n in notes %}<li>{{ n }}</li>
-{% endfor %}</ol>{% endif %}<p class="files"><a href="tables/{{ file }}.csv">CSV</a> ·
-<a href="tables/{{ file }}.tex">LaTeX</a> (machine column names, every digit)</p>"""
+{% endfor %}</ol>{% endif %}<p class="files">{{ links }} (machine column names, every
+digit)</p>"""
 FIGURE = """<figure><img src="figures/{{ file }}.png" alt="{{ name }}"><figcaption>
 <a href="figures/{{ file }}.svg">SVG</a></figcaption></figure>"""
+FIGURE_EMBEDDED = """<figure><img src="data:image/png;base64,{{ png }}" alt="{{ name }}">
+</figure>"""
 ENV = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
 
 
@@ -94,8 +102,19 @@ def safe_name(name: str) -> str:
 
 
 class Report:
-    def __init__(self, out: Path) -> None:
+    """The report being built: its sections, and the files its figures and tables write
+    into ``out`` (``figures/``, ``tables/``).
+
+    ``single_file``: the page embeds every figure (PNG as a data URI) and table file (CSV
+    and LaTeX as download links), so ``index.html`` alone is the whole report and can be
+    sent as one file. ``plotly``: hoverable figures drawn by plotly.js (inlined, 4.8 MB)
+    instead of the report's own 6 kB plotter (:mod:`sbtv.report.hover`).
+    """
+
+    def __init__(self, out: Path, single_file: bool = False, plotly: bool = False) -> None:
         self.out = out
+        self.single_file = single_file
+        self.plotly = plotly
         (out / "figures").mkdir(parents=True, exist_ok=True)
         (out / "tables").mkdir(parents=True, exist_ok=True)
         self.sections: list[dict[str, Any]] = []
@@ -105,8 +124,12 @@ class Report:
         file = safe_name(name)
         # a legend beside or below the axes is kept whole by the tight bounding box at
         # saving; tight_layout cannot place it and would only warn on stderr
-        fig.savefig(self.out / "figures" / f"{file}.png", dpi=110, bbox_inches="tight")
+        png = self.out / "figures" / f"{file}.png"
+        fig.savefig(png, dpi=110, bbox_inches="tight")
         fig.savefig(self.out / "figures" / f"{file}.svg", bbox_inches="tight")
+        if self.single_file:
+            return Markup(ENV.from_string(FIGURE_EMBEDDED).render(
+                png=base64.b64encode(png.read_bytes()).decode(), name=name))
         return Markup(ENV.from_string(FIGURE).render(file=file, name=name))
 
     def table(self, rows: Sequence[dict[str, Any]], name: str, columns: Sequence[str],
@@ -115,7 +138,9 @@ class Report:
         the headers and rounding of :mod:`sbtv.report.columns`, the text of its note
         columns as numbered footnotes."""
         file = safe_name(name)
-        with open(self.out / "tables" / f"{file}.csv", "w", newline="") as f:
+        csv_path = self.out / "tables" / f"{file}.csv"
+        tex_path = self.out / "tables" / f"{file}.tex"
+        with open(csv_path, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(columns)
             for r in rows:
@@ -131,7 +156,7 @@ class Report:
 
         body = [[shown(c, r.get(c)) for c in columns] for r in rows]
         heads = [header(c) for c in columns]
-        with open(self.out / "tables" / f"{file}.tex", "w") as f:
+        with open(tex_path, "w") as f:
             f.write("\\begin{tabular}{" + "l" * len(columns) + "}\n\\hline\n")
             f.write(" & ".join(tex_text(h) for h in heads) + " \\\\\n\\hline\n")
             for row in body:
@@ -139,8 +164,14 @@ class Report:
             f.write("\\hline\n\\end{tabular}\n")
             for k, n in enumerate(notes, 1):
                 f.write(f"% [{k}] {n}\n")
+        if self.single_file:
+            links = Markup(ENV.from_string(TABLE_EMBEDDED).render(
+                file=file, csv=base64.b64encode(csv_path.read_bytes()).decode(),
+                tex=base64.b64encode(tex_path.read_bytes()).decode()))
+        else:
+            links = Markup(ENV.from_string(TABLE_FILES).render(file=file))
         return Markup(ENV.from_string(TABLE).render(
-            caption=caption, columns=heads, file=file, rows=body, notes=notes))
+            caption=caption, columns=heads, file=file, rows=body, notes=notes, links=links))
 
     def section(self, sid: str, title: str, body: Markup | str) -> None:
         """Add a section; a plain-text ``body`` is escaped, Markup goes in as it is."""
@@ -148,26 +179,52 @@ class Report:
 
     def interactive(self, traces: list[dict[str, Any]], layout: dict[str, Any], name: str
                     ) -> Markup:
-        """A figure the reader can hover (plotly.js, inlined once per page: no network at
-        view time). ``traces`` and ``layout`` are plotly's JSON; every string in them is
-        HTML-escaped, and the JSON is made safe inside a script element."""
+        """A figure the reader can hover, needing no network at view time.
+
+        ``traces``: ``{name, colour, dash, x, y, tips}`` each (``tips``: a list of text
+        lines per point); ``layout``: ``{title, xlabel, ylabel}``. Drawn by
+        :mod:`sbtv.report.hover`, or by plotly.js with ``plotly``; either way every string
+        reaches the page as text, never as markup."""
         self.n_interactive += 1
         div = f"iplot-{safe_name(name)}-{self.n_interactive}"
-        data = json.dumps(escape_strings(traces), allow_nan=False, default=float)
-        lay = json.dumps(escape_strings(layout), allow_nan=False, default=float)
-        js = (f'Plotly.newPlot("{div}", {data}, {lay}, {{"responsive": true}});'
-              ).replace("</", "<\\/")
+        if not self.plotly:
+            from sbtv.report.hover import figure_json
+
+            return Markup(f'<div class="hplot" id="{div}"><script type="application/json">'
+                          f'{figure_json(traces, layout)}</script></div>')
+        dash = {"solid": "solid", "dash": "dash", "dot": "dot", "dashdot": "dashdot"}
+        data = [{"type": "scatter", "mode": "lines+markers", "name": t["name"],
+                 "x": list(t["x"]), "y": list(t["y"]),
+                 "text": [html_text("<br>".join(["{}"] * len(tip)), *tip)
+                          for tip in t.get("tips", [])],
+                 "hoverinfo": "text",
+                 "line": {"color": t["colour"],
+                          "dash": dash.get(str(t.get("dash", "solid")), "solid")},
+                 "marker": {"size": 5}} for t in traces]
+        lay = {"title": {"text": layout.get("title", "")},
+               "xaxis": {"title": {"text": layout.get("xlabel", "")}},
+               "yaxis": {"title": {"text": layout.get("ylabel", "")}},
+               "hovermode": "closest", "legend": {"font": {"size": 10}}, "margin": {"t": 40}}
+        js = (f'Plotly.newPlot("{div}", '
+              f'{json.dumps(escape_strings(data), allow_nan=False, default=float)}, '
+              f'{json.dumps(escape_strings(lay), allow_nan=False, default=float)}, '
+              '{"responsive": true});').replace("</", "<\\/")
         return Markup(f'<div class="plot" id="{div}"></div><script>{js}</script>')
 
-    def write(self, title: str) -> Path:
+    def write(self, title: str, path: Path | None = None) -> Path:
+        """Write the page to ``path`` (default ``<out>/index.html``); return it."""
+        from sbtv.report.hover import SCRIPT, STYLE
+
         plotly_js = Markup("")
-        if self.n_interactive:
+        if self.n_interactive and self.plotly:
             from plotly.offline import get_plotlyjs
 
             plotly_js = Markup(get_plotlyjs().replace("</script", "<\\/script"))
-        page = ENV.from_string(PAGE).render(title=title, sections=self.sections,
-                                             plotly_js=plotly_js)
-        path = self.out / "index.html"
+        hover = self.n_interactive and not self.plotly
+        page = ENV.from_string(PAGE).render(
+            title=title, sections=self.sections, plotly_js=plotly_js,
+            hover_js=Markup(SCRIPT) if hover else "", hover_css=Markup(STYLE))
+        path = path or self.out / "index.html"
         path.write_text(page)
         return path
 
