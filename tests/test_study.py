@@ -177,6 +177,21 @@ def test_two_writers_cannot_share_a_file(serial_result, tmp_path):
             ResultsWriter(out, st, resume=True)
 
 
+def test_a_closed_run_leaves_no_lock_file_and_the_next_still_excludes(serial_result,
+                                                                      tmp_path):
+    st, _, _ = serial_result
+    out = tmp_path / "locked.h5"
+    lock = tmp_path / "locked.h5.lock"
+    with ResultsWriter(out, st):
+        assert lock.read_text() == str(os.getpid())
+    assert not lock.exists()
+    with ResultsWriter(out, st, overwrite=True):   # the next run makes and holds a new one
+        assert lock.exists()
+        with pytest.raises(SbtvError, match="another sbtv run"):
+            ResultsWriter(out, st, resume=True)
+    assert not lock.exists()
+
+
 def _case_arrays(path):
     res = open_results(path)
     out = {}

@@ -54,7 +54,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     sl = ssub.add_parser("list", help="registered NLP solvers")
     sl.set_defaults(func=cmd_solvers_list)
     sc = ssub.add_parser("compare", help="robustness/speed comparison on the QSS point set")
-    sc.add_argument("--out", default="results/solvers.h5")
+    sc.add_argument("--out", default="results/solvers.h5",
+                    help="the comparison's results file (HDF5; `sbtv report` reads it)")
     sc.add_argument("--solvers", help="comma-separated subset (default: all registered)")
     sc.add_argument("--quick", action="store_true",
                     help="SbW and SbTV at 50 km/h, mu = 1, small envelopes only")

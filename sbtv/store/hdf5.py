@@ -16,11 +16,13 @@ interrupted run (parts are newer: a case retried on ``--resume`` replaces its fa
 record), so every committed case is readable at every moment. A run that replaces a file
 (``--overwrite``) leaves the old file untouched until the new one is complete. An
 exclusive POSIX lock on ``<file>.lock`` (held by the writing process alone, gone when it
-dies) keeps two runs from writing the same file.
+dies; the file itself is removed when the run closes cleanly) keeps two runs from writing
+the same file.
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import fcntl
 import json
@@ -178,11 +180,26 @@ class ResultsWriter:
         # processes forked from it do not hold it, and it goes when the process dies (a
         # lock file left by a killed run is stale and harmless)
         key = str(self.path.resolve())
+        lock_path = self.path.with_name(self.path.name + ".lock")
         try:
             with _HELD_LOCK:  # POSIX locks do not exclude a second writer of this process
                 if key in _HELD:
                     raise BlockingIOError
-                fcntl.lockf(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                for _ in range(20):
+                    fcntl.lockf(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    # the holder removes the lock file when it is done (close): a lock won on
+                    # a file removed meanwhile locks nothing, so open the new one and retry
+                    try:
+                        same = os.stat(lock_path).st_ino == os.fstat(
+                            self._lock_file.fileno()).st_ino
+                    except FileNotFoundError:
+                        same = False
+                    if same:
+                        break
+                    self._lock_file.close()
+                    self._lock_file = open(lock_path, "a+")  # noqa: SIM115
+                else:
+                    raise BlockingIOError
                 _HELD.add(key)
             self._key = key
         except OSError:
@@ -253,8 +270,12 @@ class ResultsWriter:
         _atomic_h5(self.parts / "header.h5", fill)
 
     def close(self) -> None:
-        """Release the lock."""
+        """Release the lock, removing its file (while still held, so no other run can be
+        holding it: one that opened it meanwhile finds it gone and opens a new one)."""
         try:
+            if getattr(self, "_key", ""):
+                with contextlib.suppress(OSError):
+                    os.unlink(self.path.with_name(self.path.name + ".lock"))
             fcntl.lockf(self._lock_file, fcntl.LOCK_UN)
         finally:
             self._lock_file.close()
