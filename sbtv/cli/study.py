@@ -28,8 +28,12 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"({sum(c.kind == 'grid' for c in study.cases)} grid, "
           f"{sum(c.kind == 'sensitivity' for c in study.cases)} sensitivity) -> {out}")
     if args.dry_run:
+        from sbtv.study.estimate import estimate
+
         for c in study.cases:
             print(f"  {c.case_id}  {c.kind:<11} {c.label}")
+        workers = 1 if args.executor == "serial" else args.workers
+        print(estimate(study, workers).text())
         return 0
     from sbtv.study.runner import run_study
 

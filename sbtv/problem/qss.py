@@ -346,10 +346,12 @@ class QSSProblem:
 
 
 def build_qss_problem(vehicle: Vehicle, self_centring: bool = False,
-                      architecture: Architecture | None = None) -> QSSProblem:
+                      architecture: Architecture | None = None,
+                      compile_now: bool = True) -> QSSProblem:
     """Build the full and the straight-line QSS problems of ``vehicle``'s structure
     (``self_centring``: with the self-centring row, :class:`QSSStructure`) for
-    ``architecture`` (default: the thesis' modes).
+    ``architecture`` (default: the thesis' modes); ``compile_now``: compile their
+    Functions now (else on first use).
 
     Only the structure (:class:`QSSStructure`) of ``vehicle`` is used; prefer
     :class:`ProblemCache` to build each structure once.
@@ -359,7 +361,7 @@ def build_qss_problem(vehicle: Vehicle, self_centring: bool = False,
     qm = build_qss_model(vehicle, structure.model)
     full = _build_full(qm, vehicle, self_centring)
     straight = _build_straight(qm, vehicle)
-    if jit_enabled():  # both problems' Functions in one batch of compilations
+    if compile_now and jit_enabled():  # both problems' Functions in one batch
         compile_parts([full.nlp, straight.nlp])
     return QSSProblem(structure=structure, model=qm, full=full,
                       straight=straight, build_time=time.perf_counter() - t0)

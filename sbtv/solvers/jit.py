@@ -64,6 +64,19 @@ def compiled(fn: ca.Function) -> ca.Function:
     return compiled_many([fn])[0]
 
 
+def library(fn: ca.Function) -> Path:
+    """Where the compiled ``fn`` is cached (a hash of its serialised form and the flags)."""
+    key = hashlib.sha256(fn.serialize().encode() + " ".join(CFLAGS).encode()
+                         ).hexdigest()[:20]
+    return cache_dir() / f"{fn.name()}_{key}.so"
+
+
+def uncached(fns: list[ca.Function]) -> list[ca.Function]:
+    """Those of ``fns`` that would be compiled now (large enough, not in the cache)."""
+    return [fn for fn in fns if fn.n_instructions() >= MIN_INSTRUCTIONS
+            and not library(fn).exists()]
+
+
 def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
     """Compiled twins of several Functions; cache misses compile in parallel (one gcc
     process per Function, at most ``os.cpu_count()`` at a time)."""
@@ -80,9 +93,7 @@ def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
         if cc is None:
             LAST_FALLBACK[fn.name()] = "no C compiler on PATH"
             continue
-        key = hashlib.sha256(fn.serialize().encode() + " ".join(CFLAGS).encode()
-                             ).hexdigest()[:20]
-        todo.append((i, cache_dir() / f"{fn.name()}_{key}.so"))
+        todo.append((i, library(fn)))
     missing = [(i, lib) for i, lib in todo if not lib.exists()]
     with _compile_lock(bool(missing)):
         # another process may have compiled them while this one waited for the lock
