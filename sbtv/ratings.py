@@ -44,3 +44,15 @@ def critical_speed(si: float, wheelbase: float) -> float:
     if steering_word(si) != "oversteer":
         return float("nan")
     return float(math.sqrt(wheelbase / -si))
+
+
+def bound_note(value: float, lo: float, hi: float) -> str:
+    """`` AT ITS LOWER BOUND`` (or upper) when an optimum sits on its bound (within 1e-6 of
+    the range): the optimiser was stopped by the range, not by the physics, so the true
+    optimum may lie outside it."""
+    tol = 1e-6 * max(abs(hi - lo), 1e-12)
+    if abs(value - lo) <= tol:
+        return "  AT ITS LOWER BOUND: the range, not the physics, stopped it"
+    if abs(value - hi) <= tol:
+        return "  AT ITS UPPER BOUND: the range, not the physics, stopped it"
+    return ""

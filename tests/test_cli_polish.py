@@ -90,6 +90,14 @@ max_points = 12
     lines = [ln.split()[0] for ln in out.splitlines() if ln.startswith(("sbw_", "sbtv_"))]
     assert lines == ["sbtv_80kph_mu1", "sbtv_40kph_mu1", "sbw_80kph_mu1", "sbw_40kph_mu1"]
     assert "(m/s²)²" in out and "km/h" in out
+    # the failed points, counted as the report's failures table counts them
+    from sbtv.store import open_results
+
+    head = next(ln for ln in out.splitlines() if ln.startswith("case "))
+    assert "failed" in head
+    for c in open_results(tmp_path / "o.h5").cases.values():
+        row = next(ln for ln in out.splitlines() if ln.startswith(c.label + " "))
+        assert row.split()[-2] == str(int((~c.envelope["success"].astype(bool)).sum()))
 
 
 def test_speed_takes_units_and_the_header_says_both(capsys, monkeypatch):
@@ -129,3 +137,11 @@ def test_vehicle_show_prints_each_range_as_the_readme_says(capsys):
     assert "range (0, 10000]" in line and "thesis Table 1-2" in line
     share = next(ln for ln in out.splitlines() if ln.strip().startswith("front_share"))
     assert "range [0, 1]" in share
+
+
+def test_an_optimum_on_its_bound_is_flagged():
+    from sbtv.ratings import bound_note
+
+    assert "LOWER BOUND" in bound_note(0.01, 0.01, 0.05)
+    assert "UPPER BOUND" in bound_note(0.05 - 1e-10, 0.01, 0.05)
+    assert bound_note(0.03, 0.01, 0.05) == ""

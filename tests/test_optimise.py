@@ -111,7 +111,11 @@ parameters = { "front.kingpin.caster_trail" = [0.0, 0.06] }
     assert float(table["objective PI_acc after [(m/s²)²]"]) == pytest.approx(rec["attrs"]["value"])
     assert int(table["evaluations"]) == len(rec["history"]["value"])
     assert float(table["time [s]"]) > 0
-    assert "front.kingpin.caster_trail (bounds [0, 0.06] SI)" in table
+    key = next(k for k in table if k.startswith("front.kingpin.caster_trail (bounds [0, "
+                                                "0.06] SI)"))
+    trail = float(table[key])
+    on_bound = min(abs(trail - 0.0), abs(trail - 0.06)) <= 1e-6 * 0.06
+    assert ("BOUND: the range, not the physics" in key) == on_bound, (key, trail)
 
 
 def test_constraints_on_track_and_steering_index(vehicle):

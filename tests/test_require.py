@@ -111,3 +111,17 @@ def test_requirement_settings_are_validated(vehicle):
     with pytest.raises(ConfigError, match="self-centring row"):
         EnvelopeComputer(get_problem(vehicle), vehicle, "sbtv", 14.0, 1.0, "drivable",
                          EnvelopeSettings(require="self_centring"))
+
+
+def test_the_command_line_says_whether_a_requirement_was_binding(envs, vehicle):
+    from sbtv.cli.point import require_text
+
+    text = require_text("self_centring", envs["self_centring"].points)
+    n = int(text.split(" at ")[1].split(" of ")[0])
+    assert n >= 1 and "not binding" not in text
+    plain = sbtv.envelope(vehicle, mode="sbtv", speed_kph=50,
+                          settings=EnvelopeSettings(require="self_centring"))
+    assert "at 0 of" in require_text("self_centring", plain.points)
+    assert "not binding" in require_text("self_centring", plain.points)
+    stable = require_text("stable", envs["stable"].points)
+    assert "rejected as unstable" in stable and "not binding" not in stable

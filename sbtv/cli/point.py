@@ -49,6 +49,8 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     print(f"stability ({loop} rack): {unstable} of {converged} "
           "converged points unstable (largest real part of the linearised motion >= 1e-3 "
           "1/s)")
+    if args.require != "none":
+        print(require_text(args.require, env.points))
     if not env.settings.accelerating_only:
         print(f"PI = {env.pi:.3f} (m/s^2)^2", end="   ")
     print(f"PI_acc = {env.pi_acc:.3f} (m/s^2)^2   a_y,max = {env.ay_max:.3f} m/s^2")
@@ -62,6 +64,21 @@ def cmd_envelope(args: argparse.Namespace) -> int:
         env.plot(args.plot)
         print(f"plot written to {args.plot}")
     return 0
+
+
+def require_text(require: str, points: list) -> str:
+    """Whether a ``--require`` changed the envelope: at how many converged points the
+    self-centring row limits the point, or how many points were rejected as unstable."""
+    converged = [p for p in points if p.success]
+    if require == "self_centring":
+        n = sum(1 for p in converged
+                if any(a.startswith("self_centring") for a in p.active_rows))
+        tail = ("" if n else "; not binding: the envelope is the one without it")
+        return (f"require self_centring: the row is active at {n} of {len(converged)} "
+                f"converged points{tail}")
+    n = sum(1 for p in points if p.status == "unstable")
+    tail = "" if n else "; not binding: no point was unstable"
+    return f"require stable: {n} of {len(points)} points rejected as unstable{tail}"
 
 
 def cmd_steering(args: argparse.Namespace) -> int:

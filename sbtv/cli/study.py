@@ -56,16 +56,16 @@ def print_summary(res: Any, order: list[str]) -> None:
     import json
     import math
 
-    from sbtv.ratings import steering_word
+    from sbtv.ratings import bound_note, steering_word
 
     cases = res.cases
     rank = {cid: k for k, cid in enumerate(order)}
     recs = sorted(cases.values(), key=lambda r: rank.get(r.case_id, len(rank)))
     width = max([4, *(len(r.label) for r in recs)])
     print(f"{'case':<{width}} {'PI':>8} {'PI_acc':>8} {'ay_max':>8} {'SI':>10} "
-          f"{'SI word':<14} {'v_crit':>8}  status")
+          f"{'SI word':<14} {'v_crit':>8} {'failed':>13}  status")
     print(f"{'':<{width}} {'(m/s²)²':>8} {'(m/s²)²':>8} {'m/s²':>8} {'rad/(m/s²)':>10} "
-          f"{'':<14} {'km/h':>8}")
+          f"{'':<14} {'km/h':>8} {'points':>13}")
     for rec in recs:
         a = rec.attrs
         vc = a.get("critical_speed", float("nan"))
@@ -75,7 +75,7 @@ def print_summary(res: Any, order: list[str]) -> None:
         print(f"{rec.label:<{width}} {a.get('performance_index', float('nan')):8.2f} "
               f"{a.get('performance_index_acc', float('nan')):8.2f} "
               f"{a.get('ay_max', float('nan')):8.3f} {si:10.5f} {word:<14}"
-              f" {vc_s:>8}  {a.get('status')}")
+              f" {vc_s:>8} {_failed_points(rec):>13}  {a.get('status')}")
     for name, rows in res.sensitivity.items():
         if not rows:
             continue
@@ -104,7 +104,19 @@ def print_summary(res: Any, order: list[str]) -> None:
               f"{a.get('value', float('nan')):.4f} (m/s²)²")
         for p, v in opt.items():
             lo, hi = spec.get("parameters", {}).get(p, [float("nan")] * 2)
-            print(f"  {p} = {v:.6g} (bounds [{lo:g}, {hi:g}])")
+            print(f"  {p} = {v:.6g} (bounds [{lo:g}, {hi:g}]){bound_note(v, lo, hi)}")
+
+
+def _failed_points(rec: Any) -> str:
+    """Failed envelope and steering points of a case, as the report's failures table counts
+    them: ``0``, ``2``, ``1 + 1 steering``."""
+    import numpy as np
+
+    def failed(tab: Any) -> int:
+        return int(np.sum(~np.asarray(tab["success"], bool))) if tab else 0
+
+    env, st = failed(rec.envelope), failed(rec.steering)
+    return f"{env} + {st} steering" if st else str(env)
 
 
 def _positive_int(text: str) -> int:

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from markupsafe import Markup
 
+from sbtv.ratings import bound_note
 from sbtv.report.figures import METRIC_NAMES, METRIC_UNITS
 from sbtv.report.page import Report, html_text, subplots
 
@@ -32,7 +33,10 @@ def optimisation(rep: Report, name: str, rec: dict[str, Any]) -> Markup:
              else "not recorded"},
             {"item": "outcome", "value": str(a.get("message", "interrupted"))}]
     for p, (lo, hi) in spec.get("parameters", {}).items():
-        rows.append({"item": f"{p} (bounds [{lo:g}, {hi:g}] SI)", "value": opt.get(p, "-")})
+        v = opt.get(p)
+        note = bound_note(v, lo, hi) if isinstance(v, int | float) else ""
+        rows.append({"item": f"{p} (bounds [{lo:g}, {hi:g}] SI){note}",
+                     "value": v if v is not None else "-"})
     body = rep.table(rows, f"optimisation_{name}_result", ["item", "value"],
                      html_text("Optimisation {}: maximise {}", name, obj))
     if h:

@@ -266,7 +266,7 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
         tables = sensitivity_tables(study, out)
         writer.write_tables(tables, grid_index(study))
         for spec in study.optimisations:
-            failed += run_optimisation(study, spec, writer, quiet)
+            failed += run_optimisation(study, spec, writer)
         writer.finalize()
     return RunSummary(str(out), len(todo), skipped, failed, time.perf_counter() - t0,
                       warnings, partial)
@@ -293,8 +293,7 @@ def _history_cache(rec: dict[str, Any] | None, spec: OptimisationSpec
     return cache
 
 
-def run_optimisation(study: Study, spec: OptimisationSpec, writer: ResultsWriter,
-                     quiet: bool) -> int:
+def run_optimisation(study: Study, spec: OptimisationSpec, writer: ResultsWriter) -> int:
     """Run one optimisation, committing every evaluation; store the optimum's case.
 
     Returns 1 if the optimisation found no valid point, else 0. A complete optimisation
@@ -314,10 +313,13 @@ def run_optimisation(study: Study, spec: OptimisationSpec, writer: ResultsWriter
         evals.append(ev)
         if not ev.cached:
             writer.write_optimisation(spec.name, spec, evals)
-        if quiet:
-            LOG.info("[%s] optimisation %s #%d: %s = %.4f at %s", study.name, spec.name,
-                     ev.index, spec.objective, ev.value, ev.parameters)
+        # always, progress bar or not: an optimisation runs after the cases' bar is full
+        LOG.info("[%s] optimisation %s #%d%s: %s = %.4f at %s", study.name, spec.name,
+                 ev.index, " (from the file)" if ev.cached else "", spec.objective, ev.value,
+                 {k: float(f"{v:.6g}") for k, v in ev.parameters.items()})
 
+    LOG.info("[%s] optimisation %s: %s maximising %s over %s (each evaluation an envelope)",
+             study.name, spec.name, spec.method, spec.objective, ", ".join(spec.parameters))
     result = optimise(spec, veh, on_evaluation=record, cache=cache)
     if result.optimum:
         inputs = {"vehicle": study.vehicle_ref, "solver": "ipopt", "steering": False,
