@@ -2,8 +2,13 @@
 cold cache, against the monolithic Functions sbtv compiled before (a reference built and
 compiled in the same run).
 
-Run:  python benchmarks/compile.py [--structures default,self_centring,all_in]
+Run:  python benchmarks/compile.py [--structures default,self_centring,...]
       [--no-reference]
+
+Structures: ``default`` (the thesis modes), ``self_centring`` (with the self-centring row,
+cold), ``self_centring_after_default`` (the same once the default is in the cache, as for a
+user who ran an envelope before ``--require self_centring``), ``all_in`` (the largest
+architecture).
 
 Per structure, in a fresh cache directory and a child process of its own (so gcc's peak
 resident memory, read from the child's ``RUSAGE_CHILDREN``, is that structure's):
@@ -34,8 +39,11 @@ import time
 STRUCTURES = {
     "default": dict(self_centring=False, architecture=None),
     "self_centring": dict(self_centring=True, architecture=None),
+    "self_centring_after_default": dict(self_centring=True, architecture=None, after="default"),
     "all_in": dict(self_centring=False, architecture="all_in"),
 }
+"""What is compiled (``after``: another structure compiled first, untimed, into the same
+cache: what a user who ran the default envelope pays for ``--require self_centring``)."""
 ALL_IN = {"name": "all_in", "front_steering": "sbtv", "rear_steering": "sbw",
           "front_drive": "individual", "rear_drive": "individual", "brakes": "by_wire"}
 """The largest architecture (studies/architectures.toml)."""
@@ -53,7 +61,7 @@ def _functions(structure: str, reference: bool) -> tuple[list, float]:
     arch = from_table(ALL_IN, "benchmarks/compile.py", "all_in") if spec["architecture"] \
         else None
     t0 = time.perf_counter()
-    prob = build_qss_problem(veh, bool(spec["self_centring"]), arch)
+    prob = build_qss_problem(veh, bool(spec["self_centring"]), arch, compile_now=False)
     fns = []
     for nlp in (prob.full.nlp, prob.straight.nlp):
         d = ca.densify
@@ -79,14 +87,15 @@ def _child(structure: str, reference: bool) -> None:
     from sbtv.solvers import jit
 
     fns, build = _functions(structure, reference)
+    todo = jit.uncached(fns)
     t0 = time.perf_counter()
     jit.compiled_many(fns)
     wall = time.perf_counter() - t0
     failed = {k: v for k, v in jit.LAST_FALLBACK.items() if "SBTV_JIT" not in v}
-    big = [f.n_instructions() for f in fns if f.n_instructions() >= jit.MIN_INSTRUCTIONS]
-    print(json.dumps({"build": build, "compile": wall, "functions": len(big),
-                      "largest": max(big), "instructions": sum(big),
-                      "estimate": jit.estimate_seconds(big),
+    sizes = [f.n_instructions() for f in todo]
+    print(json.dumps({"build": build, "compile": wall, "functions": len(sizes),
+                      "largest": max(sizes, default=0), "instructions": sum(sizes),
+                      "estimate": jit.estimate_seconds(sizes),
                       "peak_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,
                       "failed": failed}))
 
@@ -94,10 +103,13 @@ def _child(structure: str, reference: bool) -> None:
 def _run(structure: str, reference: bool) -> dict:
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "SBTV_CACHE": cache, "SBTV_JIT": "1"}
-        cmd = [sys.executable, __file__, "--child", structure]
-        if reference:
-            cmd.append("--reference")
-        out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+        first = STRUCTURES[structure].get("after")
+        names = [str(first), structure] if first else [structure]
+        for name in names:  # each in its own process: gcc's peak is that structure's
+            cmd = [sys.executable, __file__, "--child", name]
+            if reference:
+                cmd.append("--reference")
+            out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
         return json.loads(out.stdout.strip().splitlines()[-1])
 
 

@@ -90,6 +90,24 @@ def test_the_self_centring_row_is_compiled_apart(monkeypatch):
     assert build_qss_problem(default_vehicle()).full.nlp.apart == ()
 
 
+def test_the_self_centring_structure_shares_the_base_structures_libraries():
+    """Its rows other than the self-centring one are the base structure's Functions, byte
+    for byte (name, parameters, graph), so they hit the base's compile cache: only the
+    self-centring row's own Functions compile for it."""
+    from sbtv.model import default_vehicle
+    from sbtv.problem.qss import build_qss_problem
+
+    base = build_qss_problem(default_vehicle(), compile_now=False).full.nlp._oracle_parts()
+    sc_nlp = build_qss_problem(default_vehicle(), True, compile_now=False).full.nlp
+    sc = sc_nlp._oracle_parts()
+    assert sc_nlp.base_name == "qss_full"
+    for mine, theirs in (("jac_g0", "jac_g"), ("hess_l0", "hess_l")):
+        assert jit.library(sc[mine]) == jit.library(base[theirs]), mine
+    own = {jit.library(f) for k, f in sc.items() if k in ("jac_g1", "hess_l1")}
+    assert not own & {jit.library(f) for f in base.values()}
+    assert sc["jac_g0"].size1_in(1) == sc_nlp.p.numel() - 1  # without the margin
+
+
 def test_estimate_is_the_longest_or_the_total_over_the_cores():
     r = jit.COMPILE_RATE
     assert jit.estimate_seconds([]) == 0.0

@@ -235,8 +235,10 @@ class Model:
             self._block = prev
 
     # ------------------------------------------------------------------ compile
-    def compile(self) -> CompiledProblem:
-        """Assemble the scaled parametric NLP and the name maps."""
+    def compile(self, base_name: str = "") -> CompiledProblem:
+        """Assemble the scaled parametric NLP and the name maps; ``base_name``: the model
+        this one is without its ``compile_apart`` blocks, declared in the same order
+        (:attr:`sbtv.solvers.base.NLP.base_name`)."""
         if self._objective is None:
             raise ProblemError(f"model '{self.name}': no objective declared")
         xs = ca.vertcat(*[v.scaled for v in self.variables.values()])
@@ -262,7 +264,7 @@ class Model:
             k += c.size
         apart = [np.array(rows, dtype=int) for rows in groups.values()]
         nlp = NLP(x=xs, p=ps, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, name=self.name,
-                  apart=tuple(apart))
+                  apart=tuple(apart), base_name=base_name if apart else "")
         return CompiledProblem(self, nlp)
 
 

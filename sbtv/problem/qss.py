@@ -525,7 +525,9 @@ def _build_full(qm: QSSModel, vehicle: Vehicle, self_centring: bool = False
              - 0.5 * (out["slip_angle3"] + out["slip_angle4"]))
     m.output("rack", rack)
     m.maximize(w[0] * out["ay"] + w[1] * out["ax"] - w[2] * 10.0 * rack_penalty, scale=10.0)
-    return m.compile()
+    # with the self-centring row: the rest is the structure without it, declared in the same
+    # order, so the two share their compiled Functions (tests/test_compile.py)
+    return m.compile(base_name=("qss_full" + suffix) if self_centring else "")
 
 
 def rack_stiffness_function(qm: QSSModel, rack: str = "rack") -> ca.Function:

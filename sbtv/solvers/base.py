@@ -123,6 +123,11 @@ class NLP:
     lbg: np.ndarray
     ubg: np.ndarray
     name: str = "nlp"
+    base_name: str = ""
+    """The name of the NLP this one is with its :attr:`apart` rows left out, if it exists
+    in its own right (the self-centring structure's ``qss_full`` for ``qss_full_sc``): the
+    other rows' derivative Functions then carry that NLP's name and parameters, and so share
+    its compiled libraries (its graph is the same, built by the same code)."""
     apart: tuple[np.ndarray, ...] = ()
     """Row groups (indices into g) whose derivative Functions are built and compiled apart
     from the other rows' (:meth:`oracle`; declared with
@@ -203,14 +208,27 @@ class NLP:
         for k, rows in enumerate(groups):
             tag = "" if len(groups) == 1 else str(k)
             gk = g[[int(r) for r in rows]] if len(groups) > 1 else g
+            name, pk = f"{self.name}_jac_g{tag}", p
+            if k == 0 and len(groups) > 1 and self.base_name:
+                # the base NLP's own Functions (same name, parameters, graph): its cached
+                # libraries serve this NLP too
+                name, pk = f"{self.base_name}_jac_g", p[:self._main_parameters(gk)]
             lam = ca.SX.sym("lam_g", gk.numel())
             lag = lam_f * f + ca.dot(lam, gk) if k == 0 else ca.dot(lam, gk)
             hess = ca.hessian(lag, x)[0]
-            parts[f"jac_g{tag}"] = ca.Function(f"{self.name}_jac_g{tag}", [x, p],
-                                               [gk, ca.jacobian(gk, x)])
-            parts[f"hess_l{tag}"] = ca.Function(f"{self.name}_hess_l{tag}",
-                                                [x, p, lam_f, lam], [ca.triu(hess)])
+            parts[f"jac_g{tag}"] = ca.Function(name, [x, pk], [gk, ca.jacobian(gk, x)])
+            parts[f"hess_l{tag}"] = ca.Function(name.replace("_jac_g", "_hess_l"),
+                                                [x, pk, lam_f, lam], [ca.triu(hess)])
         return parts
+
+    def _main_parameters(self, g_main: ca.SX) -> int:
+        """How many leading parameters the objective and the rows outside the apart groups
+        use (the trailing ones belong to the apart rows alone, e.g. a margin)."""
+        both = ca.vertcat(self.f, g_main)
+        n = int(self.p.numel())
+        while n > 0 and not ca.depends_on(both, self.p[n - 1]):
+            n -= 1
+        return n
 
     def _composed_oracle(self, parts: dict[str, ca.Function], plugin: str
                          ) -> dict[str, ca.Function]:
@@ -227,10 +245,12 @@ class NLP:
             back = [int(i) for i in np.argsort(order)]  # row r of g is row back[r] of the stack
             gs, js, hs = [], [], []
             for k, rows in enumerate(groups):
-                gk, jk = parts[f"jac_g{k}"](x, p)
+                n_p = parts[f"jac_g{k}"].size1_in(1)  # the base's parameters (a prefix)
+                gk, jk = parts[f"jac_g{k}"](x, p[:n_p])
                 gs.append(gk)
                 js.append(jk)
-                hs.append(parts[f"hess_l{k}"](x, p, lam_f, lam_g[[int(r) for r in rows]]))
+                hs.append(parts[f"hess_l{k}"](x, p[:n_p], lam_f,
+                                              lam_g[[int(r) for r in rows]]))
             grad_f = parts["grad_f"]
             jac_g = ca.Function(f"{self.name}_jac_g", [x, p],
                                 [ca.vertcat(*gs)[back], ca.vertcat(*js)[back, :]])
