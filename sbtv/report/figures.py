@@ -168,11 +168,18 @@ def envelope_figure(rep: Report, cases: list[Any], name: str, title: str) -> Mar
     if len(cases) <= CRITERIA_UP_TO:  # one grey legend entry per family
         for key, mk in markers.items():
             ax.plot([], [], mk, color="grey", mfc="none", ms=6, label=family_text(key))
-    ax.set_xlabel("a_x [m/s²]")
-    ax.set_ylabel("a_y [m/s²]")
+    return _finish(rep, fig, ax, name, title, "a_x [m/s²]", "a_y [m/s²]")
+
+
+def _finish(rep: Report, fig: Any, ax: Any, name: str, title: str, xlabel: str,
+            ylabel: str, fontsize: int = 7) -> Markup:
+    """Labels, title, grid and the legend beside the axes; the figure written."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    ax.legend(fontsize=fontsize, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              borderaxespad=0)
     return rep.figure(fig, name)
 
 
@@ -200,12 +207,7 @@ def overlay_figure(rep: Report, cases: list[Any], name: str, title: str) -> Mark
     if seen:  # one grey legend entry for the markers of every colour
         ax.plot([], [], "^", color="grey", ms=8, mfc="none", mew=1.3,
                 label="unstable point\n(free racks, ΔT held;\nheld racks held)")
-    ax.set_xlabel("a_x [m/s²]")
-    ax.set_ylabel("a_y [m/s²]")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
-    return rep.figure(fig, name)
+    return _finish(rep, fig, ax, name, title, "a_x [m/s²]", "a_y [m/s²]", fontsize=8)
 
 
 def steering_figure(rep: Report, cases: list[Any], name: str) -> Markup:
@@ -255,12 +257,7 @@ def xy_figure(rep: Report, cases: list[Any], name: str, x: str, y: str, xl: str,
         ax.plot(xs[acc], ys[acc], "o", ms=5, color=colour, label=f"{lab}: accelerating")
         ax.plot(xs[~acc], ys[~acc], "^", ms=6, color=colour, mfc="none",
                 label=f"{lab}: braking")
-    ax.set_xlabel(xl)
-    ax.set_ylabel(yl)
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
-    return rep.figure(fig, name)
+    return _finish(rep, fig, ax, name, title, xl, yl)
 
 
 def tornado(rep: Report, rows: list[dict[str, Any]], name: str, metric: str,
