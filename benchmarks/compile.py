@@ -49,7 +49,7 @@ ALL_IN = {"name": "all_in", "front_steering": "sbtv", "rear_steering": "sbw",
 """The largest architecture (studies/architectures.toml)."""
 
 
-def _functions(structure: str, reference: bool) -> tuple[list, float]:
+def _functions(structure: str, reference: bool) -> tuple[list, list[bool], float]:
     import casadi as ca
 
     from sbtv.model import default_vehicle
@@ -62,13 +62,15 @@ def _functions(structure: str, reference: bool) -> tuple[list, float]:
         else None
     t0 = time.perf_counter()
     prob = build_qss_problem(veh, bool(spec["self_centring"]), arch, compile_now=False)
+    if not reference:
+        from sbtv.solvers.base import oracle_functions
+
+        fns, cold = oracle_functions([prob.full.nlp, prob.straight.nlp])
+        return fns, cold, time.perf_counter() - t0
     fns = []
     for nlp in (prob.full.nlp, prob.straight.nlp):
         d = ca.densify
         fg = ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p], [d(nlp.f), d(nlp.g)])
-        if not reference:
-            fns += [*nlp._oracle_parts().values(), fg]
-            continue
         x, p, f, g = nlp.x, nlp.p, nlp.f, nlp.g
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", nlp.ng)
         hess = ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]
@@ -80,19 +82,21 @@ def _functions(structure: str, reference: bool) -> tuple[list, float]:
                 ca.Function(f"{nlp.name}_sqp_all", [x, p, lam],
                             [d(f), d(g), d(ca.gradient(f, x)), d(ca.jacobian(g, x)), d(h)]),
                 fg]
-    return fns, time.perf_counter() - t0
+    return fns, [False] * len(fns), time.perf_counter() - t0
 
 
 def _child(structure: str, reference: bool) -> None:
     from sbtv.solvers import jit
 
-    fns, build = _functions(structure, reference)
-    todo = jit.uncached(fns)
+    fns, cold, build = _functions(structure, reference)
+    todo = jit.uncached(fns, cold)
     t0 = time.perf_counter()
-    jit.compiled_many(fns)
+    jit.compiled_many(fns, cold)
     wall = time.perf_counter() - t0
     failed = {k: v for k, v in jit.LAST_FALLBACK.items() if "SBTV_JIT" not in v}
-    sizes = [f.n_instructions() for f in todo]
+    pending = set(map(id, todo))
+    sizes = [int(f.n_instructions() / (2.5 if c else 1.0))  # -O0: ~2.5x the rate
+             for f, c in zip(fns, cold, strict=True) if id(f) in pending]
     print(json.dumps({"build": build, "compile": wall, "functions": len(sizes),
                       "largest": max(sizes, default=0), "instructions": sum(sizes),
                       "estimate": jit.estimate_seconds(sizes),

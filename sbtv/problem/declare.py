@@ -235,10 +235,11 @@ class Model:
             self._block = prev
 
     # ------------------------------------------------------------------ compile
-    def compile(self, base_name: str = "") -> CompiledProblem:
+    def compile(self, base_name: str = "", rarely_used: bool = False) -> CompiledProblem:
         """Assemble the scaled parametric NLP and the name maps; ``base_name``: the model
         this one is without its ``compile_apart`` blocks, declared in the same order
-        (:attr:`sbtv.solvers.base.NLP.base_name`)."""
+        (:attr:`sbtv.solvers.base.NLP.base_name`); ``rarely_used``: solved a few times per
+        envelope (:attr:`sbtv.solvers.base.NLP.rarely_used`)."""
         if self._objective is None:
             raise ProblemError(f"model '{self.name}': no objective declared")
         xs = ca.vertcat(*[v.scaled for v in self.variables.values()])
@@ -264,7 +265,8 @@ class Model:
             k += c.size
         apart = [np.array(rows, dtype=int) for rows in groups.values()]
         nlp = NLP(x=xs, p=ps, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, name=self.name,
-                  apart=tuple(apart), base_name=base_name if apart else "")
+                  apart=tuple(apart), base_name=base_name if apart else "",
+                  rarely_used=rarely_used)
         return CompiledProblem(self, nlp)
 
 

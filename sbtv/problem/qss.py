@@ -598,4 +598,4 @@ def _build_straight(qm: QSSModel, vehicle: Vehicle) -> CompiledProblem:
             m.equal("brake_balance", (1 - share) * extra["brake_torque_front"]
                     - share * extra["brake_torque_rear"], 0.0, scale=100.0, unit="N m")
     m.maximize(w * out["ax"], scale=10.0)
-    return m.compile()
+    return m.compile(rarely_used=True)  # 3 solves an envelope: compiled at -O0

@@ -123,6 +123,9 @@ class NLP:
     lbg: np.ndarray
     ubg: np.ndarray
     name: str = "nlp"
+    rarely_used: bool = False
+    """Evaluated a few times per envelope (the straight-line problem): its Functions compile
+    at the cheaper :data:`sbtv.solvers.jit.COLD_CFLAGS`."""
     base_name: str = ""
     """The name of the NLP this one is with its :attr:`apart` rows left out, if it exists
     in its own right (the self-centring structure's ``qss_full`` for ``qss_full_sc``): the
@@ -307,6 +310,17 @@ class NLP:
                                                 np.asarray(lam_x, float))
 
 
+def oracle_functions(nlps: Sequence[NLP]) -> tuple[list[ca.Function], list[bool]]:
+    """Every Function :func:`compile_parts` compiles for ``nlps``, and whether each is cold
+    (:attr:`NLP.rarely_used`)."""
+    fns, cold = [], []
+    for n in nlps:
+        for fn in n._oracle_parts().values():
+            fns.append(fn)
+            cold.append(n.rarely_used)
+    return fns, cold
+
+
 def compile_parts(nlps: Sequence[NLP]) -> None:
     """Compile the derivative Functions of several NLPs in one batch (one announcement,
     every core busy: a structure's full and straight-line problems compiled one after the
@@ -316,7 +330,9 @@ def compile_parts(nlps: Sequence[NLP]) -> None:
 
     todo = [n for n in nlps if "_parts" not in n._oracles]
     parts = [n._oracle_parts() for n in todo]
-    flat = compiled_many([fn for ps in parts for fn in ps.values()])
+    flat = compiled_many([fn for ps in parts for fn in ps.values()],
+                         [n.rarely_used for n, ps in zip(todo, parts, strict=True)
+                          for _ in ps])
     k = 0
     for n, ps in zip(todo, parts, strict=True):
         n._oracles["_parts"] = dict(zip(ps, flat[k:k + len(ps)], strict=True))

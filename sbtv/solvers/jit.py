@@ -6,7 +6,7 @@ and 0.07 ms compiled (gcc -O1, evaluated in place with ``Function.buffer``): it 
 from the compiled IPOPT oracle (:meth:`sbtv.solvers.base.NLP.oracle`), which IPOPT,
 sqpmethod and the KKT verification use too, so each structure compiles one Hessian
 (a second, all-in-one Function evaluated in 0.054 ms against 0.069 ms, but cost 26 s and
-1 GB of gcc more per structure). A model structure compiles in 26-40 s on 2 cores with
+1 GB of gcc more per structure). A model structure compiles in 23-32 s on 2 cores with
 gcc at most ~1 GB (``python benchmarks/compile.py``; misses compile in parallel, the
 largest first), so the shared library is cached under ``$SBTV_CACHE`` (default
 ``~/.cache/sbtv``), keyed by a hash of the serialised Function and the compiler flags:
@@ -29,7 +29,7 @@ import shutil
 import subprocess
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -38,6 +38,10 @@ LOG = logging.getLogger(__name__)
 
 CFLAGS = ["-O1", "-fPIC", "-shared"]
 """-O1: -O2/-O3 compile several times longer for the same evaluation speed here."""
+COLD_CFLAGS = ["-O0", "-fPIC", "-shared"]
+"""For Functions evaluated a few times per envelope (the straight-line problem's: 3 solves
+of ~50 an envelope): -O0 compiles in 40 % of -O1's time and evaluates ~1.8x slower (the
+default full Hessian: 8.5 s against 22 s of gcc, 320 against 180 us; 2026-12-21)."""
 COMPILE_TIMEOUT = 600
 """Seconds before a compilation is abandoned (and the interpreted Function used)."""
 MIN_INSTRUCTIONS = 5000
@@ -46,10 +50,11 @@ problems' derivative Functions have ~150 000 instructions, their f and g alone ~
 took 47 us interpreted against 7 us compiled; the Hock-Schittkowski problems < 1000)."""
 COMPILE_RATE = 5000.0
 """Instructions per second one gcc process compiles at :data:`CFLAGS`, two at a time (the
-estimate of :func:`estimate_seconds`): fitted to ``python benchmarks/compile.py`` on an
-idle 2-core machine, 2026-12-21, where the default structure (5 Functions, 248 000
-instructions, the largest the full problem's Hessian at 143 000) took 26 s, the
-self-centring one 40 s and the largest architecture 28 s; estimated 29, 39 and 34 s."""
+estimate of :func:`estimate_seconds`; :data:`COLD_CFLAGS` at ~2.5x): fitted to ``python
+benchmarks/compile.py`` on an idle 2-core machine, 2026-12-21, where the default structure
+(its largest Function the full problem's Hessian, 143 000 instructions) took 23-25 s
+(estimated 29), the self-centring one 35 s cold and 22 s after the default (36, 25), the
+largest architecture 30-32 s (34)."""
 LAST_FALLBACK: dict[str, str] = {}
 """Function name -> why it runs interpreted (empty when compiled)."""
 
@@ -64,22 +69,32 @@ def compiled(fn: ca.Function) -> ca.Function:
     return compiled_many([fn])[0]
 
 
-def library(fn: ca.Function) -> Path:
-    """Where the compiled ``fn`` is cached (a hash of its serialised form and the flags)."""
-    key = hashlib.sha256(fn.serialize().encode() + " ".join(CFLAGS).encode()
+def _flags(cold: bool) -> list[str]:
+    return COLD_CFLAGS if cold else CFLAGS
+
+
+def library(fn: ca.Function, cold: bool = False) -> Path:
+    """Where the compiled ``fn`` is cached (a hash of its serialised form and the flags;
+    ``cold``: at :data:`COLD_CFLAGS`)."""
+    key = hashlib.sha256(fn.serialize().encode() + " ".join(_flags(cold)).encode()
                          ).hexdigest()[:20]
     return cache_dir() / f"{fn.name()}_{key}.so"
 
 
-def uncached(fns: list[ca.Function]) -> list[ca.Function]:
+def uncached(fns: list[ca.Function], cold: Sequence[bool] | None = None
+             ) -> list[ca.Function]:
     """Those of ``fns`` that would be compiled now (large enough, not in the cache)."""
-    return [fn for fn in fns if fn.n_instructions() >= MIN_INSTRUCTIONS
-            and not library(fn).exists()]
+    flags = list(cold) if cold is not None else [False] * len(fns)
+    return [fn for fn, c in zip(fns, flags, strict=True)
+            if fn.n_instructions() >= MIN_INSTRUCTIONS and not library(fn, c).exists()]
 
 
-def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
+def compiled_many(fns: list[ca.Function], cold: Sequence[bool] | None = None
+                  ) -> list[ca.Function]:
     """Compiled twins of several Functions; cache misses compile in parallel (one gcc
-    process per Function, at most ``os.cpu_count()`` at a time)."""
+    process per Function, at most ``os.cpu_count()`` at a time); ``cold[i]``: ``fns[i]`` is
+    evaluated rarely and compiled at :data:`COLD_CFLAGS`."""
+    flags = list(cold) if cold is not None else [False] * len(fns)
     out = list(fns)
     if os.environ.get("SBTV_JIT", "1") == "0":
         for fn in fns:
@@ -93,12 +108,12 @@ def compiled_many(fns: list[ca.Function]) -> list[ca.Function]:
         if cc is None:
             LAST_FALLBACK[fn.name()] = "no C compiler on PATH"
             continue
-        todo.append((i, library(fn)))
+        todo.append((i, library(fn, flags[i])))
     missing = [(i, lib) for i, lib in todo if not lib.exists()]
     with _compile_lock(bool(missing)):
         # another process may have compiled them while this one waited for the lock
         missing = [(i, lib) for i, lib in missing if not lib.exists()]
-        _compile(cc, fns, missing)
+        _compile(cc, fns, missing, flags)
     for i, lib in todo:
         fn = fns[i]
         if not lib.exists():
@@ -148,13 +163,14 @@ def estimate_seconds(n_instructions: list[int], cores: int | None = None) -> flo
     return max(max(each), sum(each) / k)
 
 
-def _compile(cc: str | None, fns: list[ca.Function], missing: list[tuple[int, Path]]
-             ) -> None:
+def _compile(cc: str | None, fns: list[ca.Function], missing: list[tuple[int, Path]],
+             cold: list[bool]) -> None:
     """Compile the ``missing`` Functions (index into ``fns``, target library) in parallel,
     announcing the batch with its estimated time and each Function as it completes."""
     if not missing:
         return
-    sizes = [fns[i].n_instructions() for i, _ in missing]
+    # a cold Function compiles at about 2.5x the rate (COLD_CFLAGS)
+    sizes = [int(fns[i].n_instructions() / (2.5 if cold[i] else 1.0)) for i, _ in missing]
     cores = max(1, os.cpu_count() or 1)
     names = ", ".join(fns[i].name() for i, _ in missing)
     LOG.info("compiling %d function(s) of this model structure (%s): about %.0f s on %d "
@@ -174,7 +190,8 @@ def _compile(cc: str | None, fns: list[ca.Function], missing: list[tuple[int, Pa
                 i, lib = queue.pop(0)
                 try:
                     running.append((i, lib, *_start_compile(cc or "gcc", fns[i], lib,
-                                                            Path(tmp)), time.perf_counter()))
+                                                            Path(tmp), _flags(cold[i])),
+                                    time.perf_counter()))
                 except (OSError, RuntimeError) as exc:
                     LAST_FALLBACK[fns[i].name()] = f"{type(exc).__name__}: {exc}"
             if not running:  # every remaining start failed
@@ -212,7 +229,7 @@ def _first_done(running: list[tuple[int, Path, Path, subprocess.Popen[bytes], fl
         time.sleep(0.05)
 
 
-def _start_compile(cc: str, fn: ca.Function, lib: Path, tmp: Path
+def _start_compile(cc: str, fn: ca.Function, lib: Path, tmp: Path, flags: list[str]
                    ) -> tuple[Path, subprocess.Popen[bytes]]:
     """Generate C for ``fn`` in ``tmp`` and start gcc on it (returns the output path)."""
     work = tmp / lib.stem
@@ -227,6 +244,6 @@ def _start_compile(cc: str, fn: ca.Function, lib: Path, tmp: Path
     # gcc's messages go to a file: a pipe nobody reads while others compile could fill up
     # and stall it
     with open(work / "gcc.err", "wb") as err:
-        proc = subprocess.Popen([cc, *CFLAGS, str(src), "-o", str(out), "-lm"],
+        proc = subprocess.Popen([cc, *flags, str(src), "-o", str(out), "-lm"],
                                 stdout=subprocess.DEVNULL, stderr=err)
     return out, proc

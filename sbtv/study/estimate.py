@@ -67,7 +67,7 @@ def estimate(study: Any, workers: int | None = None) -> Estimate:
     from sbtv.model.architecture import resolve
     from sbtv.problem.qss import QSSStructure, build_qss_problem
     from sbtv.solvers import jit
-    from sbtv.solvers.base import jit_enabled
+    from sbtv.solvers.base import jit_enabled, oracle_functions
     from sbtv.study.schema import case_architecture
 
     cases = list(study.cases)
@@ -86,12 +86,13 @@ def estimate(study: Any, workers: int | None = None) -> Estimate:
         if not compiled or by_structure[key] > 1:
             continue
         prob = build_qss_problem(veh, sc, arch, compile_now=False)  # the graphs only
-        fns = [fn for nlp in (prob.full.nlp, prob.straight.nlp)
-               for fn in nlp._oracle_parts().values()]
-        todo = jit.uncached(fns)
-        if todo:
+        fns, cold = oracle_functions([prob.full.nlp, prob.straight.nlp])
+        todo = set(map(id, jit.uncached(fns, cold)))
+        sizes = [int(f.n_instructions() / (2.5 if c else 1.0))  # -O0: ~2.5x the rate
+                 for f, c in zip(fns, cold, strict=True) if id(f) in todo]
+        if sizes:
             structures += 1
-            seconds += jit.estimate_seconds([f.n_instructions() for f in todo])
+            seconds += jit.estimate_seconds(sizes)
     setup = SETUP_SECONDS * sum(min(k, n) for n in by_structure.values())
     solve = STARTUP_SECONDS + (sum(per) * (1.0 if compiled else INTERPRETED_FACTOR)
                                + setup) / k
