@@ -8,11 +8,13 @@ at an active upper bound and negative at an active lower bound.
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import signal
 import threading
 import time
 import weakref
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -310,6 +312,43 @@ class NLP:
                                                 np.asarray(lam_x, float))
 
 
+@contextlib.contextmanager
+def interrupts_pass_through() -> Iterator[None]:
+    """Run a CasADi solver call so that Ctrl-C (or the CLI's SIGTERM, which raises the
+    same KeyboardInterrupt) stops the program instead of failing one point.
+
+    CasADi's IPOPT interface runs Python's signal handler from inside the solve, catches
+    the KeyboardInterrupt it raises, logs a warning and returns the status
+    ``NonIpopt_Exception_Thrown``: the interrupt became a failed point, the run went on and
+    ended with rc 0 (a study interrupted while IPOPT ran, about half the time). Here the
+    handlers note that a signal came, and the interrupt is raised again once the solver has
+    returned. Only in the main thread (where Python runs signal handlers) and only for
+    signals whose handler is a Python callable."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came: list[int] = []
+    previous: dict[signal.Signals, Any] = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(sig)
+        if not callable(handler):
+            continue
+
+        def noting(signum: int, frame: Any, handler: Any = handler) -> None:
+            came.append(signum)
+            handler(signum, frame)
+
+        previous[sig] = handler
+        signal.signal(sig, noting)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if came:
+        raise KeyboardInterrupt(f"signal {came[0]} during a solve")
+
+
 def oracle_functions(nlps: Sequence[NLP]) -> tuple[list[ca.Function], list[bool]]:
     """Every Function :func:`compile_parts` compiles for ``nlps``, and whether each is cold
     (:attr:`NLP.rarely_used`)."""
@@ -433,7 +472,8 @@ def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarra
         args["lam_x0"] = lam_x0
     with Timer() as t:
         try:
-            sol = solver(**args)
+            with interrupts_pass_through():
+                sol = solver(**args)
         except RuntimeError as exc:
             nan = float("nan")
             return SolveResult(solver=name, x=np.asarray(x0, float), lam_g=np.zeros(nlp.ng),
