@@ -375,3 +375,48 @@ def test_tables_read_like_tables_not_dumps(tmp_path):
     assert "<td>1.2</td>" in html and "<td>-</td>" in html and "nan" not in html
     saved = list(csv.DictReader(open(tmp_path / "tables" / "t.csv")))
     assert saved[0]["PI"] == "1.23456" and saved[1]["PI"] == "nan" and saved[2]["SI_note"] == note
+
+
+def test_exports_never_overwrite_their_input_or_a_results_file(results, tmp_path):
+    """An export refuses, before any work, its own input, any HDF5 file (--overwrite or
+    not) and an existing file without --overwrite; with it, the file is replaced whole
+    (written under a temporary name and renamed), and nothing temporary is left."""
+    import h5py
+
+    from sbtv.errors import ConfigError
+
+    mine = tmp_path / "r.h5"
+    shutil.copy(results, mine)
+    with pytest.raises(ConfigError, match="other than the results file"):
+        export(mine, "csv", mine)
+    other = tmp_path / "other.h5"
+    shutil.copy(results, other)
+    for fmt in ("csv", "json", "ggv-csv"):
+        with pytest.raises(ConfigError, match="HDF5 file"):
+            export(mine, fmt, other, mode="sbw", overwrite=True)
+    assert h5py.is_hdf5(mine) and h5py.is_hdf5(other) and open_results(other).cases
+    # a results file named like an export: its default output would be itself
+    odd = tmp_path / "odd.csv"
+    shutil.copy(results, odd)
+    with pytest.raises(ConfigError, match="other than the results file"):
+        export(odd, "csv")
+    assert h5py.is_hdf5(odd)
+    precious = tmp_path / "precious.txt"
+    precious.write_text("keep me")
+    with pytest.raises(ConfigError, match="--overwrite replaces it"):
+        export(mine, "csv", precious)
+    assert precious.read_text() == "keep me"
+    export(mine, "csv", precious, overwrite=True)
+    assert precious.read_text().startswith("case_id,label")
+    # the ggv-csv's second file counts too
+    g = export(mine, "ggv-csv", tmp_path / "g.ggv.csv", mode="sbw")
+    (tmp_path / "g.ggv.csv").unlink()
+    with pytest.raises(ConfigError, match="ax_max_machines.csv.*--overwrite"):
+        export(mine, "ggv-csv", g, mode="sbw")
+    # a ggv-polar folder that holds files
+    folder = tmp_path / "polar"
+    folder.mkdir()
+    (folder / "x").write_text("")
+    with pytest.raises(ConfigError, match="--overwrite replaces the export"):
+        export(mine, "ggv-polar", folder, mode="sbw")
+    assert not list(tmp_path.rglob("*.tmp"))

@@ -51,7 +51,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     from sbtv.report import export
 
     _check_exists(args.results)
-    out = export(args.results, args.format, args.out, args.mode, args.mu, args.case)
+    out = export(args.results, args.format, args.out, args.mode, args.mu, args.case,
+                 overwrite=args.overwrite)
     print(f"exported to {out}")
     return 0
 
@@ -82,4 +83,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "file has several)")
     ex.add_argument("--case", metavar="PATTERN", help="g-g-v: a case-label pattern (fnmatch, "
                     "e.g. 'sbtv_*_mu1') choosing one variant per speed")
+    ex.add_argument("--overwrite", action="store_true",
+                    help="replace an existing export (never the results file or any HDF5 "
+                    "file)")
     ex.set_defaults(func=cmd_export)

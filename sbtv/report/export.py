@@ -77,11 +77,61 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
+def _machines_path(out: Path) -> Path:
+    """The ggv-csv's second file, beside ``out``."""
+    return out.with_name(out.name.replace(".ggv.csv", "") + ".ax_max_machines.csv") \
+        if out.name.endswith(".ggv.csv") else out.with_name(out.stem + "_ax_max_machines.csv")
+
+
+def _check_targets(src: Path, fmt: str, out: Path, overwrite: bool) -> None:
+    """Refuse, before any work, to write an export over its input, over any HDF5 file (a
+    results file: never, ``--overwrite`` or not), or over an existing file or a non-empty
+    folder without ``overwrite``."""
+    import h5py
+
+    targets = [out, _machines_path(out)] if fmt == "ggv-csv" else [out]
+    for t in targets:
+        if t.exists() and t.resolve() == src.resolve():
+            raise ConfigError(str(t), "--out", "a file other than the results file it exports")
+        if t.is_file() and h5py.is_hdf5(t):
+            raise ConfigError(str(t), "--out", "a new file (this is an HDF5 file, perhaps a "
+                              "results file, which an export never replaces)")
+        if fmt == "ggv-polar":
+            if t.exists() and not t.is_dir():
+                raise ConfigError(str(t), "--out", "a folder for the ggv-polar export (this "
+                                  "is a file)")
+            if t.is_dir() and any(t.iterdir()) and not overwrite:
+                raise ConfigError(str(t), "--out", "a new or empty folder (it holds files: "
+                                  "--overwrite replaces the export in it)")
+        elif t.is_dir():
+            raise ConfigError(str(t), "--out", "a file path (this is a folder)")
+        elif t.exists() and not overwrite:
+            raise ConfigError(str(t), "--out", "a new file (it exists: --overwrite replaces "
+                              "it)")
+
+
+def _replace_with(out: Path, write: Any) -> None:
+    """Call ``write(tmp)`` on a temporary name beside ``out`` and rename it over ``out``: a
+    file is either the old one or the whole new one, never half written."""
+    import os
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str | None = None,
-           mu: float | None = None, case: str | None = None) -> Path:
+           mu: float | None = None, case: str | None = None, overwrite: bool = False) -> Path:
     """Export ``path`` in format ``fmt`` to ``out`` (default next to the file); ``mode``,
     ``mu`` and ``case`` (a label pattern, ``fnmatch``) select the g-g-v's cases. Returns the
-    file (``ggv-polar``: the folder) written."""
+    file (``ggv-polar``: the folder) written.
+
+    An existing output is replaced only with ``overwrite``, and never when it is the input
+    or an HDF5 file; every file is written under a temporary name and renamed."""
     from sbtv.store import open_results
     from sbtv.store.hdf5 import check_results_file
 
@@ -97,23 +147,28 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
     res = open_results(path)
     suffix = {"csv": ".csv", "json": ".json", "ggv-csv": ".ggv.csv", "ggv-polar": ".ggv"}[fmt]
     out = Path(out) if out else path.with_suffix(suffix)
+    _check_targets(path, fmt, out, overwrite)
     if fmt in ("ggv-csv", "ggv-polar"):
         sel = select_ggv_cases(res, str(path), mode, mu, case)
         if fmt == "ggv-csv":
             return write_ggv_csv(sel, res, path, out)
         return write_ggv_polar(sel, res, path, out)
     if fmt == "csv":
-        with open(out, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["case_id", "label", "mode", "speed_kph", "mu", "ax_mps2", "ay_mps2",
-                        "success", "status", "kind", "border"])
-            for c in res.cases.values():
-                e = c.envelope
-                for k in range(len(e.get("ax", []))):
-                    w.writerow([c.case_id, c.label, c.attrs.get("mode"), c.attrs.get("speed_kph"),
-                                c.attrs.get("mu"), repr(float(e["ax"][k])),
-                                repr(float(e["ay"][k])), bool(e["success"][k]), e["status"][k],
-                                e["kind"][k], e["border"][k]])
+        def write_csv(tmp: Path) -> None:
+            with open(tmp, "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(["case_id", "label", "mode", "speed_kph", "mu", "ax_mps2",
+                            "ay_mps2", "success", "status", "kind", "border"])
+                for c in res.cases.values():
+                    e = c.envelope
+                    for k in range(len(e.get("ax", []))):
+                        w.writerow([c.case_id, c.label, c.attrs.get("mode"),
+                                    c.attrs.get("speed_kph"), c.attrs.get("mu"),
+                                    repr(float(e["ax"][k])), repr(float(e["ay"][k])),
+                                    bool(e["success"][k]), e["status"][k], e["kind"][k],
+                                    e["border"][k]])
+
+        _replace_with(out, write_csv)
     else:
         cases: list[dict[str, Any]] = []
         doc = {"attrs": {k: _jsonable(v) for k, v in res.attrs.items()}, "cases": cases}
@@ -122,7 +177,7 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
                 "case_id": c.case_id, "attrs": {k: _jsonable(v) for k, v in c.attrs.items()},
                 "envelope": {k: _jsonable(v) for k, v in c.envelope.items()
                              if np.ndim(v) == 1}})
-        out.write_text(json.dumps(doc, indent=1))
+        _replace_with(out, lambda tmp: tmp.write_text(json.dumps(doc, indent=1)))
     return out
 
 
@@ -236,11 +291,14 @@ def _write_commented_csv(path: Path, head: list[str], columns: list[str],
                          rows: Sequence[tuple[float, ...]]) -> None:
     """A CSV whose header lines, column names included, are ``#`` comments (what
     ``np.loadtxt(comments='#', delimiter=',')`` skips), the numbers at full precision."""
-    with open(path, "w", newline="") as f:
-        for line in [*head, ",".join(columns)]:
-            f.write(f"# {line}\n")
-        for r in rows:
-            f.write(",".join(repr(float(x)) for x in r) + "\n")
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as f:
+            for line in [*head, ",".join(columns)]:
+                f.write(f"# {line}\n")
+            for r in rows:
+                f.write(",".join(repr(float(x)) for x in r) + "\n")
+
+    _replace_with(path, write)
 
 
 
@@ -264,8 +322,7 @@ def write_ggv_csv(cases: list[Any], res: Any, path: Path, out: Path) -> Path:
         "linear between converged envelope points",
         "drive limit: see the ax_max_machines file next to this one"])
     _write_commented_csv(out, head, ["v_mps", "ax_max_mps2", "ay_max_mps2"], rows)
-    mpath = out.with_name(out.name.replace(".ggv.csv", "") + ".ax_max_machines.csv") \
-        if out.name.endswith(".ggv.csv") else out.with_name(out.stem + "_ax_max_machines.csv")
+    mpath = _machines_path(out)
     head = _header(res, path, cases, [
         "ax_max_machines_mps2: drive limit without drag = a_x,max + F_D/m (motors' torque and "
         "power, or the driven tyres' traction/slip limits where they bind first; rolling "
@@ -420,17 +477,22 @@ def write_ggv_polar(cases: list[Any], res: Any, path: Path, out: Path) -> Path:
             fits[frame].append(row)
         d = out / f"{frame}_frame"
         d.mkdir(parents=True, exist_ok=True)
-        np.save(d / "v_list.npy", np.array(speeds))
-        np.save(d / "g_list.npy", np.array(gs))
-        np.save(d / "alpha_list.npy", alpha)
-        np.save(d / "rho.npy", rho)
-        for k, name in enumerate(("gg_exponent", "ax_min", "ax_max", "ay_max")):
-            np.save(d / f"{name}.npy", dia[k])
+        arrays = {"v_list": np.array(speeds), "g_list": np.array(gs), "alpha_list": alpha,
+                  "rho": rho, **{name: dia[k] for k, name in enumerate(
+                      ("gg_exponent", "ax_min", "ax_max", "ay_max"))}}
+        for name, arr in arrays.items():
+            _replace_with(d / f"{name}.npy", lambda tmp, arr=arr: _save_npy(tmp, arr))
     meta = {"header": _header(res, path, cases, [
         "rho: total accelerations (drag and rolling resistance included), the left-hand "
         "envelope mirrored to a_y < 0; alpha = atan2(a_x, a_y)",
         "velocity frame: each point's a_t = v', a_n = r v",
         "diamond: fitted inside the envelope (sbtv.report.export.fit_diamond)"]),
         "cases": [c.label for c in cases], "diamond_fit": fits}
-    (out / "sbtv_ggv.json").write_text(json.dumps(meta, indent=1))
+    _replace_with(out / "sbtv_ggv.json", lambda tmp: tmp.write_text(json.dumps(meta, indent=1)))
     return out
+
+
+def _save_npy(path: Path, arr: np.ndarray) -> None:
+    """``np.save`` to exactly ``path`` (given a name, it would append ``.npy``)."""
+    with open(path, "wb") as f:
+        np.save(f, arr)
