@@ -138,3 +138,47 @@ def test_resuming_a_complete_file_replaces_its_failed_case_and_keeps_the_rest(st
     assert res.cases[study.cases[1].case_id].attrs["performance_index"] == 2.0
     with h5py.File(out, "r") as f:
         assert f.attrs["study_name"] == "st" and "parts_base" not in f.attrs
+
+
+def test_a_flipped_byte_is_an_error_naming_the_dataset(tmp_path):
+    """Datasets carry Fletcher-32 checksums and object headers are checksummed: a byte
+    flipped in a stored a_y is refused by the reader, the report and the export with the
+    dataset's name, never shown as a wrong number."""
+    import shutil
+
+    import h5py
+    from helpers import run_small_study
+
+    from sbtv.errors import ConfigError
+    from sbtv.report import build_report, export
+
+    study = """
+[study]
+name = "flip"
+[cases]
+modes = ["sbw"]
+speeds_kph = [50.0]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+"""
+    good = run_small_study(tmp_path, study, "flip")
+    bad = tmp_path / "bad.h5"
+    shutil.copy(good, bad)
+    with h5py.File(bad, "r") as f:
+        cid = next(iter(f["cases"]))
+        ds = f["cases"][cid]["envelope"]["ay"]
+        assert ds.fletcher32
+        offset = ds.id.get_chunk_info(0).byte_offset
+        name = ds.name
+    raw = bytearray(bad.read_bytes())
+    raw[offset + 3] ^= 0x40
+    bad.write_bytes(bytes(raw))
+    with pytest.raises(ConfigError, match=f"{name}.*intact dataset"):
+        open_results(bad)
+    with pytest.raises(ConfigError, match=f"{name}.*intact dataset"):
+        export(bad, "csv", tmp_path / "e.csv")
+    with pytest.raises(ConfigError, match=f"{name}.*intact dataset"):
+        build_report(bad, tmp_path / "r")
+    assert open_results(good).cases  # the intact file reads

@@ -86,7 +86,7 @@ def write_comparison(path: str | Path, rows: list[dict[str, Any]], meta: dict[st
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w") as f:
+    with h5py.File(tmp, "w", libver=("v110", "latest")) as f:  # checksummed metadata
         f.attrs["kind"] = KIND
         f.attrs["sbtv_version"] = __version__
         f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat()

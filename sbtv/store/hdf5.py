@@ -40,7 +40,14 @@ import numpy as np
 
 from sbtv import __version__
 from sbtv.errors import ConfigError, SbtvError
-from sbtv.store.tables import STRING_DTYPE, read_table, to_python, write_table
+from sbtv.store.tables import (
+    STRING_DTYPE,
+    checksummed,
+    read_dataset,
+    read_table,
+    to_python,
+    write_table,
+)
 
 SCHEMA_VERSION = "1"
 
@@ -103,7 +110,9 @@ def _atomic_h5(target: Path, fill: Any) -> None:
     if tmp.exists():
         tmp.unlink()
     try:
-        with h5py.File(tmp, "w") as f:
+        # libver v110: version-2 object headers, whose metadata (attributes included)
+        # HDF5 checksums, as the datasets' data is (tables.checksummed)
+        with h5py.File(tmp, "w", libver=("v110", "latest")) as f:
             fill(f)
             f.flush()
         fd = os.open(tmp, os.O_RDONLY)
@@ -359,15 +368,15 @@ class ResultsWriter:
             names = list(spec.parameters)
             if evaluations:
                 hg = g.create_group("history")
-                hg.create_dataset("parameters", data=np.array(
+                checksummed(hg, "parameters", np.array(
                     [[e.parameters[n] for n in names] for e in evaluations], float))
-                hg.create_dataset("gradient", data=np.array(
+                checksummed(hg, "gradient", np.array(
                     [[e.gradient[n] for n in names] for e in evaluations], float))
-                hg.create_dataset("value", data=np.array([e.value for e in evaluations]))
-                hg.create_dataset("success", data=np.array([e.success for e in evaluations]))
-                hg.create_dataset("n_points", data=np.array([e.n_points for e in evaluations]))
-                hg.create_dataset("n_failed", data=np.array([e.n_failed for e in evaluations]))
-                hg.create_dataset("wall_time", data=np.array(
+                checksummed(hg, "value", np.array([e.value for e in evaluations]))
+                checksummed(hg, "success", np.array([e.success for e in evaluations]))
+                checksummed(hg, "n_points", np.array([e.n_points for e in evaluations]))
+                checksummed(hg, "n_failed", np.array([e.n_failed for e in evaluations]))
+                checksummed(hg, "wall_time", np.array(
                     [getattr(e, "wall_time", np.nan) for e in evaluations], float))
                 hg.attrs["columns"] = json.dumps(names)
 
@@ -388,10 +397,10 @@ class ResultsWriter:
             if grid:
                 gg = f.create_group("grid")
                 gg.attrs["parameters"] = json.dumps(grid["parameters"])
-                gg.create_dataset("values", data=np.asarray(grid["values"], float))
-                gg.create_dataset("case_ids", data=np.array(grid["case_ids"], dtype=object),
+                checksummed(gg, "values", np.asarray(grid["values"], float))
+                checksummed(gg, "case_ids", np.array(grid["case_ids"], dtype=object),
                                   dtype=STRING_DTYPE)
-                gg.create_dataset("modes", data=np.array(grid["modes"], dtype=object),
+                checksummed(gg, "modes", np.array(grid["modes"], dtype=object),
                                   dtype=STRING_DTYPE)
 
         _atomic_h5(self.parts / "tables.h5", fill)
@@ -583,13 +592,13 @@ def _read(f: h5py.File, into: Results, tables: bool = True) -> None:
     if "grid" in f:
         g = f["grid"]
         into.grid = {"parameters": json.loads(g.attrs["parameters"]),
-                     "values": g["values"][()],
-                     "case_ids": [to_python(x) for x in g["case_ids"][()]],
-                     "modes": [to_python(x) for x in g["modes"][()]]}
+                     "values": read_dataset(g["values"]),
+                     "case_ids": [to_python(x) for x in read_dataset(g["case_ids"])],
+                     "modes": [to_python(x) for x in read_dataset(g["modes"])]}
     for name, g in f.get("optimisation", {}).items():
         orec: dict[str, Any] = {"attrs": {k: to_python(v) for k, v in g.attrs.items()}}
         if "history" in g:
-            orec["history"] = {k: ds[()] for k, ds in g["history"].items()}
+            orec["history"] = {k: read_dataset(ds) for k, ds in g["history"].items()}
             orec["columns"] = json.loads(g["history"].attrs["columns"])
         into.optimisation[name] = orec
 

@@ -15,18 +15,44 @@ from typing import Any
 import h5py
 import numpy as np
 
+from sbtv.errors import ConfigError
+
 STRING_DTYPE = h5py.string_dtype()
 """Variable-length UTF-8 strings."""
 
 
+def checksummed(grp: h5py.Group, key: str, data: Any, **kw: Any) -> h5py.Dataset:
+    """``grp.create_dataset`` with HDF5's Fletcher-32 checksum on the data (a flipped byte
+    then fails the read instead of turning an a_y of 4.39 into 70.2 m/s²); scalar and empty
+    datasets and variable-length strings (statuses, criteria, messages), which HDF5 cannot
+    filter, are written plainly."""
+    arr = np.asarray(data) if "dtype" not in kw else data
+    text = "dtype" in kw and h5py.check_string_dtype(kw["dtype"]) is not None
+    if np.ndim(arr) >= 1 and np.size(arr) > 0 and not text:
+        kw["fletcher32"] = True
+    return grp.create_dataset(key, data=arr, **kw)
+
+
 def write_table(grp: h5py.Group, tab: Mapping[str, Any]) -> None:
     """Write a column table into ``grp``: one dataset per column, strings as UTF-8 variable
-    length strings, everything else as a numpy array."""
+    length strings, everything else as a numpy array; each with a checksum
+    (:func:`checksummed`)."""
     for key, val in tab.items():
         if isinstance(val, list | tuple) and (not val or isinstance(val[0], str)):
-            grp.create_dataset(key, data=np.array(list(val), dtype=object), dtype=STRING_DTYPE)
+            checksummed(grp, key, np.array(list(val), dtype=object), dtype=STRING_DTYPE)
         else:
-            grp.create_dataset(key, data=np.asarray(val))
+            checksummed(grp, key, np.asarray(val))
+
+
+def read_dataset(ds: h5py.Dataset) -> Any:
+    """``ds[()]``, or a ConfigError naming the file and the dataset when its data cannot be
+    read (a checksum mismatch: the file was damaged after it was written)."""
+    try:
+        return ds[()]
+    except (OSError, RuntimeError) as exc:
+        raise ConfigError(str(ds.file.filename), str(ds.name), "an intact dataset (reading "
+                          f"it failed: {exc}; the file was damaged after sbtv wrote it)"
+                          ) from None
 
 
 def read_table(g: h5py.Group) -> tuple[dict[str, np.ndarray], dict[str, list[str]]]:
@@ -34,7 +60,7 @@ def read_table(g: h5py.Group) -> tuple[dict[str, np.ndarray], dict[str, list[str
     and, for 2-D columns with a ``columns`` attribute, their column names."""
     tab, cols = {}, {}
     for k, ds in g.items():
-        v = ds[()]
+        v = read_dataset(ds)
         if ds.dtype.kind == "O" or h5py.check_string_dtype(ds.dtype):
             v = np.array([x.decode() if isinstance(x, bytes) else x for x in v], dtype=object)
         tab[k] = v
