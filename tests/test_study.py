@@ -399,3 +399,16 @@ def test_ctrl_c_stops_at_once_and_commits_no_interrupted_solve(serial_result, tm
     assert {c.attrs["status"] for c in held.cases.values()} <= {"ok", "warning"}
     run_study(st, out, executor="serial", quiet=True, resume=True)
     _same(_case_arrays(out), _case_arrays(ref))        # nothing altered was committed
+
+
+def test_a_symlinked_out_shares_the_lock_and_stays_a_link(serial_result, tmp_path):
+    st, ref, _ = serial_result
+    real = tmp_path / "real.h5"
+    link = tmp_path / "link.h5"
+    link.symlink_to(real)
+    with ResultsWriter(real, st):
+        with pytest.raises(SbtvError, match="another sbtv run"):
+            ResultsWriter(link, st, overwrite=True)
+    run_study(st, link, executor="serial", quiet=True, overwrite=True)
+    assert link.is_symlink() and real.is_file() and not real.is_symlink()
+    _same(_case_arrays(link), _case_arrays(ref))

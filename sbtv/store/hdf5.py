@@ -88,8 +88,11 @@ PARTS_SUFFIX = ".parts"
 
 
 def parts_dir(path: str | Path) -> Path:
-    """The parts directory of a results file."""
+    """The parts directory of a results file (of the file a symlink points to: a link and
+    its target are one results file, written and read through the same parts)."""
     path = Path(path)
+    if path.is_symlink():
+        path = path.resolve()
     return path.with_name(path.name + PARTS_SUFFIX)
 
 
@@ -173,7 +176,10 @@ class ResultsWriter:
 
     def __init__(self, path: str | Path, study: Any, resume: bool = False,
                  overwrite: bool = False) -> None:
-        self.path = Path(path)
+        # the file itself, not a symlink to it: a link and its target must share one lock
+        # (two writers otherwise), and the rename at the end must replace the target, not
+        # turn the link into a file
+        self.path = Path(path).resolve() if Path(path).is_symlink() else Path(path)
         self.parts = parts_dir(self.path)
         if self.path.exists() and not self.path.is_file():
             raise ConfigError(str(self.path), "--out", "a results file path (this is a "
