@@ -76,6 +76,9 @@ BAD = [
     (_with(optimisation=[{"name": "a", "parameters": P}, {"name": "a", "parameters": P}]),
      "optimisation[1].name", "unique"),
     (_with(case={"x": 1}), "case", "did you mean 'cases'"),
+    # a NUL passed --dry-run and then crashed the run in HDF5 (issue #30 item 12)
+    (_with(study={"name": "s", "description": "a\x00b"}), "study.description",
+     "without NUL characters"),
 ]
 
 

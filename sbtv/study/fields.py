@@ -185,6 +185,8 @@ def check_value(src: str, key: str, v: Any, rule: Rule) -> Any:
                 raise bad(f"one of {allowed}")
         elif not isinstance(v, str) or (rule.check is not None and not rule.check(v)):
             raise bad(rule.expected)
+        if isinstance(v, str) and "\x00" in v:  # HDF5's strings cannot hold a NUL
+            raise bad(f"{rule.expected or 'a string'} without NUL characters")
         return v
     if rule.kind == "table":
         if not isinstance(v, dict):
