@@ -76,6 +76,10 @@ BAD = [
     (_with(optimisation=[{"name": "a", "parameters": P}, {"name": "a", "parameters": P}]),
      "optimisation[1].name", "unique"),
     (_with(case={"x": 1}), "case", "did you mean 'cases'"),
+    # a huge num made its values before the case count refused them (issue #30 item 13)
+    (_with(grid={"parameters": {"front.spacer_width": {"start": 0.0, "stop": 0.01,
+                                                      "num": 10**12}}}),
+     "grid.parameters.front.spacer_width.num", "at most 100000 values"),
     # a NUL passed --dry-run and then crashed the run in HDF5 (issue #30 item 12)
     (_with(study={"name": "s", "description": "a\x00b"}), "study.description",
      "without NUL characters"),

@@ -321,6 +321,9 @@ def _grid_values(src: str, key: str, spec: Any) -> list[float]:
         num = spec["num"]
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise _err(src, f"{key}.num", "an integer >= 1", num)
+        if num > MAX_CASES:  # refused here, before 1e8 values are made (4.8 GB, 49 s)
+            raise _err(src, f"{key}.num", f"at most {MAX_CASES} values (a study has at most "
+                       f"{MAX_CASES} cases)", num)
         return [float(v) for v in np.linspace(start, stop, num)]
     rule = numbers(None, "", "numbers").metadata["rule"]
     return check_value(src, key, spec, rule)
