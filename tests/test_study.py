@@ -412,3 +412,24 @@ def test_a_symlinked_out_shares_the_lock_and_stays_a_link(serial_result, tmp_pat
     run_study(st, link, executor="serial", quiet=True, overwrite=True)
     assert link.is_symlink() and real.is_file() and not real.is_symlink()
     _same(_case_arrays(link), _case_arrays(ref))
+
+
+def test_a_parts_folder_without_its_header_is_repaired_on_resume(serial_result, tmp_path,
+                                                                caplog):
+    """A run stopped while writing the header (a full disk, a kill) left parts nobody
+    could merge: every later --resume failed with a FileNotFoundError traceback."""
+    import logging
+    import shutil
+
+    from sbtv.store.hdf5 import parts_dir
+
+    st, ref, _ = serial_result
+    out = tmp_path / "r.h5"
+    shutil.copy(ref, out)
+    (parts_dir(out) / "cases").mkdir(parents=True)
+    with caplog.at_level(logging.WARNING, logger="sbtv.store.hdf5"):
+        summary = run_study(st, out, executor="serial", quiet=True, resume=True)
+    assert any("had no header" in r.getMessage() for r in caplog.records)
+    assert summary.skipped == len(st.cases) and summary.computed == 0
+    assert not parts_dir(out).exists()
+    _same(_case_arrays(out), _case_arrays(ref))

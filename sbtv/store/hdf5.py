@@ -26,6 +26,7 @@ import contextlib
 import datetime as _dt
 import fcntl
 import json
+import logging
 import os
 import shutil
 import subprocess
@@ -82,6 +83,8 @@ def _attr(v: Any) -> Any:
         return bool(v)
     return v
 
+
+LOG = logging.getLogger(__name__)
 
 PARTS_SUFFIX = ".parts"
 """A results file ``X.h5`` collects its run's parts in ``X.h5.parts/``."""
@@ -252,28 +255,44 @@ class ResultsWriter:
         if interrupted and overwrite:
             shutil.rmtree(self.parts)
             interrupted = False
+        if resume and interrupted and not (self.parts / "header.h5").is_file():
+            # a run stopped while writing the header (a full disk, a kill): without it the
+            # parts could never be merged and every later --resume failed. Their case
+            # files are named by case id (a hash of the case's inputs), so they stay; the
+            # header is written again, over the complete file if there is one
+            if exists:
+                self._check_resumable(open_results(self.path, tables=False), study)
+            LOG.warning("%s: the parts folder had no header (a run stopped while writing "
+                        "it); repaired, keeping its %d committed case file(s)", self.path,
+                        len(list((self.parts / "cases").glob("*.h5"))))
+            self._write_header(base="main" if exists else "none")
         if resume and (exists or interrupted):
             held = open_results(self.path, tables=False)
-            old_hash = held.attrs.get("study_hash") if held else None
-            if held is not None and held.attrs.get("study_name") != study.name:
-                raise ConfigError(str(self.path), "--resume",
-                                  f"a results file of study '{study.name}' (it holds "
-                                  f"'{held.attrs.get('study_name')}')")
-            if held is not None and old_hash is None:
-                raise ConfigError(str(self.path), "--resume", "a file written with a study "
-                                  "hash (this one predates them, so what it was computed "
-                                  "from cannot be checked); --overwrite recomputes it")
-            if held is not None and old_hash != self.hash:
-                raise ConfigError(str(self.path), "--resume", "the study the file was "
-                                  "started with (" + _what_changed(held, study) + "); "
-                                  "--overwrite recomputes it, or choose another --out")
             if held is not None:
+                self._check_resumable(held, study)
                 self.done = {cid for cid, c in held.cases.items()
                              if c.attrs.get("status") != "failed"}
             if not interrupted:  # a complete file: the new parts extend it
                 self._write_header(base="main")
         else:
             self._write_header(base="none")
+
+    def _check_resumable(self, held: Any, study: Any) -> None:
+        """Refuse to resume a file of another study, or one computed from another study
+        text (the study hash), naming what changed."""
+        old_hash = held.attrs.get("study_hash")
+        if held.attrs.get("study_name") != study.name:
+            raise ConfigError(str(self.path), "--resume",
+                              f"a results file of study '{study.name}' (it holds "
+                              f"'{held.attrs.get('study_name')}')")
+        if old_hash is None:
+            raise ConfigError(str(self.path), "--resume", "a file written with a study "
+                              "hash (this one predates them, so what it was computed "
+                              "from cannot be checked); --overwrite recomputes it")
+        if old_hash != self.hash:
+            raise ConfigError(str(self.path), "--resume", "the study the file was "
+                              "started with (" + _what_changed(held, study) + "); "
+                              "--overwrite recomputes it, or choose another --out")
 
     def _write_header(self, base: str) -> None:
         """The parts directory's header: this run's provenance and what it builds on
