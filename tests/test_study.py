@@ -433,3 +433,35 @@ def test_a_parts_folder_without_its_header_is_repaired_on_resume(serial_result, 
     assert summary.skipped == len(st.cases) and summary.computed == 0
     assert not parts_dir(out).exists()
     _same(_case_arrays(out), _case_arrays(ref))
+
+
+def test_resume_refuses_a_vehicle_whose_values_changed(tmp_path, capsys):
+    """Case identity holds the vehicle's values, not only its path: an edited vehicle file
+    (or bundled data changed by an update) is refused on --resume, naming the change,
+    instead of one file holding cases of two vehicles."""
+    from sbtv.cli import main
+
+    assert main(["vehicle", "init", "my_suv", "--out", str(tmp_path / "my_suv.toml")]) == 0
+    study = write_study(tmp_path, """
+[study]
+name = "content"
+[vehicle]
+path = "my_suv.toml"
+[cases]
+modes = ["sbw"]
+speeds_kph = [50.0, 60.0]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+""")
+    out = tmp_path / "c.h5"
+    run_study(load_study(study), out, executor="serial", quiet=True)
+    veh = tmp_path / "my_suv.toml"
+    veh.write_text(veh.read_text().replace("total_mass = { value = 2843.0",
+                                           "total_mass = { value = 1500.0"))
+    with pytest.raises(ConfigError, match="the vehicle's values changed"):
+        run_study(load_study(study), out, executor="serial", quiet=True, resume=True)
+    held = open_results(out)
+    assert {c.attrs["vehicle_digest"] for c in held.cases.values()} == {
+        next(iter(held.cases.values())).attrs["vehicle_digest"]}

@@ -527,6 +527,17 @@ def to_dict(veh: Vehicle) -> dict[str, Any]:
     return conv(veh)
 
 
+def vehicle_digest(veh: Vehicle) -> str:
+    """A hash of a vehicle's values (every leaf, SI, sources left out): two vehicles with
+    the same digest compute the same results, whatever file or name they came from; an
+    edited file or updated bundled data gives another digest."""
+    import hashlib
+    import json
+
+    text = json.dumps(to_dict(veh), sort_keys=True, default=repr, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def _set_path(data: dict[str, Any], key: str, value: Any, source: str) -> None:
     parts = key.split(".")
     if key not in all_leaf_paths():

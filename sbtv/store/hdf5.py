@@ -500,6 +500,16 @@ def _what_changed(held: Results, study: Any) -> str:
     old_ids = {c["id"] for c in old.get("cases", [])}
     new_ids = {c["id"] for c in new.get("cases", [])}
     out = []
+
+    def of(doc: dict[str, Any], key: str) -> set[str]:
+        return {str(c.get("inputs", {}).get(key)) for c in doc.get("cases", [])}
+
+    if of(old, "vehicle_digest") != of(new, "vehicle_digest"):
+        out.append("the vehicle's values changed (its file was edited, or the bundled data "
+                   "changed with an update)")
+    if of(old, "sbtv_version") != of(new, "sbtv_version"):
+        out.append(f"sbtv's version changed ({', '.join(sorted(of(old, 'sbtv_version')))} "
+                   f"-> {', '.join(sorted(of(new, 'sbtv_version')))})")
     if old_ids != new_ids:
         out.append(f"{len(new_ids - old_ids)} cases new or changed, {len(old_ids - new_ids)} "
                    "gone")

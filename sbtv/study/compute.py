@@ -131,6 +131,14 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
     from sbtv.problem.steering import FIT_FRACTION
     from sbtv.study.schema import case_architecture
 
+    if "vehicle_digest" in inputs:  # the vehicle is the one the study was expanded with
+        from sbtv.errors import ConfigError
+        from sbtv.model.params import vehicle_digest
+
+        if vehicle_digest(resolve_vehicle(inputs["vehicle"])) != inputs["vehicle_digest"]:
+            raise ConfigError(str(inputs["vehicle"]), "<vehicle>", "the vehicle the study "
+                              "was expanded with (its values changed since: the file was "
+                              "edited, or another copy is read here)")
     veh = resolve_vehicle(inputs["vehicle"], inputs["overrides"])
     st = EnvelopeSettings(solver=inputs["solver"], accelerating_only=inputs["accelerating_only"],
                           **inputs["envelope"])

@@ -56,6 +56,7 @@ from typing import Any
 
 import numpy as np
 
+from sbtv import __version__
 from sbtv.conventions import (
     DEFAULT_VEHICLE,
     FRAMES,
@@ -68,7 +69,7 @@ from sbtv.conventions import (
 )
 from sbtv.errors import ConfigError
 from sbtv.model.architecture import VEHICLE_ARCHITECTURE, Architecture, from_table
-from sbtv.model.params import Vehicle, leaf_spec, load_vehicle
+from sbtv.model.params import Vehicle, leaf_spec, load_vehicle, vehicle_digest
 from sbtv.problem.envelope import EnvelopeSettings
 from sbtv.problem.qss import SLIP_PRESETS
 from sbtv.solvers import available_solvers
@@ -647,7 +648,11 @@ def expand(spec: StudySpec) -> Study:
         except ConfigError as exc:
             raise _err(src, "grid.parameters", f"values giving a valid vehicle ({exc})"
                        ) from None
-    base = {"vehicle": spec.vehicle_ref, "solver": ct.solver, "steering": ct.steering,
+    # the case identity holds the vehicle's values and the package version, not only the
+    # vehicle's path: a resume after the file was edited, or after an update changed the
+    # bundled data or the code, would otherwise mix two vehicles in one file
+    base = {"vehicle": spec.vehicle_ref, "vehicle_digest": vehicle_digest(vehicle),
+            "sbtv_version": __version__, "solver": ct.solver, "steering": ct.steering,
             "steering_points": ct.steering_points, "accelerating_only": ct.accelerating_only,
             "envelope": spec.envelope}
     cases: dict[str, Case] = {}
