@@ -465,3 +465,36 @@ max_points = 8
     held = open_results(out)
     assert {c.attrs["vehicle_digest"] for c in held.cases.values()} == {
         next(iter(held.cases.values())).attrs["vehicle_digest"]}
+
+
+def test_a_kill_while_the_parts_are_removed_never_shows_a_subset(serial_result, tmp_path,
+                                                                 monkeypatch):
+    """The merged file is in place and the parts are being removed when the run dies: the
+    reader must still present every case (the header used to tell it to ignore the
+    complete file), and the next run removes a stale temporary merge file."""
+    import shutil
+
+    from sbtv.store import hdf5
+    from sbtv.store.hdf5 import parts_dir
+
+    st, ref, _ = serial_result
+    out = tmp_path / "k.h5"
+    real_rmtree = shutil.rmtree
+
+    def dies_halfway(path, *a, **k):
+        cases = sorted((path / "cases").glob("*.h5"))
+        for p in cases[: len(cases) // 2 + 1]:
+            p.unlink()
+        raise KeyboardInterrupt("killed while removing the parts")
+
+    monkeypatch.setattr(hdf5.shutil, "rmtree", dies_halfway)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(st, out, executor="serial", quiet=True)
+    monkeypatch.setattr(hdf5.shutil, "rmtree", real_rmtree)
+    assert parts_dir(out).exists() and out.exists()
+    assert set(open_results(out).cases) == set(open_results(ref).cases)
+    stale = tmp_path / f".{out.name}.12345.tmp"
+    stale.write_text("half a merge")
+    run_study(st, out, executor="serial", quiet=True, resume=True)
+    assert not stale.exists() and not parts_dir(out).exists()
+    _same(_case_arrays(out), _case_arrays(ref))

@@ -239,7 +239,22 @@ class ResultsWriter:
             self.close()
             raise
 
+    def _remove_stale_temporaries(self) -> None:
+        """Remove the temporary files a killed run left beside the results file and in its
+        parts (``.<name>.<pid>.tmp``, from :func:`_atomic_h5`): this run holds the file's
+        lock, so no live run is writing them."""
+        stale = list(self.path.parent.glob(f".{self.path.name}.*.tmp"))
+        if self.parts.exists():
+            stale += list(self.parts.rglob(".*.tmp"))
+        for p in stale:
+            with contextlib.suppress(OSError):
+                p.unlink()
+        if stale:
+            LOG.info("%s: removed %d temporary file(s) a stopped run left", self.path,
+                     len(stale))
+
     def _open(self, study: Any, resume: bool, overwrite: bool) -> None:
+        self._remove_stale_temporaries()
         self.study = study
         self.hash = study_hash(study)
         self.done: set[str] = set()
@@ -486,6 +501,16 @@ def merge_parts(path: str | Path) -> None:
                     part.copy(part[grp], new, grp)
 
     _atomic_h5(path, fill)
+    # the file now holds every case: say so before removing the parts, so a kill during
+    # the removal leaves parts that only repeat the file (the reader reads both) instead of
+    # a header that tells the reader to ignore the complete file (a silent subset)
+    if base != "main":
+        def mark(f: h5py.File) -> None:
+            for k, v in attrs.items():
+                f.attrs[k] = v
+            f.attrs["parts_base"] = "main"
+
+        _atomic_h5(header, mark)
     shutil.rmtree(parts)
     _fsync_dir(path.parent)
 
