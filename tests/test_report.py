@@ -420,3 +420,36 @@ def test_exports_never_overwrite_their_input_or_a_results_file(results, tmp_path
     with pytest.raises(ConfigError, match="--overwrite replaces the export"):
         export(mine, "ggv-polar", folder, mode="sbw")
     assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_exports_write_non_converged_points_as_nan_with_their_status(results, tmp_path):
+    """A point that did not converge is no a_x, a_y of the vehicle: NaN (JSON null) with its
+    status beside it in every export, never its infeasible iterate as numbers."""
+    import h5py
+
+    broken = tmp_path / "broken.h5"
+    shutil.copy(results, broken)
+    with h5py.File(broken, "a") as f:
+        cid = next(iter(f["cases"]))
+        f["cases"][cid]["envelope"]["success"][1] = False
+        f["cases"][cid]["envelope"]["status"][1] = "infeasible"
+    rows = [r for r in csv.DictReader(open(export(broken, "csv", tmp_path / "e.csv")))
+            if r["case_id"] == cid]
+    assert rows[1]["success"] == "False" and rows[1]["status"] == "infeasible"
+    assert rows[1]["ax_mps2"] == "nan" and rows[1]["ay_mps2"] == "nan"
+    assert all(float(r["ay_mps2"]) == float(r["ay_mps2"]) for r in rows if r["success"] == "True")
+    doc = json.loads(export(broken, "json", tmp_path / "e.json").read_text())
+    env = next(c for c in doc["cases"] if c["case_id"] == cid)["envelope"]
+    assert env["ax"][1] is None and env["ay"][1] is None and env["status"][1] == "infeasible"
+    assert env["ax"][0] is not None
+
+
+def test_a_case_lost_by_a_worker_carries_nan_ratings():
+    import math
+
+    from sbtv.study.compute import SCALAR_KEYS
+    from sbtv.study.runner import _failed
+
+    rec = _failed("worker died")
+    assert set(rec["scalars"]) == set(SCALAR_KEYS)
+    assert all(math.isnan(v) for v in rec["scalars"].values())

@@ -77,6 +77,25 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
+def _converged_only(envelope: dict[str, Any]) -> dict[str, Any]:
+    """The envelope table with every number of a point that did not converge NaN (its
+    ``success`` and ``status`` beside it): an infeasible iterate is no a_x, a_y of the
+    vehicle and must not read as one in an export."""
+    if "success" not in envelope:
+        return envelope
+    bad = ~np.asarray(envelope["success"], bool)
+    if not bad.any():
+        return envelope
+    out = dict(envelope)
+    for k, v in envelope.items():
+        a = np.asarray(v)
+        if k != "success" and a.dtype.kind == "f" and a.shape[:1] == bad.shape:
+            a = a.copy()
+            a[bad] = np.nan
+            out[k] = a
+    return out
+
+
 def _machines_path(out: Path) -> Path:
     """The ggv-csv's second file, beside ``out``."""
     return out.with_name(out.name.replace(".ggv.csv", "") + ".ax_max_machines.csv") \
@@ -160,7 +179,7 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
                 w.writerow(["case_id", "label", "mode", "speed_kph", "mu", "ax_mps2",
                             "ay_mps2", "success", "status", "kind", "border"])
                 for c in res.cases.values():
-                    e = c.envelope
+                    e = _converged_only(c.envelope)
                     for k in range(len(e.get("ax", []))):
                         w.writerow([c.case_id, c.label, c.attrs.get("mode"),
                                     c.attrs.get("speed_kph"), c.attrs.get("mu"),
@@ -175,7 +194,7 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
         for c in res.cases.values():
             cases.append({
                 "case_id": c.case_id, "attrs": {k: _jsonable(v) for k, v in c.attrs.items()},
-                "envelope": {k: _jsonable(v) for k, v in c.envelope.items()
+                "envelope": {k: _jsonable(v) for k, v in _converged_only(c.envelope).items()
                              if np.ndim(v) == 1}})
         _replace_with(out, lambda tmp: tmp.write_text(json.dumps(doc, indent=1)))
     return out

@@ -26,7 +26,7 @@ import numpy as np
 from sbtv.conventions import EXECUTORS
 from sbtv.errors import ConfigError
 from sbtv.store.hdf5 import ResultsWriter, open_results
-from sbtv.study.compute import run_case
+from sbtv.study.compute import SCALAR_KEYS, run_case
 from sbtv.study.optimise import CACHE_DECIMALS, Evaluation, OptimisationSpec, optimise
 from sbtv.study.schema import METRICS, Case, Study
 
@@ -60,7 +60,10 @@ class RunSummary:
 
 
 def _failed(error: str) -> dict[str, Any]:
-    return {"status": "failed", "error": error, "wall_time": float("nan"), "scalars": {}}
+    """A case that a worker or the scheduler lost: recorded failed, with NaN ratings like
+    any other failure (without them it read back with no ratings at all, None)."""
+    return {"status": "failed", "error": error, "wall_time": float("nan"),
+            "scalars": {k: float("nan") for k in SCALAR_KEYS}}
 
 
 def _serial(cases: list[Case], workers: int, scheduler: str | None
