@@ -498,3 +498,20 @@ def test_a_kill_while_the_parts_are_removed_never_shows_a_subset(serial_result, 
     run_study(st, out, executor="serial", quiet=True, resume=True)
     assert not stale.exists() and not parts_dir(out).exists()
     _same(_case_arrays(out), _case_arrays(ref))
+
+
+def test_labels_are_unique_within_a_study(tmp_path):
+    """Grid values equal to 6 digits used to share a label (spacer_width=0.01 twice), so no
+    --case pattern could select one of them."""
+    study = load_study(write_study(tmp_path, """
+[study]
+name = "labels"
+[cases]
+modes = ["sbw"]
+speeds_kph = [50.0]
+[grid]
+parameters = { "front.spacer_width" = [0.01, 0.0100000000001, 0.02] }
+"""))
+    labels = [c.label for c in study.cases]
+    assert len(set(labels)) == len(labels) == 3, labels
+    assert "sbw_50kph_mu1_front.spacer_width=0.02" in labels  # the unambiguous one as before

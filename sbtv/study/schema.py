@@ -330,19 +330,41 @@ def _grid_values(src: str, key: str, spec: Any) -> list[float]:
     return check_value(src, key, spec, rule)
 
 
+def _unique_labels(cases: dict[str, Case], varied_of: dict[str, dict[str, float]]) -> None:
+    """Give cases that share a label (values equal to 6 digits: a grid of 0.01 and
+    0.0100000000001, which no --case pattern could tell apart) labels with 17 digits, and,
+    should they still be equal, their id's first 8 digits."""
+    by_label: dict[str, list[Case]] = {}
+    for c in cases.values():
+        by_label.setdefault(c.label, []).append(c)
+    for group in by_label.values():
+        if len(group) < 2:
+            continue
+        for c in group:
+            c.label = _label(c.inputs, varied_of[c.case_id], digits=17)
+        if len({c.label for c in group}) < len(group):
+            for c in group:
+                c.label = f"{c.label}_{c.case_id[:8]}"
+
+
 def case_id(inputs: dict[str, Any]) -> str:
     """Stable id: a hash of the resolved inputs (sorted JSON)."""
     text = json.dumps(inputs, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _label(inputs: dict[str, Any], varied: dict[str, float]) -> str:
-    parts = [inputs["mode"], f"{inputs['speed_kph']:g}kph", f"mu{inputs['mu']:g}"]
+def _label(inputs: dict[str, Any], varied: dict[str, float], digits: int = 6) -> str:
+    """A case's label: mode, speed, mu, slip limits unless drivable, the varied inputs; the
+    numbers to ``digits`` significant digits (more where two cases would share a label)."""
+    def num(v: float) -> str:
+        return f"{v:.{digits}g}"
+
+    parts = [inputs["mode"], f"{num(inputs['speed_kph'])}kph", f"mu{num(inputs['mu'])}"]
     if inputs["slip_limits"] != "drivable":
         parts.append(str(inputs["slip_limits"]))
     # an operating-point input varied by a sensitivity (mu, the speed) is in the label
     # already: sbw_50kph_mu0.95, not sbw_50kph_mu0.95_mu=0.95
-    parts += [f"{k}={v:g}" for k, v in varied.items() if k not in ("mu", "speed_kph")]
+    parts += [f"{k}={num(v)}" for k, v in varied.items() if k not in ("mu", "speed_kph")]
     return "_".join(parts)
 
 
@@ -656,6 +678,7 @@ def expand(spec: StudySpec) -> Study:
             "steering_points": ct.steering_points, "accelerating_only": ct.accelerating_only,
             "envelope": spec.envelope}
     cases: dict[str, Case] = {}
+    varied_of: dict[str, dict[str, float]] = {}
 
     def add(kind: str, mode: str, v: float, mu: float, slip: str, ov: dict[str, float],
             varied: dict[str, float]) -> str:
@@ -666,6 +689,7 @@ def expand(spec: StudySpec) -> Study:
         cid = case_id(inputs)
         if cid not in cases:
             cases[cid] = Case(cid, _label(inputs, varied), kind, inputs)
+            varied_of[cid] = varied
         return cid
 
     for gp, mode, v, mu, slip in itertools.product(points, ct.modes, ct.speeds_kph, ct.mu,
@@ -725,6 +749,7 @@ def expand(spec: StudySpec) -> Study:
 
     if not cases:
         raise _err(src, "cases", "at least one case")
+    _unique_labels(cases, varied_of)
     if gradients:  # a case asked for gradients is a different computation: new id
         remap = {}
         for old, params in gradients.items():
