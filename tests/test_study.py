@@ -515,3 +515,34 @@ parameters = { "front.spacer_width" = [0.01, 0.0100000000001, 0.02] }
     labels = [c.label for c in study.cases]
     assert len(set(labels)) == len(labels) == 3, labels
     assert "sbw_50kph_mu1_front.spacer_width=0.02" in labels  # the unambiguous one as before
+
+
+def test_a_pool_broken_before_a_submit_is_rebuilt(serial_result, tmp_path, monkeypatch):
+    """A worker that dies between two submits makes the next submit raise
+    BrokenProcessPool: that case was never sent, and the run goes on in a new pool (it
+    crashed with the traceback in 2 of 5 trials of killing a worker)."""
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    from sbtv.study import runner
+
+    made = []
+
+    class BreaksOnce(ProcessPoolExecutor):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            made.append(self)
+            self.calls = 0
+
+        def submit(self, *a, **k):
+            self.calls += 1
+            if self is made[0] and self.calls == 2:
+                raise BrokenProcessPool("a worker died since the last wait")
+            return super().submit(*a, **k)
+
+    monkeypatch.setattr(runner, "ProcessPoolExecutor", BreaksOnce)
+    st, ref, _ = serial_result
+    out = tmp_path / "rebuilt.h5"
+    summary = run_study(st, out, executor="processes", workers=2, quiet=True)
+    assert summary.failed == 0 and summary.computed == len(st.cases) and len(made) >= 2
+    _same(_case_arrays(out), _case_arrays(ref))

@@ -111,7 +111,15 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
             while queue or futs:
                 while queue and len(futs) < 2 * workers:
                     c = queue.pop(0)
-                    futs[pool.submit(run_case, c.inputs)] = c
+                    try:
+                        futs[pool.submit(run_case, c.inputs)] = c
+                    except BrokenProcessPool:  # a worker died since the last wait: the
+                        queue.insert(0, c)     # case was never sent; the pool is rebuilt
+                        broken = True
+                        break
+                if broken:
+                    suspects.extend(futs.values())
+                    break
                 done, _ = wait(futs, return_when=FIRST_COMPLETED)
                 for fut in done:
                     c = futs.pop(fut)
