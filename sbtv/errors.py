@@ -6,6 +6,27 @@ can catch them all in one place; the subclasses say which layer complained.
 
 from __future__ import annotations
 
+import threading
+from typing import Any
+
+INTERRUPTED = threading.Event()
+"""Set by :func:`interrupt` (the command line's SIGINT and SIGTERM handler): a long loop
+checks it with :func:`raise_if_interrupted`, so an interrupt is acted on even where its
+KeyboardInterrupt was swallowed (a weakref callback, a C extension that catches it)."""
+
+
+def interrupt(signum: int, frame: Any) -> None:
+    """Signal handler: note the interrupt, then raise it as a KeyboardInterrupt."""
+    INTERRUPTED.set()
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def raise_if_interrupted() -> None:
+    """Raise KeyboardInterrupt if :func:`interrupt` ran since :data:`INTERRUPTED` was
+    last cleared."""
+    if INTERRUPTED.is_set():
+        raise KeyboardInterrupt("interrupted")
+
 
 class SbtvError(Exception):
     """Base class of all sbtv errors."""

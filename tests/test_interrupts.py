@@ -76,19 +76,60 @@ def test_casadi_swallows_an_interrupt_inside_ipopt():
 
 
 def test_the_interrupt_passes_through_the_solve():
+    before = signal.getsignal(signal.SIGINT)
     cb, solver = _solver()
     with pytest.raises(KeyboardInterrupt, match="during a solve"):
         with interrupts_pass_through():
             solver(x0=[1.0, 2.0])
     assert cb.sent
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
 
 
 def test_a_solve_without_a_signal_returns_as_before():
+    before = signal.getsignal(signal.SIGINT)
     x = ca.SX.sym("x", 2)
     solver = ca.nlpsol("plain", "ipopt", {"x": x, "f": ca.sumsqr(x - 1)},
                        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"})
     with interrupts_pass_through():
         sol = solver(x0=[0.0, 0.0])
     assert np.allclose(np.array(sol["x"]).ravel(), 1.0, atol=1e-6)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_a_swallowed_interrupt_still_stops_the_run(tmp_path, monkeypatch):
+    """Where a KeyboardInterrupt is swallowed (a weakref callback, a C extension), the
+    handler's flag still stops the run after the case it was computing is committed."""
+    from helpers import write_study
+
+    from sbtv.errors import INTERRUPTED
+    from sbtv.store import open_results
+    from sbtv.study import load_study, runner
+
+    study = load_study(write_study(tmp_path, """
+[study]
+name = "swallowed"
+[cases]
+modes = ["sbw"]
+speeds_kph = [50.0, 60.0, 70.0]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+"""))
+    real = runner.run_case
+    calls = []
+
+    def swallowing(inputs):
+        calls.append(inputs)
+        if len(calls) == 2:
+            INTERRUPTED.set()  # the handler ran; its exception went nowhere
+        return real(inputs)
+
+    monkeypatch.setattr(runner, "run_case", swallowing)
+    out = tmp_path / "s.h5"
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            runner.run_study(study, out, executor="serial", quiet=True)
+    finally:
+        INTERRUPTED.clear()
+    assert len(calls) == 2 and len(open_results(out).cases) == 2

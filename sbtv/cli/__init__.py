@@ -101,10 +101,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sbtv`` console script."""
     _log_to_stderr()
 
-    def terminate(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt(f"signal {signum}")
+    from sbtv.errors import INTERRUPTED, interrupt
 
-    signal.signal(signal.SIGTERM, terminate)  # SIGTERM stops a run as Ctrl-C does
+    # SIGTERM stops a run as Ctrl-C does; both are also noted (INTERRUPTED), so an
+    # interrupt whose KeyboardInterrupt something swallowed still ends the run (rc 130)
+    INTERRUPTED.clear()
+    signal.signal(signal.SIGTERM, interrupt)
+    signal.signal(signal.SIGINT, interrupt)
     parser = build_parser()
     wrong = _did_you_mean(parser, list(sys.argv[1:] if argv is None else argv))
     if wrong:
@@ -117,7 +120,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0 if args.command is None else 2
     try:
-        return int(args.func(args) or 0)
+        rc = int(args.func(args) or 0)
+        if INTERRUPTED.is_set():  # the command finished although it was interrupted
+            raise KeyboardInterrupt("interrupted")
+        return rc
     except SbtvError as exc:
         print(f"sbtv: error: {exc}", file=sys.stderr)
         return 2
@@ -127,6 +133,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("sbtv: interrupted; committed cases are kept (sbtv run --resume completes a "
               "study)", file=sys.stderr)
         return 130
+    finally:
+        INTERRUPTED.clear()  # handled: a later call in this process starts afresh
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from sbtv.conventions import EXECUTORS
-from sbtv.errors import ConfigError
+from sbtv.errors import ConfigError, raise_if_interrupted
 from sbtv.store.hdf5 import ResultsWriter, open_results
 from sbtv.study.compute import SCALAR_KEYS, run_case
 from sbtv.study.optimise import CACHE_DECIMALS, Evaluation, OptimisationSpec, optimise
@@ -259,6 +259,7 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
         points = failed = warnings = partial = 0
         for case, res in _EXEC[executor](todo, workers, scheduler):
             writer.write_case(case, res)
+            raise_if_interrupted()  # a signal whose KeyboardInterrupt was swallowed
             if res["status"] == "warning":
                 warnings += 1
             elif res["status"] == "partial":
