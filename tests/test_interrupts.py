@@ -127,6 +127,7 @@ max_points = 8
 
     monkeypatch.setattr(runner, "run_case", swallowing)
     out = tmp_path / "s.h5"
+    INTERRUPTED.clear()
     try:
         with pytest.raises(KeyboardInterrupt):
             runner.run_study(study, out, executor="serial", quiet=True)

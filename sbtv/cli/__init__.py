@@ -106,8 +106,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     # SIGTERM stops a run as Ctrl-C does; both are also noted (INTERRUPTED), so an
     # interrupt whose KeyboardInterrupt something swallowed still ends the run (rc 130)
     INTERRUPTED.clear()
-    signal.signal(signal.SIGTERM, interrupt)
-    signal.signal(signal.SIGINT, interrupt)
+    previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        return _main(argv)
+    finally:
+        INTERRUPTED.clear()  # handled: a later call in this process starts afresh
+        for sig, handler in previous.items():  # main() called from Python leaves them
+            signal.signal(sig, handler)
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    from sbtv.errors import INTERRUPTED
+
     parser = build_parser()
     wrong = _did_you_mean(parser, list(sys.argv[1:] if argv is None else argv))
     if wrong:
@@ -133,8 +143,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("sbtv: interrupted; committed cases are kept (sbtv run --resume completes a "
               "study)", file=sys.stderr)
         return 130
-    finally:
-        INTERRUPTED.clear()  # handled: a later call in this process starts afresh
 
 
 if __name__ == "__main__":  # pragma: no cover
