@@ -10,6 +10,7 @@ measurements (``python benchmarks/envelope.py``, README), so a study with unusua
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -77,11 +78,20 @@ def estimate(study: Any, workers: int | None = None) -> Estimate:
     compiled = jit_enabled()
     seconds, structures = 0.0, 0
     by_structure: dict[Any, int] = {}
+    known: dict[str, Any] = {}
     for c in cases:
-        veh = resolve_vehicle(c.inputs["vehicle"], c.inputs["overrides"])
-        arch = resolve(case_architecture(c.inputs), veh)
         sc = (c.inputs.get("envelope") or {}).get("require") == "self_centring"
-        key = QSSStructure.of(veh, sc, arch)
+        # a structure depends on the vehicle file, the architecture and the structural
+        # (text) overrides only: a numeric override never changes it, so a grid of 1e4
+        # values resolves its vehicle once, not 1e4 times
+        text = {k: v for k, v in c.inputs["overrides"].items() if isinstance(v, str)}
+        group = json.dumps([c.inputs["vehicle"], c.inputs["mode"],
+                            c.inputs.get("architecture"), sc, text], sort_keys=True)
+        if group not in known:
+            veh = resolve_vehicle(c.inputs["vehicle"], c.inputs["overrides"])
+            arch = resolve(case_architecture(c.inputs), veh)
+            known[group] = (QSSStructure.of(veh, sc, arch), veh, arch)
+        key, veh, arch = known[group]
         by_structure[key] = by_structure.get(key, 0) + 1
         if not compiled or by_structure[key] > 1:
             continue
