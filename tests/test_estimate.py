@@ -54,3 +54,25 @@ def test_dry_run_prints_the_estimate(tmp_path, capsys, monkeypatch):
     assert main(["run", str(p), "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "study est: 4 cases" in out and "estimated time: about" in out
+
+
+def test_a_large_grid_resolves_its_vehicle_once_per_structure_group(tmp_path, monkeypatch):
+    """A numeric override never changes the structure: a 2000-case grid resolves its
+    vehicle once per mode, not once per case (the dry run of 1e4 cases took 76 s)."""
+    import sbtv.api
+
+    monkeypatch.setenv("SBTV_JIT", "0")
+    calls = []
+    real = sbtv.api.resolve_vehicle
+    monkeypatch.setattr(sbtv.api, "resolve_vehicle",
+                        lambda *a, **k: calls.append(a) or real(*a, **k))
+    study = load_study(write_study(tmp_path, """
+[study]
+name = "big"
+[cases]
+modes = ["sbw", "sbtv"]
+[grid]
+parameters = { "front.spacer_width" = { start = 0.0, stop = 0.04, num = 1000 } }
+"""))
+    est = estimate(study, workers=2)
+    assert est.cases == 2000 and len(calls) == 2
