@@ -44,6 +44,39 @@ def test_plot_into_a_missing_folder_fails_before_computing(capsys, tmp_path):
     assert rc == 2 and "existing folder" in err and out == ""
 
 
+def test_a_plot_path_matplotlib_cannot_write_fails_before_computing(capsys, tmp_path):
+    rc, out, err = _run(capsys, "envelope", "--plot", str(tmp_path / "gg.xyz"))
+    assert rc == 2 and "a file ending in one of" in err and ".png" in err and out == ""
+    rc, out, err = _run(capsys, "steering", "--plot", str(tmp_path))
+    assert rc == 2 and "this is a folder" in err and out == ""
+
+
+def test_report_out_that_is_a_file_is_a_clear_error(tmp_path):
+    from sbtv.errors import ConfigError
+    from sbtv.report import build_report
+
+    rep = tmp_path / "not_a_folder"
+    rep.write_text("x")
+    with pytest.raises(ConfigError, match="a folder for the report"):
+        build_report(_any_results(tmp_path), rep)
+
+
+def _any_results(tmp_path):
+    from helpers import run_small_study
+
+    return run_small_study(tmp_path, """
+[study]
+name = "tiny"
+[cases]
+modes = ["sbw"]
+speeds_kph = [50.0]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+""", "tiny")
+
+
 def test_vehicle_init_writes_a_file_that_loads(capsys, tmp_path):
     from sbtv.model.params import default_vehicle, load_vehicle, to_dict
 

@@ -102,11 +102,22 @@ def add_point_options(p: argparse.ArgumentParser) -> None:
 
 
 def check_plot_path(path: str | None) -> None:
-    """Refuse a ``--plot`` file whose folder does not exist, before any work."""
+    """Refuse, before any work, a ``--plot`` file whose folder does not exist, that is a
+    folder, or whose extension matplotlib cannot write (``x.xyz`` failed after the envelope
+    was computed; a folder ``DIR`` was written as ``DIR.png`` and reported as ``DIR``)."""
     if path:
         from pathlib import Path
 
-        parent = Path(path).expanduser().resolve().parent
+        from matplotlib.figure import Figure
+
+        p = Path(path).expanduser()
+        parent = p.resolve().parent
         if not parent.is_dir():
             raise ConfigError("--plot", path, f"a file in an existing folder ({parent} does "
                               "not exist)")
+        if p.is_dir():
+            raise ConfigError("--plot", path, "a file name (this is a folder)")
+        kinds = sorted(Figure().canvas.get_supported_filetypes())
+        if p.suffix.lstrip(".").lower() not in kinds:
+            raise ConfigError("--plot", path, f"a file ending in one of "
+                              f"{', '.join('.' + k for k in kinds)}")

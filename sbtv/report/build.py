@@ -40,8 +40,11 @@ def build_report(path: str | Path, out: str | Path | None = None, single_file: b
     # a default stays under reports/ whatever the file is called (a stem of "..")
     stem = safe_name(path.stem.strip(".") or "_")
     if not single_file:
-        return _write(path, kind, Report(Path(out) if out else Path("reports") / stem,
-                                         plotly=plotly))
+        folder = Path(out) if out else Path("reports") / stem
+        if folder.exists() and not folder.is_dir():
+            raise ConfigError(str(folder), "--out", "a folder for the report (this is a file; "
+                              "--single-file writes one file)")
+        return _write(path, kind, Report(folder, plotly=plotly))
     page = Path(out) if out else Path("reports") / f"{stem}.html"
     if page.is_dir():
         raise ConfigError(str(page), "--out", "a file for the single-file report (this is a "
