@@ -178,3 +178,34 @@ def test_an_optimum_on_its_bound_is_flagged():
     assert "LOWER BOUND" in bound_note(0.01, 0.01, 0.05)
     assert "UPPER BOUND" in bound_note(0.05 - 1e-10, 0.01, 0.05)
     assert bound_note(0.03, 0.01, 0.05) == ""
+
+
+def test_run_refuses_contradictory_or_ignored_options(capsys, tmp_path):
+    study = tmp_path / "s.toml"
+    study.write_text('[study]\nname = "x"\n[cases]\nmodes = ["sbw"]\n')
+    rc, _, err = _run(capsys, "run", str(study), "--resume", "--overwrite")
+    assert rc == 2 and "--resume/--overwrite" in err
+    rc, _, err = _run(capsys, "run", str(study), "--scheduler", "tcp://127.0.0.1:1")
+    assert rc == 2 and "--executor dask" in err
+    for bad in ("99999999999999999999", "0", "٣"):
+        with pytest.raises(SystemExit):
+            main(["run", str(study), "--workers", bad])
+        assert "expected an integer in [1, 256]" in capsys.readouterr().err
+
+
+def test_envelope_exits_non_zero_when_no_point_converged(capsys, monkeypatch):
+    import sbtv.api
+
+    real = sbtv.api.envelope
+
+    def nothing_converges(*a, **k):
+        env = real(*a, **k)
+        for p in env.points:
+            p.success = False
+            p.status = "infeasible"
+        return env
+
+    monkeypatch.setattr(sbtv.api, "envelope", nothing_converges)
+    rc, _, err = _run(capsys, "envelope", "--mode", "sbw", "--points", "8",
+                      "--initial-points", "3")
+    assert rc == 1 and "no envelope point converged" in err

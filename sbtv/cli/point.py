@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from sbtv.cli.args import add_point_options, check_plot_path, parse_set, point_mode
 from sbtv.conventions import FRAMES, REQUIREMENTS
@@ -63,6 +64,9 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     if args.plot:
         env.plot(args.plot)
         print(f"plot written to {args.plot}")
+    if len(env.failed) == len(env.points):
+        print("sbtv: no envelope point converged", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -12,9 +12,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Validate a study, then compute it into one HDF5 file."""
     from pathlib import Path
 
+    from sbtv.errors import ConfigError
     from sbtv.study.schema import MAX_CASES_WITHOUT_CONFIRM, count_cases, expand, load_spec
     from sbtv.units import plural
 
+    if args.resume and args.overwrite:
+        raise ConfigError("<command line>", "--resume/--overwrite", "one of them (--resume "
+                          "completes the file, --overwrite replaces it)")
+    if args.scheduler and args.executor != "dask":
+        raise ConfigError("<command line>", "--scheduler", "--executor dask with it (the "
+                          f"{args.executor} executor would ignore the scheduler)",
+                          args.scheduler)
     spec = load_spec(args.study)
     bound = count_cases(spec)  # before expanding: a huge grid is refused at once
     if bound > MAX_CASES_WITHOUT_CONFIRM and not (args.yes or args.dry_run):
@@ -119,14 +127,19 @@ def _failed_points(rec: Any) -> str:
     return f"{env} + {st} steering" if st else str(env)
 
 
+MAX_WORKERS = 256
+"""Most ``--workers`` (a process each; more than the cores only adds memory)."""
+
+
 def _positive_int(text: str) -> int:
-    """An integer >= 1 (argparse type)."""
+    """An integer in [1, MAX_WORKERS] (argparse type)."""
     try:
-        n = int(text)
+        n = int(text) if text.isascii() else 0  # no Unicode digits
     except ValueError:
         n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    if not 1 <= n <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"expected an integer in [1, {MAX_WORKERS}], got "
+                                         f"{text!r}")
     return n
 
 
