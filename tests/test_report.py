@@ -453,3 +453,29 @@ def test_a_case_lost_by_a_worker_carries_nan_ratings():
     rec = _failed("worker died")
     assert set(rec["scalars"]) == set(SCALAR_KEYS)
     assert all(math.isnan(v) for v in rec["scalars"].values())
+
+
+def test_a_study_with_a_grid_and_a_sensitivity_reports(tmp_path):
+    """The sensitivity's base case (the study's own vehicle) has no grid value: the sweep
+    leaves it out instead of failing the report with KeyError: 'front.spacer_width'."""
+    from helpers import run_small_study
+
+    out = run_small_study(tmp_path, """
+[study]
+name = "gs"
+[cases]
+modes = ["sbw"]
+speeds_kph = [50.0]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+[grid]
+parameters = { "front.spacer_width" = [0.0, 0.01, 0.02] }
+[[sensitivity]]
+name = "geo"
+parameters = ["front.kingpin.kingpin_offset"]
+method = "exact"
+""", "gs")
+    text = build_report(out, tmp_path / "r").read_text()
+    assert 'id="sweeps"' in text and 'id="sens_geo"' in text

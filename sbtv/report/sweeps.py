@@ -29,6 +29,11 @@ def sweeps(rep: Report, cases: list[Any]) -> None:
     ovs = [overrides(c) for c in grid]
     keys = sorted({k for o in ovs for k in o})
     varied = [k for k in keys if len({json.dumps(o.get(k)) for o in ovs}) > 1]
+    # a case without a varied input (a sensitivity's base case at the study's own vehicle,
+    # beside a [grid]) is not on the sweep: it used to fail the report with a KeyError
+    grid = [c for c in grid if all(k in overrides(c) for k in varied)]
+    if len(grid) < 3:
+        return
     axes = [(k, f"{k}") for k in varied]
     for k, lab in (("speed_kph", "speed [km/h]"), ("mu", "mu [-]")):
         if len({c.attrs.get(k) for c in grid}) >= 3:
