@@ -209,3 +209,13 @@ def test_envelope_exits_non_zero_when_no_point_converged(capsys, monkeypatch):
     rc, _, err = _run(capsys, "envelope", "--mode", "sbw", "--points", "8",
                       "--initial-points", "3")
     assert rc == 1 and "no envelope point converged" in err
+
+
+def test_vehicle_show_never_prints_raw_control_characters(capsys, tmp_path):
+    assert main(["vehicle", "init", "ansi", "--out", str(tmp_path / "a.toml")]) == 0
+    f = tmp_path / "a.toml"
+    f.write_text(f.read_text().replace('source = "thesis Table 1-2 (vehicle weight',
+                                       'source = "\\u001b[31mRED\\u001b[0m (vehicle weight', 1))
+    capsys.readouterr()
+    rc, out, _ = _run(capsys, "vehicle", "show", str(f))
+    assert rc == 0 and "\x1b" not in out and "\\x1b[31mRED" in out

@@ -35,7 +35,10 @@ def cmd_vehicle_show(args: argparse.Namespace) -> int:
             else:
                 dv, du = display(value, unit)
                 shown = f"{value:.6g} {unit}" + (f"  [{dv:.4g} {du}]" if du != unit else "")
-            src = "" if path == "name" else veh.sources.get(path, "(no source given)")
+            src = "" if path == "name" else _printable(
+                veh.sources.get(path, "(no source given)"))
+            if isinstance(value, str):
+                shown = _printable(shown)
             line = f"  {path.rsplit('.', 1)[-1]:<28} {shown:<30}"
             if not isinstance(value, str) and "lo" in spec:
                 line += f" {_range_text(spec):<22}"
@@ -46,6 +49,14 @@ def cmd_vehicle_show(args: argparse.Namespace) -> int:
         shown = f"{value:.6g} {unit}" + (f"  [{dv:.4g} {du}]" if du != unit else "")
         print(f"  {name:<36} {shown:<32} {how}")
     return 0
+
+
+def _printable(text: str) -> str:
+    """``text`` with control characters shown as escapes (a source string from a vehicle
+    file must not move the cursor or colour the terminal: ANSI escapes were printed raw)."""
+    import re
+
+    return re.sub(r"[\x00-\x1f\x7f-\x9f]", lambda m: f"\\x{ord(m.group()):02x}", text)
 
 
 def _range_text(spec: Mapping[str, Any]) -> str:
