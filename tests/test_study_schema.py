@@ -178,3 +178,22 @@ def test_envelope_requirements_in_a_study_file_are_checked():
         with pytest.raises(ConfigError) as exc:
             schema.parse_spec(_with(envelope=raw), "<t>")
         assert exc.value.key == key and frag in str(exc.value), str(exc.value)
+
+
+def test_a_mu_step_that_leaves_the_mu_range_is_refused_before_any_work(tmp_path):
+    """mu 1 +- 5 (mu = -4 and 6) passed --dry-run and failed at compute."""
+    p = tmp_path / "s.toml"
+    p.write_text("""
+[study]
+name = "m"
+[cases]
+modes = ["sbw"]
+[[sensitivity]]
+parameters = ["mu"]
+absolute_step = 5.0
+""")
+    from sbtv.study import load_study
+
+    with pytest.raises(ConfigError, match=r"sensitivity\[0\]\.absolute_step.*keeps mu in"):
+        load_study(p)
+

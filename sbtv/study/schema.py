@@ -65,6 +65,7 @@ from sbtv.conventions import (
     NAME_RULE,
     REQUIREMENTS,
     SPEED_RANGE_KPH,
+    in_range,
     is_name,
 )
 from sbtv.errors import ConfigError
@@ -720,6 +721,12 @@ def expand(spec: StudySpec) -> Study:
             for pname in s.parameters:
                 if pname == ROAD_FRICTION:  # an operating condition, not a vehicle parameter
                     h = rel * mu if rel is not None else float(ab or 0.0)
+                    for m in (mu - h, mu + h):  # refused here, not when the case computes
+                        if not in_range(m, MU_RANGE):
+                            raise _err(src, pre + ("relative_step" if rel is not None
+                                                   else "absolute_step"),
+                                       "a step that keeps mu in [{:g}, {:g}] (mu {:g} -> "
+                                       "{:g})".format(*MU_RANGE, mu, m))
                     ids = {tag: add("sensitivity", mode, v, mu + sign * h, slip,
                                     dict(overrides), {"mu": mu + sign * h})
                            for sign, tag in ((-1, "minus"), (1, "plus"))}
