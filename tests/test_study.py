@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -546,3 +547,16 @@ def test_a_pool_broken_before_a_submit_is_rebuilt(serial_result, tmp_path, monke
     summary = run_study(st, out, executor="processes", workers=2, quiet=True)
     assert summary.failed == 0 and summary.computed == len(st.cases) and len(made) >= 2
     _same(_case_arrays(out), _case_arrays(ref))
+
+
+def test_a_description_only_change_resumes(serial_result, tmp_path):
+    import shutil
+
+    st, ref, _ = serial_result
+    out = tmp_path / "d.h5"
+    shutil.copy(ref, out)
+    edited = Path(st.path).read_text().replace('description = "test"',
+                                               'description = "test, reworded"')
+    p = write_study(tmp_path, edited, "edited.toml")
+    again = run_study(load_study(p), out, executor="serial", quiet=True, resume=True)
+    assert again.computed == 0 and again.skipped == len(st.cases)

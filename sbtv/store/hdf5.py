@@ -148,11 +148,14 @@ def _remove_quietly(p: Path) -> None:
 
 def study_hash(study: Any) -> str:
     """A hash of what a study computes: its resolved cases and sensitivity plan, and its
-    optimisations (a ``--resume`` with a different hash is refused)."""
+    optimisations (a ``--resume`` with a different hash is refused); the description is
+    left out."""
     import hashlib
     from dataclasses import asdict
 
-    doc = {"resolved": study.resolved_json(),
+    resolved = json.loads(study.resolved_json())
+    resolved.pop("description", None)  # free text: it changes no result (nor a resume)
+    doc = {"resolved": resolved,
            "optimisations": [asdict(o) for o in getattr(study, "optimisations", [])]}
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
 
