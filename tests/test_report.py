@@ -479,3 +479,37 @@ method = "exact"
 """, "gs")
     text = build_report(out, tmp_path / "r").read_text()
     assert 'id="sweeps"' in text and 'id="sens_geo"' in text
+
+
+def test_export_reads_an_interrupted_runs_parts_as_the_report_does(tmp_path, monkeypatch):
+    """SCHEMA.md: report and export read the parts an interrupted run left; export refused
+    a parts-only file ("expected an existing sbtv results file")."""
+    from helpers import write_study
+
+    from sbtv.store import hdf5
+    from sbtv.study import load_study
+    from sbtv.study.runner import run_study
+
+    study = load_study(write_study(tmp_path, """
+[study]
+name = "parts_only"
+[cases]
+modes = ["sbw"]
+speeds_kph = [50.0, 60.0]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+"""))
+
+    def killed(path):
+        raise KeyboardInterrupt("killed before the merge")
+
+    monkeypatch.setattr(hdf5, "merge_parts", killed)
+    out = tmp_path / "p.h5"
+    with pytest.raises(KeyboardInterrupt):
+        run_study(study, out, executor="serial", quiet=True)
+    assert not out.exists() and hdf5.parts_dir(out).exists()
+    rows = list(csv.DictReader(open(export(out, "csv", tmp_path / "p.csv"))))
+    assert {r["case_id"] for r in rows} == set(open_results(out).cases) and len(
+        open_results(out).cases) == 2

@@ -156,13 +156,17 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
 
     if fmt not in FORMATS:
         raise ConfigError("<command line>", "--format", f"one of {list(FORMATS)}", fmt)
-    path = check_results_file(path)
     import h5py
 
-    with h5py.File(path, "r") as f:
-        if f.attrs.get("kind", "study") == "solver_comparison":
-            raise ConfigError(str(path), "<file>", "a study's results file (this is a solver "
-                              "comparison: `sbtv report` shows it)")
+    from sbtv.store.hdf5 import parts_dir
+
+    path = Path(path)
+    if not (parts_dir(path) / "header.h5").is_file():  # else an interrupted run: its parts
+        path = check_results_file(path)
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("kind", "study") == "solver_comparison":
+                raise ConfigError(str(path), "<file>", "a study's results file (this is a "
+                                  "solver comparison: `sbtv report` shows it)")
     res = open_results(path)
     suffix = {"csv": ".csv", "json": ".json", "ggv-csv": ".ggv.csv", "ggv-polar": ".ggv"}[fmt]
     out = Path(out) if out else path.with_suffix(suffix)
