@@ -130,3 +130,12 @@ def mirror_residual(r: dict[str, float]) -> dict[str, float]:
     for a, b in (("susp1", "susp2"), ("susp3", "susp4"), ("spin1", "spin2"), ("spin3", "spin4")):
         m[a], m[b] = r[b], r[a]
     return m
+
+
+def tiny_study(name: str, speeds: str = "50.0", extra: str = "") -> str:
+    """A study file of small SbW envelopes (3 initial, at most 8 points, no steering) at
+    ``speeds`` (a TOML list's contents, km/h), ``extra`` TOML tables appended: the cheapest
+    study that writes real results."""
+    return (f'[study]\nname = "{name}"\n{extra}[cases]\nmodes = ["sbw"]\n'
+            f"speeds_kph = [{speeds}]\nsteering = false\n"
+            "[envelope]\nn_initial = 3\nmax_points = 8\n")

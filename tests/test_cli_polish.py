@@ -62,19 +62,9 @@ def test_report_out_that_is_a_file_is_a_clear_error(tmp_path):
 
 
 def _any_results(tmp_path):
-    from helpers import run_small_study
+    from helpers import run_small_study, tiny_study
 
-    return run_small_study(tmp_path, """
-[study]
-name = "tiny"
-[cases]
-modes = ["sbw"]
-speeds_kph = [50.0]
-steering = false
-[envelope]
-n_initial = 3
-max_points = 8
-""", "tiny")
+    return run_small_study(tmp_path, tiny_study("tiny"), "tiny")
 
 
 def test_vehicle_init_writes_a_file_that_loads(capsys, tmp_path):

@@ -484,23 +484,13 @@ method = "exact"
 def test_export_reads_an_interrupted_runs_parts_as_the_report_does(tmp_path, monkeypatch):
     """SCHEMA.md: report and export read the parts an interrupted run left; export refused
     a parts-only file ("expected an existing sbtv results file")."""
-    from helpers import write_study
+    from helpers import tiny_study, write_study
 
     from sbtv.store import hdf5
     from sbtv.study import load_study
     from sbtv.study.runner import run_study
 
-    study = load_study(write_study(tmp_path, """
-[study]
-name = "parts_only"
-[cases]
-modes = ["sbw"]
-speeds_kph = [50.0, 60.0]
-steering = false
-[envelope]
-n_initial = 3
-max_points = 8
-"""))
+    study = load_study(write_study(tmp_path, tiny_study("parts_only", "50.0, 60.0")))
 
     def killed(path):
         raise KeyboardInterrupt("killed before the merge")

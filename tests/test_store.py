@@ -147,23 +147,12 @@ def test_a_flipped_byte_is_an_error_naming_the_dataset(tmp_path):
     import shutil
 
     import h5py
-    from helpers import run_small_study
+    from helpers import run_small_study, tiny_study
 
     from sbtv.errors import ConfigError
     from sbtv.report import build_report, export
 
-    study = """
-[study]
-name = "flip"
-[cases]
-modes = ["sbw"]
-speeds_kph = [50.0]
-steering = false
-[envelope]
-n_initial = 3
-max_points = 8
-"""
-    good = run_small_study(tmp_path, study, "flip")
+    good = run_small_study(tmp_path, tiny_study("flip"), "flip")
     bad = tmp_path / "bad.h5"
     shutil.copy(good, bad)
     with h5py.File(bad, "r") as f:

@@ -12,7 +12,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from helpers import write_study
+from helpers import tiny_study, write_study
 
 from sbtv.errors import ConfigError, SbtvError
 from sbtv.store.hdf5 import ResultsWriter, open_results, parts_dir
@@ -443,19 +443,8 @@ def test_resume_refuses_a_vehicle_whose_values_changed(tmp_path, capsys):
     from sbtv.cli import main
 
     assert main(["vehicle", "init", "my_suv", "--out", str(tmp_path / "my_suv.toml")]) == 0
-    study = write_study(tmp_path, """
-[study]
-name = "content"
-[vehicle]
-path = "my_suv.toml"
-[cases]
-modes = ["sbw"]
-speeds_kph = [50.0, 60.0]
-steering = false
-[envelope]
-n_initial = 3
-max_points = 8
-""")
+    study = write_study(tmp_path, tiny_study("content", "50.0, 60.0",
+                                             '[vehicle]\npath = "my_suv.toml"\n'))
     out = tmp_path / "c.h5"
     run_study(load_study(study), out, executor="serial", quiet=True)
     veh = tmp_path / "my_suv.toml"
