@@ -326,7 +326,7 @@ def test_road_friction_sensitivity_perturbs_the_case_mu(tmp_path):
          "sensitivity[0].parameters", "use 'finite-difference' for mu")
 
 
-def test_vehicle_file_relative_to_the_study(tmp_path, vehicle):
+def test_vehicle_file_relative_to_the_study(tmp_path, vehicle, monkeypatch):
     import tomli_w
 
     from sbtv.model.params import to_dict
@@ -339,6 +339,11 @@ def test_vehicle_file_relative_to_the_study(tmp_path, vehicle):
     st = load_study(write_study(tmp_path, text))
     assert st.vehicle.front.spacer_width == 0.02
     assert st.cases[0].inputs["vehicle"].endswith("veh/mine.toml")
+    # stored absolute: workers and resumes started in another folder find the same file
+    assert Path(st.cases[0].inputs["vehicle"]).is_absolute()
+    monkeypatch.chdir(tmp_path / "veh")
+    again = load_study(Path("..") / "s.toml")
+    assert [c.case_id for c in again.cases] == [c.case_id for c in st.cases]
     bad = SMALL.replace("[cases]", '[vehicle]\npath = "veh/missing.toml"\n[cases]')
     _err(tmp_path, bad, "vehicle", "an existing TOML file")
 

@@ -433,7 +433,9 @@ def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
         vpath = Path(vt.path)
         if base_dir is not None and not vpath.is_absolute():
             vpath = base_dir / vpath
-        vehicle_ref = str(vpath)
+        # absolute: a path relative to the client's working directory failed every case on
+        # Dask workers started elsewhere, and a --resume from another folder
+        vehicle_ref = str(vpath.resolve())
     else:
         vehicle_ref = str(vt.name)
     try:
