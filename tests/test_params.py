@@ -124,3 +124,25 @@ def test_bad_toml_names_file(tmp_path):
     path.write_text("wheelbase = = 3")
     with pytest.raises(ConfigError, match="broken.toml.*valid TOML"):
         load_vehicle(path)
+
+
+def test_a_350_digit_integer_is_a_clear_error(tmp_path):
+    """float(10**350) overflows: the error names the file and the key, with or without a
+    unit, in a file and in overrides (it was an OverflowError traceback)."""
+    import pytest as _pytest
+
+    from sbtv.cli import main
+    from sbtv.errors import ConfigError
+    from sbtv.model.params import load_vehicle
+
+    assert main(["vehicle", "init", "big", "--out", str(tmp_path / "v.toml")]) == 0
+    f = tmp_path / "v.toml"
+    huge = "9" * 350
+    text = f.read_text()
+    for old, new in (("total_mass = { value = 2843.0", f"total_mass = {{ value = {huge}"),):
+        f.write_text(text.replace(old, new))
+        with _pytest.raises(ConfigError, match="chassis.total_mass.*too large"):
+            load_vehicle(str(f))
+    f.write_text(text)
+    with _pytest.raises(ConfigError, match="chassis.total_mass.*too large"):
+        load_vehicle(str(f), {"chassis.total_mass": int(huge)})

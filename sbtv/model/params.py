@@ -577,7 +577,11 @@ def _unwrap(raw: Any, path: str, source: str) -> tuple[Any, str | None]:
                 raise ConfigError(source, path + ".unit", f"one of {sorted(table)}", unit)
             if not isinstance(value, int | float) or isinstance(value, bool):
                 raise ConfigError(source, path, "a number", value)
-            value = value * table[unit]
+            try:
+                value = float(value) * table[unit]
+            except OverflowError:  # a 350-digit integer with a unit
+                raise ConfigError(source, path, "a finite number (this integer is too large "
+                                  "for a float)", f"{str(value)[:20]}...") from None
         src = raw.get("source")
         if src is not None and not isinstance(src, str):
             raise ConfigError(source, path + ".source", "a string", src)
@@ -595,7 +599,12 @@ def _check_value(path: str, value: Any, source: str) -> Any:
         return value
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(source, path, f"a number in {meta['unit']}", value)
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # a 350-digit integer
+        raise ConfigError(source, path, "a finite number (this integer is too large for a "
+                          "float)", f"{str(value)[:20]}... ({len(str(value))} digits)"
+                          ) from None
     if not math.isfinite(value):
         raise ConfigError(source, path, "a finite number", value)
     lo, hi = meta["lo"], meta["hi"]
