@@ -42,7 +42,9 @@ def parse_quantity(text: str, si_unit: str) -> float:
     """``text`` (a number, optionally followed by a unit of :data:`INPUT_UNITS`, e.g.
     ``35mm``, ``7 deg``) in the SI unit ``si_unit``; raises ValueError naming the units that
     fit."""
-    m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*", text)
+    # ASCII digits only: float() takes "٣" (an Arabic-Indic three) as 3
+    m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*", text,
+                     flags=re.ASCII)
     if m is None:
         raise ValueError(f"a number, optionally with a unit ({', '.join(units_for(si_unit))})")
     number, unit = float(m.group(1)), m.group(2)

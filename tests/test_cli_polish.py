@@ -209,3 +209,8 @@ def test_vehicle_show_never_prints_raw_control_characters(capsys, tmp_path):
     capsys.readouterr()
     rc, out, _ = _run(capsys, "vehicle", "show", str(f))
     assert rc == 0 and "\x1b" not in out and "\\x1b[31mRED" in out
+
+
+def test_set_refuses_unicode_digits(capsys):
+    rc, _, err = _run(capsys, "vehicle", "show", "--set", "front.spacer_width=٣mm")
+    assert rc == 2 and "front.spacer_width" in err
