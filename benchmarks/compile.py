@@ -95,11 +95,11 @@ def _child(structure: str, reference: bool) -> None:
     wall = time.perf_counter() - t0
     failed = {k: v for k, v in jit.LAST_FALLBACK.items() if "SBTV_JIT" not in v}
     pending = set(map(id, todo))
-    sizes = [int(f.n_instructions() / (2.5 if c else 1.0))  # -O0: ~2.5x the rate
-             for f, c in zip(fns, cold, strict=True) if id(f) in pending]
+    todo_cold = [c for f, c in zip(fns, cold, strict=True) if id(f) in pending]
+    sizes = [f.n_instructions() for f in fns if id(f) in pending]
     print(json.dumps({"build": build, "compile": wall, "functions": len(sizes),
                       "largest": max(sizes, default=0), "instructions": sum(sizes),
-                      "estimate": jit.estimate_seconds(sizes),
+                      "estimate": jit.estimate_seconds(sizes, cold=todo_cold),
                       "peak_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,
                       "failed": failed}))
 

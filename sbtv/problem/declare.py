@@ -256,7 +256,6 @@ class Model:
         ubx = np.concatenate([_scale_bound(v.ub, v.scale) for v in self.variables.values()])
         lbg = np.concatenate([_scale_bound(c.lb, c.scale) for c in self.constraints.values()])
         ubg = np.concatenate([_scale_bound(c.ub, c.scale) for c in self.constraints.values()])
-        apart: list[np.ndarray] = []
         k = 0
         groups: dict[str, list[int]] = {}
         for c in self.constraints.values():

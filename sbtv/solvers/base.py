@@ -352,11 +352,17 @@ def interrupts_pass_through() -> Iterator[None]:
 def oracle_functions(nlps: Sequence[NLP]) -> tuple[list[ca.Function], list[bool]]:
     """Every Function :func:`compile_parts` compiles for ``nlps``, and whether each is cold
     (:attr:`NLP.rarely_used`)."""
-    fns, cold = [], []
-    for n in nlps:
-        for fn in n._oracle_parts().values():
-            fns.append(fn)
-            cold.append(n.rarely_used)
+    return _flatten(nlps, [n._oracle_parts() for n in nlps])
+
+
+def _flatten(nlps: Sequence[NLP], parts: Sequence[dict[str, ca.Function]]
+             ) -> tuple[list[ca.Function], list[bool]]:
+    """The Functions of each NLP's ``parts`` in one list, and whether each is cold."""
+    fns: list[ca.Function] = []
+    cold: list[bool] = []
+    for n, ps in zip(nlps, parts, strict=True):
+        fns += ps.values()
+        cold += [n.rarely_used] * len(ps)
     return fns, cold
 
 
@@ -369,9 +375,7 @@ def compile_parts(nlps: Sequence[NLP]) -> None:
 
     todo = [n for n in nlps if "_parts" not in n._oracles]
     parts = [n._oracle_parts() for n in todo]
-    flat = compiled_many([fn for ps in parts for fn in ps.values()],
-                         [n.rarely_used for n, ps in zip(todo, parts, strict=True)
-                          for _ in ps])
+    flat = compiled_many(*_flatten(todo, parts))
     k = 0
     for n, ps in zip(todo, parts, strict=True):
         n._oracles["_parts"] = dict(zip(ps, flat[k:k + len(ps)], strict=True))

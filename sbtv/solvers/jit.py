@@ -150,15 +150,24 @@ def _compile_lock(needed: bool) -> Iterator[None]:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def estimate_seconds(n_instructions: list[int], cores: int | None = None) -> float:
+COLD_SPEEDUP = 2.5
+"""How much faster gcc compiles at :data:`COLD_CFLAGS` than at :data:`CFLAGS` (8.5 s
+against 22 s for the default full Hessian)."""
+
+
+def estimate_seconds(n_instructions: list[int], cores: int | None = None,
+                     cold: Sequence[bool] | None = None) -> float:
     """Wall time (s) gcc is expected to take for Functions of these instruction counts,
     compiled ``cores`` at a time (default: this machine's): each takes
-    ``n / COMPILE_RATE`` s, and the batch at least its longest Function and at least the
-    total spread over the cores. An estimate from :data:`COMPILE_RATE`, measured on an idle
-    2-core machine (benchmarks/compile.py); a loaded machine takes longer."""
+    ``n / COMPILE_RATE`` s (``cold[i]``: at :data:`COLD_CFLAGS`, :data:`COLD_SPEEDUP` times
+    faster), and the batch at least its longest Function and at least the total spread
+    over the cores. An estimate from :data:`COMPILE_RATE`, measured on an idle 2-core
+    machine (benchmarks/compile.py); a loaded machine takes longer."""
     if not n_instructions:
         return 0.0
-    each = [n / COMPILE_RATE for n in n_instructions]
+    flags = list(cold) if cold is not None else [False] * len(n_instructions)
+    each = [n / COMPILE_RATE / (COLD_SPEEDUP if c else 1.0)
+            for n, c in zip(n_instructions, flags, strict=True)]
     k = max(1, cores or os.cpu_count() or 1)
     return max(max(each), sum(each) / k)
 
@@ -169,15 +178,15 @@ def _compile(cc: str | None, fns: list[ca.Function], missing: list[tuple[int, Pa
     announcing the batch with its estimated time and each Function as it completes."""
     if not missing:
         return
-    # a cold Function compiles at about 2.5x the rate (COLD_CFLAGS)
-    sizes = [int(fns[i].n_instructions() / (2.5 if cold[i] else 1.0)) for i, _ in missing]
+    sizes = [fns[i].n_instructions() for i, _ in missing]
     cores = max(1, os.cpu_count() or 1)
     names = ", ".join(fns[i].name() for i, _ in missing)
     LOG.info("compiling %d function(s) of this model structure (%s): about %.0f s on %d "
              "core(s), once per machine and structure, cached in %s; SBTV_JIT=0 or "
              "--no-compile runs them interpreted instead (no wait, each envelope 2-2.5x "
              "slower)", len(missing), names,
-             estimate_seconds(sizes, cores), cores, cache_dir())
+             estimate_seconds(sizes, cores, [cold[i] for i, _ in missing]), cores,
+             cache_dir())
     t_start = time.perf_counter()
     done = 0
     with tempfile.TemporaryDirectory() as tmp:

@@ -98,11 +98,11 @@ def estimate(study: Any, workers: int | None = None) -> Estimate:
         prob = build_qss_problem(veh, sc, arch, compile_now=False)  # the graphs only
         fns, cold = oracle_functions([prob.full.nlp, prob.straight.nlp])
         todo = set(map(id, jit.uncached(fns, cold)))
-        sizes = [int(f.n_instructions() / (2.5 if c else 1.0))  # -O0: ~2.5x the rate
-                 for f, c in zip(fns, cold, strict=True) if id(f) in todo]
-        if sizes:
+        pending = [(f.n_instructions(), c) for f, c in zip(fns, cold, strict=True)
+                   if id(f) in todo]
+        if pending:
             structures += 1
-            seconds += jit.estimate_seconds(sizes)
+            seconds += jit.estimate_seconds([n for n, _ in pending], cold=[c for _, c in pending])
     setup = SETUP_SECONDS * sum(min(k, n) for n in by_structure.values())
     solve = STARTUP_SECONDS + (sum(per) * (1.0 if compiled else INTERPRETED_FACTOR)
                                + setup) / k

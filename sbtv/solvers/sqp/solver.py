@@ -86,10 +86,8 @@ def _sqp_functions(nlp: NLP, jit: bool) -> tuple[ca.Function, ...]:
         per_nlp = _FUNCTIONS.setdefault(nlp, {})
         if jit not in per_nlp:
             dense = ca.densify
-            fg = ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p],
-                             [dense(nlp.f), dense(nlp.g)])
             if jit:
-                fg = nlp.compiled_parts()["fg"]
+                fg = nlp.compiled_parts()["fg"]  # compiled with the oracle
                 oracle = nlp.oracle(True, "ipopt")
                 xm, pm = ca.MX.sym("x", nlp.nx), ca.MX.sym("p", nlp.p.numel())
                 lm = ca.MX.sym("lam", nlp.ng)
@@ -100,6 +98,8 @@ def _sqp_functions(nlp: NLP, jit: bool) -> tuple[ca.Function, ...]:
                 every = ca.Function(f"{nlp.name}_sqp_all", [xm, pm, lm],
                                     [dense(f), dense(g), dense(gf), dense(jg), dense(hm)])
             else:
+                fg = ca.Function(f"{nlp.name}_sqp_fg", [nlp.x, nlp.p],
+                                 [dense(nlp.f), dense(nlp.g)])
                 lam = ca.SX.sym("lam", nlp.ng)
                 h = ca.hessian(nlp.f + ca.dot(lam, nlp.g), nlp.x)[0]
                 every = ca.Function(f"{nlp.name}_sqp_all", [nlp.x, nlp.p, lam],
