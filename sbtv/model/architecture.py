@@ -179,6 +179,14 @@ def resolve(mode: str | Architecture, vehicle: Vehicle) -> Architecture:
     return builtin(mode, vehicle)
 
 
+def kinematics_of(vehicle: Vehicle) -> tuple[str, str]:
+    """(front, rear) kinematics of ``vehicle`` as the graph sees them: ``kingpin`` or the
+    linkage kind."""
+    return tuple(  # type: ignore[return-value]
+        ax.linkage if ax.kinematics == "hardpoints" else "kingpin"
+        for ax in (vehicle.front, vehicle.rear))
+
+
 @dataclass(frozen=True)
 class ModelStructure:
     """What an architecture changes in the model's graph (the rest are bounds and blocks):
@@ -197,17 +205,21 @@ class ModelStructure:
     rear_rack: bool = False
     second_motors: bool = False
     brake_by_wire: bool = False
+    kinematics: tuple[str, str] = ("kingpin", "kingpin")
+    """Each axle's kinematics (front, rear): ``kingpin`` or, with ``kinematics =
+    "hardpoints"``, the linkage kind (:mod:`sbtv.model.linkage`): the graph differs."""
 
     @classmethod
     def of(cls, vehicle: Vehicle, arch: Architecture | None = None) -> ModelStructure:
         """The structure ``arch`` (default: the thesis modes') needs on ``vehicle``."""
         axle = vehicle.powertrain.driven_axle
+        kin = kinematics_of(vehicle)
         if arch is None:
-            return cls(driven_axle=axle)
+            return cls(driven_axle=axle, kinematics=kin)
         other = "rear" if axle == "front" else "front"
         return cls(driven_axle=axle, rear_rack=arch.rear_steering != "fixed",
                    second_motors=arch.drive(other) != "none",
-                   brake_by_wire=arch.brakes == "by_wire")
+                   brake_by_wire=arch.brakes == "by_wire", kinematics=kin)
 
     @property
     def second_axle(self) -> str:

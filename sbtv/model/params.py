@@ -217,6 +217,43 @@ class Tyre:
                                 lo_open=True)
 
 
+_UNUSED = "not in the file: unused with kinematics = 'kingpin'"
+POINT_NAMES = ("lower_front", "lower_rear", "lower_outer", "lower_front_outer",
+               "lower_rear_outer", "upper_front", "upper_rear", "upper_outer",
+               "upper_front_outer", "upper_rear_outer", "strut_top", "tie_inner",
+               "tie_outer", "spring_chassis", "spring_lower", "damper_chassis",
+               "damper_lower", "arb_chassis", "arb_lower")
+"""The hardpoints of a suspension linkage (:mod:`sbtv.model.linkage` says which each kind
+reads): wishbone pivots ``*_front``/``*_rear`` (chassis) and ball joints ``*_outer``
+(upright); split or multi-link links ``*_front``-``*_front_outer``, ``*_rear``-
+``*_rear_outer``; the McPherson strut's top mount; the tie rod's inner (rack) and outer
+(steering arm) joints; each force element's chassis point and lower mount."""
+
+
+@dataclass(frozen=True)
+class Point:
+    """One hardpoint of the left corner in frame F (x forward, y left, z up; origin on the
+    ground below the middle of the front axle), at design position."""
+
+    x: float = param("m", "x coordinate (forward)", -10.0, 10.0, fallback=(0.0, _UNUSED))
+    y: float = param("m", "y coordinate (left; the right corner mirrors it)", -10.0, 10.0,
+                     fallback=(0.0, _UNUSED))
+    z: float = param("m", "z coordinate (up, above the ground)", -10.0, 10.0,
+                     fallback=(0.0, _UNUSED))
+
+
+Hardpoints = dataclasses.make_dataclass(
+    "Hardpoints", [(n, Point, group(Point)) for n in POINT_NAMES], frozen=True)
+Hardpoints.__doc__ = ("The left corner's suspension hardpoints (:data:`POINT_NAMES`), used "
+                      "with ``kinematics = \"hardpoints\"``.")
+Hardpoints.__module__ = __name__
+KINEMATICS = ("kingpin", "hardpoints")
+"""How an axle's kinematics are given: a fixed kingpin axis with linear gains
+(:mod:`sbtv.model.kinematics`) or a linkage from hardpoints (:mod:`sbtv.model.linkage`)."""
+LINKAGE_KINDS = ("double_wishbone", "split_lower", "mcpherson", "multilink")
+"""Linkage kinds (:data:`sbtv.model.linkage.LINKAGES`)."""
+
+
 @dataclass(frozen=True)
 class Axle:
     """One axle: suspension geometry, force elements, unsprung bodies and tyre."""
@@ -234,6 +271,15 @@ class Axle:
         "m", "spacer between hub and wheel (adds to half-track, kingpin offset, scrub radius)",
         0.0, 0.2)
     kingpin: KingpinAxis = group(KingpinAxis)
+    kinematics: str = choice(
+        "suspension kinematics: kingpin (a fixed kingpin axis with linear camber, toe and "
+        "caster gains) or hardpoints (the linkage of [<axle>.hardpoints])", KINEMATICS,
+        fallback=("kingpin", "not in the file: the kingpin-axis model"))
+    linkage: str = choice(
+        "linkage kind with kinematics = hardpoints: double_wishbone, split_lower (two lower "
+        "links, virtual ball joint), mcpherson, multilink (five links)", LINKAGE_KINDS,
+        fallback=("double_wishbone", _UNUSED))
+    hardpoints: Any = group(Hardpoints)
     static_camber: float = param("rad", "camber at design; > 0 top outward", -0.2, 0.2)
     static_toe: float = param("rad", "toe at design; > 0 toe-in", -0.1, 0.1)
     camber_gain: float = param("rad/m", "camber change per wheel travel (bump > 0)", -10, 10)
@@ -588,11 +634,17 @@ def to_dict(veh: Vehicle) -> dict[str, Any]:
 def vehicle_digest(veh: Vehicle) -> str:
     """A hash of a vehicle's values (every leaf, SI, sources left out): two vehicles with
     the same digest compute the same results, whatever file or name they came from; an
-    edited file or updated bundled data gives another digest."""
+    edited file or updated bundled data gives another digest. A ``kingpin`` axle's hardpoints
+    and linkage are left out (they do not enter its model), so adding hardpoints to a file
+    keeps its results."""
     import hashlib
     import json
 
-    text = json.dumps(to_dict(veh), sort_keys=True, default=repr, separators=(",", ":"))
+    data = to_dict(veh)
+    for axle in ("front", "rear"):  # a kingpin axle's hardpoints compute nothing
+        if data[axle]["kinematics"] == "kingpin":
+            del data[axle]["hardpoints"], data[axle]["linkage"], data[axle]["kinematics"]
+    text = json.dumps(data, sort_keys=True, default=repr, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -708,6 +760,8 @@ def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
         return _unwrap(node, path, source)[0]
 
     def build(cls: type, node: Any, prefix: str) -> Any:
+        if cls is Point and isinstance(node, Mapping) and "value" in node:
+            node = _point_table(node, prefix.rstrip("."), source)
         if not isinstance(node, Mapping):
             raise ConfigError(source, prefix.rstrip(".") or "<root>", "a table", node)
         known = {f.name for f in fields(cls) if f.name != "sources"}
@@ -739,6 +793,18 @@ def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
     veh = build(Vehicle, data, "")
     _check_consistency(veh, source)
     return dataclasses.replace(veh, sources=sources)
+
+
+def _point_table(node: Mapping[str, Any], path: str, source: str) -> dict[str, Any]:
+    """A hardpoint written ``{ value = [x, y, z], unit = "mm", source = "..." }`` as the
+    table of its three coordinates, each with the unit and source."""
+    unknown = set(node) - {"value", "unit", "source"}
+    value = node["value"]
+    if unknown or not isinstance(value, list) or len(value) != 3:
+        raise ConfigError(source, path, "a point { value = [x, y, z], unit, source } or a "
+                          "table of x, y, z", dict(node))
+    extra = {k: node[k] for k in ("unit", "source") if k in node}
+    return {axis: {"value": v, **extra} for axis, v in zip("xyz", value, strict=True)}
 
 
 def _all_fallback(cls: type) -> bool:

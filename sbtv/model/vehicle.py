@@ -67,6 +67,8 @@ from sbtv.model.kinematics import (
     rot_z,
     steer_angle,
 )
+from sbtv.model.linkage import corner_pose as linkage_pose
+from sbtv.model.linkage import force_elements as linkage_elements
 from sbtv.model.params import Vehicle
 from sbtv.model.tyre import tmeasy
 
@@ -343,9 +345,16 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
     m_c = m_tot - sum(m_up[i] + m_wh[i] for i in WHEELS)
     g_ref = ca.vertcat(-veh.chassis.cog_x, 0, veh.chassis.cog_height)  # total CoG, frame F
 
-    poses, deltas = {}, {}
+    poses, deltas, links = {}, {}, {}
     for i in WHEELS:
         axle, side = _CORNERS[i]
+        rack = q[10] if axle == "front" else (q[11] if st.rear_rack else ca.SX(0.0))
+        if getattr(veh, axle).kinematics == "hardpoints":
+            # the linkage gives the pose of (z, u); the steer angle is the wheel's heading
+            poses[i], links[i] = linkage_pose(veh, axle, side, q[5 + i], rack)
+            heading = contact_geometry(poses[i].wheel_centre, poses[i].orientation[:, 1])
+            deltas[i] = ca.atan2(heading["e_x"][1], heading["e_x"][0])
+            continue
         if axle == "front":
             deltas[i] = steer_angle(veh, side, q[10])
         elif st.rear_rack:
@@ -552,7 +561,7 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
             f"mz{i}": (tyre["mz"], "N m"), f"sx{i}": (sx, "-"), f"sy{i}": (sy, "-"),
             f"slip_angle{i}": (ca.atan2(-vy, vx), "rad"),
             f"steer{i}": (ca.atan2(geo["e_x"][1], geo["e_x"][0]), "rad"),
-            f"camber{i}": (side * ca.asin(sin_cam), "rad"),
+            f"camber{i}": (-side * ca.asin(sin_cam), "rad"),  # ISO: > 0 top outward
             f"wheel_torque{i}": (t_drive[i], "N m"), f"brake_torque{i}": (t_brake[i], "N m"),
             f"kingpin_torque{i}": (t_k, "N m"), f"kingpin_torque_total{i}": (t_k_total, "N m"),
             f"steer_rate{i}": (ca.jacobian(deltas[i], q[10] if i <= 2 else q[nq - 1]),
@@ -591,6 +600,16 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
         ratio_p = ca.substitute((rw + ca.cross(rot_rate, p_f - w_f))[2], q, ca.DM.zeros(nq))
         ratio_w = ca.substitute(rw[2], q, ca.DM.zeros(nq))
         preload = m_tot * g * share / 2 * ratio_p - (m_up[i] + m_wh[i]) * g * ratio_w
+        if i in links:  # force elements on the linkage's mounts
+            el = linkage_elements(veh, axle_name, side, links[i], links[mate], q, 5 + i,
+                                  preload)
+            gen -= el["spring"] + el["bump_stop"] + el["arb"]
+            outputs[f"suspension_force{i}"] = (
+                (el["spring"] + el["bump_stop"] + el["arb"])[5 + i], "N")
+            if dyn is not None:
+                jd = el["damper_jacobian"][:, q_of_position]
+                gen -= el["damper_rate"] * (jd @ pd) * el["damper_jacobian"].T
+            continue
         f_el = (preload + ax.spring_rate * zz[i]
                 + ax.bump_stop_rate * smooth_pos(zz[i] - ax.bump_stop_gap, BUMP_STOP_SMOOTH)
                 + ax.anti_roll_bar_rate * (zz[i] - zz[mate]))

@@ -114,6 +114,11 @@ TORQUE_BOX = 3.0
 box well outside the torque rows (which hold |T| <= T_max), only to keep iterates finite."""
 
 
+_KIN_TAG = {"double_wishbone": "dw", "split_lower": "sl", "mcpherson": "mp",
+            "multilink": "ml"}
+"""Short tags of the linkage kinds in compiled problem names."""
+
+
 @dataclass(frozen=True)
 class QSSStructure:
     """What is baked into a compiled QSS problem: everything else is an NLP parameter or a
@@ -135,6 +140,8 @@ class QSSStructure:
     """The architecture drives the axle the powertrain does not."""
     brake_by_wire: bool = False
     """One brake torque per wheel."""
+    kinematics: tuple[str, str] = ("kingpin", "kingpin")
+    """Each axle's kinematics (:attr:`sbtv.model.architecture.ModelStructure.kinematics`)."""
 
     @classmethod
     def of(cls, vehicle: Vehicle, self_centring: bool = False,
@@ -144,13 +151,13 @@ class QSSStructure:
         ms = ModelStructure.of(vehicle, architecture)
         return cls(driven_axle=ms.driven_axle, self_centring=self_centring,
                    rear_rack=ms.rear_rack, second_motors=ms.second_motors,
-                   brake_by_wire=ms.brake_by_wire)
+                   brake_by_wire=ms.brake_by_wire, kinematics=ms.kinematics)
 
     @property
     def model(self) -> ModelStructure:
         """What the model's graph holds."""
         return ModelStructure(self.driven_axle, self.rear_rack, self.second_motors,
-                              self.brake_by_wire)
+                              self.brake_by_wire, self.kinematics)
 
 
 SlipLimits = str | dict[str, float]
@@ -459,6 +466,8 @@ def _build_full(qm: QSSModel, vehicle: Vehicle, self_centring: bool = False
     st = qm.structure
     suffix = "".join(f"_{k}" for k, on in (("rr", st.rear_rack), ("m4", st.second_motors),
                                            ("bbw", st.brake_by_wire)) if on)
+    suffix += "".join(f"_{axle[0]}{_KIN_TAG[kind]}" for axle, kind in
+                      zip(("front", "rear"), st.kinematics, strict=True) if kind != "kingpin")
     m = Model(("qss_full_sc" if self_centring else "qss_full") + suffix)
     sc, lb, ub = _state_scale_bounds(qm.state_names)
     x = m.variable("state", len(qm.state_names), lb=lb, ub=ub, scale=sc,
