@@ -22,6 +22,10 @@ brake-by-wire) against SbTV's, on the study's chassis at 50 and 100 km/h, mu 1 a
 interleaved, ``--rounds`` times (the best kept per envelope); the goal is <= 1.5x SbTV's
 per point (wall time of whole envelopes over their points, stability included).
 
+``--kinematics hardpoints [--front-linkage K --rear-linkage K]``: per-point time of
+envelopes with the hardpoint linkages against the kingpin model (:func:`kinematics`; goal
+<= 1.5x per point, issue #26).
+
 2. Accuracy: PI and PI_acc at the default settings against a 300-point adaptive
    reference (100 initial points, refine_tol 1e-7, min_spacing 0.002) for the three
    modes at 50 and 100 km/h, mu 1 and 0.33; the goal is 0.2 %.
@@ -188,6 +192,60 @@ def architectures(rounds: int) -> None:
     print("goal: the largest architecture within 1.5x SbTV per point")
 
 
+def kinematics(rounds: int, front: str, rear: str) -> None:
+    """Per-point time of ``kinematics = "hardpoints"`` envelopes against the kingpin model's
+    (issue #26: goal <= 1.5x per point): SbW, SbTV and combined at 50 and 100 km/h, mu 1,
+    interleaved, ``--rounds`` times (the best kept per envelope), each structure compiled
+    outside the timing (its build time printed), with the failed points and the ratings
+    of both (the kinematics differ, so the ratings do: informational)."""
+    import numpy as np
+
+    import sbtv
+    from sbtv.api import get_problem
+    from sbtv.problem.qss import ProblemCache
+
+    base = default_vehicle()
+    variants = {"kingpin": base,
+                "hardpoints": base.with_overrides({
+                    "front.kinematics": "hardpoints", "rear.kinematics": "hardpoints",
+                    "front.linkage": front, "rear.linkage": rear})}
+    cache = ProblemCache()
+    for name, veh in variants.items():
+        t0 = time.perf_counter()
+        prob = get_problem(veh, cache)
+        print(f"{name:<11} structure built in {time.perf_counter() - t0:6.1f} s "
+              f"(model {prob.model.function.n_nodes()} nodes; compile cached under "
+              "$SBTV_CACHE)")
+    cases = [(m, v) for m in ("sbw", "sbtv", "combined") for v in (50, 100)]
+    best: dict[tuple[str, tuple], tuple[float, Envelope]] = {}
+    for _ in range(rounds):
+        for case in cases:
+            for name, veh in variants.items():
+                t0 = time.perf_counter()
+                env = sbtv.envelope(veh, mode=case[0], speed_kph=case[1], problems=cache)
+                wall = time.perf_counter() - t0
+                if wall < best.get((name, case), (np.inf,))[0]:
+                    best[(name, case)] = (wall, env)
+    print(f"{len(cases)} envelopes per kinematics (sbw/sbtv/combined x 50/100 km/h, mu 1), "
+          f"best of {rounds} interleaved rounds; front {front}, rear {rear}")
+    print(f"{'case':<14} {'kingpin ms/pt':>13} {'hardpts ms/pt':>13} {'ratio':>6} "
+          f"{'failed':>7} {'PI kingpin':>10} {'PI hardpts':>10}")
+    tot = {n: [0.0, 0] for n in variants}
+    for case in cases:
+        row = []
+        for name in variants:
+            wall, env = best[(name, case)]
+            tot[name][0] += wall
+            tot[name][1] += len(env.points)
+            row.append((1e3 * wall / len(env.points), len(env.failed), env.pi))
+        print(f"{case[0] + ' ' + str(case[1]):<14} {row[0][0]:13.2f} {row[1][0]:13.2f} "
+              f"{row[1][0] / row[0][0]:6.2f} {row[0][1]:3d}/{row[1][1]:<3d} "
+              f"{row[0][2]:10.2f} {row[1][2]:10.2f}")
+    per = {n: t[0] / t[1] for n, t in tot.items()}
+    print(f"{'all':<14} {1e3 * per['kingpin']:13.2f} {1e3 * per['hardpoints']:13.2f} "
+          f"{per['hardpoints'] / per['kingpin']:6.2f}   goal <= 1.50")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rebuild-mode", default="sbtv")
@@ -196,7 +254,14 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--architectures", action="store_true",
                     help="per-point time of the architectures against SbTV")
+    ap.add_argument("--kinematics", choices=("hardpoints",),
+                    help="per-point time of the hardpoint linkages against the kingpin model")
+    ap.add_argument("--front-linkage", default="split_lower")
+    ap.add_argument("--rear-linkage", default="double_wishbone")
     args = ap.parse_args()
+    if args.kinematics:
+        kinematics(args.rounds, args.front_linkage, args.rear_linkage)
+        return
     if args.architectures:
         architectures(args.rounds)
         return

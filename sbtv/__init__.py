@@ -8,7 +8,7 @@
 import logging
 from typing import Any
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 logging.getLogger("sbtv").addHandler(logging.NullHandler())  # the application configures
 

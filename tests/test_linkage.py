@@ -260,3 +260,64 @@ def test_kc_table_reproduces_the_kingpin_inputs_at_design():
     assert t.values["roll_centre"][1] == pytest.approx(veh.front.roll_centre_height,
                                                        abs=0.01)
     np.testing.assert_allclose(t.values["wheel_travel"], [-0.08, 0.0, 0.08], atol=1e-9)
+
+
+def test_the_kinematics_command_prints_and_plots(tmp_path, capsys):
+    from sbtv.cli import main
+
+    rc = main(["kinematics", "--kinematics", "hardpoints", "--rows", "3", "--plot",
+               str(tmp_path / "kc")])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "front axle (hardpoints: split_lower), against wheel travel" in out
+    assert "rear axle (hardpoints: double_wishbone), against wheel travel" in out
+    assert "front axle (hardpoints: split_lower), against rack travel" in out
+    for name in ("kc_front_travel.png", "kc_front_rack.png", "kc_rear_travel.png"):
+        assert (tmp_path / "kc" / name).stat().st_size > 10_000
+    # the design row of the kingpin model reads its inputs back
+    rc = main(["kinematics", "--axle", "front", "--rows", "3"])
+    out = capsys.readouterr().out
+    design = next(line for line in out.splitlines()
+                  if line.split()[:2] == ["0.0", "0.0"])
+    assert design.split()[5] == "7.00" and design.split()[6] == "11.00"  # caster, KPI
+
+
+@pytest.mark.parametrize("args, key", [(["--travel", "0"], "--travel"),
+                                       (["--rows", "1"], "--rows"),
+                                       (["--set", "front.hardpoints.lower_front.q=1"],
+                                        "front.hardpoints.lower_front.q")])
+def test_the_kinematics_command_refuses_bad_input(args, key, capsys):
+    from sbtv.cli import main
+
+    assert main(["kinematics", *args]) == 2
+    assert key in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("overrides, key", [
+    ({"front.linkage": "mcpherson"}, "front.hardpoints.strut_top"),
+    ({"front.hardpoints.spring_lower.x": -0.02, "front.hardpoints.spring_lower.y": 0.6,
+      "front.hardpoints.spring_lower.z": 0.78}, "front.hardpoints.spring_chassis"),
+    ({"front.hardpoints.tie_inner.x": -0.126, "front.hardpoints.tie_inner.y": 0.7519,
+      "front.hardpoints.tie_inner.z": 0.30}, "front.hardpoints.tie_inner"),
+    # the upper ball joint on its wishbone's pivot axis: the arm cannot lift it
+    ({"front.hardpoints.upper_outer.x": -0.03, "front.hardpoints.upper_outer.y": 0.47,
+      "front.hardpoints.upper_outer.z": 0.47415}, "front.hardpoints"),
+])
+def test_a_linkage_that_cannot_work_is_refused_naming_its_point(overrides, key):
+    from sbtv.errors import ConfigError
+
+    with pytest.raises(ConfigError) as err:
+        default_vehicle().with_overrides({"front.kinematics": "hardpoints", **overrides})
+    assert err.value.key == key
+
+
+def test_a_kingpin_axle_ignores_its_hardpoints():
+    from sbtv.model.params import vehicle_digest
+
+    veh = default_vehicle()
+    moved = veh.with_overrides({"front.hardpoints.lower_front.x": 0.0,
+                                "front.hardpoints.lower_front.y": 0.0,
+                                "front.hardpoints.lower_front.z": 0.0})
+    assert vehicle_digest(moved) == vehicle_digest(veh)
+    hp = veh.with_overrides({"front.kinematics": "hardpoints"})
+    assert vehicle_digest(hp) != vehicle_digest(veh)

@@ -18,7 +18,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 from sbtv import __version__  # noqa: E402  (after the thread settings above)
-from sbtv.cli import point, results, solvers, study, vehicle  # noqa: E402
+from sbtv.cli import kinematics, point, results, solvers, study, vehicle  # noqa: E402
 from sbtv.errors import SbtvError  # noqa: E402
 
 
@@ -75,12 +75,13 @@ def build_parser() -> argparse.ArgumentParser:
             examples:
               sbtv vehicle show                       # the default vehicle, with sources
               sbtv vehicle show x5_e70_sbtv --set front.spacer_width=0.035
+              sbtv kinematics --kinematics hardpoints --plot kc/   # the K&C table
             """),
     )
     parser.add_argument("--version", action="version", version=f"sbtv {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
-    for group in (vehicle, point, study, solvers, results):
+    for group in (vehicle, kinematics, point, study, solvers, results):
         group.register(sub)
     return parser
 

@@ -154,6 +154,22 @@ class LinkageState:
     """Lower mount positions of :data:`MOUNTS` (m)."""
     travel_point: Any
     """The design position of the point whose vertical travel is z."""
+    implicit: Implicit | None = None
+    """For a loop-closure linkage kept implicit: the motion's unknowns (the expressions above
+    are in them)."""
+
+
+@dataclass(frozen=True)
+class Implicit:
+    """The unknowns y of a loop closure r(y; z, u) = 0, kept as a symbol: ``value`` is the
+    solved y (predictor and Newton steps, in z and u) and ``dy`` = -r_y^-1 dr/d(z, u) the
+    implicit-function theorem's derivative (n x 2, in y, z and u). Derivatives taken with
+    ``dy`` and the symbol, then ``value`` substituted, equal those through the Newton steps
+    (to the residual) at a fraction of the graph: the model's partial velocities use it."""
+
+    y: Any
+    value: Any
+    dy: Any
 
 
 def _tie_inner(veh: Any, axle: str, side: int, u: Any) -> Any:
@@ -262,13 +278,22 @@ def _loop_closure(veh: Any, axle: str, side: int, z: Any, u: Any, kind: str
     for _ in range(NEWTON_STEPS):
         jac, res = ca.substitute([jy, r_sym], syms, [y, ca.SX(z), ca.SX(u), centre])
         y = y - ca.solve(jac, res)
-    _, motion = _link_residual(veh, axle, side, kind, y, z, u, c0, centre)
+    # the motion in a symbol for y, with y's derivative by the implicit-function theorem
+    # (the centre's dependence on z included)
+    yk = ca.SX.sym(f"y_{axle}{side}", n)
+    _, motion = _link_residual(veh, axle, side, kind, yk, z, u, c0, centre)
+    r_y, r_z, r_u, r_c = ca.substitute(
+        [jy, ca.jacobian(r_sym, zs), ca.jacobian(r_sym, us), ca.jacobian(r_sym, cs)], syms,
+        [yk, ca.SX(z), ca.SX(u), centre])
+    dcdz = ca.DM.zeros(3, 1) if kind == "multilink" else ca.jacobian(centre, z)
+    implicit = Implicit(y=yk, value=y,
+                        dy=-ca.solve(r_y, ca.horzcat(r_z + r_c @ dcdz, r_u)))
     a = hardpoint(veh, axle, "lower_rear", side)
     b_out = motion.apply(hardpoint(veh, axle, "lower_rear_outer", side))
     arm = {"on": "link", "inner": a, "outer0": hardpoint(veh, axle, "lower_rear_outer", side),
            "outer": b_out}
     return LinkageState(motion=motion, mounts=_mounts(veh, axle, side, motion, arm, {}),
-                        travel_point=c0)
+                        travel_point=c0, implicit=implicit)
 
 
 def _mounts(veh: Any, axle: str, side: int, motion: UprightMotion, arm: dict[str, Any],
@@ -295,33 +320,51 @@ def linkage_state(veh: Any, axle: str, side: int, z: Any, u: Any) -> LinkageStat
     return _loop_closure(veh, axle, side, z, u, kind)
 
 
-def corner_pose(veh: Any, axle: str, side: int, z: Any, u: Any) -> tuple[CornerPose,
-                                                                          LinkageState]:
+def corner_pose(veh: Any, axle: str, side: int, z: Any, u: Any, implicit: bool = False
+                ) -> tuple[CornerPose, LinkageState]:
     """Upright pose of a linkage corner at travel ``z`` and rack travel ``u`` and the
     linkage state; the wheel (with ``spacer_width`` and ``wheel_x_offset`` as hub offsets)
-    rides on the upright, and the pose's axis is the steering axis (module docstring)."""
+    rides on the upright, and the pose's axis is the steering axis (module docstring).
+
+    With ``implicit`` a loop-closure linkage's expressions stay in its unknowns'
+    symbol (``state.implicit``: the caller differentiates with the implicit-function
+    theorem's derivative and substitutes the solved value last); otherwise the solved
+    value is in them."""
     d = design_points(veh, axle, side)
-    uu = ca.SX.sym("u_axis")
-    st = linkage_state(veh, axle, side, z, uu)
+    zz, uu = ca.SX.sym("z_corner"), ca.SX.sym("u_corner")
+    st = linkage_state(veh, axle, side, zz, uu)
+    imp = st.implicit
+
+    def d_du(x: Any) -> Any:
+        """The total derivative by u (through the loop closure's unknowns)."""
+        out = ca.jacobian(x, uu)
+        return out if imp is None else out + ca.jacobian(x, imp.y) @ imp.dy[:, 1]
+
     rot = st.motion.rot
     w = st.motion.apply(d["w0_moved"])
     w_ref = st.motion.apply(d["w0"])
     # instantaneous screw axis of the motion with u
-    drot = ca.reshape(ca.jacobian(ca.vec(rot), uu), 3, 3)
-    om = _vee(drot @ rot.T)
-    v_w = ca.jacobian(w_ref, uu)
+    om = _vee(ca.reshape(d_du(ca.vec(rot)), 3, 3) @ rot.T)
+    v_w = d_du(w_ref)
     e = om / ca.norm_2(om)
     k = w_ref + ca.cross(om, v_w) / ca.sumsqr(om)
     k_ground = k - k[2] / e[2] * e
-
     names = list(st.mounts)
-    # one substitution for every output, so that they share their subexpressions
-    rot_u, centre_u, w_u, k_u, e_u, *mounts = ca.substitute(
-        [rot, st.motion.centre, w, k_ground, e, *(st.mounts[n] for n in names)], [uu],
-        [ca.SX(u)])
+    exprs = [rot, st.motion.centre, w, k_ground, e, *(st.mounts[n] for n in names)]
+    if imp is not None:
+        exprs += [imp.value, imp.dy]
+        if not implicit:  # the solved unknowns in, then they are gone
+            exprs = ca.substitute(exprs, [imp.y], [imp.value])
+    # the corner's own coordinates -> the caller's, in one substitution (shared subgraphs)
+    out = ca.substitute(exprs, [zz, uu], [ca.SX(z), ca.SX(u)])
+    rot_u, centre_u, w_u, k_u, e_u = out[:5]
+    mounts = out[5:5 + len(names)]
+    new_imp = None
+    if imp is not None and implicit:
+        new_imp = Implicit(y=imp.y, value=out[-2], dy=out[-1])
     state = LinkageState(motion=UprightMotion(rot_u, st.motion.centre0, centre_u),
                          mounts=dict(zip(names, mounts, strict=True)),
-                         travel_point=st.travel_point)
+                         travel_point=st.travel_point, implicit=new_imp)
     pose = CornerPose(wheel_centre=w_u, orientation=rot_u @ d["r0"], axis_point=k_u,
                       axis_direction=e_u)
     return pose, state
@@ -332,8 +375,8 @@ def _vee(m: Any) -> Any:
 
 
 def force_elements(veh: Any, axle: str, side: int, state: LinkageState, mate: LinkageState,
-                   q: Any, iz: int, preload: Any, bump_smooth: float = 2e-3
-                   ) -> dict[str, Any]:
+                   q: Any, iz: int, preload: Any, bump_smooth: float = 2e-3,
+                   jac: Any = None, at_design: Any = None) -> dict[str, Any]:
     """Generalised forces (nq-vectors, to be subtracted from the Jourdain sums) of one
     corner's force elements on its linkage, ``q`` the generalised coordinates and ``iz`` the
     index of this corner's travel.
@@ -353,43 +396,134 @@ def force_elements(veh: Any, axle: str, side: int, state: LinkageState, mate: Li
       design direction, V = k_a (s_L - s_R)^2 / 2, k_a = anti_roll_bar_rate / MR_a^2;
     * damper (dynamic residual only): rate damper_rate / MR_d^2 along dc_d/dq (returned as
       ``damper_rate`` and ``damper_jacobian`` for the caller, which has the rates).
+
+    ``jac(expr)`` is the caller's total Jacobian by q (default ``ca.jacobian(expr, q)``;
+    with implicit loop closures it adds their unknowns' share) and ``at_design(list)`` its
+    substitution of the design (default q = 0).
     """
+    if jac is None:
+        def jac(x: Any) -> Any:
+            return ca.jacobian(x, q)
+    if at_design is None:
+        def at_design(xs: list[Any]) -> list[Any]:
+            return ca.substitute(xs, [q], [ca.DM.zeros(q.shape[0])])
     ax = getattr(veh, axle)
-    zero = ca.DM.zeros(q.shape[0])
-
-    def at0(x: Any) -> Any:
-        return ca.substitute(x, q, zero)
-
     z_ref = state.motion.apply(design_points(veh, axle, side)["w0"])[2]
-    dzw = at0(ca.jacobian(z_ref, q[iz]))
 
-    def compression(name: str) -> tuple[Any, Any, Any]:
+    def compression(name: str) -> Any:
         top = hardpoint(veh, axle, f"{name}_chassis", side)
-        c = (ca.norm_2(top - hardpoint(veh, axle, f"{name}_lower", side))
-             - ca.norm_2(top - state.mounts[name]))
-        jac = ca.jacobian(c, q)
-        return c, jac, at0(jac[iz]) / dzw
-
-    out: dict[str, Any] = {}
-    c_s, j_s, mr_s = compression("spring")
-    k_s = ax.spring_rate / mr_s**2
-    f0 = preload / (mr_s * dzw)
-    out["spring"] = ((f0 + k_s * c_s) * j_s).T
-    c_d, j_d, mr_d = compression("damper")
-    gap = ax.bump_stop_gap * mr_d
-    width = bump_smooth * mr_d
-    bump = 0.5 * ((c_d - gap) + ca.sqrt((c_d - gap)**2 + width**2))
-    out["bump_stop"] = (ax.bump_stop_rate / mr_d**2 * bump * j_d).T
-    out["damper_rate"] = ax.damper_rate / mr_d**2
-    out["damper_jacobian"] = j_d
+        return (ca.norm_2(top - hardpoint(veh, axle, f"{name}_lower", side))
+                - ca.norm_2(top - state.mounts[name]))
 
     def drop_travel(st: LinkageState, sd: int) -> Any:
         low0 = hardpoint(veh, axle, "arb_lower", sd)
         e = normalize(hardpoint(veh, axle, "arb_chassis", sd) - low0)
         return ca.dot(e, st.mounts["arb"] - low0)
 
+    c_s, c_d = compression("spring"), compression("damper")
     s_i, s_m = drop_travel(state, side), drop_travel(mate, -side)
-    j_a = ca.jacobian(s_i, q)
-    mr_a = at0(j_a[iz]) / dzw
+    j_s, j_d, j_a = (jac(c) for c in (c_s, c_d, s_i))
+    # the design rates, in one substitution (each one separately copies the linkage's graph)
+    dzw, ds, dd, da = at_design([jac(z_ref)[iz], j_s[iz], j_d[iz], j_a[iz]])
+    mr_s, mr_d, mr_a = ds / dzw, dd / dzw, da / dzw
+    out: dict[str, Any] = {}
+    k_s = ax.spring_rate / mr_s**2
+    f0 = preload / (mr_s * dzw)
+    out["spring"] = ((f0 + k_s * c_s) * j_s).T
+    gap = ax.bump_stop_gap * mr_d
+    width = bump_smooth * mr_d
+    bump = 0.5 * ((c_d - gap) + ca.sqrt((c_d - gap)**2 + width**2))
+    out["bump_stop"] = (ax.bump_stop_rate / mr_d**2 * bump * j_d).T
+    out["damper_rate"] = ax.damper_rate / mr_d**2
+    out["damper_jacobian"] = j_d
     out["arb"] = (ax.anti_roll_bar_rate / mr_a**2 * (s_i - s_m) * j_a).T
     return out
+
+
+MIN_LINK = 1e-3
+"""Shortest link or force element (m) the validation accepts: shorter is a missing point."""
+MIN_RATIO = 0.05
+"""Smallest design motion ratio of a force element (|dc / dz_W|) the validation accepts:
+below it the element barely moves with the wheel, and its rate k_wheel / MR^2 explodes."""
+
+
+def check(veh: Any, axle: str) -> tuple[str, str] | None:
+    """Why ``axle``'s linkage cannot be used, as (hardpoint key, what was expected), or None:
+    a point it reads left at 0, 0, 0 (missing from the file), links and force elements of
+    (near) zero length, coincident wishbone pivots, a design that does not close or steer,
+    force elements that do not move with the wheel. Numeric vehicles only (the vehicle
+    file's validation); remembered per geometry (~0.2 s each)."""
+    key = (getattr(veh, axle), veh.steering, veh.rear_steering, veh.chassis.total_mass,
+           veh.chassis.cog_x, veh.wheelbase, veh.gravity)
+    if key not in _CHECKED:
+        if len(_CHECKED) > 4096:
+            _CHECKED.clear()
+        _CHECKED[key] = _check(veh, axle)
+    return _CHECKED[key]
+
+
+_CHECKED: dict[Any, tuple[str, str] | None] = {}
+
+
+def _check(veh: Any, axle: str) -> tuple[str, str] | None:
+    ax = getattr(veh, axle)
+    kind = ax.linkage
+    key = f"{axle}.hardpoints"
+    for name in used_points(kind):
+        p = getattr(ax.hardpoints, name)
+        if p.x == p.y == p.z == 0.0:
+            return (f"{key}.{name}", f"a point (the {kind} linkage needs it; it is missing, "
+                    "read as 0, 0, 0)")
+
+    def pt(name: str) -> Any:
+        import numpy as np
+
+        return np.asarray(ca.DM(hardpoint(veh, axle, name, 1))).ravel()
+
+    pairs = [*LINKS[kind], *((f"{m}_chassis", f"{m}_lower") for m in MOUNTS)]
+    if kind in ("double_wishbone", "mcpherson"):
+        pairs.append(("lower_front", "lower_rear"))
+    if kind in ("double_wishbone", "split_lower"):
+        pairs.append(("upper_front", "upper_rear"))
+    if kind == "mcpherson":
+        pairs.append(("strut_top", "lower_outer"))
+    import numpy as np
+
+    for a, b in pairs:
+        if np.linalg.norm(pt(a) - pt(b)) < MIN_LINK:
+            return (f"{key}.{a}", f"a point at least {MIN_LINK * 1e3:g} mm from {b} "
+                    f"({kind}; a missing point reads 0, 0, 0)")
+    z, u = ca.SX.sym("z"), ca.SX.sym("u")
+    pose, st = corner_pose(veh, axle, 1, z, u)
+    d0 = design_points(veh, axle, 1)
+    w_ref = st.motion.apply(d0["w0"])
+    heading = ca.atan2(pose.orientation[1, 0], pose.orientation[0, 0])
+    res = []
+    for inner, outer in LINKS[kind]:
+        pi = _tie_inner(veh, axle, 1, u) if inner == "tie_inner" else hardpoint(
+            veh, axle, inner, 1)
+        length = ca.norm_2(hardpoint(veh, axle, outer, 1) - hardpoint(veh, axle, inner, 1))
+        res.append(ca.norm_2(st.motion.apply(hardpoint(veh, axle, outer, 1)) - pi) - length)
+    ratios = []
+    for m in MOUNTS:
+        top = hardpoint(veh, axle, f"{m}_chassis", 1)
+        ratios.append(ca.jacobian(-ca.norm_2(top - st.mounts[m]), z))
+    f = ca.Function("check", [z, u], [ca.vertcat(*res), ca.jacobian(w_ref[2], z),
+                                      ca.vertcat(*ratios), ca.jacobian(heading, u)])
+    rack = (veh.steering if axle == "front" else veh.rear_steering).rack_travel_max
+    with np.errstate(all="ignore"):
+        closure, dzw, mr, gain = (np.asarray(a).ravel() for a in f(0.01, 0.1 * rack))
+        _, dzw0, mr0, gain0 = (np.asarray(a).ravel() for a in f(0.0, 0.0))
+    if not (np.all(np.isfinite(closure)) and np.abs(closure).max() < 1e-8):
+        return (f"{key}", f"a {kind} linkage that closes 10 mm from design (its loop "
+                "closure fails there: check the points against the linkage kind)")
+    if not (np.isfinite(dzw0[0]) and abs(dzw0[0]) > MIN_RATIO):
+        return (f"{key}", f"a {kind} linkage whose wheel moves with the suspension travel")
+    for m, r in zip(MOUNTS, mr0 / dzw0[0], strict=True):
+        if not (np.isfinite(r) and abs(r) > MIN_RATIO):
+            return (f"{key}.{m}_lower", f"a mount that moves with the wheel (motion ratio "
+                    f"{r:.3g}, at least {MIN_RATIO} needed)")
+    if not (np.isfinite(gain0[0]) and abs(gain0[0]) > 0.5):
+        return (f"{key}.tie_inner", "a tie rod that steers the wheel (steer gain "
+                f"{gain0[0]:.3g} rad/m at design)")
+    return None

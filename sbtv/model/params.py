@@ -845,6 +845,13 @@ def _check_consistency(veh: Vehicle, source: str, architecture: bool = True) -> 
     if not veh.body_mass > 0:
         raise ConfigError(source, "chassis.total_mass",
                           "a mass above the four uprights and wheels", veh.chassis.total_mass)
+    for axle in ("front", "rear"):
+        if getattr(veh, axle).kinematics == "hardpoints":
+            from sbtv.model.linkage import check
+
+            bad = check(veh, axle)
+            if bad is not None:
+                raise ConfigError(source, bad[0], bad[1])
     if not architecture:
         return
     from sbtv.model.architecture import of_vehicle

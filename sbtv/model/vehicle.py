@@ -99,6 +99,13 @@ SPIN_SIGN_EPS = 1e-2
 """Regularisation of |Omega| in the slip denominator (rad/s)."""
 
 
+_CSE = {"cse": True}
+"""Common subexpressions of the model's graph merged when its Functions are made: the
+kinematics' derivatives repeat subgraphs (the hardpoint linkages' Newton steps most), and
+every NLP Function inlines this graph (exact: merged nodes compute the same operation on the
+same operands)."""
+
+
 def smooth_pos(x: Any, width: float) -> Any:
     """C-infinity positive part 0.5 (x + sqrt(x^2 + w^2)); error w/2 at 0, w^2/(4x) far."""
     return 0.5 * (x + ca.sqrt(x**2 + width**2))
@@ -117,6 +124,17 @@ def kingpin_moment(axis_point: Any, axis_dir: Any, contact: Any, force: Any, tor
     sigma) where eq. (7.1) writes cos tau and eq. (7.3) writes 1/cos sigma.
     """
     return ca.dot(axis_dir, ca.cross(contact - axis_point, force) + torque)
+
+
+def _solved(exprs: list[Any], implicit: list[tuple[Any, Any, Any]], q: Any, q_actual: Any
+            ) -> list[Any]:
+    """``exprs`` with the linkages' unknowns replaced by their solved values (functions of
+    q), then q by the state: each in one substitution, so that the expressions keep their
+    shared subgraphs."""
+    if implicit:
+        exprs = ca.substitute(exprs, [y for y, _, _ in implicit],
+                              [v for _, v, _ in implicit])
+    return ca.substitute(exprs, [q], [q_actual])
 
 
 def _vee(m: Any) -> Any:
@@ -328,13 +346,32 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
     origin = q[0:3]
     rot = rot_z(q[5]) @ rot_y(q[4]) @ rot_x(q[3])
 
+    implicit: list[tuple[Any, Any, Any]] = []
+    """(unknowns y, their solved value, dy/dq) of the loop-closure linkages: the model is
+    written in y and differentiated with dy/dq by the implicit-function theorem; the solved
+    values go in last (sbtv.model.linkage.Implicit)."""
+
+    def jac_t(expr: Any) -> Any:
+        """Total Jacobian by q: directly and through the linkages' unknowns."""
+        out = ca.jacobian(expr, q)
+        for y, _, dydq in implicit:
+            if ca.depends_on(expr, y):
+                out += ca.jacobian(expr, y) @ dydq
+        return out
+
+    def at_design(exprs: list[Any]) -> list[Any]:
+        """``exprs`` at the design position (q = 0, where every linkage's unknowns are 0)."""
+        ys = [y for y, _, _ in implicit]
+        return ca.substitute(exprs, [q, *ys], [ca.DM.zeros(nq), *(0 * y for y in ys)])
+
     def jac_v(pos: Any) -> Any:
-        return ca.jacobian(pos, q)  # 3 x nq partial velocities
+        return jac_t(pos)  # 3 x nq partial velocities
 
     def jac_w(r_mat: Any) -> Any:
+        dr_all = jac_t(ca.vec(r_mat))
         cols = []
         for k in range(nq):
-            dr = ca.reshape(ca.jacobian(ca.vec(r_mat), q[k]), 3, 3)
+            dr = ca.reshape(dr_all[:, k], 3, 3)
             cols.append(_vee(dr @ r_mat.T))
         return ca.horzcat(*cols)  # 3 x nq partial angular velocities
 
@@ -351,7 +388,14 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
         rack = q[10] if axle == "front" else (q[11] if st.rear_rack else ca.SX(0.0))
         if getattr(veh, axle).kinematics == "hardpoints":
             # the linkage gives the pose of (z, u); the steer angle is the wheel's heading
-            poses[i], links[i] = linkage_pose(veh, axle, side, q[5 + i], rack)
+            poses[i], links[i] = linkage_pose(veh, axle, side, q[5 + i], rack, implicit=True)
+            imp = links[i].implicit
+            if imp is not None:
+                cols = [ca.DM.zeros(imp.dy.shape[0], 1)] * nq
+                cols[5 + i] = imp.dy[:, 0]
+                if not isinstance(rack, ca.SX) or not rack.is_constant():
+                    cols[10 if axle == "front" else 11] = imp.dy[:, 1]
+                implicit.append((imp.y, imp.value, ca.horzcat(*cols)))
             heading = contact_geometry(poses[i].wheel_centre, poses[i].orientation[:, 1])
             deltas[i] = ca.atan2(heading["e_x"][1], heading["e_x"][0])
             continue
@@ -362,7 +406,8 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
         else:
             deltas[i] = ca.SX(0.0)
         poses[i] = corner_pose(veh, axle, side, q[5 + i], deltas[i])
-    design_w = {i: ca.substitute(poses[i].wheel_centre, q, ca.DM.zeros(nq)) for i in WHEELS}
+    design_w = dict(zip(WHEELS, at_design([poses[i].wheel_centre for i in WHEELS]),
+                        strict=True))
     motor_w = {i: design_points(veh, *_CORNERS[i])["w0"] for i in WHEELS}
     """Wheel centres at design without spacer and wheel offset: where the motors sit."""
     s_c = (m_tot * g_ref - sum((m_up[i] + m_wh[i]) * design_w[i] for i in WHEELS)) / m_c
@@ -556,6 +601,20 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
                            + m_upr_shaft)
 
         sin_cam = geo["sin_camber"]
+        # the steering axis against the road and the wheel, as a K&C rig reads it
+        # (sbtv.model.kc): caster and KPI in the wheel's planes, kingpin offset at
+        # wheel-centre height, scrub radius and mechanical trail at the ground
+        ex_r, ey_r = geo["e_x"], geo["e_y"]
+        k_ground = k_pt - k_pt[2] / e_s[2] * e_s
+        k_wc = k_pt + (w_i[2] - k_pt[2]) / e_s[2] * e_s
+        outputs.update({
+            f"caster{i}": (ca.atan2(-ca.dot(e_s, ex_r), e_s[2]), "rad"),
+            f"kpi{i}": (ca.atan2(-side * ca.dot(e_s, ey_r), e_s[2]), "rad"),
+            f"kingpin_offset{i}": (side * ca.dot(w_i - k_wc, ey_r), "m"),
+            f"scrub_radius{i}": (side * ca.dot(p_i - k_ground, ey_r), "m"),
+            f"mech_trail{i}": (ca.dot(k_ground - p_i, ex_r), "m"),
+            f"wheel_travel{i}": (poses[i].wheel_centre[2] - design_w[i][2], "m"),
+        })
         outputs.update({
             f"fz{i}": (fz, "N"), f"fx{i}": (tyre["fx"], "N"), f"fy{i}": (tyre["fy"], "N"),
             f"mz{i}": (tyre["mz"], "N m"), f"sx{i}": (sx, "-"), f"sy{i}": (sy, "-"),
@@ -564,8 +623,8 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
             f"camber{i}": (-side * ca.asin(sin_cam), "rad"),  # ISO: > 0 top outward
             f"wheel_torque{i}": (t_drive[i], "N m"), f"brake_torque{i}": (t_brake[i], "N m"),
             f"kingpin_torque{i}": (t_k, "N m"), f"kingpin_torque_total{i}": (t_k_total, "N m"),
-            f"steer_rate{i}": (ca.jacobian(deltas[i], q[10] if i <= 2 else q[nq - 1]),
-                               "rad/m"), f"tyre_peak_force{i}": (tyre["f_peak"], "N"),
+            f"steer_rate{i}": (jac_t(deltas[i])[:, 10 if i <= 2 else nq - 1], "rad/m"),
+            f"tyre_peak_force{i}": (tyre["f_peak"], "N"),
             f"contact_x{i}": (p_i[0], "m"), f"contact_y{i}": (p_i[1], "m"),
             f"loaded_radius{i}": (geo["r_s"], "m"),
         })
@@ -593,16 +652,15 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
         # upright about the axis ground point, so neither ratio is exactly 1)
         pose0 = poses[i]
         w_f = pose0.wheel_centre
-        rw = ca.jacobian(w_f, q[5 + i])
-        rot_rate = _vee(ca.reshape(ca.jacobian(ca.vec(pose0.orientation), q[5 + i]), 3, 3)
+        rw = jac_t(w_f)[:, 5 + i]
+        rot_rate = _vee(ca.reshape(jac_t(ca.vec(pose0.orientation))[:, 5 + i], 3, 3)
                         @ pose0.orientation.T)
         p_f = contact_geometry(w_f, pose0.orientation[:, 1])["p"]
-        ratio_p = ca.substitute((rw + ca.cross(rot_rate, p_f - w_f))[2], q, ca.DM.zeros(nq))
-        ratio_w = ca.substitute(rw[2], q, ca.DM.zeros(nq))
+        ratio_p, ratio_w = at_design([(rw + ca.cross(rot_rate, p_f - w_f))[2], rw[2]])
         preload = m_tot * g * share / 2 * ratio_p - (m_up[i] + m_wh[i]) * g * ratio_w
         if i in links:  # force elements on the linkage's mounts
             el = linkage_elements(veh, axle_name, side, links[i], links[mate], q, 5 + i,
-                                  preload)
+                                  preload, jac=jac_t, at_design=at_design)
             gen -= el["spring"] + el["bump_stop"] + el["arb"]
             outputs[f"suspension_force{i}"] = (
                 (el["spring"] + el["bump_stop"] + el["arb"])[5 + i], "N")
@@ -627,11 +685,13 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
 
     # rows in residual_names() order: the 11 of the thesis' modes, the spins, the rear rack
     residual = ca.vertcat(gen[0:11], *spin_res, gen[11:])
-    residual = ca.substitute(residual, q, q_actual)
+    # q -> the state in one substitution per Function, so that the outputs share the
+    # residual's subexpressions (two calls duplicate the graph they have in common)
     if dyn is not None:
-        slips = ca.substitute(ca.vertcat(*kinematic_slips), q, q_actual)
+        residual, slips = _solved([residual, ca.vertcat(*kinematic_slips)], implicit, q,
+                                  q_actual)
         return ca.Function("qss_dynamic", [x, u_in, op, p, dyn], [residual, slips],
-                           ["x", "u", "op", "p", "dyn"], ["residual", "slips"])
+                           ["x", "u", "op", "p", "dyn"], ["residual", "slips"], _CSE)
 
     outputs["ax"] = (a_g[0], "m/s^2")
     outputs["ay"] = (a_g[1], "m/s^2")
@@ -641,9 +701,10 @@ def _build(vehicle: Vehicle, dynamic: bool, structure: ModelStructure | None = N
     outputs["a_normal"] = (r_yaw * speed, "m/s^2")
     outputs["lateral_velocity"] = (speed * ca.sin(beta), "m/s")
     out_names = list(outputs)
-    out_expr = ca.substitute(ca.vertcat(*[outputs[n][0] for n in out_names]), q, q_actual)
+    residual, out_expr = _solved(
+        [residual, ca.vertcat(*[outputs[n][0] for n in out_names])], implicit, q, q_actual)
     fn = ca.Function("qss", [x, u_in, op, p], [residual, out_expr],
-                     ["x", "u", "op", "p"], ["residual", "out"])
+                     ["x", "u", "op", "p"], ["residual", "out"], _CSE)
     return QSSModel(template=vehicle, function=fn, param_names=names, output_names=out_names,
                     output_units=[outputs[n][1] for n in out_names], structure=st,
                     state_names=state_names, input_names=input_names,

@@ -86,3 +86,48 @@ def plot_steering(sc: SteeringCharacteristic, path: str | None = None, ax: Any =
     ax.plot(xs, np.degrees(sc.fit_intercept + sc.steering_index * xs), "--",
             color=line.get_color(), lw=1)
     return _finish(fig, ax, path, "a_y (m/s²)", "alpha_f - alpha_r (deg)")
+
+
+KC_PANELS = (("camber", "camber [deg]", 57.29577951308232), ("toe", "toe [deg]", 57.29577951308232),
+             ("caster", "caster [deg]", 57.29577951308232),
+             ("kpi", "kingpin inclination [deg]", 57.29577951308232),
+             ("kingpin_offset", "kingpin offset [mm]", 1e3),
+             ("scrub_radius", "scrub radius [mm]", 1e3), ("trail", "mech. trail [mm]", 1e3),
+             ("roll_centre", "roll centre [mm]", 1e3),
+             ("anti_brake", "anti-dive / anti-lift braking [%]", 100.0),
+             ("mr_spring", "spring motion ratio [-]", 1.0),
+             ("wheel_rate", "spring wheel rate [N/mm]", 1e-3),
+             ("steering_ratio", "steer gain [deg/mm]", 0.05729577951308232))
+"""The K&C plot's panels: (quantity, label, display factor)."""
+
+
+def plot_kc(veh: Any, tables: list[Any], folder: Any) -> list[Any]:
+    """K&C plots (:mod:`sbtv.model.kc`): one figure per axle and sweep,
+    ``kc_<axle>_<sweep>.png`` in ``folder`` (made if missing); returns the paths."""
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for t in tables:
+        x_name, x_label = (("wheel_travel", "wheel travel [mm]") if t.sweep == "travel"
+                           else ("rack_travel", "rack travel [mm]"))
+        fig, axes = plt.subplots(3, 4, figsize=(13, 8.5), sharex=True)
+        x = t.values[x_name] * 1e3
+        for ax, (name, label, factor) in zip(axes.ravel(), KC_PANELS, strict=True):
+            ax.plot(x, t.values[name] * factor, "-o", ms=3, lw=1.2)
+            ax.set_title(label, fontsize=9)
+            ax.grid(True, alpha=0.3)
+        for ax in axes[-1]:
+            ax.set_xlabel(x_label)
+        ax0 = getattr(veh, t.axle)
+        kind = ax0.linkage if ax0.kinematics == "hardpoints" else "kingpin axis"
+        fig.suptitle(f"{veh.name}: {t.axle} axle K&C ({kind}), left corner")
+        fig.tight_layout()
+        path = folder / f"kc_{t.axle}_{t.sweep}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        out.append(path)
+    return out

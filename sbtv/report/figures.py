@@ -238,6 +238,22 @@ def steering_figure(rep: Report, cases: list[Any], name: str) -> Markup:
     return rep.figure(fig, name)
 
 
+def _values(case: Any, name: str) -> np.ndarray:
+    """An envelope column by name: its own, a state's or a model output's."""
+    e = case.envelope
+    if name in e:
+        return np.asarray(e[name])
+    part = "state" if name in case.columns.get("envelope.state", []) else "outputs"
+    return np.asarray(case.column("envelope", part, name))
+
+
+def has_outputs(case: Any, *names: str) -> bool:
+    """Whether the case's envelope stored every model output ``names`` (older files lack
+    newer outputs)."""
+    have = case.columns.get("envelope.outputs", [])
+    return all(n in have for n in names)
+
+
 def xy_figure(rep: Report, cases: list[Any], name: str, x: str, y: str, xl: str, yl: str,
               title: str, yscale: float = 1.0, split_braking: bool = False) -> Markup:
     """``y`` over ``x`` of every converged envelope point, a colour per case, the legend
@@ -248,8 +264,7 @@ def xy_figure(rep: Report, cases: list[Any], name: str, x: str, y: str, xl: str,
                                    strict=True):
         e = c.envelope
         ok = np.asarray(e["success"], bool)
-        xs = e[x][ok] if x in e else c.column("envelope", "state", x)[ok]
-        ys = (e[y][ok] if y in e else c.column("envelope", "state", y)[ok]) * yscale
+        xs, ys = _values(c, x)[ok], _values(c, y)[ok] * yscale
         if not split_braking:
             ax.plot(xs, ys, "o", ms=4, color=colour, label=lab)
             continue

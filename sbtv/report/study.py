@@ -12,6 +12,7 @@ from sbtv.report.architectures import architecture_ranking
 from sbtv.report.columns import cell
 from sbtv.report.figures import (
     envelope_figure,
+    has_outputs,
     interactive_envelopes,
     steering_figure,
     tornado,
@@ -48,6 +49,14 @@ def case_rows(cases: list[Any]) -> list[dict[str, Any]]:
                      "PI_acc_friction": friction_bracket_text(a, "performance_index_acc")})
     return rows
 
+
+KC_NOTE = ("The loaded wheels' steering-axis geometry at every converged point, against the "
+           "road (the model outputs kingpin_offset1..4, mech_trail1..4, caster1..4, "
+           "kpi1..4, scrub_radius1..4, wheel_travel1..4; sbtv/model/kc.py defines them). "
+           "With kinematics = \"hardpoints\" the axis is the linkage's instantaneous "
+           "screw axis and migrates with travel and steer; with the kingpin model it is "
+           "fixed to the upright. `sbtv kinematics` prints the axle's table against wheel "
+           "and rack travel.")
 
 V_CRIT_AGREE = 0.1
 """Relative difference up to which SI's v_crit and the eigenvalues' (rack held) agree."""
@@ -181,6 +190,19 @@ def study_report(rep: Report, res: Any, cases: list[Any]) -> None:
                                "a_x [m/s²]", "rack self-centring stiffness dQ_u/du [kN/m]",
                                "Frozen rack stiffness: < 0 self-centres", yscale=1e-3)
             rep.section("stability", "Point stability and rack self-centring", body)
+        kc = [c for c in sel if has_outputs(c, "kingpin_offset1", "mech_trail1", "caster1")]
+        if kc:
+            body = html_text("<p>{}</p>", KC_NOTE)
+            for wheel, side in ((1, "front left"), (2, "front right")):
+                body += xy_figure(rep, kc, f"kc_kingpin_offset{wheel}", "ay",
+                                  f"kingpin_offset{wheel}", "a_y [m/s²]",
+                                  "kingpin offset [mm]",
+                                  f"Kingpin offset at wheel-centre height, {side}", yscale=1e3)
+                body += xy_figure(rep, kc, f"kc_mech_trail{wheel}", "ay",
+                                  f"mech_trail{wheel}", "a_y [m/s²]",
+                                  "mechanical trail [mm]", f"Mechanical trail, {side}",
+                                  yscale=1e3)
+            rep.section("kinematics", "Steering-axis geometry at the envelope points", body)
     for name, rows in res.sensitivity.items():
         if not rows:
             continue

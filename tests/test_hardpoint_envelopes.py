@@ -1,0 +1,67 @@
+"""Envelopes on the hardpoint linkages (issue #26): every point of the three modes at 50 and
+100 km/h converges, the exact sensitivities to hardpoint coordinates equal frozen-mesh
+differences, and the ratings stay near the kingpin model whose geometry the bundled
+hardpoints reproduce. Run interpreted (SBTV_JIT=0): the structure's compile (~2 min on a
+cold cache) would cost more than these envelopes."""
+
+import pytest
+
+import sbtv
+from sbtv.api import get_problem
+from sbtv.problem.qss import ProblemCache
+from sbtv.problem.sensitivity import envelope_gradients, frozen_mesh_areas
+
+pytestmark = pytest.mark.slow
+
+HARDPOINTS = {"front.kinematics": "hardpoints", "rear.kinematics": "hardpoints"}
+
+
+@pytest.fixture(scope="module")
+def hp():
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SBTV_JIT", "0")
+    cache = ProblemCache()
+    veh = sbtv.default_vehicle().with_overrides(HARDPOINTS)
+    envs = {(m, v): sbtv.envelope(veh, mode=m, speed_kph=v, problems=cache)
+            for m in ("sbw", "sbtv", "combined") for v in (50, 100)}
+    yield veh, cache, envs
+    mp.undo()
+
+
+def test_every_point_converges_in_the_three_modes(hp):
+    _, _, envs = hp
+    for key, env in envs.items():
+        assert env.complete, (key, [(p.kind, p.status) for p in env.failed])
+        assert len(env.points) >= 30
+
+
+def test_ratings_stay_near_the_equivalent_kingpin_model(hp, vehicle):
+    """The bundled hardpoints reproduce the kingpin model's design geometry to first order;
+    what differs is second order (axis migration, camber and roll-centre curves) and the
+    split links' Ackermann (-19 % against 50 %). Measured: SbW PI within 1 %, SbTV +5 % /
+    +9 % at 50 / 100 km/h (docs/kinematics.md); the bound is twice that."""
+    _, _, envs = hp
+    for (mode, v), env in envs.items():
+        ref = sbtv.envelope(vehicle, mode=mode, speed_kph=v)
+        tol = 0.02 if mode != "sbtv" else 0.18
+        assert env.pi == pytest.approx(ref.pi, rel=tol), (mode, v, env.pi, ref.pi)
+
+
+@pytest.mark.parametrize("mode", ["sbw", "sbtv"])
+def test_exact_sensitivities_to_hardpoints_equal_frozen_mesh_differences(hp, mode):
+    veh, cache, envs = hp
+    env = envs[(mode, 50)]
+    prob = get_problem(env.vehicle, cache)
+    names = ["front.hardpoints.lower_front_outer.y", "front.hardpoints.upper_outer.x",
+             "front.hardpoints.tie_outer.x", "front.hardpoints.spring_lower.y",
+             "rear.hardpoints.upper_outer.y", "front.spacer_width"]
+    ex = envelope_gradients(prob, env, names, frozen=True)
+    for name in names:
+        v0 = env.vehicle.get(name)
+        h = 1e-5 if name != "front.spacer_width" else 1e-4
+        plus = frozen_mesh_areas(prob, env, name, v0 + h)
+        minus = frozen_mesh_areas(prob, env, name, v0 - h)
+        for j, metric in enumerate(("pi", "pi_acc")):
+            fd = (plus[j] - minus[j]) / (2 * h)
+            assert ex[name][metric] == pytest.approx(fd, rel=1e-3, abs=1e-2), (
+                name, metric, ex[name][metric], fd)
