@@ -1,4 +1,4 @@
-"""Print the tables of docs/reproduction.md and docs/stability.md from the studies' results.
+"""Print the tables of docs/reproduction.md, stability.md and kinematics.md from results.
 
 Run:  python docs/make_tables.py [--rerun] [--only NAME ...]
 
@@ -43,6 +43,10 @@ STUDIES = {
     "architectures": "studies/architectures.toml",
     "architectures_as_built": "studies/architectures_as_built.toml",
     "sensitivity": "studies/sensitivity.toml",
+    "hardpoints_track_width": "studies/hardpoints/track_width.toml",
+    "hardpoints_steering_geometry_scan": "studies/hardpoints/steering_geometry_scan.toml",
+    "hardpoints_steering_geometry_optimisation":
+        "studies/hardpoints/steering_geometry_optimisation.toml",
 }
 """Table name -> the study that computes it (its results go to results/<study name>.h5)."""
 
@@ -240,6 +244,8 @@ TABLES: dict[str, Callable[[Any], str]] = {
     "kingpin_offset": kingpin, "stability": stability, "sensitivity": sensitivity,
     "architectures_velocity": ranking, "architectures": ranking,
     "architectures_as_built": ranking,
+    "hardpoints_track_width": ratings, "hardpoints_steering_geometry_scan": grid,
+    "hardpoints_steering_geometry_optimisation": _with_points(optimisation),
 }
 
 
