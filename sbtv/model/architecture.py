@@ -42,6 +42,7 @@ from typing import Any
 
 from sbtv.conventions import MODES, NAME_RULE, is_name
 from sbtv.errors import ConfigError
+from sbtv.model.names import INPUT_NAMES, RESIDUAL_NAMES, STATE_NAMES, STATE_UNITS
 from sbtv.model.params import ARCH_BRAKES, ARCH_DRIVE, ARCH_STEERING, Vehicle
 
 AXLES = ("front", "rear")
@@ -239,21 +240,15 @@ class ModelStructure:
 
     def state_names(self) -> list[str]:
         """QSS state names (:data:`sbtv.model.vehicle.STATE_NAMES` plus ``rack_rear``)."""
-        from sbtv.model.vehicle import STATE_NAMES
-
         return [*STATE_NAMES, *(["rack_rear"] if self.rear_rack else [])]
 
     def state_units(self) -> list[str]:
         """Units of :meth:`state_names`."""
-        from sbtv.model.vehicle import STATE_UNITS
-
         return [*STATE_UNITS, *(["m"] if self.rear_rack else [])]
 
     def input_names(self) -> list[str]:
         """Input names: the thesis modes' four, then the second motors, the rear rack force
         and the four brake-by-wire torques where present."""
-        from sbtv.model.vehicle import INPUT_NAMES
-
         out = list(INPUT_NAMES)
         if self.second_motors:
             out += [n for n, g in self.motor_wheels().values() if g == "second_motors"]
@@ -269,8 +264,6 @@ class ModelStructure:
 
     def residual_names(self) -> list[str]:
         """Residual rows (:data:`sbtv.model.vehicle.RESIDUAL_NAMES` plus ``rack_rear``)."""
-        from sbtv.model.vehicle import RESIDUAL_NAMES
-
         return [*RESIDUAL_NAMES, *(["rack_rear"] if self.rear_rack else [])]
 
 
