@@ -104,3 +104,81 @@ def test_the_cli_offers_exactly_the_slip_presets_of_the_problem():
     from sbtv.problem.qss import SLIP_PRESETS
 
     assert tuple(SLIP_PRESETS) == SLIP_PRESET_NAMES
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.with_suffix("").relative_to(ROOT.parent).parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _runtime_imports(path: Path, modules: set[str], name: str) -> set[str]:
+    """The sbtv modules ``path`` imports when it runs: at module level or inside a function,
+    ``from a.b import c`` counting a.b.c where that is a module; imports under ``if
+    TYPE_CHECKING:`` run only for the type checker and are left out."""
+    tree = ast.parse(path.read_text(), str(path))
+    skip: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            skip.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    out = set()
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            for name in (node.module, *(f"{node.module}.{a.name}" for a in node.names)):
+                if name in modules:
+                    out.add(name)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name in modules)
+    return out - {name}
+
+
+def _import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    cycles = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return cycles
+
+
+def test_no_import_circle_inside_a_package():
+    """No module of sbtv imports, directly or through others, a module that imports it back
+    (function-level imports included: a lazy import hides a circle, it does not open it)."""
+    modules = {_module_name(p) for p in ROOT.rglob("*.py")}
+    graph = {_module_name(p): _runtime_imports(p, modules, _module_name(p))
+             for p in ROOT.rglob("*.py")}
+    assert _import_cycles(graph) == []
+
+
+def test_the_circle_rule_catches_a_lazy_circle(tmp_path):
+    graph = {"sbtv.a": {"sbtv.b"}, "sbtv.b": {"sbtv.c"}, "sbtv.c": {"sbtv.a"}, "sbtv.d": set()}
+    assert _import_cycles(graph) == [["sbtv.a", "sbtv.b", "sbtv.c"]]
+    lazy = tmp_path / "x.py"
+    lazy.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import sbtv.y\n"
+                    "def f():\n    from sbtv import z\n    from sbtv.w import v\n")
+    assert _runtime_imports(lazy, {"sbtv.y", "sbtv.z", "sbtv.w", "sbtv.x"}, "sbtv.x") == {
+        "sbtv.z", "sbtv.w"}

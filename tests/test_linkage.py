@@ -52,7 +52,7 @@ def _links(veh, axle, kind, side, z, u):
     _, st = lk.corner_pose(veh, axle, side, z, u)
     out = []
     for inner, outer in lk.LINKS[kind]:
-        pi = (lk._tie_inner(veh, axle, side, u) if inner == "tie_inner"
+        pi = (lk.tie_inner(veh, axle, side, u) if inner == "tie_inner"
               else lk.hardpoint(veh, axle, inner, side))
         length0 = ca.norm_2(lk.hardpoint(veh, axle, outer, side)
                             - lk.hardpoint(veh, axle, inner, side))

@@ -43,7 +43,7 @@ from typing import Any
 from sbtv.conventions import MODES, NAME_RULE, is_name
 from sbtv.errors import ConfigError
 from sbtv.model.names import INPUT_NAMES, RESIDUAL_NAMES, STATE_NAMES, STATE_UNITS
-from sbtv.model.params import ARCH_BRAKES, ARCH_DRIVE, ARCH_STEERING, Vehicle
+from sbtv.model.params import ARCH_BRAKES, ARCH_DRIVE, ARCH_STEERING, Vehicle, register_check
 
 AXLES = ("front", "rear")
 VEHICLE_ARCHITECTURE = "vehicle"
@@ -157,6 +157,19 @@ def of_vehicle(vehicle: Vehicle) -> Architecture:
     spec = vehicle.architecture
     return Architecture(VEHICLE_ARCHITECTURE, **{k: getattr(spec, k) for k in KEYS}).validate(
         "<vehicle>", "architecture")
+
+
+def _check_vehicle(vehicle: Vehicle) -> tuple[str, str, Any] | None:
+    """The vehicle file's ``[architecture]`` as a validation (:func:`sbtv.model.params.
+    register_check`)."""
+    try:
+        of_vehicle(vehicle)
+    except ConfigError as exc:
+        return exc.key, exc.expected, exc.got
+    return None
+
+
+register_check(_check_vehicle, numeric=False)
 
 
 def builtin(name: str, vehicle: Vehicle) -> Architecture:

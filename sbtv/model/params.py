@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
@@ -845,21 +845,28 @@ def _check_consistency(veh: Vehicle, source: str, architecture: bool = True) -> 
     if not veh.body_mass > 0:
         raise ConfigError(source, "chassis.total_mass",
                           "a mass above the four uprights and wheels", veh.chassis.total_mass)
-    for axle in ("front", "rear"):
-        if getattr(veh, axle).kinematics == "hardpoints":
-            from sbtv.model.linkage import check
+    for check, numeric in CHECKS:
+        if not (numeric or architecture):
+            continue
+        bad = check(veh)
+        if bad is not None:
+            raise ConfigError(source, *bad)
 
-            bad = check(veh, axle)
-            if bad is not None:
-                raise ConfigError(source, bad[0], bad[1])
-    if not architecture:
-        return
-    from sbtv.model.architecture import of_vehicle
 
-    try:
-        of_vehicle(veh)
-    except ConfigError as exc:
-        raise ConfigError(source, exc.key, exc.expected, exc.got) from None
+VehicleCheck = Callable[["Vehicle"], "tuple[str, str] | tuple[str, str, Any] | None"]
+"""A check of a whole vehicle: None, or (key, what was expected[, what was given])."""
+CHECKS: list[tuple[VehicleCheck, bool]] = []
+"""Cross-field checks that modules above this one provide (the architecture's, the
+linkages'), run by every validation after this module's own: each module registers its
+check on import (:func:`register_check`; ``sbtv.model`` imports them all), so the
+declarations here import nothing of what builds on them. ``numeric``: a numeric override
+can change its verdict (the fast override path then runs it too)."""
+
+
+def register_check(check: VehicleCheck, numeric: bool) -> None:
+    """Add ``check`` to :data:`CHECKS` (once)."""
+    if all(c is not check for c, _ in CHECKS):
+        CHECKS.append((check, numeric))
 
 
 def load_vehicle(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None

@@ -37,6 +37,7 @@ from sbtv.problem.self_centring import (
 )
 from sbtv.problem.sensitivity import envelope_gradients, steering_index_gradient
 from sbtv.problem.steering import FIT_FRACTION, SteeringCharacteristic
+from sbtv.study.settings import envelope_settings
 
 METHODS = ("slsqp", "l-bfgs-b", "nelder-mead", "differential-evolution")
 GRADIENT_METHODS = ("slsqp", "l-bfgs-b")
@@ -157,8 +158,6 @@ def envelope_evaluator(spec: OptimisationSpec, vehicle: Vehicle,
                        problems: ProblemCache | None = None) -> EvaluateFn:
     """The default ``evaluate``: :func:`sbtv.api.envelope` at the spec's operating point (an
     ``[envelope] friction_bracket`` is a case's report, not the objective's)."""
-    from sbtv.study.schema import envelope_settings
-
     def evaluate(overrides: Mapping[str, float]) -> Envelope:
         st = envelope_settings(spec.envelope, accelerating_only=spec.accelerating_only)
         return envelope(vehicle, mode=spec.computes, speed_kph=spec.speed_kph, mu=spec.mu,

@@ -72,7 +72,6 @@ from sbtv.conventions import (
 from sbtv.errors import ConfigError
 from sbtv.model.architecture import INSTALLED, VEHICLE_ARCHITECTURE, Architecture, from_table
 from sbtv.model.params import Vehicle, leaf_spec, load_vehicle, vehicle_digest
-from sbtv.problem.envelope import EnvelopeSettings
 from sbtv.problem.qss import SLIP_PRESETS
 from sbtv.solvers import available_solvers
 from sbtv.study.fields import (
@@ -89,6 +88,8 @@ from sbtv.study.fields import (
     text,
 )
 from sbtv.study.optimise import METHODS, OBJECTIVES, OptimisationSpec
+from sbtv.study.settings import CASE_ENVELOPE_KEYS as CASE_ENVELOPE_KEYS
+from sbtv.study.settings import envelope_settings as envelope_settings
 
 MAX_CASES_WITHOUT_CONFIRM = 200
 """Above this many cases ``sbtv run`` asks for ``--yes``."""
@@ -184,18 +185,6 @@ class EnvelopeTable:
     def given(self) -> dict[str, Any]:
         """The settings the file set."""
         return {k: v for k, v in self.__dict__.items() if v is not None}
-
-
-CASE_ENVELOPE_KEYS = ("friction_bracket",)
-"""``[envelope]`` keys that ask the case for more than its envelope (not settings of
-:class:`sbtv.problem.envelope.EnvelopeSettings`)."""
-
-
-def envelope_settings(given: dict[str, Any], **kw: Any) -> EnvelopeSettings:
-    """The :class:`EnvelopeSettings` of a study's ``[envelope]`` keys ``given`` (the case
-    keys :data:`CASE_ENVELOPE_KEYS` left out), with ``kw`` set besides."""
-    return EnvelopeSettings(**{k: v for k, v in given.items()
-                               if k not in CASE_ENVELOPE_KEYS}, **kw)
 
 
 @dataclass
