@@ -54,11 +54,11 @@ def test_exact_sensitivities_to_hardpoints_equal_frozen_mesh_differences(hp, mod
     prob = get_problem(env.vehicle, cache)
     names = ["front.hardpoints.lower_front_outer.y", "front.hardpoints.upper_outer.x",
              "front.hardpoints.tie_outer.x", "front.hardpoints.spring_lower.y",
-             "rear.hardpoints.upper_outer.y", "front.spacer_width"]
+             "rear.hardpoints.upper_outer.y", "front.wheel_x_offset"]
     ex = envelope_gradients(prob, env, names, frozen=True)
     for name in names:
         v0 = env.vehicle.get(name)
-        h = 1e-5 if name != "front.spacer_width" else 1e-4
+        h = 1e-5
         plus = frozen_mesh_areas(prob, env, name, v0 + h)
         minus = frozen_mesh_areas(prob, env, name, v0 - h)
         for j, metric in enumerate(("pi", "pi_acc")):
