@@ -321,3 +321,29 @@ def test_a_kingpin_axle_ignores_its_hardpoints():
     assert vehicle_digest(moved) == vehicle_digest(veh)
     hp = veh.with_overrides({"front.kinematics": "hardpoints"})
     assert vehicle_digest(hp) != vehicle_digest(veh)
+
+
+@pytest.mark.parametrize("kinematics", ["kingpin", "hardpoints"])
+def test_every_point_stores_the_kc_quantities_of_its_corner(kinematics):
+    """The model's per-wheel K&C outputs (stored at every envelope point) equal the K&C
+    table's at the same travel and rack, with the body level (then road and body agree)."""
+    from sbtv.model.kc import QUANTITIES
+    from sbtv.model.vehicle import build_qss_model
+
+    veh = default_vehicle().with_overrides({"front.kinematics": kinematics,
+                                            "rear.kinematics": kinematics})
+    model = build_qss_model(veh)
+    x = model.design_state(50 / 3.6, veh)
+    z1, rack = 0.03, 0.012
+    x[model.state_names.index("z1")] = z1
+    x[model.state_names.index("rack")] = rack
+    _, out = model.evaluate(x, np.zeros(len(model.input_names)), 50 / 3.6, 1.0, veh)
+    kc = dict(zip(QUANTITIES, np.asarray(kc_function(veh, "front")(z1, rack)).ravel(),
+                  strict=True))
+    pairs = {"caster1": "caster", "kpi1": "kpi", "kingpin_offset1": "kingpin_offset",
+             "scrub_radius1": "scrub_radius", "mech_trail1": "trail", "camber1": "camber",
+             "steer1": "steer", "roll_centre1": "roll_centre", "anti_brake1": "anti_brake",
+             "anti_drive1": "anti_drive", "spring_ratio1": "mr_spring",
+             "wheel_travel1": "wheel_travel"}
+    for output, quantity in pairs.items():
+        assert out[output] == pytest.approx(kc[quantity], rel=1e-9, abs=1e-12), output

@@ -99,6 +99,7 @@ def kc_function(veh: Vehicle, axle: str) -> ca.Function:
     p, e_x, e_y = geo["p"], geo["e_x"], geo["e_y"]
     k, e = pose.axis_point, pose.axis_direction
     k_w = k + (w[2] - k[2]) / e[2] * e
+    k = k - k[2] / e[2] * e  # the axis' ground point (the kingpin model's point rides up)
     # the upright point at the contact, per unit coordinate: v = dW/dz + omega_z x (P - W)
     om = _vee(ca.reshape(ca.jacobian(ca.vec(rot), z), 3, 3) @ rot.T)
     v = ca.jacobian(w, z) + ca.cross(om, p - w)

@@ -52,7 +52,9 @@ def case_rows(cases: list[Any]) -> list[dict[str, Any]]:
 
 KC_NOTE = ("The loaded wheels' steering-axis geometry at every converged point, against the "
            "road (the model outputs kingpin_offset1..4, mech_trail1..4, caster1..4, "
-           "kpi1..4, scrub_radius1..4, wheel_travel1..4; sbtv/model/kc.py defines them). "
+           "kpi1..4, scrub_radius1..4, wheel_travel1..4, and against the body "
+           "roll_centre1..4, anti_brake1..4, anti_drive1..4, spring_ratio1..4; "
+           "sbtv/model/kc.py defines them). "
            "With kinematics = \"hardpoints\" the axis is the linkage's instantaneous "
            "screw axis and migrates with travel and steer; with the kingpin model it is "
            "fixed to the upright. `sbtv kinematics` prints the axle's table against wheel "

@@ -107,7 +107,8 @@ def force_elements(veh: Any, axle: str, side: int, state: LinkageState, mate: Li
     * anti-roll bar through its drop link: s the lower mount's travel along the link's
       design direction, V = k_a (s_L - s_R)^2 / 2, k_a = anti_roll_bar_rate / MR_a^2;
     * damper (dynamic residual only): rate damper_rate / MR_d^2 along dc_d/dq (returned as
-      ``damper_rate`` and ``damper_jacobian`` for the caller, which has the rates).
+      ``damper_rate`` and ``damper_jacobian`` for the caller, which has the rates);
+    * ``spring_ratio``: the spring's motion ratio at the state (an output).
 
     ``jac(expr)`` is the caller's total Jacobian by q (default ``ca.jacobian(expr, q)``;
     with implicit loop closures it adds their unknowns' share) and ``at_design(list)`` its
@@ -136,9 +137,10 @@ def force_elements(veh: Any, axle: str, side: int, state: LinkageState, mate: Li
     s_i, s_m = drop_travel(state, side), drop_travel(mate, -side)
     j_s, j_d, j_a = (jac(c) for c in (c_s, c_d, s_i))
     # the design rates, in one substitution (each one separately copies the linkage's graph)
-    dzw, ds, dd, da = at_design([jac(z_ref)[iz], j_s[iz], j_d[iz], j_a[iz]])
+    dz_ref = jac(z_ref)[iz]
+    dzw, ds, dd, da = at_design([dz_ref, j_s[iz], j_d[iz], j_a[iz]])
     mr_s, mr_d, mr_a = ds / dzw, dd / dzw, da / dzw
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"spring_ratio": j_s[iz] / dz_ref}
     k_s = ax.spring_rate / mr_s**2
     f0 = preload / (mr_s * dzw)
     out["spring"] = ((f0 + k_s * c_s) * j_s).T
