@@ -65,3 +65,26 @@ def test_exact_sensitivities_to_hardpoints_equal_frozen_mesh_differences(hp, mod
             fd = (plus[j] - minus[j]) / (2 * h)
             assert ex[name][metric] == pytest.approx(fd, rel=1e-3, abs=1e-2), (
                 name, metric, ex[name][metric], fd)
+
+
+def test_the_equivalent_kingpin_model_has_the_same_linear_range(hp):
+    """A kingpin-model vehicle with the linkage's first-order kinematics and its wheel rates
+    per unit of the axis point's travel (kc.equivalent_kingpin) has the same linear steering
+    behaviour: SbW's SI (fit over half the range) measured 0.3 % apart and its slope at
+    a_y -> 0 1.8 % apart (the rest is second order, as the nonlinear range shows: SbW PI 0.6 %
+    apart, SbTV's 5 %, the axis migration the kingpin model cannot have). Bounds: 1 % and
+    3 %."""
+    from sbtv.model.kc import equivalent_kingpin
+
+    veh, cache, _ = hp
+    eq = veh.with_overrides({**equivalent_kingpin(veh, "front"),
+                             **equivalent_kingpin(veh, "rear")})
+    a = sbtv.steering_characteristic(veh, mode="sbw", speed_kph=50, problems=cache)
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SBTV_JIT", "1")  # the kingpin structure is the suite's compiled one
+    try:
+        b = sbtv.steering_characteristic(eq, mode="sbw", speed_kph=50)
+    finally:
+        mp.undo()
+    assert a.steering_index == pytest.approx(b.steering_index, rel=0.01)
+    assert a.steering_index_linear == pytest.approx(b.steering_index_linear, rel=0.03)

@@ -210,13 +210,14 @@ def equivalent_kingpin(veh: Vehicle, axle: str) -> dict[str, Any]:
     path as the roll-centre height h = (v_y / v_z) T / 2, camber gain, bump steer, caster
     gain), and on a steered front the steering arm 1 / |w_u| (the upright's turn per rack
     travel) and the Ackermann share from the heading's d^2 psi / du^2 = 2 c k / arm^2,
-    k = ackermann T / (2 l), c = d psi / d delta. Returned as
+    k = ackermann T / (2 l), c = d psi / d delta; the wheel rates (spring, bump stop,
+    anti-roll bar, damper) per metre of K's travel. Returned as
     overrides (dotted paths, SI) with ``<axle>.kinematics = "kingpin"``; the kingpin model
     then matches the linkage's pose to first order in travel and rack
     (tests/test_linkage.py)."""
     ax = getattr(veh, axle)
     z, u = ca.SX.sym("z"), ca.SX.sym("u")
-    pose, _ = _pose(veh, axle, 1, z, u)
+    pose, link = _pose(veh, axle, 1, z, u)
     w, rot = pose.wheel_centre, pose.orientation
     k, e = pose.axis_point, pose.axis_direction
     om = _vee(ca.reshape(ca.jacobian(ca.vec(rot), z), 3, 3) @ rot.T)
@@ -228,8 +229,13 @@ def equivalent_kingpin(veh: Vehicle, axle: str) -> dict[str, Any]:
     d1 = ca.jacobian(delta, u)
     d2 = ca.jacobian(d1, u)
     om_u = ca.norm_2(_vee(ca.reshape(ca.jacobian(ca.vec(rot), u), 3, 3) @ rot.T))
-    f = ca.Function("eq", [z, u], [e, k - p, w - k_w, v_k, om, d1, d2, om_u])
-    e0, kp0, wk0, vk0, om0, d10, d20, omu0 = (np.asarray(a).ravel() for a in f(0.0, 0.0))
+    # the reference wheel centre's vertical velocity (the wheel rates' travel)
+    d0 = design_points(veh, axle, 1)
+    w_ref = link.motion.apply(d0["w0"]) if link is not None else w
+    v_wz = ca.jacobian(w_ref[2], z)
+    f = ca.Function("eq", [z, u], [e, k - p, w - k_w, v_k, om, d1, d2, om_u, v_wz])
+    e0, kp0, wk0, vk0, om0, d10, d20, omu0, vw0 = (np.asarray(a).ravel()
+                                                   for a in f(0.0, 0.0))
     vz = vk0[2]
     out: dict[str, Any] = {
         f"{axle}.kinematics": "kingpin",
@@ -244,6 +250,12 @@ def equivalent_kingpin(veh: Vehicle, axle: str) -> dict[str, Any]:
         f"{axle}.caster_gain": float(-om0[1] / vz),
         f"{axle}.bump_steer": float(-om0[2] / vz),
     }
+    # the wheel rates are per metre of the wheel centre's travel, the kingpin model's per
+    # metre of K's: k_K = k_W (dz_W / dz_K)^2 (the gap of the bump stop scales with the ratio)
+    ratio = float(vw0[0]) / vz
+    for name in ("spring_rate", "bump_stop_rate", "anti_roll_bar_rate", "damper_rate"):
+        out[f"{axle}.{name}"] = float(getattr(ax, name)) * ratio**2
+    out[f"{axle}.bump_stop_gap"] = float(ax.bump_stop_gap) / ratio
     if axle == "front":
         # the kingpin model turns the upright by delta = u / arm (+ Ackermann) about its
         # axis; its heading moves c = d(heading)/d(delta) per radian of that turn
