@@ -1,0 +1,269 @@
+"""Ratings with their uncertainty: distributions of the estimated vehicle values, the
+samples a study computes for them, and the analyses of what came back (issue #27;
+docs/uncertainty.md).
+
+Distributions (a vehicle file's ``uncertainty = {...}`` next to a value, or a study's
+``[[uncertainty]] parameters``): ``uniform`` on [low, high]; ``normal`` with mean (default:
+the value) and sd, truncated to [low, high] (required: every parameter has a physical range);
+``triangular`` on [low, high] with its mode (default: the value). Samples are drawn in the
+unit cube and mapped through each law's inverse distribution function, so the variance-based
+indices are the parameters' (independent inputs: a monotone map per coordinate keeps them).
+
+Methods, cheapest first:
+
+* ``first-order``: the delta method from the exact gradients g of one envelope per case:
+  mean f(theta0) + g . (E theta - theta0), variance sum_i g_i^2 Var theta_i;
+* ``dgsm``: derivative-based global sensitivity measures nu_i = E[(df/dtheta_i)^2] from exact
+  gradients at N scrambled Sobol' points, with the bound of the total Sobol index
+  S_Ti <= C_i nu_i / D (Sobol' & Kucherenko, 2009; Lamboni et al., 2013): C_i the law's
+  Poincare constant, (b - a)^2 / pi^2 for a uniform or triangular law on [a, b] (Payne-
+  Weinberger: a log-concave density on an interval), min(sd^2, (b - a)^2 / pi^2) for a
+  bounded normal; D the variance of f over the same samples;
+* ``sobol``: first- and total-order indices by Saltelli's scheme (SALib's sample and analyze,
+  with its bootstrap confidence intervals), N (D + 2) cases;
+* ``morris``: elementary-effects screening (SALib), mu* and sigma in units of the parameter's
+  probability (the unit cube), N (D + 1) cases;
+* ``monte-carlo``: N independent samples: each rating's distribution (mean, sd, 5/50/95 %) and,
+  with the same samples for every mode (common random numbers), each comparison's: P(A > B)
+  with its verdict.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+METHODS = ("first-order", "dgsm", "sobol", "morris", "monte-carlo")
+"""The declared methods of an ``[[uncertainty]]`` analysis."""
+DISTRIBUTIONS = ("uniform", "normal", "triangular")
+"""The laws an uncertainty may take."""
+DEFAULT_SAMPLES = {"first-order": 0, "dgsm": 32, "sobol": 64, "morris": 10,
+                   "monte-carlo": 200}
+"""Samples N per method (dgsm, sobol: a power of 2 for the Sobol' sequence; morris:
+trajectories)."""
+ROBUST = 0.95
+"""A comparison holds when it does in at least this share of the samples (and is reversed
+below 1 - ROBUST); in between it is undecided."""
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """One parameter's law (SI units): see the module docstring."""
+
+    dist: str
+    low: float
+    high: float
+    mean: float | None = None
+    sd: float | None = None
+    mode: float | None = None
+
+    def _frozen(self) -> Any:
+        from scipy import stats
+
+        if self.dist == "uniform":
+            return stats.uniform(self.low, self.high - self.low)
+        if self.dist == "normal":
+            assert self.mean is not None and self.sd is not None
+            a, b = (self.low - self.mean) / self.sd, (self.high - self.mean) / self.sd
+            return stats.truncnorm(a, b, loc=self.mean, scale=self.sd)
+        width = self.high - self.low
+        assert self.mode is not None
+        return stats.triang((self.mode - self.low) / width, loc=self.low, scale=width)
+
+    def ppf(self, u: np.ndarray) -> np.ndarray:
+        """The values at probabilities ``u`` (inverse distribution function)."""
+        return np.asarray(self._frozen().ppf(u), float)
+
+    def expectation(self) -> float:
+        """E theta."""
+        return float(self._frozen().mean())
+
+    def variance(self) -> float:
+        """Var theta."""
+        return float(self._frozen().var())
+
+    def poincare(self) -> float:
+        """An upper bound of the law's Poincare constant (module docstring)."""
+        pw = (self.high - self.low) ** 2 / math.pi**2
+        if self.dist == "normal":
+            assert self.sd is not None
+            return min(self.sd**2, pw)
+        return pw
+
+    def as_dict(self) -> dict[str, Any]:
+        """The law as a table (for the results file)."""
+        return {k: v for k, v in (("dist", self.dist), ("low", self.low), ("high", self.high),
+                                  ("mean", self.mean), ("sd", self.sd), ("mode", self.mode))
+                if v is not None}
+
+
+def distribution(table: Mapping[str, Any], value: float, lo: float, hi: float,
+                 where: str) -> Distribution:
+    """A :class:`Distribution` from a table ``{dist, low, high[, mean, sd, mode]}`` (SI) for a
+    parameter of nominal ``value`` and physical range [lo, hi]; raises ValueError naming the
+    key (``where`` is prefixed) with what was expected."""
+    if not isinstance(table, Mapping):
+        raise ValueError(f"{where}: a table {{dist, low, high, ...}}")
+    allowed = {"dist", "low", "high", "mean", "sd", "mode"}
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ValueError(f"{where}.{unknown[0]}: one of {sorted(allowed)}")
+    dist = table.get("dist")
+    if dist not in DISTRIBUTIONS:
+        raise ValueError(f"{where}.dist: one of {list(DISTRIBUTIONS)} (got {dist!r})")
+    for k in ("low", "high", "mean", "sd", "mode"):
+        v = table.get(k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)
+                              or not math.isfinite(v)):
+            raise ValueError(f"{where}.{k}: a finite number (got {v!r})")
+    if "low" not in table or "high" not in table:
+        raise ValueError(f"{where}: low and high (every law is bounded: the parameter has a "
+                         "physical range)")
+    low, high = float(table["low"]), float(table["high"])
+    if not low < high:
+        raise ValueError(f"{where}.high: a value above low = {low:g} (got {high:g})")
+    if low < lo or high > hi:
+        raise ValueError(f"{where}: low and high inside the parameter's range [{lo:g}, "
+                         f"{hi:g}] (got [{low:g}, {high:g}])")
+    if not low <= value <= high:
+        raise ValueError(f"{where}: low <= the value {value:g} <= high (got [{low:g}, "
+                         f"{high:g}])")
+    extra = {"uniform": (), "normal": ("mean", "sd"), "triangular": ("mode",)}[dist]
+    for k in ("mean", "sd", "mode"):
+        if k in table and k not in extra:
+            raise ValueError(f"{where}.{k}: not a key of a {dist} law (its keys: dist, low, "
+                             f"high{''.join(', ' + e for e in extra)})")
+    if dist == "normal":
+        if "sd" not in table:
+            raise ValueError(f"{where}.sd: a standard deviation (the key is missing)")
+        sd = float(table["sd"])
+        mean = float(table.get("mean", value))
+        if not sd > 0:
+            raise ValueError(f"{where}.sd: a positive number (got {sd:g})")
+        if not low <= mean <= high:
+            raise ValueError(f"{where}.mean: a value in [low, high] (got {mean:g})")
+        return Distribution("normal", low, high, mean=mean, sd=sd)
+    if dist == "triangular":
+        mode = float(table.get("mode", value))
+        if not low <= mode <= high:
+            raise ValueError(f"{where}.mode: a value in [low, high] (got {mode:g})")
+        return Distribution("triangular", low, high, mode=mode)
+    return Distribution("uniform", low, high)
+
+
+# --------------------------------------------------------------------------- sampling
+def unit_problem(names: Sequence[str]) -> dict[str, Any]:
+    """SALib's problem on the unit cube (the laws are applied by :func:`to_values`)."""
+    return {"num_vars": len(names), "names": list(names), "bounds": [[0.0, 1.0]] * len(names)}
+
+
+def unit_samples(method: str, n: int, d: int, seed: int) -> np.ndarray:
+    """Points in the unit cube for ``method`` (rows: samples, columns: parameters)."""
+    names = [f"x{k}" for k in range(d)]
+    if method == "sobol":
+        from SALib.sample import sobol as sobol_sample
+
+        return np.asarray(sobol_sample.sample(unit_problem(names), n,
+                                              calc_second_order=False, seed=seed), float)
+    if method == "morris":
+        from SALib.sample import morris as morris_sample
+
+        return np.asarray(morris_sample.sample(unit_problem(names), n, num_levels=4,
+                                               seed=seed), float)
+    if method == "dgsm":
+        from scipy.stats import qmc
+
+        return np.asarray(qmc.Sobol(d, scramble=True, seed=seed).random(n), float)
+    if method == "monte-carlo":
+        return np.random.default_rng(seed).random((n, d))
+    raise ValueError(f"no samples for method {method!r}")
+
+
+def to_values(u: np.ndarray, dists: Sequence[Distribution]) -> np.ndarray:
+    """Unit-cube points -> parameter values (each column through its law's inverse)."""
+    # keep the probabilities off 0 and 1, where a normal's inverse is its bound exactly
+    u = np.clip(u, 1e-12, 1 - 1e-12)
+    return np.column_stack([d.ppf(u[:, k]) for k, d in enumerate(dists)])
+
+
+# --------------------------------------------------------------------------- analyses
+def first_order(f0: float, grad: np.ndarray, theta0: np.ndarray,
+                dists: Sequence[Distribution]) -> dict[str, float]:
+    """The delta method: mean and standard deviation of f to first order."""
+    mean = f0 + float(np.dot(grad, [d.expectation() for d in dists] - theta0))
+    var = float(np.sum(grad**2 * np.array([d.variance() for d in dists])))
+    return {"mean": mean, "sd": math.sqrt(var)}
+
+
+def dgsm(grads: np.ndarray, values: np.ndarray, dists: Sequence[Distribution]
+         ) -> dict[str, np.ndarray]:
+    """nu_i = E[(df/dtheta_i)^2] over the samples, and the total-index bound
+    C_i nu_i / D (module docstring); NaN rows of failed samples are left out."""
+    ok = np.all(np.isfinite(grads), axis=1) & np.isfinite(values)
+    g, y = grads[ok], values[ok]
+    nu = np.mean(g**2, axis=0) if len(g) else np.full(grads.shape[1], np.nan)
+    var = float(np.var(y, ddof=1)) if len(y) > 1 else np.nan
+    c = np.array([d.poincare() for d in dists])
+    return {"nu": nu, "bound": c * nu / var if var > 0 else np.full_like(nu, np.nan),
+            "n": np.full(len(nu), int(ok.sum()))}
+
+
+def sobol(u: np.ndarray, values: np.ndarray, seed: int) -> dict[str, np.ndarray]:
+    """First- and total-order Sobol indices with 95 % bootstrap intervals (SALib)."""
+    from SALib.analyze import sobol as sobol_analyze
+
+    d = u.shape[1]
+    res = sobol_analyze.analyze(unit_problem([f"x{k}" for k in range(d)]),
+                                np.asarray(values, float), calc_second_order=False,
+                                num_resamples=200, conf_level=0.95, seed=seed)
+    return {k: np.asarray(res[k], float) for k in ("S1", "S1_conf", "ST", "ST_conf")}
+
+
+def morris(u: np.ndarray, values: np.ndarray, seed: int) -> dict[str, np.ndarray]:
+    """Morris screening: mu*, sigma and mu*'s 95 % interval (SALib), in units of the
+    parameters' probability."""
+    from SALib.analyze import morris as morris_analyze
+
+    d = u.shape[1]
+    res = morris_analyze.analyze(unit_problem([f"x{k}" for k in range(d)]), u,
+                                 np.asarray(values, float), num_resamples=200,
+                                 conf_level=0.95, num_levels=4, seed=seed)
+    return {k: np.asarray(res[k], float) for k in ("mu_star", "mu_star_conf", "sigma")}
+
+
+def summary(values: np.ndarray) -> dict[str, float]:
+    """A rating's sample distribution: mean, sd, 5/50/95 %, the samples used."""
+    y = np.asarray(values, float)
+    y = y[np.isfinite(y)]
+    if not len(y):
+        return {"mean": math.nan, "sd": math.nan, "p5": math.nan, "p50": math.nan,
+                "p95": math.nan, "n": 0}
+    p5, p50, p95 = np.percentile(y, [5, 50, 95])
+    return {"mean": float(y.mean()), "sd": float(y.std(ddof=1)) if len(y) > 1 else math.nan,
+            "p5": float(p5), "p50": float(p50), "p95": float(p95), "n": int(len(y))}
+
+
+def comparison(a: np.ndarray, b: np.ndarray, names: tuple[str, str], metric: str
+               ) -> dict[str, Any]:
+    """P(A > B) over the samples both computed, and the one-line verdict."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    n = int(ok.sum())
+    if n == 0:
+        return {"a": names[0], "b": names[1], "metric": metric, "p_greater": math.nan,
+                "n": 0, "verdict": f"{metric}: no sample computed both"}
+    p = float(np.mean(a[ok] > b[ok]))
+    share = f"{100 * max(p, 1 - p):.0f} % of {n} samples"
+    if p >= ROBUST:
+        verdict = f"{names[0]} above {names[1]} in {metric} in {100 * p:.0f} % of {n} samples"
+    elif p <= 1 - ROBUST:
+        verdict = (f"{names[0]} below {names[1]} in {metric} in {100 * (1 - p):.0f} % of "
+                   f"{n} samples")
+    else:
+        lead = names[0] if p >= 0.5 else names[1]
+        verdict = f"{lead} ahead in {metric} in {share}: undecided"
+    return {"a": names[0], "b": names[1], "metric": metric, "p_greater": p, "n": n,
+            "verdict": verdict}
