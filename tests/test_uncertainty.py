@@ -102,3 +102,26 @@ def test_a_bad_law_names_its_key(table, key):
     with pytest.raises(ValueError) as err:
         un.distribution(table, 0.5, 0.0, 1.0, "x")
     assert str(err.value).startswith(key + ":")
+
+
+def test_a_vehicle_file_declares_laws_next_to_its_values(tmp_path):
+    from sbtv.model.params import default_vehicle, load_vehicle
+
+    veh = default_vehicle()
+    law = veh.uncertainties["front.kingpin.kingpin_offset"]
+    assert (law.dist, law.low, law.high) == ("uniform", 0.026, 0.056)
+    caster = veh.uncertainties["front.kingpin.caster_angle"]  # given in deg, stored in rad
+    assert caster.low == pytest.approx(math.radians(6.0))
+    # an override replaces the estimate: its law is dropped
+    assert "front.kingpin.kingpin_offset" not in veh.with_overrides(
+        {"front.kingpin.kingpin_offset": 0.05}).uncertainties
+    text = (tmp_path / "v.toml")
+    base = open(__import__("sbtv.model.params", fromlist=["x"]).__file__.replace(
+        "params.py", "data/x5_e70_sbtv.toml")).read()
+    text.write_text(base.replace('low = 0.026, high = 0.056', 'low = 0.05, high = 0.056'))
+    from sbtv.errors import ConfigError
+
+    with pytest.raises(ConfigError) as err:
+        load_vehicle(text)
+    assert err.value.key == "front.kingpin.kingpin_offset.uncertainty"
+    assert "low <= the value 0.042 <= high" in err.value.expected

@@ -34,6 +34,7 @@ from typing import Any
 
 from sbtv.conventions import DEFAULT_VEHICLE
 from sbtv.errors import ConfigError
+from sbtv.model.distributions import Distribution, distribution
 
 _INF = math.inf
 
@@ -498,6 +499,10 @@ class Vehicle:
     architecture: ArchitectureSpec = group(ArchitectureSpec)
     aero: Aero = group(Aero)
     sources: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
+    uncertainties: Mapping[str, Distribution] = field(default_factory=dict, compare=False,
+                                                      repr=False)
+    """The laws the file declares for its estimated values (``uncertainty = {...}``,
+    :mod:`sbtv.model.distributions`); an override of a value drops its law."""
 
     # ------------------------------------------------------------------ access
     def get(self, path: str) -> Any:
@@ -533,7 +538,8 @@ class Vehicle:
         else:
             srcs = dict(self.sources)
             srcs.update({k: f"override ({source})" for k in overrides})
-            veh = _replace_paths(self, fast, {"sources": srcs})
+            laws = {k: v for k, v in self.uncertainties.items() if k not in overrides}
+            veh = _replace_paths(self, fast, {"sources": srcs, "uncertainties": laws})
             _check_consistency(veh, source, architecture=False)
             return veh
         data = to_dict(self)
@@ -542,7 +548,8 @@ class Vehicle:
             _set_path(data, key, value, source)
             srcs[key] = f"override ({source})"
         veh = from_dict(data, source)
-        return dataclasses.replace(veh, sources=srcs)
+        return dataclasses.replace(veh, sources=srcs, uncertainties={
+            k: v for k, v in self.uncertainties.items() if k not in overrides})
 
     def replace_numeric(self, values: Mapping[str, Any]) -> Vehicle:
         """Copy with numeric leaves replaced, *without* validation.
@@ -570,7 +577,7 @@ def static_wheel_load(veh: Vehicle, axle: str) -> Any:
 # --------------------------------------------------------------------------- tree helpers
 def _iter_leaves(cls: type, prefix: str = "") -> Iterator[tuple[str, dataclasses.Field]]:
     for f in fields(cls):
-        if f.name == "sources":
+        if f.name in ("sources", "uncertainties"):
             continue
         path = f"{prefix}{f.name}"
         if "group" in f.metadata:
@@ -625,7 +632,7 @@ def to_dict(veh: Vehicle) -> dict[str, Any]:
     def conv(obj: Any) -> Any:
         if dataclasses.is_dataclass(obj):
             return {f.name: conv(getattr(obj, f.name)) for f in fields(obj)
-                    if f.name != "sources"}
+                    if f.name not in ("sources", "uncertainties")}
         return obj
 
     return conv(veh)
@@ -676,10 +683,10 @@ _LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 def _unwrap(raw: Any, path: str, source: str) -> tuple[Any, str | None]:
     """Split a TOML leaf into (value in SI, source text)."""
     if isinstance(raw, dict):
-        unknown = set(raw) - {"value", "source", "unit"}
+        unknown = set(raw) - {"value", "source", "unit", "uncertainty"}
         if unknown or "value" not in raw:
-            raise ConfigError(source, path, "a number or a table {value, source, unit}",
-                              raw)
+            raise ConfigError(source, path, "a number or a table {value, source, unit, "
+                              "uncertainty}", raw)
         value = raw["value"]
         unit = raw.get("unit")
         if unit is not None:
@@ -700,6 +707,31 @@ def _unwrap(raw: Any, path: str, source: str) -> tuple[Any, str | None]:
             raise ConfigError(source, path + ".source", "a string", src)
         return value, src
     return raw, None
+
+
+def _uncertainty(raw: Any, path: str, value: float, source: str) -> Distribution | None:
+    """The law of a leaf written with ``uncertainty = {dist, low, high, ...}`` (in the leaf's
+    ``unit``, like its value), validated against the parameter's range; None without one."""
+    if not isinstance(raw, dict) or "uncertainty" not in raw:
+        return None
+    meta = leaf_spec(path).metadata
+    if "options" in meta:
+        raise ConfigError(source, path + ".uncertainty", "no uncertainty on a choice")
+    table = raw["uncertainty"]
+    factor = 1.0
+    unit = raw.get("unit")
+    if unit is not None:
+        spec_unit = meta["unit"]
+        factor = (_ANGLE_UNITS if spec_unit.startswith("rad") else _LENGTH_UNITS
+                  if spec_unit == "m" else {spec_unit: 1.0})[unit]
+    if isinstance(table, dict):
+        table = {k: (v * factor if k != "dist" and isinstance(v, int | float)
+                     and not isinstance(v, bool) else v) for k, v in table.items()}
+    try:
+        return distribution(table, value, meta["lo"], meta["hi"], f"{path}.uncertainty")
+    except ValueError as exc:
+        key, _, expected = str(exc).partition(": ")
+        raise ConfigError(source, key, expected) from None
 
 
 def _check_value(path: str, value: Any, source: str) -> Any:
@@ -764,14 +796,14 @@ def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
             node = _point_table(node, prefix.rstrip("."), source)
         if not isinstance(node, Mapping):
             raise ConfigError(source, prefix.rstrip(".") or "<root>", "a table", node)
-        known = {f.name for f in fields(cls) if f.name != "sources"}
+        known = {f.name for f in fields(cls) if f.name not in ("sources", "uncertainties")}
         for key in node:
             if key not in known:
                 full = f"{prefix}{key}"
                 raise ConfigError(source, full, f"a known key ({_near(full)})")
         kwargs = {}
         for f in fields(cls):
-            if f.name == "sources":
+            if f.name in ("sources", "uncertainties"):
                 continue
             path = f"{prefix}{f.name}"
             if f.name not in node:
@@ -788,11 +820,15 @@ def from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Vehicle:
                 kwargs[f.name] = _check_value(path, value, source)
                 if src:
                     sources[path] = src
+                law = _uncertainty(node[f.name], path, kwargs[f.name], source)
+                if law is not None:
+                    laws[path] = law
         return cls(**kwargs)
 
+    laws: dict[str, Distribution] = {}
     veh = build(Vehicle, data, "")
     _check_consistency(veh, source)
-    return dataclasses.replace(veh, sources=sources)
+    return dataclasses.replace(veh, sources=sources, uncertainties=laws)
 
 
 def _point_table(node: Mapping[str, Any], path: str, source: str) -> dict[str, Any]:
