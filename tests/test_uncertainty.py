@@ -125,3 +125,98 @@ def test_a_vehicle_file_declares_laws_next_to_its_values(tmp_path):
         load_vehicle(text)
     assert err.value.key == "front.kingpin.kingpin_offset.uncertainty"
     assert "low <= the value 0.042 <= high" in err.value.expected
+
+
+SMALL = """[study]
+name = "unc_small"
+[cases]
+modes = ["sbw", "sbtv"]
+speeds_kph = [50.0]
+steering = false
+[envelope]
+n_initial = 3
+max_points = 8
+"""
+
+
+def _run(tmp_path, text):
+    from sbtv.store.hdf5 import open_results
+    from sbtv.study import load_study
+    from sbtv.study.runner import run_study
+
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    study = load_study(path)
+    summary = run_study(study, out=tmp_path / "r.h5", executor="serial", quiet=True)
+    return study, summary, open_results(tmp_path / "r.h5", tables=False)
+
+
+def test_a_small_study_end_to_end(tmp_path):
+    text = SMALL + """
+[[uncertainty]]
+name = "delta"
+method = "first-order"
+parameters = ["front.kingpin.kingpin_offset", "chassis.cog_height"]
+metrics = ["pi", "ay_max"]
+
+[[uncertainty]]
+name = "mc"
+method = "monte-carlo"
+samples = 4
+seed = 7
+parameters = ["front.kingpin.kingpin_offset"]
+laws = { "chassis.cog_height" = { dist = "normal", sd = 0.03, low = 0.6, high = 0.76 } }
+metrics = ["pi"]
+"""
+    study, summary, res = _run(tmp_path, text)
+    # 2 base cases with gradients, 2 modes x 4 samples
+    kinds = [c.kind for c in study.cases]
+    assert kinds.count("uncertainty") == 8 and summary.failed == 0
+    delta, mc = res.uncertainty["delta"], res.uncertainty["mc"]
+    assert delta["plan"]["method"] == "first-order"
+    rows = {(r["mode"], r["metric"]): r for r in delta["ratings"]}
+    base = {c.attrs["mode"]: c.attrs for c in res.cases.values() if c.attrs["kind"] == "grid"}
+    # the mean moves by the gradient times the law's offset from the value: the kingpin
+    # offset's law [26, 56] mm has its mean at 41 mm, 1 mm below the value; the CoG height's
+    # is centred
+    grad = {r["parameter"]: r["gradient"] for r in delta["indices"]
+            if r["mode"] == "sbw" and r["metric"] == "pi"}
+    assert rows[("sbw", "pi")]["mean"] == pytest.approx(
+        base["sbw"]["performance_index"] - 0.001 * grad["front.kingpin.kingpin_offset"],
+        rel=1e-9)
+    assert rows[("sbtv", "pi")]["sd"] > rows[("sbw", "pi")]["sd"] > 0  # SbTV's lever
+    shares = [r["value"] for r in delta["indices"] if r["mode"] == "sbtv"
+              and r["metric"] == "pi"]
+    assert sum(shares) == pytest.approx(1.0)
+    comp = delta["comparisons"]
+    assert comp and all("sbw" in r["verdict"] or "sbtv" in r["verdict"] for r in comp)
+    # Monte Carlo: the same four vehicles for both modes; SbTV below SbW in every one
+    mrow = {r["mode"]: r for r in mc["ratings"]}
+    assert mrow["sbw"]["n"] == mrow["sbtv"]["n"] == 4
+    (c,) = [r for r in mc["comparisons"] if r["metric"] == "pi"]
+    assert (c["a"], c["b"], c["p_greater"]) == ("sbw", "sbtv", 1.0)
+    assert c["verdict"] == "sbw above sbtv in pi in 100 % of 4 samples"
+    laws = mc["plan"]["laws"]
+    assert laws[1] == {"dist": "normal", "low": 0.6, "high": 0.76, "mean": 0.68, "sd": 0.03}
+
+
+@pytest.mark.parametrize("table, key", [
+    ('method = "first-order"\nparameters = ["front.track"]', "uncertainty[0].parameters"),
+    ('method = "sobol"\nsamples = 6\nparameters = ["chassis.cog_height"]',
+     "uncertainty[0].samples"),
+    ('method = "first-order"', "uncertainty[0].parameters"),
+    ('method = "bayes"\nparameters = ["chassis.cog_height"]', "uncertainty[0].method"),
+    ('method = "first-order"\nlaws = { "chassis.cog_height" = { dist = "uniform", low = 0.7, '
+     'high = 0.9 } }', "uncertainty[0].laws.chassis.cog_height"),
+    ('method = "first-order"\nparameters = ["chassis.cog_height"]\nmetrics = ["v_crit"]',
+     "uncertainty[0].metrics"),
+])
+def test_the_schema_refuses_a_bad_analysis_naming_its_key(tmp_path, table, key):
+    from sbtv.errors import ConfigError
+    from sbtv.study import load_study
+
+    path = tmp_path / "s.toml"
+    path.write_text(SMALL + "[[uncertainty]]\n" + table + "\n")
+    with pytest.raises(ConfigError) as err:
+        load_study(path)
+    assert err.value.key == key

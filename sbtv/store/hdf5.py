@@ -462,8 +462,10 @@ class ResultsWriter:
         _atomic_h5(self.parts / "optimisation" / f"{name}.h5", fill)
 
     def write_tables(self, tables: Mapping[str, list[dict[str, Any]]],
-                     grid: Mapping[str, Any] | None = None) -> None:
-        """Commit the sensitivity tables (and the grid index) after the cases."""
+                     grid: Mapping[str, Any] | None = None,
+                     uncertainty: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+        """Commit the sensitivity tables (the grid index, the uncertainty analyses' tables)
+        after the cases."""
 
         def fill(f: h5py.File) -> None:
             sg = f.create_group("sensitivity")
@@ -473,6 +475,16 @@ class ResultsWriter:
                     continue
                 cols: dict[str, list[Any]] = {k: [r[k] for r in rows] for k in rows[0]}
                 write_table(tg, cols)
+            if uncertainty:
+                ug = f.create_group("uncertainty")
+                for uname, parts in uncertainty.items():
+                    ag = ug.create_group(uname)
+                    ag.attrs["plan"] = json.dumps(parts["plan"], sort_keys=True)
+                    for tname in ("ratings", "indices", "comparisons"):
+                        tg = ag.create_group(tname)
+                        rows = parts.get(tname) or []
+                        if rows:
+                            write_table(tg, {k: [r[k] for r in rows] for k in rows[0]})
             if grid:
                 gg = f.create_group("grid")
                 gg.attrs["parameters"] = json.dumps(grid["parameters"])
@@ -515,9 +527,10 @@ def merge_parts(path: str | Path) -> None:
                 for cid in old.get("cases", {}):
                     if cid not in case_parts:
                         old.copy(old["cases"][cid], cases, cid)
-                for grp in ("optimisation", "sensitivity", "grid"):
+                for grp in ("optimisation", "sensitivity", "grid", "uncertainty"):
                     if grp in old and not (grp == "optimisation" and opt_parts) and not (
-                            grp in ("sensitivity", "grid") and tables.exists()):
+                            grp in ("sensitivity", "grid", "uncertainty")
+                            and tables.exists()):
                         old.copy(old[grp], new, grp)
                 if "optimisation" in old and opt_parts:
                     og = new.require_group("optimisation")
@@ -642,6 +655,9 @@ class Results:
     sensitivity: dict[str, list[dict[str, Any]]]
     grid: dict[str, Any]
     optimisation: dict[str, dict[str, Any]] = field(default_factory=dict)
+    uncertainty: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """name -> {"plan": {method, parameters, laws, ...}, "ratings", "indices",
+    "comparisons": rows}"""
     """name -> {"attrs": ..., "history": {parameters, gradient, value, ...}, "columns"}"""
 
     def by_label(self, label: str) -> CaseRecord:
@@ -694,6 +710,13 @@ def _read(f: h5py.File, into: Results, tables: bool = True) -> None:
         n = len(next(iter(tab.values()))) if tab else 0
         into.sensitivity[name] = [{k: to_python(v[i]) for k, v in tab.items()}
                                   for i in range(n)]
+    for name, g in f.get("uncertainty", {}).items():
+        plan: dict[str, Any] = {"plan": json.loads(to_python(g.attrs["plan"]))}
+        for tname in ("ratings", "indices", "comparisons"):
+            tab, _ = read_table(g[tname]) if tname in g else ({}, {})
+            n = len(next(iter(tab.values()))) if tab else 0
+            plan[tname] = [{k: to_python(v[i]) for k, v in tab.items()} for i in range(n)]
+        into.uncertainty[name] = plan
     if "grid" in f:
         g = f["grid"]
         into.grid = {"parameters": json.loads(g.attrs["parameters"]),

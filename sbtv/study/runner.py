@@ -29,6 +29,7 @@ from sbtv.store.hdf5 import ResultsWriter, open_results
 from sbtv.study.compute import SCALAR_KEYS, installed_vehicle, run_case
 from sbtv.study.optimise import CACHE_DECIMALS, Evaluation, OptimisationSpec, optimise
 from sbtv.study.schema import METRICS, Case, Study
+from sbtv.study.uncertainty import study_tables
 
 _METRIC_ATTR = {"pi": "performance_index", "pi_acc": "performance_index_acc",
                 "si": "steering_index", "ay_max": "ay_max"}
@@ -276,7 +277,7 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
         if bar is not None:
             bar.close()
         tables = sensitivity_tables(study, out)
-        writer.write_tables(tables, grid_index(study))
+        writer.write_tables(tables, grid_index(study), uncertainty_tables(study, out))
         for spec in study.optimisations:
             failed += run_optimisation(study, spec, writer)
         writer.finalize()
@@ -377,6 +378,21 @@ def sensitivity_tables(study: Study, path: str | Path) -> dict[str, list[dict[st
     return tables
 
 
+def uncertainty_tables(study: Study, path: str | Path) -> dict[str, dict[str, Any]]:
+    """The [[uncertainty]] analyses' tables from the stored cases
+    (:func:`sbtv.study.uncertainty.study_tables`), with each analysis' plan (method,
+    parameters, laws, seed, samples) for the file."""
+    if not study.uncertainty_cases:
+        return {}
+    res = open_results(path, tables=False)
+    out = {}
+    for name, plan in study.uncertainty_cases.items():
+        out[name] = {"plan": {k: plan[k] for k in ("method", "metrics", "parameters", "laws",
+                                                   "seed", "samples")},
+                     **study_tables(plan, res)}
+    return out
+
+
 def _nan_reason(value: float, metric: str, cases: dict[str, dict[str, Any]]) -> str:
     """Why a sensitivity row's derivative is NaN ("" when it is a number): the cases it
     needed and their statuses."""
@@ -445,4 +461,5 @@ def grid_index(study: Study) -> dict[str, Any] | None:
     return {"parameters": params, "values": vals, "case_ids": ids, "modes": modes}
 
 
-__all__ = ["EXECUTORS", "METRICS", "RunSummary", "run_study", "sensitivity_tables"]
+__all__ = ["EXECUTORS", "METRICS", "RunSummary", "run_study", "sensitivity_tables",
+           "uncertainty_tables"]

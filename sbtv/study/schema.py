@@ -71,9 +71,11 @@ from sbtv.conventions import (
 )
 from sbtv.errors import ConfigError
 from sbtv.model.architecture import INSTALLED, VEHICLE_ARCHITECTURE, Architecture, from_table
+from sbtv.model.distributions import Distribution, distribution
 from sbtv.model.params import Vehicle, leaf_spec, load_vehicle, vehicle_digest
 from sbtv.problem.qss import SLIP_PRESETS
 from sbtv.solvers import available_solvers
+from sbtv.study import uncertainty as unc
 from sbtv.study.fields import (
     check_keys,
     check_value,
@@ -90,6 +92,8 @@ from sbtv.study.fields import (
 from sbtv.study.optimise import METHODS, OBJECTIVES, OptimisationSpec
 from sbtv.study.settings import CASE_ENVELOPE_KEYS as CASE_ENVELOPE_KEYS
 from sbtv.study.settings import envelope_settings as envelope_settings
+from sbtv.study.uncertainty import DEFAULT_SAMPLES as UNC_DEFAULT_SAMPLES
+from sbtv.study.uncertainty import METHODS as UNC_METHODS
 
 MAX_CASES_WITHOUT_CONFIRM = 200
 """Above this many cases ``sbtv run`` asks for ``--yes``."""
@@ -109,7 +113,8 @@ DEFAULT_EXACT_STEP = 0.05
 table's step column)."""
 MAX_RELATIVE_STEP = 0.5
 """Largest relative finite-difference step."""
-TOP_TABLES = ("study", "vehicle", "cases", "envelope", "grid", "sensitivity", "optimisation")
+TOP_TABLES = ("study", "vehicle", "cases", "envelope", "grid", "sensitivity", "optimisation",
+              "uncertainty")
 
 
 @dataclass
@@ -217,6 +222,27 @@ class SensitivityTable:
 
 
 @dataclass
+class UncertaintyTable:
+    """``[[uncertainty]]``: which estimates vary, by which method (sbtv/study/uncertainty.py)."""
+
+    name: str | None = text(None, "the analysis' name (default uncertainty<k>)",
+                            expected=NAME_RULE, check=is_name)
+    method: str = choice("first-order", "how to propagate the uncertainty", UNC_METHODS)
+    parameters: list[str] | None = names(None, "vehicle parameters whose declared law "
+                                         "(the vehicle file's uncertainty) varies",
+                                         "parameter paths", scalar_ok=False)
+    laws: dict[str, Any] = table({}, "parameter -> law {dist, low, high, ...} (SI): adds a "
+                                 "parameter or replaces its declared law",
+                                 "a table of parameter -> {dist, low, high, ...}")
+    samples: int | None = integer(None, "samples N (default by method: dgsm 32, sobol 64, "
+                                  "morris 10 trajectories, monte-carlo 200)", 2, 100000)
+    seed: int = integer(0, "seed of the samples and of the bootstrap", 0)
+    modes: list[str] | None = names(None, "modes or architecture names (default: the cases')",
+                                    "mode or architecture names", plural="names")
+    metrics: list[str] | None = names(None, "ratings", "metric names")
+
+
+@dataclass
 class OptimisationTable:
     """``[[optimisation]]`` (operating point defaults: the first of the cases')."""
 
@@ -270,6 +296,19 @@ class SensitivitySpec:
 
 
 @dataclass
+class UncertaintySpec:
+    """An uncertainty analysis: its laws by parameter, method, samples, modes, metrics."""
+
+    name: str
+    method: str
+    laws: dict[str, Distribution]
+    samples: int
+    seed: int
+    modes: list[str]
+    metrics: list[str]
+
+
+@dataclass
 class StudySpec:
     """A parsed, validated study file before expansion into cases."""
 
@@ -289,6 +328,7 @@ class StudySpec:
     architectures: dict[str, dict[str, str]] = field(default_factory=dict)
     """The study's own architectures (``[cases] architectures`` tables) by name, as tables
     (:meth:`sbtv.model.architecture.Architecture.as_dict`)."""
+    uncertainties: list[UncertaintySpec] = field(default_factory=list)
 
 
 @dataclass
@@ -310,13 +350,19 @@ class Study:
     """OptimisationSpec of every [[optimisation]] (run after the cases)."""
     base_overrides: dict[str, Any] = field(default_factory=dict)
     vehicle_ref: str = DEFAULT_VEHICLE
+    uncertainty_cases: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """name -> {"method", "metrics", "parameters", "laws", "seed", "entries": [{mode, op,
+    "cases": sample case ids, "u": unit-cube samples, "x": values, "base", "theta0"}]}"""
 
     def resolved_json(self) -> str:
         """The resolved study (cases and their inputs) as JSON."""
-        return json.dumps({"name": self.name, "description": self.description,
-                           "cases": [{"id": c.case_id, "label": c.label, "kind": c.kind,
-                                      "inputs": c.inputs} for c in self.cases],
-                           "sensitivity": self.sensitivity_cases}, sort_keys=True)
+        out = {"name": self.name, "description": self.description,
+               "cases": [{"id": c.case_id, "label": c.label, "kind": c.kind,
+                          "inputs": c.inputs} for c in self.cases],
+               "sensitivity": self.sensitivity_cases}
+        if self.uncertainty_cases:
+            out["uncertainty"] = self.uncertainty_cases
+        return json.dumps(out, sort_keys=True)
 
 
 def _err(src: str, key: str, expected: str, got: Any = None) -> ConfigError:
@@ -493,6 +539,7 @@ def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
                        {k: len(v) for k, v in axes.items()})
 
     sens = _parse_sensitivities(raw, src, vehicle, cases, known)
+    uncs = _parse_uncertainties(raw, src, vehicle.with_overrides(vt.overrides), cases, known)
     opts = _parse_optimisations(raw, src, vehicle, vt.overrides, cases, env, known, archs)
     if cases.installed == "equal":  # the sizing would fight an optimiser over the motors
         for k, o in enumerate(opts):
@@ -504,7 +551,8 @@ def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
     return StudySpec(src=src, text=text, raw=copy.deepcopy(raw), study=study,
                      vehicle_ref=vehicle_ref, vehicle=vehicle, overrides=dict(vt.overrides),
                      cases=cases, envelope=env, grid_combine=combine, grid_axes=axes,
-                     sensitivities=sens, optimisations=opts, architectures=archs)
+                     sensitivities=sens, optimisations=opts, architectures=archs,
+                     uncertainties=uncs)
 
 
 def _parse_architectures(src: str, raw: Any, vehicle: Vehicle
@@ -597,6 +645,57 @@ def _parse_sensitivities(raw: dict[str, Any], src: str, vehicle: Vehicle, cases:
             if m not in allowed:
                 raise _err(src, pre + "metrics", f"metrics from {list(allowed)}", m)
         out.append(SensitivitySpec(sname, list(t.parameters), rel, ab, t.method,
+                                   list(t.modes or cases.modes), list(metrics)))
+    return out
+
+
+def _parse_uncertainties(raw: dict[str, Any], src: str, vehicle: Vehicle, cases: CasesTable,
+                         known: list[str]) -> list[UncertaintySpec]:
+    ul = raw.get("uncertainty", [])
+    if isinstance(ul, dict):
+        ul = [ul]
+    if not isinstance(ul, list):
+        raise _err(src, "uncertainty", "an array of tables [[uncertainty]]", ul)
+    out: list[UncertaintySpec] = []
+    for k, u in enumerate(ul):
+        pre = f"uncertainty[{k}]."
+        t = parse_table(src, pre, u, UncertaintyTable)
+        uname = t.name if t.name is not None else f"uncertainty{k}"
+        if uname in {o.name for o in out}:
+            raise _err(src, pre + "name", "a name no other [[uncertainty]] has", uname)
+        for mname in t.modes or []:
+            if mname not in known:
+                raise _err(src, pre + "modes", f"modes or architecture names from {known}",
+                           mname)
+        laws: dict[str, Distribution] = {}
+        for pname in t.parameters or []:
+            _check_param(src, pre + "parameters", pname, vehicle)
+            if pname not in vehicle.uncertainties:
+                raise _err(src, pre + "parameters", "parameters whose law the vehicle file "
+                           f"declares (uncertainty = {{...}} next to the value), or a law "
+                           f"under {pre}laws", pname)
+            laws[pname] = vehicle.uncertainties[pname]
+        for pname, law in t.laws.items():
+            _check_param(src, pre + "laws", pname, vehicle)
+            meta = leaf_spec(pname).metadata
+            try:
+                laws[pname] = distribution(law, float(vehicle.get(pname)), meta["lo"],
+                                           meta["hi"], f"{pre}laws.{pname}")
+            except ValueError as exc:
+                key, _, expected = str(exc).partition(": ")
+                raise _err(src, key, expected) from None
+        if not laws:
+            raise _err(src, pre + "parameters", "at least one parameter (parameters = "
+                       "[...] with declared laws, or laws = {...})")
+        metrics = t.metrics if t.metrics is not None else list(EXACT_METRICS)
+        for m in metrics:
+            if m not in EXACT_METRICS:
+                raise _err(src, pre + "metrics", f"metrics from {list(EXACT_METRICS)}", m)
+        n = t.samples if t.samples is not None else UNC_DEFAULT_SAMPLES[t.method]
+        if t.method in ("sobol", "dgsm") and n & (n - 1):
+            raise _err(src, pre + "samples", "a power of 2 (Sobol' points balance only "
+                       "then)", n)
+        out.append(UncertaintySpec(uname, t.method, laws, n, t.seed,
                                    list(t.modes or cases.modes), list(metrics)))
     return out
 
@@ -776,6 +875,7 @@ def expand(spec: StudySpec) -> Study:
                                 "base_value": p0, "step": h, "base": base_id, **ids})
         sens_cases[s.name] = {"metrics": s.metrics, "method": s.method, "entries": entries}
 
+    unc_cases = _expand_uncertainties(spec, vehicle, overrides, ct, add, gradients)
     if not cases:
         raise _err(src, "cases", "at least one case")
     _unique_labels(cases, varied_of)
@@ -792,11 +892,59 @@ def expand(spec: StudySpec) -> Study:
                 for tag in ("base", "minus", "plus"):
                     if tag in e and e[tag] in remap:
                         e[tag] = remap[e[tag]]
+        for uc in unc_cases.values():
+            for e in uc["entries"]:
+                e["cases"] = [remap.get(c, c) for c in e["cases"]]
+                if e.get("base") in remap:
+                    e["base"] = remap[e["base"]]
     return Study(name=str(spec.study.name), description=spec.study.description, path=src,
                  text=spec.text, raw=spec.raw, vehicle=vehicle, cases=list(cases.values()),
                  sensitivities=spec.sensitivities, sensitivity_cases=sens_cases,
                  optimisations=spec.optimisations, base_overrides=dict(overrides),
-                 vehicle_ref=spec.vehicle_ref)
+                 vehicle_ref=spec.vehicle_ref, uncertainty_cases=unc_cases)
+
+
+def _expand_uncertainties(spec: StudySpec, vehicle: Vehicle, overrides: dict[str, Any],
+                          ct: CasesTable, add: Any, gradients: dict[str, set[str]]
+                          ) -> dict[str, dict[str, Any]]:
+    """The cases of every [[uncertainty]]: the base case with gradients (first-order), or
+    one case per sample and mode (the same samples for every mode: common random numbers,
+    so that comparisons see the same vehicles); dgsm's samples with gradients."""
+    out: dict[str, dict[str, Any]] = {}
+    ov0 = vehicle.with_overrides(overrides)
+    for u in spec.uncertainties:
+        params = list(u.laws)
+        laws = [u.laws[p] for p in params]
+        theta0 = [float(ov0.get(p)) for p in params]
+        entries = []
+        for v, mu, slip in itertools.product(ct.speeds_kph, ct.mu, ct.slip_limits):
+            if u.method == "first-order":
+                for mode in u.modes:
+                    base = add("grid", mode, v, mu, slip, dict(overrides), {})
+                    gradients.setdefault(base, set()).update(params)
+                    entries.append({"mode": mode, "speed_kph": v, "mu": mu,
+                                    "slip_limits": slip, "cases": [], "base": base,
+                                    "theta0": theta0})
+                continue
+            units = unc.unit_samples(u.method, u.samples, len(params), u.seed)
+            values = unc.to_values(units, laws)
+            for mode in u.modes:
+                ids = []
+                for k, row in enumerate(values):
+                    ov = {**overrides, **{p: float(x) for p, x in zip(params, row,
+                                                                       strict=True)}}
+                    cid = add("uncertainty", mode, v, mu, slip, ov,
+                              {f"{u.name}_sample": k})
+                    if u.method == "dgsm":
+                        gradients.setdefault(cid, set()).update(params)
+                    ids.append(cid)
+                entries.append({"mode": mode, "speed_kph": v, "mu": mu, "slip_limits": slip,
+                                "cases": ids, "u": units.tolist(), "x": values.tolist(),
+                                "theta0": theta0})
+        out[u.name] = {"method": u.method, "metrics": u.metrics, "parameters": params,
+                       "laws": [d.as_dict() for d in laws], "seed": u.seed,
+                       "samples": u.samples, "entries": entries}
+    return out
 
 
 def _check_param(src: str, key: str, pname: str, vehicle: Vehicle) -> None:

@@ -31,7 +31,7 @@ Methods, cheapest first:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -163,3 +163,130 @@ def comparison(a: np.ndarray, b: np.ndarray, names: tuple[str, str], metric: str
         verdict = f"{lead} ahead in {metric} in {share}: undecided"
     return {"a": names[0], "b": names[1], "metric": metric, "p_greater": p, "n": n,
             "verdict": verdict}
+
+
+# --------------------------------------------------------------------------- a study's tables
+METRIC_ATTR = {"pi": "performance_index", "pi_acc": "performance_index_acc",
+               "si": "steering_index", "ay_max": "ay_max"}
+"""Each metric's case attribute in a results file."""
+
+
+def _value(res: Any, cid: str | None, metric: str) -> float:
+    c = res.cases.get(cid) if cid else None
+    return float(c.attrs.get(METRIC_ATTR[metric], math.nan)) if c else math.nan
+
+
+def _gradient(res: Any, cid: str | None, metric: str, params: Sequence[str]) -> np.ndarray:
+    c = res.cases.get(cid) if cid else None
+    if c is None or not c.gradients:
+        return np.full(len(params), math.nan)
+    names = list(c.gradients["parameter"])
+    col = c.gradients.get(metric)
+    if col is None:
+        return np.full(len(params), math.nan)
+    return np.array([float(col[names.index(p)]) if p in names else math.nan
+                     for p in params])
+
+
+def study_tables(plan: Mapping[str, Any], res: Any) -> dict[str, list[dict[str, Any]]]:
+    """The tables of one analysis of a study (``plan``: its entry of
+    ``Study.uncertainty_cases``) from the computed cases in ``res`` (a results file read
+    back): ``ratings`` (each rating's mean, sd and 5/50/95 %), ``indices`` (per parameter),
+    ``comparisons`` (every pair of modes at each operating point, P(A > B) and the
+    verdict). A sample that failed is left out and counted (``n``)."""
+    from scipy.stats import norm
+
+    method, params = plan["method"], list(plan["parameters"])
+    laws = [Distribution(**d) for d in plan["laws"]]
+    seed = int(plan["seed"])
+    ratings, indices, comparisons = [], [], []
+    by_op: dict[tuple[Any, ...], dict[tuple[str, str], Any]] = {}
+    for e in plan["entries"]:
+        op = {"speed_kph": e["speed_kph"], "mu": e["mu"], "slip_limits": e["slip_limits"]}
+        key = tuple(op.values())
+        theta0 = np.array(e["theta0"], float)
+        for metric in plan["metrics"]:
+            row0 = {"mode": e["mode"], **op, "metric": metric, "method": method}
+            if method == "first-order":
+                f0 = _value(res, e["base"], metric)
+                g = _gradient(res, e["base"], metric, params)
+                fo = first_order(f0, g, theta0, laws)
+                ratings.append({**row0, "value": f0, **fo, "p5": math.nan, "p50": math.nan,
+                                "p95": math.nan, "n": 1})
+                var = np.array([d.variance() for d in laws])
+                share = g**2 * var / fo["sd"]**2 if fo["sd"] > 0 else np.full_like(g, np.nan)
+                for p, gi, si in zip(params, g, share, strict=True):
+                    indices.append({**row0, "parameter": p, "index": "variance_share",
+                                    "value": float(si), "conf": math.nan, "gradient": float(gi)})
+                by_op.setdefault(key, {})[(e["mode"], metric)] = (f0, fo, g)
+                continue
+            y = np.array([_value(res, c, metric) for c in e["cases"]])
+            ratings.append({**row0, "value": math.nan, **summary(y)})
+            by_op.setdefault(key, {})[(e["mode"], metric)] = y
+            u = np.array(e["u"], float)
+            ok = np.isfinite(y)
+            if method == "dgsm":
+                grads = np.array([_gradient(res, c, metric, params) for c in e["cases"]])
+                res_d = dgsm(grads, y, laws)
+                for k, p in enumerate(params):
+                    for idx in ("nu", "bound"):
+                        indices.append({**row0, "parameter": p,
+                                        "index": "bound_ST" if idx == "bound" else idx,
+                                        "value": float(res_d[idx][k]), "conf": math.nan,
+                                        "gradient": math.nan})
+            elif method in ("sobol", "morris"):
+                if not ok.all():  # the designs need every sample: no indices, say why
+                    for p in params:
+                        indices.append({**row0, "parameter": p, "index": "not computed",
+                                        "value": math.nan, "conf": math.nan,
+                                        "gradient": float(np.sum(~ok))})
+                    continue
+                if method == "sobol":
+                    r = sobol(u, y, seed)
+                    pairs = (("S1", "S1_conf"), ("ST", "ST_conf"))
+                else:
+                    r = morris(u, y, seed)
+                    pairs = (("mu_star", "mu_star_conf"), ("sigma", ""))
+                for k, p in enumerate(params):
+                    for idx, conf in pairs:
+                        indices.append({**row0, "parameter": p, "index": idx,
+                                        "value": float(r[idx][k]),
+                                        "conf": float(r[conf][k]) if conf else math.nan,
+                                        "gradient": math.nan})
+    # comparisons between the modes at each operating point, metric by metric
+    var = np.array([d.variance() for d in laws])
+    for key, vals in by_op.items():
+        op = dict(zip(("speed_kph", "mu", "slip_limits"), key, strict=True))
+        modes = list(dict.fromkeys(m for m, _ in vals))
+        for metric in plan["metrics"]:
+            for i, a in enumerate(modes):
+                for b in modes[i + 1:]:
+                    va, vb = vals.get((a, metric)), vals.get((b, metric))
+                    if va is None or vb is None:
+                        continue
+                    if method == "first-order":
+                        (_, foa, ga), (_, fob, gb) = va, vb
+                        sd = math.sqrt(float(np.sum((ga - gb)**2 * var)))
+                        diff = foa["mean"] - fob["mean"]
+                        p = (float(norm.cdf(diff / sd)) if sd > 0 else
+                             float(diff > 0) if np.isfinite(diff) else math.nan)
+                        row = comparison(np.array([p]), np.array([0.5]), (a, b), metric)
+                        row.update(p_greater=p, n=1)
+                        row["verdict"] = _verdict(p, a, b, metric, "normal approximation")
+                    else:
+                        row = comparison(np.asarray(va), np.asarray(vb), (a, b), metric)
+                    comparisons.append({**op, "method": method, **row})
+    return {"ratings": ratings, "indices": indices, "comparisons": comparisons}
+
+
+def _verdict(p: float, a: str, b: str, metric: str, how: str) -> str:
+    """The verdict of a probability ``p`` = P(A > B) obtained ``how``."""
+    if not np.isfinite(p):
+        return f"{metric}: not determined"
+    if p >= ROBUST:
+        return f"{a} above {b} in {metric} with probability {100 * p:.0f} % ({how})"
+    if p <= 1 - ROBUST:
+        return f"{a} below {b} in {metric} with probability {100 * (1 - p):.0f} % ({how})"
+    lead = a if p >= 0.5 else b
+    return (f"{lead} ahead in {metric} with probability {100 * max(p, 1 - p):.0f} % "
+            f"({how}): undecided")
