@@ -17,6 +17,16 @@ import pytest
 from sbtv.solvers.base import interrupts_pass_through
 
 
+@pytest.fixture(autouse=True)
+def _sigint_is_python_s():
+    """Python's own SIGINT handler for each test: a process started in the background by a
+    non-interactive shell inherits SIGINT ignored (POSIX), and Python then leaves it so; a
+    signal sent to it would do nothing and these tests would measure the shell, not sbtv."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 class _SignalOnFirstIteration(ca.Callback):
     """An IPOPT iteration callback that sends this process SIGINT at the first iteration,
     so the signal arrives in the middle of the solve, every time."""
