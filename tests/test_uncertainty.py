@@ -198,6 +198,14 @@ metrics = ["pi"]
     assert c["verdict"] == "sbw above sbtv in pi in 100 % of 4 samples"
     laws = mc["plan"]["laws"]
     assert laws[1] == {"dist": "normal", "low": 0.6, "high": 0.76, "mean": 0.68, "sd": 0.03}
+    # the report shows each analysis: bands, indices, the verdicts
+    from sbtv.report.build import build_report
+
+    page = build_report(tmp_path / "r.h5", out=tmp_path / "rep")
+    html = page.read_text()
+    assert "Uncertainty: delta" in html and "Uncertainty: mc" in html
+    assert "sbw above sbtv in pi in 100 % of 4 samples" in html
+    assert (tmp_path / "rep" / "tables" / "uncertainty_mc_ratings.csv").is_file()
 
 
 @pytest.mark.parametrize("table, key", [

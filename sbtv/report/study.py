@@ -6,6 +6,7 @@ import json
 from typing import Any
 
 import numpy as np
+from markupsafe import Markup
 
 from sbtv.ratings import steering_word
 from sbtv.report.architectures import architecture_ranking
@@ -117,6 +118,55 @@ def study_order(res: Any) -> list[str]:
         return []
 
 
+MAIN_INDEX = {"first-order": "variance_share", "dgsm": "bound_ST", "sobol": "ST",
+              "morris": "mu_star"}
+"""The index each method's bar chart shows."""
+
+
+def uncertainty_section(rep: Report, name: str, rec: dict[str, Any]) -> Any:
+    """An [[uncertainty]] analysis: the verdicts, the ratings with their bands, the indices
+    (table and bars per metric) and the comparisons."""
+    plan = rec["plan"]
+    method = plan["method"]
+    laws = "; ".join(f"{p}: {law['dist']} [{law['low']:.4g}, {law['high']:.4g}]"
+                     for p, law in zip(plan["parameters"], plan["laws"], strict=True))
+    body = html_text("<p>{} over {} parameter(s), {} (seed {}): {}</p>", method,
+                     len(plan["parameters"]), f"{plan['samples']} samples" if method !=
+                     "first-order" else "exact gradients of one envelope per case",
+                     plan["seed"], laws)
+    verdicts = [r["verdict"] for r in rec.get("comparisons", [])]
+    if verdicts:
+        body += html_text("<ul>{}</ul>", Markup("".join(
+            html_text("<li>{}</li>", v) for v in verdicts)))
+    body += rep.table(rec.get("ratings", []), f"uncertainty_{name}_ratings",
+                      ["mode", "speed_kph", "mu", "metric", "value", "mean", "sd", "p5",
+                       "p50", "p95", "n"],
+                      "Ratings with their uncertainty: value (nominal, first-order only), "
+                      "mean and standard deviation, 5/50/95 % of the samples, the samples "
+                      "computed (a failed sample is left out and not counted).")
+    idx = rec.get("indices", [])
+    if idx:
+        body += rep.table(idx, f"uncertainty_{name}_indices",
+                          ["mode", "speed_kph", "metric", "parameter", "index", "value", "conf",
+                           "gradient"],
+                          "Indices per parameter: variance_share (first-order: (g_i sd_i)^2 "
+                          "/ sd^2), nu and bound_ST (DGSM: E[(df/dtheta)^2] and its bound of "
+                          "the total Sobol index), S1 and ST (Sobol, 95 % bootstrap "
+                          "interval), mu_star and sigma (Morris, per unit of probability).")
+        main = MAIN_INDEX.get(method)
+        rows = [{**r, "elasticity": r["value"]} for r in idx if r["index"] == main]
+        colours = mode_colours(list(dict.fromkeys(str(r["mode"]) for r in rows)))
+        for metric in dict.fromkeys(str(r["metric"]) for r in rows):
+            body += tornado(rep, rows, f"uncertainty_{name}_{metric}", metric, colours)
+    comp = rec.get("comparisons", [])
+    if comp:
+        body += rep.table(comp, f"uncertainty_{name}_comparisons",
+                          ["a", "b", "speed_kph", "mu", "metric", "p_greater", "n", "verdict"],
+                          "Comparisons: P(A > B) over the samples both computed (the same "
+                          "vehicles for every mode); robust at >= 95 % either way.")
+    return body
+
+
 def study_report(rep: Report, res: Any, cases: list[Any]) -> None:
     order = {cid: k for k, cid in enumerate(study_order(res))}
     cases = sorted(cases, key=lambda c: order.get(c.case_id, len(order)))  # study order
@@ -216,6 +266,8 @@ def study_report(rep: Report, res: Any, cases: list[Any]) -> None:
         for metric in dict.fromkeys(str(r["metric"]) for r in rows):
             body += tornado(rep, rows, f"tornado_{name}_{metric}", metric, colours)
         rep.section(f"sens_{name}", f"Sensitivity: {name}", body)
+    for name, rec in res.uncertainty.items():
+        rep.section(f"unc_{name}", f"Uncertainty: {name}", uncertainty_section(rep, name, rec))
     for name, rec in res.optimisation.items():
         rep.section(f"opt_{name}", f"Optimisation: {name}", optimisation(rep, name, rec))
     fails = []
