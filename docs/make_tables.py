@@ -43,6 +43,7 @@ STUDIES = {
     "architectures": "studies/architectures.toml",
     "architectures_as_built": "studies/architectures_as_built.toml",
     "sensitivity": "studies/sensitivity.toml",
+    "uncertainty": "studies/uncertainty.toml",
     "hardpoints_track_width": "studies/hardpoints/track_width.toml",
     "hardpoints_steering_geometry_scan": "studies/hardpoints/steering_geometry_scan.toml",
     "hardpoints_steering_geometry_optimisation":
@@ -233,6 +234,24 @@ def sensitivity(res: Any) -> str:
                   [[p, *(_f(el.get((p, m, k)), "+.3f") for m, k in cols)] for p in params])
 
 
+def uncertainty(res: Any) -> str:
+    """Each rating nominal, first-order and Monte Carlo (docs/uncertainty.md), then every
+    analysis' verdicts."""
+    unc = res.uncertainty
+    fo = {(r["mode"], r["metric"]): r for r in unc["first_order"]["ratings"]}
+    mc = {(r["mode"], r["metric"]): r for r in unc["monte_carlo"]["ratings"]}
+    rows = [[f"{m} {k}", _f(fo[(m, k)]["value"], ".5g"),
+             f"{_f(fo[(m, k)]['mean'], '.5g')} ± {_f(fo[(m, k)]['sd'], '.3g')}",
+             f"{_f(mc[(m, k)]['mean'], '.5g')} ± {_f(mc[(m, k)]['sd'], '.3g')}",
+             f"{_f(mc[(m, k)]['p5'], '.4g')} – {_f(mc[(m, k)]['p95'], '.4g')}"]
+            for (m, k) in fo]
+    out = _table(["rating", "nominal", "first-order mean ± sd",
+                  f"Monte Carlo mean ± sd ({next(iter(mc.values()))['n']})", "5–95 %"], rows)
+    for name, rec in unc.items():
+        out += f"\n\n{name}: " + "; ".join(r["verdict"] for r in rec["comparisons"])
+    return out
+
+
 TABLES: dict[str, Callable[[Any], str]] = {
     "initial_vehicle": ratings, "torque_power": ratings, "friction": ratings,
     "track_width": ratings, "steering_geometry_scan": grid, "anti_roll_bar_scan": grid,
@@ -243,7 +262,7 @@ TABLES: dict[str, Callable[[Any], str]] = {
     "anti_roll_bar_optimisation_self_centring": _with_points(optimisation),
     "kingpin_offset": kingpin, "stability": stability, "sensitivity": sensitivity,
     "architectures_velocity": ranking, "architectures": ranking,
-    "architectures_as_built": ranking,
+    "architectures_as_built": ranking, "uncertainty": uncertainty,
     "hardpoints_track_width": ratings, "hardpoints_steering_geometry_scan": grid,
     "hardpoints_steering_geometry_optimisation": _with_points(optimisation),
 }
