@@ -75,7 +75,6 @@ from sbtv.model.distributions import Distribution, distribution
 from sbtv.model.params import Vehicle, leaf_spec, load_vehicle, vehicle_digest
 from sbtv.problem.qss import SLIP_PRESETS
 from sbtv.solvers import available_solvers
-from sbtv.study import uncertainty as unc
 from sbtv.study.fields import (
     check_keys,
     check_value,
@@ -94,6 +93,7 @@ from sbtv.study.settings import CASE_ENVELOPE_KEYS as CASE_ENVELOPE_KEYS
 from sbtv.study.settings import envelope_settings as envelope_settings
 from sbtv.study.uncertainty import DEFAULT_SAMPLES as UNC_DEFAULT_SAMPLES
 from sbtv.study.uncertainty import METHODS as UNC_METHODS
+from sbtv.study.uncertainty import to_values, unit_samples
 
 MAX_CASES_WITHOUT_CONFIRM = 200
 """Above this many cases ``sbtv run`` asks for ``--yes``."""
@@ -926,8 +926,8 @@ def _expand_uncertainties(spec: StudySpec, vehicle: Vehicle, overrides: dict[str
                                     "slip_limits": slip, "cases": [], "base": base,
                                     "theta0": theta0})
                 continue
-            units = unc.unit_samples(u.method, u.samples, len(params), u.seed)
-            values = unc.to_values(units, laws)
+            units = unit_samples(u.method, u.samples, len(params), u.seed)
+            values = to_values(units, laws)
             for mode in u.modes:
                 ids = []
                 for k, row in enumerate(values):
