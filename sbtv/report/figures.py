@@ -276,8 +276,11 @@ def xy_figure(rep: Report, cases: list[Any], name: str, x: str, y: str, xl: str,
 
 
 def tornado(rep: Report, rows: list[dict[str, Any]], name: str, metric: str,
-             colours: dict[str, str]) -> Markup:
-    """Elasticities of one metric per parameter, a bar per mode in the modes' colours."""
+            colours: dict[str, str], xlabel: str | None = None, title: str | None = None
+            ) -> Markup:
+    """Elasticities of one metric per parameter, a bar per mode in the modes' colours (or,
+    with ``xlabel`` and ``title``, whatever the rows' ``elasticity`` holds: an uncertainty
+    analysis' index)."""
     sel = [r for r in rows if r["metric"] == metric and np.isfinite(r["elasticity"])]
     if not sel:
         return html_text("<p>{}: no finite elasticity (see the table's notes).</p>", metric)
@@ -294,7 +297,7 @@ def tornado(rep: Report, rows: list[dict[str, Any]], name: str, metric: str,
     ax.set_yticklabels(params, fontsize=8)
     ax.invert_yaxis()
     ax.axvline(0, color="k", lw=0.8)
-    ax.set_xlabel(f"elasticity of {metric}: (d{metric}/{metric}) / (dp/p)")
-    ax.set_title(f"Sensitivity of {METRIC_NAMES.get(metric, metric)}")
+    ax.set_xlabel(xlabel or f"elasticity of {metric}: (d{metric}/{metric}) / (dp/p)")
+    ax.set_title(title or f"Sensitivity of {METRIC_NAMES.get(metric, metric)}")
     ax.legend(fontsize=8)
     return rep.figure(fig, name)

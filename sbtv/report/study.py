@@ -156,8 +156,13 @@ def uncertainty_section(rep: Report, name: str, rec: dict[str, Any]) -> Any:
         main = MAIN_INDEX.get(method)
         rows = [{**r, "elasticity": r["value"]} for r in idx if r["index"] == main]
         colours = mode_colours(list(dict.fromkeys(str(r["mode"]) for r in rows)))
+        label = {"variance_share": "share of the variance, first order ((g_i sd_i)² / sd²)",
+                 "bound_ST": "DGSM bound of the total Sobol index (C_i ν_i / D)",
+                 "ST": "total Sobol index S_T", "mu_star": "Morris μ* (per unit of "
+                 "probability)"}.get(str(main), str(main))
         for metric in dict.fromkeys(str(r["metric"]) for r in rows):
-            body += tornado(rep, rows, f"uncertainty_{name}_{metric}", metric, colours)
+            body += tornado(rep, rows, f"uncertainty_{name}_{metric}", metric, colours,
+                            xlabel=label, title=f"{method}: {metric} ({name})")
     comp = rec.get("comparisons", [])
     if comp:
         body += rep.table(comp, f"uncertainty_{name}_comparisons",
