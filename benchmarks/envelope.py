@@ -111,7 +111,8 @@ def whole_envelopes(solvers: list[str], rounds: int) -> None:
     veh = default_vehicle()
     for solver in solvers:  # set-up (compilation, solver objects) outside the timing
         sbtv.envelope(veh, mode="sbtv", speed_kph=50, solver=solver,
-                      settings=EnvelopeSettings(n_initial=1, max_points=6, solver=solver))
+                      settings=EnvelopeSettings(n_initial=1, max_points=6, solver=solver,
+                                                fallback_solver="none"))
     best: dict[tuple[str, tuple], float] = {}
     envs: dict[tuple[str, tuple], Envelope] = {}
     for _ in range(rounds):
@@ -119,7 +120,10 @@ def whole_envelopes(solvers: list[str], rounds: int) -> None:
             for solver in solvers:
                 m, v, sl = case
                 t0 = time.perf_counter()
-                env = sbtv.envelope(veh, mode=m, speed_kph=v, slip_limits=sl, solver=solver)
+                # no fallback solver: each solver's own failures are what is compared
+                env = sbtv.envelope(veh, mode=m, speed_kph=v, slip_limits=sl, solver=solver,
+                                    settings=EnvelopeSettings(solver=solver,
+                                                              fallback_solver="none"))
                 wall = time.perf_counter() - t0
                 key = (solver, case)
                 if wall < best.get(key, np.inf):

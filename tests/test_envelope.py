@@ -209,3 +209,32 @@ def test_not_determined_is_a_warning_case(tmp_path, monkeypatch):
     case = next(iter(open_results(tmp_path / "nd.h5").cases.values()))
     assert case.attrs["status"] == "warning"
     assert np.isnan(case.attrs["steering_index"]) and np.isnan(case.attrs["critical_speed"])
+
+
+@pytest.mark.parametrize("fallback", ["sqp-daqp", "none"])
+def test_a_point_the_solver_fails_gets_the_fallback_solver(vehicle, monkeypatch, fallback):
+    """A grid point the first solver fails (simulated: its results there are marked failed)
+    is solved again by the fallback solver, verified, and says which solver gave it; with
+    ``fallback_solver = "none"`` it stays a recorded failure."""
+    import sbtv
+    from sbtv.problem.envelope import EnvelopeComputer, EnvelopeSettings
+
+    real = EnvelopeComputer.solve_full
+
+    def failing(self, *args, **kw):
+        pt = real(self, *args, **kw)
+        if args[2:3] == ("grid",) and kw.get("solver") is None:
+            pt.success, pt.status = False, "infeasible"
+        return pt
+
+    monkeypatch.setattr(EnvelopeComputer, "solve_full", failing)
+    env = sbtv.envelope(vehicle, mode="sbw", settings=EnvelopeSettings(
+        n_initial=3, max_points=8, fallback_solver=fallback))
+    grid = [p for p in env.points if p.kind == "grid"]
+    assert grid
+    if fallback == "none":
+        assert all(not p.success for p in grid)
+        return
+    assert all(p.success and p.solver == "sqp-daqp" for p in grid), [
+        (p.status, p.solver) for p in grid]
+    assert all(p.attempts >= 2 for p in grid)

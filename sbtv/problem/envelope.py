@@ -83,6 +83,13 @@ class EnvelopeSettings:
     """Only the a_x >= 0 side, as thesis chapter 8 does."""
     solver: str = "ipopt"
     """NLP solver name (see :func:`sbtv.solvers.available_solvers`)."""
+    fallback_solver: str = "sqp-daqp"
+    """A second solver for an envelope point that ``solver`` failed after its retries
+    (``none``: no second try; ignored when it is ``solver``): started from the nearest
+    solved neighbour, its result is verified like any (KKT residuals recomputed) and the
+    point records which solver gave it. IPOPT reports local infeasibility at points the
+    SQP solves (2 of 25 cases of studies/hardpoints/steering_geometry_scan.toml lost one
+    point each); a solver comparison sets ``none``."""
     solver_options: dict[str, Any] = field(default_factory=dict)
     stability: bool = True
     """Linearise every point's equations of motion (:mod:`sbtv.model.stability`, ~1 ms a
@@ -143,6 +150,13 @@ class EnvelopeSettings:
         if self.rack_friction not in RACK_FRICTION:
             raise ConfigError("<envelope settings>", "rack_friction",
                               f"one of {list(RACK_FRICTION)}", self.rack_friction)
+        if self.fallback_solver != "none":
+            from sbtv.solvers import available_solvers
+
+            if self.fallback_solver not in available_solvers():
+                raise ConfigError("<envelope settings>", "fallback_solver",
+                                  f"'none' or one of {available_solvers()}",
+                                  self.fallback_solver)
         if self.frame not in FRAMES:
             raise ConfigError("<envelope settings>", "frame", f"one of {list(FRAMES)}",
                               self.frame)
@@ -530,26 +544,28 @@ class EnvelopeComputer:
     def solve_full(self, ax_target: float | None, start: PointResult | dict[str, Any],
                    kind: str, rack: float | None = None, ay_target: float | None = None,
                    weights: tuple[float, float, float] = ENVELOPE_WEIGHTS,
-                   left_hand: bool = True, brake: bool = True, hold_tv: bool = False
-                   ) -> PointResult:
+                   left_hand: bool = True, brake: bool = True, hold_tv: bool = False,
+                   solver: str | None = None) -> PointResult:
         """Solve one full-model point from a neighbour point or named initial values.
 
         ``ax_target`` None leaves a_x free; ``ay_target`` imposes a_y; ``weights`` are
         the objective's (w_ay, w_ax, w_rack) (:mod:`sbtv.problem.qss`); ``hold_tv`` holds
-        the torque-vectoring yaw moment at zero (:attr:`FullPoint.hold_tv`)."""
+        the torque-vectoring yaw moment at zero (:attr:`FullPoint.hold_tv`); ``solver``
+        replaces the settings' (the fallback, without their options)."""
         w_ay, w_ax, w_rack = weights
         spec = FullPoint(ax_target, ay_target, rack, (w_ay, w_ax, w_rack), left_hand, brake,
                          hold_tv)
         params, bounds = self.full_params(spec), self.full_bounds(spec)
-        opts = self.s.solver_options or None
+        name = solver or self.s.solver
+        opts = (self.s.solver_options or None) if name == self.s.solver else None
         if isinstance(start, PointResult) and isinstance(start.spec, FullPoint):
             # multipliers of another objective mislead the warm start
             same = start.spec.weights == spec.weights
-            sol = self.full.solve(start.solution, params, bounds, solver=self.s.solver,
+            sol = self.full.solve(start.solution, params, bounds, solver=name,
                                   duals=same, options=opts)
         else:
             init = start if isinstance(start, dict) else _as_full_init(start, self.prob.model)
-            sol = self.full.solve(init, params, bounds, solver=self.s.solver, options=opts)
+            sol = self.full.solve(init, params, bounds, solver=name, options=opts)
         pt = self._record(sol, kind, spec)
         pt.ay_target = ay_target
         return pt
@@ -668,13 +684,13 @@ class EnvelopeComputer:
 
     # ------------------------------------------------------------------ strategy
     def _solve_target(self, target: tuple[str, float, float], start: PointResult | dict,
-                      kind: str) -> PointResult:
+                      kind: str, solver: str | None = None) -> PointResult:
         """Solve at ``("ax", a_x, 0)`` (max a_y) or ``("ay", a_y, side)`` (a_y imposed,
-        max a_x for side +1, min a_x for side -1)."""
+        max a_x for side +1, min a_x for side -1), by ``solver`` (default the settings')."""
         if target[0] == "ax":
-            return self.solve_full(target[1], start, kind)
+            return self.solve_full(target[1], start, kind, solver=solver)
         return self.solve_full(None, start, kind, ay_target=target[1],
-                               weights=(0.0, float(target[2]), 0.0))
+                               weights=(0.0, float(target[2]), 0.0), solver=solver)
 
     def _solve_with_retries(self, target: tuple[str, float, float], kind: str,
                             near: list[PointResult] | None = None) -> PointResult:
@@ -704,6 +720,11 @@ class EnvelopeComputer:
                 cur = trial
             else:
                 pt = cur
+        fb = self.s.fallback_solver
+        if not pt.success and fb not in ("none", self.s.solver):
+            attempts += 1
+            second = self._solve_target(target, near[0], kind, solver=fb)
+            pt = second if second.success else pt
         pt.attempts = attempts
         return pt
 
