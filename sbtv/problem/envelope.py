@@ -86,10 +86,11 @@ class EnvelopeSettings:
     fallback_solver: str = "sqp-daqp"
     """A second solver for an envelope point that ``solver`` failed after its retries
     (``none``: no second try; ignored when it is ``solver``): started from the nearest
-    solved neighbour, its result is verified like any (KKT residuals recomputed) and the
-    point records which solver gave it. IPOPT reports local infeasibility at points the
-    SQP solves (2 of 25 cases of studies/hardpoints/steering_geometry_scan.toml lost one
-    point each); a solver comparison sets ``none``."""
+    solved neighbour, then the second, then the homotopy (the first solver's retries), its
+    result verified like any (KKT residuals recomputed) and recorded with its solver. IPOPT
+    reports local infeasibility at points the SQP solves (one of the two points
+    studies/hardpoints/steering_geometry_scan.toml lost; the other neither solves); a solver
+    comparison sets ``none``."""
     solver_options: dict[str, Any] = field(default_factory=dict)
     stability: bool = True
     """Linearise every point's equations of motion (:mod:`sbtv.model.stability`, ~1 ms a
@@ -695,18 +696,32 @@ class EnvelopeComputer:
     def _solve_with_retries(self, target: tuple[str, float, float], kind: str,
                             near: list[PointResult] | None = None) -> PointResult:
         """A point from its nearest solved neighbour, then the second nearest, then by a
-        homotopy in the imposed value from the nearest one."""
-        axis, value, _ = target
+        homotopy in the imposed value from the nearest one; if all fail, the same again
+        with the fallback solver (:attr:`EnvelopeSettings.fallback_solver`)."""
         if near is None:
             near = sorted([q for q in self.points if q.success and q.full_model],
-                          key=lambda q: abs(q.ax - value))
+                          key=lambda q: abs(q.ax - target[1]))
         if not near:
             raise RuntimeError("no solved full-model point to start from")
-        pt = self._solve_target(target, near[0], kind)
+        pt, attempts = self._retries(target, kind, near, None)
+        fb = self.s.fallback_solver
+        if not pt.success and fb not in ("none", self.s.solver):
+            second, more = self._retries(target, kind, near, fb)
+            attempts += more
+            pt = second if second.success else pt
+        pt.attempts = attempts
+        return pt
+
+    def _retries(self, target: tuple[str, float, float], kind: str, near: list[PointResult],
+                 solver: str | None) -> tuple[PointResult, int]:
+        """The retry sequence of :meth:`_solve_with_retries` by one solver: the point and
+        the attempts it took."""
+        axis, value, _ = target
+        pt = self._solve_target(target, near[0], kind, solver)
         attempts = 1
         if not pt.success and len(near) > 1:
             attempts += 1
-            pt2 = self._solve_target(target, near[1], kind)
+            pt2 = self._solve_target(target, near[1], kind, solver)
             pt = pt2 if pt2.success else pt
         if not pt.success:
             attempts += 1
@@ -714,19 +729,13 @@ class EnvelopeComputer:
             v0 = base.ax if axis == "ax" else base.ay
             for k in range(1, HOMOTOPY_STEPS + 1):
                 sub = (axis, v0 + (value - v0) * k / HOMOTOPY_STEPS, target[2])
-                trial = self._solve_target(sub, cur, kind)
+                trial = self._solve_target(sub, cur, kind, solver)
                 if not trial.success:
                     break
                 cur = trial
             else:
                 pt = cur
-        fb = self.s.fallback_solver
-        if not pt.success and fb not in ("none", self.s.solver):
-            attempts += 1
-            second = self._solve_target(target, near[0], kind, solver=fb)
-            pt = second if second.success else pt
-        pt.attempts = attempts
-        return pt
+        return pt, attempts
 
     def ay_at_ax0(self, eq: PointResult) -> PointResult:
         """The largest a_y at a_x = 0 (thesis 5.4.3) from the straight-line equilibrium
