@@ -139,8 +139,11 @@ def wishbone(veh: Any, axle: str, side: int, which: str, z: Any) -> tuple[Any, A
     return o + r * ca.cos(theta) + er * ca.sin(theta), rodrigues(e, theta)
 
 
-def mounts(veh: Any, axle: str, side: int, motion: UprightMotion, arm: dict[str, Any],
-            _: dict[str, Any]) -> dict[str, Any]:
+def mounts(veh: Any, axle: str, side: int, motion: UprightMotion, arm: dict[str, Any]
+           ) -> dict[str, Any]:
+    """Where the lower mounts of :data:`MOUNTS` are: on the lower wishbone (``arm["on"]``
+    ``lower_arm``: turned with it about its front pivot), on the upright, or on the line of
+    a link (``link``: at the fraction of the link their design position projects to)."""
     out = {}
     for m in MOUNTS:
         p0 = hardpoint(veh, axle, f"{m}_lower", side)

@@ -83,6 +83,7 @@ def corner_pose(veh: Any, axle: str, side: int, z: Any, u: Any, implicit: bool =
 
 
 def vee(m: Any) -> Any:
+    """The vector of a skew-symmetric 3 x 3 matrix."""
     return ca.vertcat(m[2, 1], m[0, 2], m[1, 0])
 
 

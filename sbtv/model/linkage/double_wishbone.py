@@ -40,5 +40,5 @@ def state(veh: Any, axle: str, side: int, z: Any, u: Any) -> LinkageState:
     motion = upright_through(veh, axle, side, u, b0, b, c0, c)
     arm = {"on": "lower_arm", "rot": rot_arm, "pivot": hardpoint(veh, axle, "lower_front",
                                                                   side)}
-    return LinkageState(motion=motion, mounts=mounts(veh, axle, side, motion, arm, {}),
+    return LinkageState(motion=motion, mounts=mounts(veh, axle, side, motion, arm),
                         travel_point=b0)

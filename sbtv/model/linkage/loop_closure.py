@@ -55,7 +55,11 @@ def link_residual(veh: Any, axle: str, side: int, kind: str, y: Any, z: Any, u: 
 
 
 def loop_closure(veh: Any, axle: str, side: int, z: Any, u: Any, kind: str
-                  ) -> LinkageState:
+                 ) -> LinkageState:
+    """The ``kind`` linkage (``split_lower``, ``multilink``) at travel z and rack u: its
+    unknowns y solved by the predictor and :data:`NEWTON_STEPS` Newton steps, the motion
+    written in a symbol for y with the implicit-function theorem's derivative
+    (:class:`~sbtv.model.linkage.common.Implicit`), the mounts on the lower rear link."""
     if kind == "split_lower":  # the upper ball joint in closed form, the rotation about it
         c0 = hardpoint(veh, axle, "upper_outer", side)
         centre, _ = wishbone(veh, axle, side, "upper", z)
@@ -88,7 +92,7 @@ def loop_closure(veh: Any, axle: str, side: int, z: Any, u: Any, kind: str
     b_out = motion.apply(hardpoint(veh, axle, "lower_rear_outer", side))
     arm = {"on": "link", "inner": a, "outer0": hardpoint(veh, axle, "lower_rear_outer", side),
            "outer": b_out}
-    return LinkageState(motion=motion, mounts=mounts(veh, axle, side, motion, arm, {}),
+    return LinkageState(motion=motion, mounts=mounts(veh, axle, side, motion, arm),
                         travel_point=c0, implicit=implicit)
 
 
