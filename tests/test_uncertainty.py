@@ -228,3 +228,12 @@ def test_the_schema_refuses_a_bad_analysis_naming_its_key(tmp_path, table, key):
     with pytest.raises(ConfigError) as err:
         load_study(path)
     assert err.value.key == key
+
+
+def test_vehicle_show_prints_the_declared_laws(capsys):
+    from sbtv.cli import main
+
+    assert main(["vehicle", "show", "--brief"]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("kingpin_offset "))
+    assert "uncertain: uniform [0.026, 0.056]" in line

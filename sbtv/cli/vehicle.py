@@ -42,6 +42,9 @@ def cmd_vehicle_show(args: argparse.Namespace) -> int:
             line = f"  {path.rsplit('.', 1)[-1]:<28} {shown:<30}"
             if not isinstance(value, str) and "lo" in spec:
                 line += f" {_range_text(spec):<22}"
+            law = veh.uncertainties.get(path)
+            if law is not None:
+                line += f" {_law_text(law)}"
             print(line + "  " + src if not args.brief else line)
     print("\n[derived]")
     for name, (value, unit, how) in derived_quantities(veh).items():
@@ -57,6 +60,13 @@ def _printable(text: str) -> str:
     import re
 
     return re.sub(r"[\x00-\x1f\x7f-\x9f]", lambda m: f"\\x{ord(m.group()):02x}", text)
+
+
+def _law_text(law: Any) -> str:
+    """A declared law, e.g. ``uncertain: uniform [0.026, 0.056]`` (SI)."""
+    extra = "".join(f", {k} {v:.4g}" for k, v in (("mean", law.mean), ("sd", law.sd),
+                                                   ("mode", law.mode)) if v is not None)
+    return f"uncertain: {law.dist} [{law.low:.4g}, {law.high:.4g}]{extra}"
 
 
 def _range_text(spec: Mapping[str, Any]) -> str:
