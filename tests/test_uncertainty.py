@@ -115,11 +115,13 @@ def test_a_vehicle_file_declares_laws_next_to_its_values(tmp_path):
     # an override replaces the estimate: its law is dropped
     assert "front.kingpin.kingpin_offset" not in veh.with_overrides(
         {"front.kingpin.kingpin_offset": 0.05}).uncertainties
-    text = (tmp_path / "v.toml")
-    base = open(__import__("sbtv.model.params", fromlist=["x"]).__file__.replace(
-        "params.py", "data/x5_e70_sbtv.toml")).read()
-    text.write_text(base.replace('low = 0.026, high = 0.056', 'low = 0.05, high = 0.056'))
+    from importlib import resources
+
     from sbtv.errors import ConfigError
+
+    base = resources.files("sbtv.model").joinpath("data/x5_e70_sbtv.toml").read_text()
+    text = tmp_path / "v.toml"
+    text.write_text(base.replace('low = 0.026, high = 0.056', 'low = 0.05, high = 0.056'))
 
     with pytest.raises(ConfigError) as err:
         load_vehicle(text)
