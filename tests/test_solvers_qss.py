@@ -73,7 +73,11 @@ def test_nlpsol_compiled_oracle_matches_interpreted(solver):
 @pytest.mark.parametrize("solver", ["sqp-osqp", "sqp-proxqp"])
 def test_a_solve_does_not_depend_on_what_ran_before(solver):
     """The same cold solve gives the same result after 40 other solves of the same NLP (the
-    OSQP adapter used to carry ADMM state and grown patterns between solves)."""
+    OSQP adapter used to carry ADMM state and grown patterns between solves): bit for bit
+    with OSQP; with ProxSuite to 1e-12, because ProxSuite is not bit-reproducible even
+    between two identical solves in a row (measured 2026-12-22: 8 back-to-back solves of this
+    point differ by up to 1.5e-14, and the bit-for-bit version of this test failed 3 runs in
+    6 on the code before that day)."""
     from sbtv.api import get_problem, resolve_vehicle
     from sbtv.solvers import solve
 
@@ -93,4 +97,7 @@ def test_a_solve_does_not_depend_on_what_ran_before(solver):
         run(pt)
     again = run(pts[0])
     assert again.iterations == first.iterations and again.status == first.status
-    np.testing.assert_array_equal(again.x, first.x)
+    if solver == "sqp-osqp":
+        np.testing.assert_array_equal(again.x, first.x)
+    else:
+        np.testing.assert_allclose(again.x, first.x, rtol=1e-12, atol=1e-12)
