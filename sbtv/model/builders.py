@@ -19,6 +19,7 @@ import casadi as ca
 from sbtv.model.architecture import ModelStructure
 from sbtv.model.kinematics import (
     CornerPose,
+    angular_rate,
     contact_geometry,
     corner_pose,
     design_points,
@@ -63,11 +64,6 @@ def kingpin_moment(axis_point: Any, axis_dir: Any, contact: Any, force: Any, tor
     sigma) where eq. (7.1) writes cos tau and eq. (7.3) writes 1/cos sigma.
     """
     return ca.dot(axis_dir, ca.cross(contact - axis_point, force) + torque)
-
-
-def vee(m: Any) -> Any:
-    """The vector of a skew-symmetric 3 x 3 matrix."""
-    return ca.vertcat(m[2, 1], m[0, 2], m[1, 0])
 
 
 @dataclass
@@ -148,8 +144,7 @@ class Context:
     def jac_w(self, r_mat: Any) -> Any:
         """Partial angular velocities (3 x nq) of a body with orientation ``r_mat``."""
         dr_all = self.jac(ca.vec(r_mat))
-        return ca.horzcat(*[vee(ca.reshape(dr_all[:, k], 3, 3) @ r_mat.T)
-                            for k in range(self.nq)])
+        return ca.horzcat(*[angular_rate(dr_all[:, k], r_mat) for k in range(self.nq)])
 
     def at_design(self, exprs: list[Any]) -> list[Any]:
         """``exprs`` at the design position (q = 0, where every linkage's unknowns are 0)."""
@@ -489,7 +484,7 @@ def path_geometry(ctx: Context, i: int) -> dict[str, tuple[Any, str]]:
     w, rot = pose.wheel_centre, pose.orientation
     k = 5 + i
     dw = ctx.jac(w)[:, k]
-    om = vee(ca.reshape(ctx.jac(ca.vec(rot))[:, k], 3, 3) @ rot.T)
+    om = angular_rate(ctx.jac(ca.vec(rot))[:, k], rot)
     p = contact_geometry(w, rot[:, 1])["p"]
     v = dw + ca.cross(om, p - w)
     front = CORNERS[i][0] == "front"
@@ -567,8 +562,8 @@ def force_elements(ctx: Context, terms: SteadyTerms) -> None:
         pose0 = ctx.poses[i]
         w_f = pose0.wheel_centre
         rw = ctx.jac(w_f)[:, 5 + i]
-        rot_rate = vee(ca.reshape(ctx.jac(ca.vec(pose0.orientation))[:, 5 + i], 3, 3)
-                       @ pose0.orientation.T)
+        rot_rate = angular_rate(ctx.jac(ca.vec(pose0.orientation))[:, 5 + i],
+                                pose0.orientation)
         p_f = contact_geometry(w_f, pose0.orientation[:, 1])["p"]
         ratio_p, ratio_w = ctx.at_design([(rw + ca.cross(rot_rate, p_f - w_f))[2], rw[2]])
         preload = (veh.chassis.total_mass * g * share / 2 * ratio_p

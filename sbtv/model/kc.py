@@ -41,7 +41,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from sbtv.model.kinematics import contact_geometry, corner_pose, design_points, steer_angle
+from sbtv.model.kinematics import (
+    angular_rate,
+    contact_geometry,
+    corner_pose,
+    design_points,
+    steer_angle,
+)
 from sbtv.model.linkage import MOUNTS, hardpoint
 from sbtv.model.linkage import corner_pose as linkage_pose
 from sbtv.model.params import Vehicle
@@ -78,10 +84,6 @@ def _pose(veh: Vehicle, axle: str, side: int, z: Any, u: Any) -> tuple[Any, Any]
     return corner_pose(veh, axle, side, z, steer_angle(veh, side, u, axle)), None
 
 
-def _vee(m: Any) -> Any:
-    return ca.vertcat(m[2, 1], m[0, 2], m[1, 0])
-
-
 def _heading(pose: Any) -> Any:
     geo = contact_geometry(pose.wheel_centre, pose.orientation[:, 1])
     return ca.atan2(geo["e_x"][1], geo["e_x"][0])
@@ -101,7 +103,7 @@ def kc_function(veh: Vehicle, axle: str) -> ca.Function:
     k_w = k + (w[2] - k[2]) / e[2] * e
     k = k - k[2] / e[2] * e  # the axis' ground point (the kingpin model's point rides up)
     # the upright point at the contact, per unit coordinate: v = dW/dz + omega_z x (P - W)
-    om = _vee(ca.reshape(ca.jacobian(ca.vec(rot), z), 3, 3) @ rot.T)
+    om = angular_rate(ca.jacobian(ca.vec(rot), z), rot)
     v = ca.jacobian(w, z) + ca.cross(om, p - w)
     dw = ca.jacobian(w, z)
     d0 = design_points(veh, axle, 1)
@@ -220,7 +222,7 @@ def equivalent_kingpin(veh: Vehicle, axle: str) -> dict[str, Any]:
     pose, link = _pose(veh, axle, 1, z, u)
     w, rot = pose.wheel_centre, pose.orientation
     k, e = pose.axis_point, pose.axis_direction
-    om = _vee(ca.reshape(ca.jacobian(ca.vec(rot), z), 3, 3) @ rot.T)
+    om = angular_rate(ca.jacobian(ca.vec(rot), z), rot)
     v_k = ca.jacobian(w, z) + ca.cross(om, k - w)
     geo = contact_geometry(w, rot[:, 1])
     p = geo["p"]
@@ -228,7 +230,7 @@ def equivalent_kingpin(veh: Vehicle, axle: str) -> dict[str, Any]:
     delta = _heading(pose)
     d1 = ca.jacobian(delta, u)
     d2 = ca.jacobian(d1, u)
-    om_u = ca.norm_2(_vee(ca.reshape(ca.jacobian(ca.vec(rot), u), 3, 3) @ rot.T))
+    om_u = ca.norm_2(angular_rate(ca.jacobian(ca.vec(rot), u), rot))
     # the reference wheel centre's vertical velocity (the wheel rates' travel)
     d0 = design_points(veh, axle, 1)
     w_ref = link.motion.apply(d0["w0"]) if link is not None else w

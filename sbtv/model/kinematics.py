@@ -69,6 +69,17 @@ def skew(v: Any) -> Any:
                       ca.horzcat(-v[1], v[0], 0))
 
 
+def vee(m: Any) -> Any:
+    """The vector of a skew-symmetric 3 x 3 matrix (the inverse of :func:`skew`)."""
+    return ca.vertcat(m[2, 1], m[0, 2], m[1, 0])
+
+
+def angular_rate(d_vec_rot: Any, rot: Any) -> Any:
+    """The angular velocity of a body with orientation ``rot`` whose ``vec(rot)`` changes by
+    ``d_vec_rot`` (9 x 1) per unit of a coordinate: vee(dR R^T)."""
+    return vee(ca.reshape(d_vec_rot, 3, 3) @ rot.T)
+
+
 def rodrigues(e: Any, angle: Any) -> Any:
     """Rotation by ``angle`` about the unit axis ``e``: e e^T + (I - e e^T) cos + [e]x sin."""
     eet = e @ e.T

@@ -9,7 +9,7 @@ from typing import Any
 
 import casadi as ca
 
-from sbtv.model.kinematics import CornerPose, design_points, normalize
+from sbtv.model.kinematics import CornerPose, angular_rate, design_points, normalize
 from sbtv.model.linkage.common import (
     Implicit,
     LinkageState,
@@ -56,7 +56,7 @@ def corner_pose(veh: Any, axle: str, side: int, z: Any, u: Any, implicit: bool =
     w = st.motion.apply(d["w0_moved"])
     w_ref = st.motion.apply(d["w0"])
     # instantaneous screw axis of the motion with u
-    om = vee(ca.reshape(d_du(ca.vec(rot)), 3, 3) @ rot.T)
+    om = angular_rate(d_du(ca.vec(rot)), rot)
     v_w = d_du(w_ref)
     e = om / ca.norm_2(om)
     k = w_ref + ca.cross(om, v_w) / ca.sumsqr(om)
@@ -80,11 +80,6 @@ def corner_pose(veh: Any, axle: str, side: int, z: Any, u: Any, implicit: bool =
     pose = CornerPose(wheel_centre=w_u, orientation=rot_u @ d["r0"], axis_point=k_u,
                       axis_direction=e_u)
     return pose, state
-
-
-def vee(m: Any) -> Any:
-    """The vector of a skew-symmetric 3 x 3 matrix."""
-    return ca.vertcat(m[2, 1], m[0, 2], m[1, 0])
 
 
 def force_elements(veh: Any, axle: str, side: int, state: LinkageState, mate: LinkageState,
