@@ -73,10 +73,8 @@ class Context:
     generalised coordinate; ``spin``: the wheels' spin rows; ``outputs``: name -> (expression,
     unit)). Made by :meth:`make`; the builders fill the rest in order."""
 
-    vehicle: Vehicle
-    """The numeric template (its structure and defaults)."""
     veh: Vehicle
-    """Its symbolic twin: every numeric leaf an entry of ``p``."""
+    """The vehicle's symbolic twin: every numeric leaf an entry of ``p``."""
     st: ModelStructure
     x: Any
     u_in: Any
@@ -121,7 +119,7 @@ class Context:
         q_actual = ca.vertcat(0, 0, sv["heave"], sv["roll"], sv["pitch"], 0,
                               sv["z1"], sv["z2"], sv["z3"], sv["z4"], sv["rack"],
                               *([sv["rack_rear"]] if st.rear_rack else []))
-        return cls(vehicle=vehicle, veh=veh, st=st, x=x, u_in=u_in, op=op, p=p, sv=sv,
+        return cls(veh=veh, st=st, x=x, u_in=u_in, op=op, p=p, sv=sv,
                    iv=iv, q=q, q_actual=q_actual, nq=nq, origin=q[0:3],
                    rot=rot_z(q[5]) @ rot_y(q[4]) @ rot_x(q[3]), gen=ca.SX.zeros(nq))
 
@@ -569,7 +567,7 @@ def force_elements(ctx: Context, terms: SteadyTerms) -> None:
         preload = (veh.chassis.total_mass * g * share / 2 * ratio_p
                    - (b["m_up"][i] + b["m_wh"][i]) * g * ratio_w)
         if i in ctx.links:
-            el = linkage_elements(veh, axle_name, side, ctx.links[i], ctx.links[mate], q,
+            el = linkage_elements(veh, axle_name, side, ctx.links[i], ctx.links[mate],
                                   5 + i, preload, BUMP_STOP_SMOOTH, jac=ctx.jac,
                                   at_design=ctx.at_design)
             f_el = el["spring"] + el["bump_stop"] + el["arb"]

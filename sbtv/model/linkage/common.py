@@ -98,8 +98,6 @@ class LinkageState:
     motion: UprightMotion
     mounts: dict[str, Any]
     """Lower mount positions of :data:`MOUNTS` (m)."""
-    travel_point: Any
-    """The design position of the point whose vertical travel is z."""
     implicit: Implicit | None = None
     """For a loop-closure linkage kept implicit: the motion's unknowns (the expressions above
     are in them)."""
@@ -156,8 +154,6 @@ def mounts(veh: Any, axle: str, side: int, motion: UprightMotion, arm: dict[str,
             f = ca.dot(p0 - a, b0 - a) / ca.sumsqr(b0 - a)
             out[m] = a + f * (arm["outer"] - a)
     return out
-
-
 
 
 def upright_through(veh: Any, axle: str, side: int, u: Any, b0: Any, b: Any, c0: Any, c: Any

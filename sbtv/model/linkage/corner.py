@@ -76,18 +76,19 @@ def corner_pose(veh: Any, axle: str, side: int, z: Any, u: Any, implicit: bool =
         new_imp = Implicit(y=imp.y, value=out[-2], dy=out[-1])
     state = LinkageState(motion=UprightMotion(rot_u, st.motion.centre0, centre_u),
                          mounts=dict(zip(names, mounts, strict=True)),
-                         travel_point=st.travel_point, implicit=new_imp)
+                         implicit=new_imp)
     pose = CornerPose(wheel_centre=w_u, orientation=rot_u @ d["r0"], axis_point=k_u,
                       axis_direction=e_u)
     return pose, state
 
 
 def force_elements(veh: Any, axle: str, side: int, state: LinkageState, mate: LinkageState,
-                   q: Any, iz: int, preload: Any, bump_smooth: float = 2e-3,
-                   jac: Any = None, at_design: Any = None) -> dict[str, Any]:
+                   iz: int, preload: Any, bump_smooth: float,
+                   jac: Callable[[Any], Any], at_design: Callable[[list[Any]], list[Any]]
+                   ) -> dict[str, Any]:
     """Generalised forces (nq-vectors, to be subtracted from the Jourdain sums) of one
-    corner's force elements on its linkage, ``q`` the generalised coordinates and ``iz`` the
-    index of this corner's travel.
+    corner's force elements on its linkage, ``iz`` the index of this corner's travel in the
+    caller's generalised coordinates q.
 
     The vehicle's rates are *wheel* rates (per metre of vertical travel of the reference
     wheel centre, the hub without spacer and wheel offset), as a K&C rig measures them; each
@@ -106,16 +107,10 @@ def force_elements(veh: Any, axle: str, side: int, state: LinkageState, mate: Li
       ``damper_rate`` and ``damper_jacobian`` for the caller, which has the rates);
     * ``spring_ratio``: the spring's motion ratio at the state (an output).
 
-    ``jac(expr)`` is the caller's total Jacobian by q (default ``ca.jacobian(expr, q)``;
-    with implicit loop closures it adds their unknowns' share) and ``at_design(list)`` its
-    substitution of the design (default q = 0).
+    ``jac(expr)`` is the caller's total Jacobian by its generalised coordinates q (with
+    implicit loop closures, their unknowns' share included) and ``at_design(list)`` its
+    substitution of the design position.
     """
-    if jac is None:
-        def jac(x: Any) -> Any:
-            return ca.jacobian(x, q)
-    if at_design is None:
-        def at_design(xs: list[Any]) -> list[Any]:
-            return ca.substitute(xs, [q], [ca.DM.zeros(q.shape[0])])
     ax = getattr(veh, axle)
     z_ref = state.motion.apply(design_points(veh, axle, side)["w0"])[2]
 

@@ -40,5 +40,4 @@ def state(veh: Any, axle: str, side: int, z: Any, u: Any) -> LinkageState:
     motion = upright_through(veh, axle, side, u, b0, b, c0, c)
     arm = {"on": "lower_arm", "rot": rot_arm, "pivot": hardpoint(veh, axle, "lower_front",
                                                                   side)}
-    return LinkageState(motion=motion, mounts=mounts(veh, axle, side, motion, arm),
-                        travel_point=b0)
+    return LinkageState(motion=motion, mounts=mounts(veh, axle, side, motion, arm))

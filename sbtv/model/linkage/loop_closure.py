@@ -93,6 +93,6 @@ def loop_closure(veh: Any, axle: str, side: int, z: Any, u: Any, kind: str
     arm = {"on": "link", "inner": a, "outer0": hardpoint(veh, axle, "lower_rear_outer", side),
            "outer": b_out}
     return LinkageState(motion=motion, mounts=mounts(veh, axle, side, motion, arm),
-                        travel_point=c0, implicit=implicit)
+                        implicit=implicit)
 
 

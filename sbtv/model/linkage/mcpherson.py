@@ -24,5 +24,4 @@ def state(veh: Any, axle: str, side: int, z: Any, u: Any) -> LinkageState:
     top = hardpoint(veh, axle, "strut_top", side)
     motion = upright_through(veh, axle, side, u, b0, b, top, top)
     return LinkageState(motion=motion, mounts=mounts(veh, axle, side, motion,
-                                                     {"on": "upright"}),
-                        travel_point=b0)
+                                                     {"on": "upright"}))
