@@ -17,6 +17,7 @@ from typing import Any
 import casadi as ca
 
 from sbtv.model.architecture import ModelStructure
+from sbtv.model.kc import axis_geometry, path_geometry
 from sbtv.model.kinematics import (
     CornerPose,
     angular_rate,
@@ -441,22 +442,24 @@ def corner(ctx: Context, terms: SteadyTerms, i: int) -> None:
     # equations sees (adds gravity and inertia; the brake torque is internal)
     t_k_total = ca.dot(e_s, ca.cross(w_i - k_pt, f_whl + f_up) + m_whl + m_upr
                        + m_upr_shaft)
-    # the steering axis against the road and the wheel, as a K&C rig reads it
-    # (sbtv.model.kc): caster and KPI in the vehicle's side and front views (ISO 8855),
-    # kingpin offset at wheel-centre height, scrub radius and mechanical trail at the
-    # ground along the wheel's own lateral and heading directions
-    ex_r, ey_r = geo["e_x"], geo["e_y"]
-    k_ground = k_pt - k_pt[2] / e_s[2] * e_s
-    k_wc = k_pt + (w_i[2] - k_pt[2]) / e_s[2] * e_s
+    # the K&C quantities as sbtv kinematics defines them (sbtv.model.kc): the steering
+    # axis against the road and the wheel, the path against the body
+    axis = axis_geometry(side, w_i, geo, k_pt, e_s)
+    pose = ctx.poses[i]  # the path against the body: the chassis-frame pose
+    path = path_geometry(veh, axle_name, pose.wheel_centre,
+                         contact_geometry(pose.wheel_centre, pose.orientation[:, 1])["p"],
+                         ctx.jac(pose.wheel_centre)[:, 5 + i],
+                         angular_rate(ctx.jac(ca.vec(pose.orientation))[:, 5 + i],
+                                      pose.orientation))
     rack_k = 10 if i <= 2 else ctx.nq - 1
     ctx.outputs.update({
-        f"caster{i}": (ca.atan2(-e_s[0], e_s[2]), "rad"),
-        f"kpi{i}": (ca.atan2(-side * e_s[1], e_s[2]), "rad"),
-        f"kingpin_offset{i}": (side * ca.dot(w_i - k_wc, ey_r), "m"),
-        f"scrub_radius{i}": (side * ca.dot(p_i - k_ground, ey_r), "m"),
-        f"mech_trail{i}": (ca.dot(k_ground - p_i, ex_r), "m"),
-        f"wheel_travel{i}": (ctx.poses[i].wheel_centre[2] - b["design_w"][i][2], "m"),
-        **path_geometry(ctx, i),
+        f"caster{i}": (axis["caster"], "rad"), f"kpi{i}": (axis["kpi"], "rad"),
+        f"kingpin_offset{i}": (axis["kingpin_offset"], "m"),
+        f"scrub_radius{i}": (axis["scrub_radius"], "m"),
+        f"mech_trail{i}": (axis["trail"], "m"),
+        f"wheel_travel{i}": (pose.wheel_centre[2] - b["design_w"][i][2], "m"),
+        f"roll_centre{i}": (path["roll_centre"], "m"),
+        f"anti_brake{i}": (path["anti_brake"], "-"), f"anti_drive{i}": (path["anti_drive"], "-"),
         f"fz{i}": (fz, "N"), f"fx{i}": (tyre["fx"], "N"), f"fy{i}": (tyre["fy"], "N"),
         f"mz{i}": (tyre["mz"], "N m"), f"sx{i}": (sx, "-"), f"sy{i}": (sy, "-"),
         f"slip_angle{i}": (ca.atan2(-vy, vx), "rad"),
@@ -469,29 +472,6 @@ def corner(ctx: Context, terms: SteadyTerms, i: int) -> None:
         f"contact_x{i}": (p_i[0], "m"), f"contact_y{i}": (p_i[1], "m"),
         f"loaded_radius{i}": (geo["r_s"], "m"),
     })
-
-
-def path_geometry(ctx: Context, i: int) -> dict[str, tuple[Any, str]]:
-    """Wheel i's roll centre and anti-pitch geometry at the state, against the body (the
-    definitions of :mod:`sbtv.model.kc`, here at the loaded wheel's travel and steer): the
-    upright point at the contact moves with v per unit z_i (v = dW/dz_i + w_z x (P - W),
-    the body frame), the roll-centre height h = P_z + P_y v_y / v_z, the braking anti-pitch
-    (v_x / v_z) (l / h_CoG) times the axle's brake share (front anti-dive; the rear's sign
-    turned, anti-lift), the driving one from the wheel centre's path (inboard motors)."""
-    veh, pose = ctx.veh, ctx.poses[i]
-    w, rot = pose.wheel_centre, pose.orientation
-    k = 5 + i
-    dw = ctx.jac(w)[:, k]
-    om = angular_rate(ctx.jac(ca.vec(rot))[:, k], rot)
-    p = contact_geometry(w, rot[:, 1])["p"]
-    v = dw + ca.cross(om, p - w)
-    front = CORNERS[i][0] == "front"
-    share = veh.brakes.front_share if front else 1 - veh.brakes.front_share
-    sgn = 1.0 if front else -1.0
-    l_h = veh.wheelbase / veh.chassis.cog_height
-    return {f"roll_centre{i}": (p[2] + p[1] * v[1] / v[2], "m"),
-            f"anti_brake{i}": (sgn * v[0] / v[2] * l_h * share, "-"),
-            f"anti_drive{i}": (sgn * dw[0] / dw[2] * l_h, "-")}
 
 
 def half_shaft(ctx: Context, i: int, w_i: Any, e_yw: Any, t_drive: Any) -> tuple[Any, Any]:

@@ -89,6 +89,34 @@ def _heading(pose: Any) -> Any:
     return ca.atan2(geo["e_x"][1], geo["e_x"][0])
 
 
+def axis_geometry(side: int, w: Any, geo: dict[str, Any], k: Any, e: Any) -> dict[str, Any]:
+    """The steering axis (point ``k``, unit direction ``e`` upward) against a wheel of
+    ``side`` with centre ``w`` and contact geometry ``geo`` (:func:`~sbtv.model.kinematics.
+    contact_geometry`): caster and KPI in the side and front views, the kingpin offset at
+    wheel-centre height and the scrub radius at the ground along the wheel's lateral
+    direction, the mechanical trail along its heading (module docstring's signs)."""
+    k_ground = k - k[2] / e[2] * e  # the axis' ground point (the kingpin model's rides up)
+    k_wc = k + (w[2] - k[2]) / e[2] * e
+    return {"caster": ca.atan2(-e[0], e[2]), "kpi": ca.atan2(-side * e[1], e[2]),
+            "kingpin_offset": side * ca.dot(w - k_wc, geo["e_y"]),
+            "scrub_radius": side * ca.dot(geo["p"] - k_ground, geo["e_y"]),
+            "trail": ca.dot(k_ground - geo["p"], geo["e_x"])}
+
+
+def path_geometry(veh: Vehicle, axle: str, w: Any, p: Any, dw: Any, om: Any
+                  ) -> dict[str, Any]:
+    """Roll centre and anti-pitch of a wheel whose centre ``w`` moves by ``dw`` and whose
+    upright turns at ``om`` per unit travel, ``p`` its contact point (module docstring): the
+    upright point at the contact moves with v = dW + om x (P - W)."""
+    v = dw + ca.cross(om, p - w)
+    l_h = veh.wheelbase / veh.chassis.cog_height
+    share = veh.brakes.front_share if axle == "front" else 1 - veh.brakes.front_share
+    sgn = 1.0 if axle == "front" else -1.0
+    return {"roll_centre": p[2] + p[1] * v[1] / v[2],
+            "anti_brake": sgn * v[0] / v[2] * l_h * share,
+            "anti_drive": sgn * dw[0] / dw[2] * l_h}
+
+
 def kc_function(veh: Vehicle, axle: str) -> ca.Function:
     """``(z, u) -> quantities`` of :data:`QUANTITIES` for ``axle`` (z the kinematics' own
     travel coordinate, :func:`wheel_travel_coordinate` inverts the wheel travel)."""
@@ -98,35 +126,22 @@ def kc_function(veh: Vehicle, axle: str) -> ca.Function:
     pose_r, _ = _pose(veh, axle, -1, z, u)
     w, rot = pose.wheel_centre, pose.orientation
     geo = contact_geometry(w, rot[:, 1])
-    p, e_x, e_y = geo["p"], geo["e_x"], geo["e_y"]
-    k, e = pose.axis_point, pose.axis_direction
-    k_w = k + (w[2] - k[2]) / e[2] * e
-    k = k - k[2] / e[2] * e  # the axis' ground point (the kingpin model's point rides up)
-    # the upright point at the contact, per unit coordinate: v = dW/dz + omega_z x (P - W)
-    om = angular_rate(ca.jacobian(ca.vec(rot), z), rot)
-    v = ca.jacobian(w, z) + ca.cross(om, p - w)
-    dw = ca.jacobian(w, z)
+    p = geo["p"]
     d0 = design_points(veh, axle, 1)
     if link is not None:
         w_ref = link.motion.apply(d0["w0"])
     else:
         w_ref = w
     dzw = ca.jacobian(w_ref[2], z)
-    l_h = veh.wheelbase / veh.chassis.cog_height
-    share = veh.brakes.front_share if axle == "front" else 1 - veh.brakes.front_share
-    sgn = 1.0 if axle == "front" else -1.0
     delta_l, delta_r = _heading(pose), _heading(pose_r)
     out: dict[str, Any] = {
         "wheel_travel": w_ref[2] - ca.substitute(w_ref[2], ca.vertcat(z, u), ca.DM.zeros(2)),
         "rack_travel": u, "steer": delta_l,
         # the left wheel's spin axis points outward: sin(camber) = -e_n . e_y (ISO)
-        "camber": -ca.asin(geo["sin_camber"]), "toe": -delta_l,
-        "caster": ca.atan2(-e[0], e[2]), "kpi": ca.atan2(-e[1], e[2]),
-        "kingpin_offset": ca.dot(w - k_w, e_y), "scrub_radius": ca.dot(p - k, e_y),
-        "trail": ca.dot(k - p, e_x), "half_track": p[1],
-        "roll_centre": p[2] + p[1] * v[1] / v[2],
-        "anti_brake": sgn * v[0] / v[2] * l_h * share,
-        "anti_drive": sgn * dw[0] / dw[2] * l_h,
+        "camber": -ca.asin(geo["sin_camber"]), "toe": -delta_l, "half_track": p[1],
+        **axis_geometry(1, w, geo, pose.axis_point, pose.axis_direction),
+        **path_geometry(veh, axle, w, p, ca.jacobian(w, z),
+                        angular_rate(ca.jacobian(ca.vec(rot), z), rot)),
     }
     for m in MOUNTS:
         if link is None:
