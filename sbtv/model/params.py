@@ -680,6 +680,13 @@ _ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 _LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 
 
+def _unit_table(path: str) -> dict[str, float]:
+    """The units a leaf's value may be given in, with their factors to its SI unit."""
+    spec_unit = leaf_spec(path).metadata["unit"]
+    return _ANGLE_UNITS if spec_unit.startswith("rad") else (
+        _LENGTH_UNITS if spec_unit == "m" else {spec_unit: 1.0})
+
+
 def _unwrap(raw: Any, path: str, source: str) -> tuple[Any, str | None]:
     """Split a TOML leaf into (value in SI, source text)."""
     if isinstance(raw, dict):
@@ -690,9 +697,7 @@ def _unwrap(raw: Any, path: str, source: str) -> tuple[Any, str | None]:
         value = raw["value"]
         unit = raw.get("unit")
         if unit is not None:
-            spec_unit = leaf_spec(path).metadata["unit"]
-            table = _ANGLE_UNITS if spec_unit.startswith("rad") else (
-                _LENGTH_UNITS if spec_unit == "m" else {spec_unit: 1.0})
+            table = _unit_table(path)
             if unit not in table:
                 raise ConfigError(source, path + ".unit", f"one of {sorted(table)}", unit)
             if not isinstance(value, int | float) or isinstance(value, bool):
@@ -718,12 +723,8 @@ def _uncertainty(raw: Any, path: str, value: float, source: str) -> Distribution
     if "options" in meta:
         raise ConfigError(source, path + ".uncertainty", "no uncertainty on a choice")
     table = raw["uncertainty"]
-    factor = 1.0
-    unit = raw.get("unit")
-    if unit is not None:
-        spec_unit = meta["unit"]
-        factor = (_ANGLE_UNITS if spec_unit.startswith("rad") else _LENGTH_UNITS
-                  if spec_unit == "m" else {spec_unit: 1.0})[unit]
+    # the value's unit, already checked by _unwrap
+    factor = _unit_table(path)[raw["unit"]] if raw.get("unit") is not None else 1.0
     if isinstance(table, dict):
         table = {k: (v * factor if k != "dist" and isinstance(v, int | float)
                      and not isinstance(v, bool) else v) for k, v in table.items()}
