@@ -152,17 +152,22 @@ def comparison(a: np.ndarray, b: np.ndarray, names: tuple[str, str], metric: str
         return {"a": names[0], "b": names[1], "metric": metric, "p_greater": math.nan,
                 "n": 0, "verdict": f"{metric}: no sample computed both"}
     p = float(np.mean(a[ok] > b[ok]))
-    share = f"{100 * max(p, 1 - p):.0f} % of {n} samples"
-    if p >= ROBUST:
-        verdict = f"{names[0]} above {names[1]} in {metric} in {100 * p:.0f} % of {n} samples"
-    elif p <= 1 - ROBUST:
-        verdict = (f"{names[0]} below {names[1]} in {metric} in {100 * (1 - p):.0f} % of "
-                   f"{n} samples")
-    else:
-        lead = names[0] if p >= 0.5 else names[1]
-        verdict = f"{lead} ahead in {metric} in {share}: undecided"
     return {"a": names[0], "b": names[1], "metric": metric, "p_greater": p, "n": n,
-            "verdict": verdict}
+            "verdict": _verdict(p, *names, metric, lambda q: f"in {100 * q:.0f} % of {n} "
+                                "samples")}
+
+
+def _verdict(p: float, a: str, b: str, metric: str, evidence: Any) -> str:
+    """The verdict of ``p`` = P(A > B): robust at :data:`ROBUST` either way, otherwise
+    undecided; ``evidence(q)`` says how the share q was found."""
+    if not np.isfinite(p):
+        return f"{metric}: not determined"
+    if p >= ROBUST:
+        return f"{a} above {b} in {metric} {evidence(p)}"
+    if p <= 1 - ROBUST:
+        return f"{a} below {b} in {metric} {evidence(1 - p)}"
+    lead = a if p >= 0.5 else b
+    return f"{lead} ahead in {metric} {evidence(max(p, 1 - p))}: undecided"
 
 
 # --------------------------------------------------------------------------- a study's tables
@@ -270,23 +275,11 @@ def study_tables(plan: Mapping[str, Any], res: Any) -> dict[str, list[dict[str, 
                         diff = foa["mean"] - fob["mean"]
                         p = (float(norm.cdf(diff / sd)) if sd > 0 else
                              float(diff > 0) if np.isfinite(diff) else math.nan)
-                        row = comparison(np.array([p]), np.array([0.5]), (a, b), metric)
-                        row.update(p_greater=p, n=1)
-                        row["verdict"] = _verdict(p, a, b, metric, "normal approximation")
+                        row = {"a": a, "b": b, "metric": metric, "p_greater": p, "n": 1,
+                               "verdict": _verdict(p, a, b, metric, lambda q: (
+                                   f"with probability {100 * q:.0f} % (normal "
+                                   "approximation)"))}
                     else:
                         row = comparison(np.asarray(va), np.asarray(vb), (a, b), metric)
                     comparisons.append({**op, "method": method, **row})
     return {"ratings": ratings, "indices": indices, "comparisons": comparisons}
-
-
-def _verdict(p: float, a: str, b: str, metric: str, how: str) -> str:
-    """The verdict of a probability ``p`` = P(A > B) obtained ``how``."""
-    if not np.isfinite(p):
-        return f"{metric}: not determined"
-    if p >= ROBUST:
-        return f"{a} above {b} in {metric} with probability {100 * p:.0f} % ({how})"
-    if p <= 1 - ROBUST:
-        return f"{a} below {b} in {metric} with probability {100 * (1 - p):.0f} % ({how})"
-    lead = a if p >= 0.5 else b
-    return (f"{lead} ahead in {metric} with probability {100 * max(p, 1 - p):.0f} % "
-            f"({how}): undecided")
