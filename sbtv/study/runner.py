@@ -25,7 +25,7 @@ import numpy as np
 
 from sbtv.conventions import EXECUTORS
 from sbtv.errors import ConfigError, raise_if_interrupted
-from sbtv.store.hdf5 import ResultsWriter, open_results
+from sbtv.store.hdf5 import Results, ResultsWriter, open_results
 from sbtv.study.compute import SCALAR_KEYS, installed_vehicle, run_case
 from sbtv.study.optimise import CACHE_DECIMALS, Evaluation, OptimisationSpec, optimise
 from sbtv.study.schema import METRICS, Case, Study
@@ -276,8 +276,9 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
                          res.get("wall_time", float("nan")))
         if bar is not None:
             bar.close()
-        tables = sensitivity_tables(study, out)
-        writer.write_tables(tables, grid_index(study), uncertainty_tables(study, out))
+        stored = open_results(out, tables=False)  # the cases' ratings, read once for both
+        writer.write_tables(sensitivity_tables(study, stored), grid_index(study),
+                            uncertainty_tables(study, stored))
         for spec in study.optimisations:
             failed += run_optimisation(study, spec, writer)
         writer.finalize()
@@ -354,9 +355,9 @@ def run_optimisation(study: Study, spec: OptimisationSpec, writer: ResultsWriter
     return 0 if result.optimum else 1
 
 
-def sensitivity_tables(study: Study, path: str | Path) -> dict[str, list[dict[str, Any]]]:
-    """Central finite-difference sensitivity tables from the stored case ratings."""
-    res = open_results(path, tables=False)
+def sensitivity_tables(study: Study, res: Results) -> dict[str, list[dict[str, Any]]]:
+    """Central finite-difference sensitivity tables from the stored case ratings (``res``:
+    the results file read back without its point tables)."""
     tables: dict[str, list[dict[str, Any]]] = {}
     for name, spec in study.sensitivity_cases.items():
         rows = []
@@ -378,13 +379,10 @@ def sensitivity_tables(study: Study, path: str | Path) -> dict[str, list[dict[st
     return tables
 
 
-def uncertainty_tables(study: Study, path: str | Path) -> dict[str, dict[str, Any]]:
-    """The [[uncertainty]] analyses' tables from the stored cases
+def uncertainty_tables(study: Study, res: Results) -> dict[str, dict[str, Any]]:
+    """The [[uncertainty]] analyses' tables from the stored cases in ``res``
     (:func:`sbtv.study.uncertainty.study_tables`), with each analysis' plan (method,
     parameters, laws, seed, samples) for the file."""
-    if not study.uncertainty_cases:
-        return {}
-    res = open_results(path, tables=False)
     out = {}
     for name, plan in study.uncertainty_cases.items():
         out[name] = {"plan": {k: plan[k] for k in ("method", "metrics", "parameters", "laws",
