@@ -50,14 +50,7 @@ VARIANTS = _variants()
 def _links(veh, axle, kind, side, z, u):
     """Link lengths at (z, u) minus their design lengths, and the McPherson axis error."""
     _, st = lk.corner_pose(veh, axle, side, z, u)
-    out = []
-    for inner, outer in lk.LINKS[kind]:
-        pi = (lk.tie_inner(veh, axle, side, u) if inner == "tie_inner"
-              else lk.hardpoint(veh, axle, inner, side))
-        length0 = ca.norm_2(lk.hardpoint(veh, axle, outer, side)
-                            - lk.hardpoint(veh, axle, inner, side))
-        out.append(ca.norm_2(st.motion.apply(lk.hardpoint(veh, axle, outer, side)) - pi)
-                   - length0)
+    out = [lk.link_errors(veh, axle, side, st.motion, u)]
     if kind == "mcpherson":  # the strut top stays on the upright's line through B
         b0 = lk.hardpoint(veh, axle, "lower_outer", side)
         t = lk.hardpoint(veh, axle, "strut_top", side)

@@ -57,6 +57,7 @@ from sbtv.model.linkage.common import (
     LinkageState,
     UprightMotion,
     hardpoint,
+    link_errors,
     tie_inner,
     used_points,
     wishbone,
@@ -66,5 +67,5 @@ from sbtv.model.linkage.loop_closure import NEWTON_STEPS, link_residual
 
 __all__ = ["FORCE_POINTS", "LINKAGES", "LINKS", "MOUNTS", "NEWTON_STEPS", "Implicit",
            "LinkageState", "UprightMotion", "check", "corner_pose", "force_elements",
-           "hardpoint", "link_residual", "linkage_state", "tie_inner", "used_points",
+           "hardpoint", "link_errors", "link_residual", "linkage_state", "tie_inner", "used_points",
            "wishbone"]

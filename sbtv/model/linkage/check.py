@@ -6,9 +6,10 @@ from __future__ import annotations
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from sbtv.model.kinematics import design_points
-from sbtv.model.linkage.common import LINKS, MOUNTS, hardpoint, tie_inner, used_points
+from sbtv.model.linkage.common import LINKS, MOUNTS, hardpoint, link_errors, used_points
 from sbtv.model.linkage.corner import corner_pose
 from sbtv.model.params import register_check
 
@@ -48,8 +49,6 @@ def _check(veh: Any, axle: str) -> tuple[str, str] | None:
                     "read as 0, 0, 0)")
 
     def pt(name: str) -> Any:
-        import numpy as np
-
         return np.asarray(ca.DM(hardpoint(veh, axle, name, 1))).ravel()
 
     pairs = [*LINKS[kind], *((f"{m}_chassis", f"{m}_lower") for m in MOUNTS)]
@@ -59,8 +58,6 @@ def _check(veh: Any, axle: str) -> tuple[str, str] | None:
         pairs.append(("upper_front", "upper_rear"))
     if kind == "mcpherson":
         pairs.append(("strut_top", "lower_outer"))
-    import numpy as np
-
     for a, b in pairs:
         if np.linalg.norm(pt(a) - pt(b)) < MIN_LINK:
             return (f"{key}.{a}", f"a point at least {MIN_LINK * 1e3:g} mm from {b} "
@@ -70,17 +67,12 @@ def _check(veh: Any, axle: str) -> tuple[str, str] | None:
     d0 = design_points(veh, axle, 1)
     w_ref = st.motion.apply(d0["w0"])
     heading = ca.atan2(pose.orientation[1, 0], pose.orientation[0, 0])
-    res = []
-    for inner, outer in LINKS[kind]:
-        pi = tie_inner(veh, axle, 1, u) if inner == "tie_inner" else hardpoint(
-            veh, axle, inner, 1)
-        length = ca.norm_2(hardpoint(veh, axle, outer, 1) - hardpoint(veh, axle, inner, 1))
-        res.append(ca.norm_2(st.motion.apply(hardpoint(veh, axle, outer, 1)) - pi) - length)
     ratios = []
     for m in MOUNTS:
         top = hardpoint(veh, axle, f"{m}_chassis", 1)
         ratios.append(ca.jacobian(-ca.norm_2(top - st.mounts[m]), z))
-    f = ca.Function("check", [z, u], [ca.vertcat(*res), ca.jacobian(w_ref[2], z),
+    f = ca.Function("check", [z, u], [link_errors(veh, axle, 1, st.motion, u),
+                                      ca.jacobian(w_ref[2], z),
                                       ca.vertcat(*ratios), ca.jacobian(heading, u)])
     rack = (veh.steering if axle == "front" else veh.rear_steering).rack_travel_max
     with np.errstate(all="ignore"):

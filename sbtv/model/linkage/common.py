@@ -177,3 +177,17 @@ def upright_through(veh: Any, axle: str, side: int, u: Any, b0: Any, b: Any, c0:
     chi = solve_acb(aa, bb, ca.sumsqr(t0 - ti0) - ca.sumsqr(d) - ca.sumsqr(r), s)
     rot = rodrigues(e1, chi) @ rot1
     return UprightMotion(rot=rot, centre0=b0, centre=b)
+
+
+def link_errors(veh: Any, axle: str, side: int, motion: UprightMotion, u: Any) -> Any:
+    """Each link's length at the motion (the tie rod's inner joint at rack travel ``u``)
+    less its design length, for the links of the axle's linkage (m): zero where the
+    linkage closes."""
+    out = []
+    for inner, outer in LINKS[getattr(veh, axle).linkage]:
+        pi = (tie_inner(veh, axle, side, u) if inner == "tie_inner"
+              else hardpoint(veh, axle, inner, side))
+        po0 = hardpoint(veh, axle, outer, side)
+        length = ca.norm_2(po0 - hardpoint(veh, axle, inner, side))
+        out.append(ca.norm_2(motion.apply(po0) - pi) - length)
+    return ca.vertcat(*out)
