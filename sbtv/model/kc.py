@@ -48,7 +48,7 @@ from sbtv.model.kinematics import (
     design_points,
     steer_angle,
 )
-from sbtv.model.linkage import MOUNTS, hardpoint
+from sbtv.model.linkage import MOUNTS, element_travel
 from sbtv.model.linkage import corner_pose as linkage_pose
 from sbtv.model.params import Vehicle
 
@@ -147,14 +147,7 @@ def kc_function(veh: Vehicle, axle: str) -> ca.Function:
         if link is None:
             out[f"mr_{m}"] = ca.SX(1.0)
             continue
-        if m == "arb":
-            low0 = hardpoint(veh, axle, "arb_lower", 1)
-            e_l = (hardpoint(veh, axle, "arb_chassis", 1) - low0)
-            c = ca.dot(e_l / ca.norm_2(e_l), link.mounts["arb"] - low0)
-        else:
-            top = hardpoint(veh, axle, f"{m}_chassis", 1)
-            c = -ca.norm_2(top - link.mounts[m])
-        out[f"mr_{m}"] = ca.jacobian(c, z) / dzw
+        out[f"mr_{m}"] = ca.jacobian(element_travel(veh, axle, 1, link, m), z) / dzw
     if link is None:
         out["wheel_rate"] = ca.SX(ax.spring_rate)
     else:

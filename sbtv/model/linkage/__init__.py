@@ -56,6 +56,7 @@ from sbtv.model.linkage.common import (
     Implicit,
     LinkageState,
     UprightMotion,
+    element_travel,
     hardpoint,
     link_errors,
     tie_inner,
@@ -66,6 +67,6 @@ from sbtv.model.linkage.corner import corner_pose, force_elements, linkage_state
 from sbtv.model.linkage.loop_closure import NEWTON_STEPS, link_residual
 
 __all__ = ["FORCE_POINTS", "LINKAGES", "LINKS", "MOUNTS", "NEWTON_STEPS", "Implicit",
-           "LinkageState", "UprightMotion", "check", "corner_pose", "force_elements",
-           "hardpoint", "link_errors", "link_residual", "linkage_state", "tie_inner", "used_points",
-           "wishbone"]
+           "LinkageState", "UprightMotion", "check", "corner_pose", "element_travel",
+           "force_elements", "hardpoint", "link_errors", "link_residual", "linkage_state",
+           "tie_inner", "used_points", "wishbone"]

@@ -9,7 +9,14 @@ import casadi as ca
 import numpy as np
 
 from sbtv.model.kinematics import design_points
-from sbtv.model.linkage.common import LINKS, MOUNTS, hardpoint, link_errors, used_points
+from sbtv.model.linkage.common import (
+    LINKS,
+    MOUNTS,
+    element_travel,
+    hardpoint,
+    link_errors,
+    used_points,
+)
 from sbtv.model.linkage.corner import corner_pose
 from sbtv.model.params import register_check
 
@@ -67,10 +74,7 @@ def _check(veh: Any, axle: str) -> tuple[str, str] | None:
     d0 = design_points(veh, axle, 1)
     w_ref = st.motion.apply(d0["w0"])
     heading = ca.atan2(pose.orientation[1, 0], pose.orientation[0, 0])
-    ratios = []
-    for m in MOUNTS:
-        top = hardpoint(veh, axle, f"{m}_chassis", 1)
-        ratios.append(ca.jacobian(-ca.norm_2(top - st.mounts[m]), z))
+    ratios = [ca.jacobian(element_travel(veh, axle, 1, st, m), z) for m in MOUNTS]
     f = ca.Function("check", [z, u], [link_errors(veh, axle, 1, st.motion, u),
                                       ca.jacobian(w_ref[2], z),
                                       ca.vertcat(*ratios), ca.jacobian(heading, u)])

@@ -191,3 +191,15 @@ def link_errors(veh: Any, axle: str, side: int, motion: UprightMotion, u: Any) -
         length = ca.norm_2(po0 - hardpoint(veh, axle, inner, side))
         out.append(ca.norm_2(motion.apply(po0) - pi) - length)
     return ca.vertcat(*out)
+
+
+def element_travel(veh: Any, axle: str, side: int, state: LinkageState, name: str) -> Any:
+    """The travel of force element ``name`` (:data:`MOUNTS`) at ``state`` (m, > 0 in
+    bump): the compression L0 - L of the spring and the damper, L from the chassis point to
+    the lower mount; for the anti-roll bar its drop link's lower mount's travel along the
+    link's design direction."""
+    low0 = hardpoint(veh, axle, f"{name}_lower", side)
+    top = hardpoint(veh, axle, f"{name}_chassis", side)
+    if name == "arb":
+        return ca.dot(normalize(top - low0), state.mounts["arb"] - low0)
+    return ca.norm_2(top - low0) - ca.norm_2(top - state.mounts[name])

@@ -9,12 +9,13 @@ from typing import Any
 
 import casadi as ca
 
-from sbtv.model.kinematics import CornerPose, angular_rate, design_points, normalize
+from sbtv.model.kinematics import CornerPose, angular_rate, design_points
 from sbtv.model.linkage.common import (
+    MOUNTS,
     Implicit,
     LinkageState,
     UprightMotion,
-    hardpoint,
+    element_travel,
 )
 from sbtv.model.linkage.double_wishbone import state as double_wishbone_state
 from sbtv.model.linkage.mcpherson import state as mcpherson_state
@@ -114,18 +115,8 @@ def force_elements(veh: Any, axle: str, side: int, state: LinkageState, mate: Li
     ax = getattr(veh, axle)
     z_ref = state.motion.apply(design_points(veh, axle, side)["w0"])[2]
 
-    def compression(name: str) -> Any:
-        top = hardpoint(veh, axle, f"{name}_chassis", side)
-        return (ca.norm_2(top - hardpoint(veh, axle, f"{name}_lower", side))
-                - ca.norm_2(top - state.mounts[name]))
-
-    def drop_travel(st: LinkageState, sd: int) -> Any:
-        low0 = hardpoint(veh, axle, "arb_lower", sd)
-        e = normalize(hardpoint(veh, axle, "arb_chassis", sd) - low0)
-        return ca.dot(e, st.mounts["arb"] - low0)
-
-    c_s, c_d = compression("spring"), compression("damper")
-    s_i, s_m = drop_travel(state, side), drop_travel(mate, -side)
+    c_s, c_d, s_i = (element_travel(veh, axle, side, state, m) for m in MOUNTS)
+    s_m = element_travel(veh, axle, -side, mate, "arb")
     j_s, j_d, j_a = (jac(c) for c in (c_s, c_d, s_i))
     # the design rates, in one substitution (each one separately copies the linkage's graph)
     dz_ref = jac(z_ref)[iz]
