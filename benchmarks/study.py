@@ -62,13 +62,13 @@ print(json.dumps({"wall": wall, "failed": s.failed, "computed": s.computed,
 
 
 SCALE_CHILD = """
-import json, os, sys, time
+import dataclasses, json, os, sys, time
 from sbtv.store.hdf5 import ResultsWriter, open_results
 from sbtv.study import load_study
 from sbtv.study.compute import run_case
 study = load_study(sys.argv[1])
 res = run_case(study.cases[0].inputs)
-assert res["status"] == "ok", res.get("error")
+assert res.status == "ok", res.error
 page = os.sysconf("SC_PAGE_SIZE")
 def rss_mb():
     with open("/proc/self/statm") as f:
@@ -79,7 +79,7 @@ t0 = time.perf_counter()
 with ResultsWriter(sys.argv[2], study) as w:
     for k, case in enumerate(study.cases, 1):
         t = time.perf_counter()
-        w.write_case(case, res)
+        w.write_case(case, dataclasses.replace(res, case_id=case.case_id))
         times.append(time.perf_counter() - t)
         if k % (n // 10) == 0:
             marks[k / n] = time.perf_counter() - t0

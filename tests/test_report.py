@@ -448,12 +448,14 @@ def test_exports_write_non_converged_points_as_nan_with_their_status(results, tm
 def test_a_case_lost_by_a_worker_carries_nan_ratings():
     import math
 
-    from sbtv.study.compute import SCALAR_KEYS
+    from sbtv.store.case import RATING_KEYS
     from sbtv.study.runner import _failed
+    from sbtv.study.schema import Case
 
-    rec = _failed("worker died")
-    assert set(rec["scalars"]) == set(SCALAR_KEYS)
-    assert all(math.isnan(v) for v in rec["scalars"].values())
+    rec = _failed(Case("c0ffee", "x", "grid", {}), "worker died")
+    assert rec.status == "failed" and rec.case_id == "c0ffee"
+    assert set(rec.scalars) == set(RATING_KEYS)
+    assert all(math.isnan(v) for v in rec.scalars.values())
 
 
 def test_a_study_with_a_grid_and_a_sensitivity_reports(tmp_path):

@@ -9,6 +9,7 @@ import pytest
 from helpers import write_study
 
 from sbtv.errors import ConfigError
+from sbtv.store.case import CaseResult
 from sbtv.store.hdf5 import ResultsWriter, open_results, parts_dir
 from sbtv.study import load_study
 
@@ -22,9 +23,13 @@ steering = false
 """
 
 
-def _ok(label):
-    return {"status": "ok", "scalars": {"performance_index": float(len(label))},
-            "envelope": {"ax": [0.0, 1.0], "ay": [5.0, 4.0]}}
+def _ok(case, label):
+    return CaseResult(case.case_id, "ok", scalars={"performance_index": float(len(label))},
+                      envelope={"ax": [0.0, 1.0], "ay": [5.0, 4.0]})
+
+
+def _boom(case):
+    return CaseResult.failure(case.case_id, "boom")
 
 
 @pytest.fixture()
@@ -35,10 +40,10 @@ def study(tmp_path):
 def test_a_commit_writes_one_part_and_leaves_the_others_alone(study, tmp_path):
     out = tmp_path / "r.h5"
     with ResultsWriter(out, study) as w:
-        w.write_case(study.cases[0], _ok("a"))
+        w.write_case(study.cases[0], _ok(study.cases[0], "a"))
         first = parts_dir(out) / "cases" / f"{study.cases[0].case_id}.h5"
         stamp = (first.stat().st_ino, first.stat().st_mtime_ns)
-        w.write_case(study.cases[1], _ok("bb"))
+        w.write_case(study.cases[1], _ok(study.cases[1], "bb"))
         assert (first.stat().st_ino, first.stat().st_mtime_ns) == stamp  # not rewritten
         assert not out.exists()                    # the results file only at the end
         assert len(open_results(out).cases) == 2   # but every committed case is readable
@@ -54,11 +59,11 @@ def test_overwrite_keeps_the_old_file_until_the_new_one_is_complete(study, tmp_p
     out = tmp_path / "r.h5"
     with ResultsWriter(out, study) as w:
         for c in study.cases:
-            w.write_case(c, _ok(c.label))
+            w.write_case(c, _ok(c, c.label))
         w.finalize()
     before = out.read_bytes()
     with ResultsWriter(out, study, overwrite=True) as w:
-        w.write_case(study.cases[0], {"status": "failed", "error": "boom"})
+        w.write_case(study.cases[0], _boom(study.cases[0]))
         # interrupted here: the old file is untouched and still whole
         assert out.read_bytes() == before
     res = open_results(out)                         # reads as the new, partial run
@@ -66,7 +71,7 @@ def test_overwrite_keeps_the_old_file_until_the_new_one_is_complete(study, tmp_p
     with ResultsWriter(out, study, resume=True) as w:   # the resume completes the new run
         assert w.done == set()                      # the failed case is computed again
         for c in study.cases:
-            w.write_case(c, _ok(c.label))
+            w.write_case(c, _ok(c, c.label))
         w.finalize()
     assert {c.attrs["status"] for c in open_results(out).cases.values()} == {"ok"}
 
@@ -93,8 +98,8 @@ def test_only_sbtv_results_files_are_replaced(study, tmp_path):
 def test_resume_refuses_a_changed_study_and_retries_failed_cases(study, tmp_path):
     out = tmp_path / "r.h5"
     with ResultsWriter(out, study) as w:
-        w.write_case(study.cases[0], _ok("a"))
-        w.write_case(study.cases[1], {"status": "failed", "error": "boom"})
+        w.write_case(study.cases[0], _ok(study.cases[0], "a"))
+        w.write_case(study.cases[1], _boom(study.cases[1]))
     changed = load_study(write_study(tmp_path, STUDY.replace("60.0", "70.0"), "c.toml"))
     with pytest.raises(ConfigError, match=r"--resume.*1 cases new or changed, 1 gone"):
         ResultsWriter(out, changed, resume=True)
@@ -106,7 +111,7 @@ def test_resume_refuses_a_changed_study_and_retries_failed_cases(study, tmp_path
 def test_a_truncated_or_foreign_file_is_a_clean_error(tmp_path, study):
     out = tmp_path / "r.h5"
     with ResultsWriter(out, study) as w:
-        w.write_case(study.cases[0], _ok("a"))
+        w.write_case(study.cases[0], _ok(study.cases[0], "a"))
         w.finalize()
     cut = tmp_path / "cut.h5"
     cut.write_bytes(out.read_bytes()[:3000])
@@ -122,13 +127,13 @@ def test_a_truncated_or_foreign_file_is_a_clean_error(tmp_path, study):
 def test_resuming_a_complete_file_replaces_its_failed_case_and_keeps_the_rest(study, tmp_path):
     out = tmp_path / "r.h5"
     with ResultsWriter(out, study) as w:
-        w.write_case(study.cases[0], _ok("a"))
-        w.write_case(study.cases[1], {"status": "failed", "error": "boom"})
-        w.write_case(study.cases[2], _ok("ccc"))
+        w.write_case(study.cases[0], _ok(study.cases[0], "a"))
+        w.write_case(study.cases[1], _boom(study.cases[1]))
+        w.write_case(study.cases[2], _ok(study.cases[2], "ccc"))
         w.finalize()                                 # a complete file with a failed case
     with ResultsWriter(out, study, resume=True) as w:
         assert w.done == {study.cases[0].case_id, study.cases[2].case_id}
-        w.write_case(study.cases[1], _ok("bb"))    # the retry
+        w.write_case(study.cases[1], _ok(study.cases[1], "bb"))    # the retry
         w.finalize()
     assert not parts_dir(out).exists()
     res = open_results(out)
@@ -171,3 +176,45 @@ def test_a_flipped_byte_is_an_error_naming_the_dataset(tmp_path):
     with pytest.raises(ConfigError, match=f"{name}.*intact dataset"):
         build_report(bad, tmp_path / "r")
     assert open_results(good).cases  # the intact file reads
+
+
+def test_a_result_is_committed_only_under_the_case_it_was_computed_for(study, tmp_path):
+    """The typed CaseResult carries its case's identity: the writer refuses another case's
+    result (it would read back as that case's) and anything but a CaseResult."""
+    with ResultsWriter(tmp_path / "r.h5", study) as w:
+        with pytest.raises(ValueError, match="cannot be committed as case"):
+            w.write_case(study.cases[1], _ok(study.cases[0], "a"))
+        with pytest.raises(TypeError, match="CaseResult"):
+            w.write_case(study.cases[0], {"status": "ok"})
+        assert not (parts_dir(tmp_path / "r.h5") / "cases").exists() or not any(
+            (parts_dir(tmp_path / "r.h5") / "cases").iterdir())
+
+
+def test_a_case_result_states_what_it_is():
+    import math
+
+    from sbtv.store.case import RATING_KEYS
+
+    with pytest.raises(ValueError, match="status 'done'"):
+        CaseResult("c0ffee", "done")
+    with pytest.raises(ValueError, match="its reason"):
+        CaseResult("c0ffee", "failed")
+    with pytest.raises(ValueError, match="case's id"):
+        CaseResult("", "ok")
+    # a failed case given some ratings still has every rating, the others NaN
+    r = CaseResult("c0ffee", "failed", error="x", scalars={"ay_max": math.nan})
+    assert set(r.scalars) == set(RATING_KEYS) and not r.converged
+    assert [n for n, _ in CaseResult("c0ffee", "ok", steering={"a": [1]}).tables()] == [
+        "steering"]
+
+
+def test_run_case_returns_its_identity_even_when_it_fails(study):
+    """A case that raises inside (here: a vehicle file that is gone) is a failed
+    CaseResult with its traceback, its id the hash of its inputs."""
+    from sbtv.study.compute import run_case
+    from sbtv.study.schema import case_id
+
+    inputs = dict(study.cases[0].inputs, vehicle="/nonexistent/vehicle.toml")
+    res = run_case(inputs)
+    assert res.case_id == case_id(inputs) and res.status == "failed"
+    assert "Traceback" in res.error and all(v != v for v in res.scalars.values())

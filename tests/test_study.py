@@ -249,12 +249,10 @@ def test_raising_case_is_recorded_and_the_study_goes_on(serial_result, tmp_path,
     real = comp._run
     bad = st.cases[1].case_id
 
-    def flaky(inputs, t0):
-        from sbtv.study.schema import case_id
-
-        if case_id(inputs) == bad:
+    def flaky(inputs, cid, t0):
+        if cid == bad:
             raise RuntimeError("boom in the model")
-        return real(inputs, t0)
+        return real(inputs, cid, t0)
 
     monkeypatch.setattr(comp, "_run", flaky)
     out = tmp_path / "flaky.h5"

@@ -41,6 +41,7 @@ import numpy as np
 
 from sbtv import __version__
 from sbtv.errors import ConfigError, SbtvError
+from sbtv.store.case import CaseResult
 from sbtv.store.tables import (
     STRING_DTYPE,
     checksummed,
@@ -392,8 +393,16 @@ class ResultsWriter:
         for k, v in package_versions().items():
             f.attrs[f"version_{k}"] = v
 
-    def write_case(self, case: Any, result: Mapping[str, Any]) -> None:
-        """Commit one finished (or failed) case: one part file, whatever the study holds."""
+    def write_case(self, case: Any, result: CaseResult) -> None:
+        """Commit one finished (or failed) case: one part file, whatever the study holds.
+
+        ``result`` must be the one computed for ``case`` (its ``case_id``): a result
+        committed under another case's id would be read as that case's."""
+        if not isinstance(result, CaseResult):
+            raise TypeError(f"write_case takes a CaseResult, not {type(result).__name__}")
+        if result.case_id != case.case_id:
+            raise ValueError(f"the result of case {result.case_id} cannot be committed as "
+                             f"case {case.case_id} ({case.label})")
 
         def fill(f: h5py.File) -> None:
             g = f.create_group("cases").create_group(case.case_id)
@@ -401,28 +410,26 @@ class ResultsWriter:
             g.attrs["kind"] = case.kind
             for k, v in case.inputs.items():
                 g.attrs[k] = _attr(v)
-            g.attrs["status"] = result["status"]
-            g.attrs["error"] = result.get("error", "")
-            g.attrs["wall_time"] = float(result.get("wall_time", float("nan")))
-            for k, v in result.get("scalars", {}).items():
+            g.attrs["status"] = result.status
+            g.attrs["error"] = result.error
+            g.attrs["wall_time"] = float(result.wall_time)
+            for k, v in result.scalars.items():
                 g.attrs[k] = float(v)
-            for k, v in result.get("meta", {}).items():
+            for k, v in result.meta.items():
                 g.attrs[k] = _attr(v)
-            for k, v in result.get("steering_fit", {}).items():
+            for k, v in result.steering_fit.items():
                 g.attrs[k] = _attr(v)
-            cols = result.get("columns", {})
-            for part in ("envelope", "steering", "gradients"):
-                if part not in result:
-                    continue
+            cols = result.columns
+            for part, tab in result.tables():
                 pg = g.create_group(part)
-                write_table(pg, result[part])
+                write_table(pg, tab)
                 for key in ("state", "inputs", "outputs"):
                     if key in pg and key in cols:
                         pg[key].attrs["columns"] = json.dumps(cols[key])
                         pg[key].attrs["units"] = json.dumps(cols[f"{key}_units"])
 
         _atomic_h5(self.parts / "cases" / f"{case.case_id}.h5", fill)
-        if result["status"] != "failed":
+        if result.converged:
             self.done.add(case.case_id)
         else:
             self.done.discard(case.case_id)

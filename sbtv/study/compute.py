@@ -1,8 +1,9 @@
-"""Computing one case: envelope and steering characteristic, as plain data for storage.
+"""Computing one case: envelope and steering characteristic, as a
+:class:`~sbtv.store.case.CaseResult` for storage.
 
-``run_case`` is what executors (serial, processes, Dask) call; it takes and returns
-only picklable plain data, and never raises: an exception becomes a failed case
-with its traceback.
+``run_case`` is what executors (serial, processes, Dask) call; it takes picklable plain
+inputs, returns a picklable ``CaseResult`` carrying the case's id, and never raises: an
+exception becomes a failed case with its traceback.
 """
 
 from __future__ import annotations
@@ -15,12 +16,7 @@ from typing import Any
 import numpy as np
 
 from sbtv.model.vehicle import INPUT_NAMES, STATE_NAMES
-
-SCALAR_KEYS = ("performance_index", "performance_index_acc", "steering_index",
-               "steering_index_linear", "critical_speed", "ay_max", "ay_at_ax0", "ax_min",
-               "ax_max")
-"""Case scalars stored as attributes (SI units; NaN when not defined or failed; the
-critical speed is NaN unless the SI word is "oversteer")."""
+from sbtv.store.case import CaseResult
 
 
 def points_table(points: list[Any], output_names: list[str],
@@ -149,23 +145,21 @@ def friction_bracket(veh: Any, arch: Any, inputs: dict[str, Any], st: Any) -> di
     return out
 
 
-def run_case(inputs: dict[str, Any]) -> dict[str, Any]:
+def run_case(inputs: dict[str, Any]) -> CaseResult:
     """Compute one case (see module docstring)."""
+    from sbtv.study.schema import case_id
+
     t0 = time.perf_counter()
-    if os.environ.get(FAULT_ENV):
-        from sbtv.study.schema import case_id
-
-        if case_id(inputs) == os.environ[FAULT_ENV]:
-            os._exit(137)
+    cid = case_id(inputs)
+    if os.environ.get(FAULT_ENV) == cid:
+        os._exit(137)
     try:
-        return _run(inputs, t0)
+        return _run(inputs, cid, t0)
     except Exception:  # recorded, never raised: the rest of the study goes on
-        return {"status": "failed", "error": traceback.format_exc(),
-                "wall_time": time.perf_counter() - t0,
-                "scalars": {k: float("nan") for k in SCALAR_KEYS}}
+        return CaseResult.failure(cid, traceback.format_exc(), time.perf_counter() - t0)
 
 
-def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
+def _run(inputs: dict[str, Any], cid: str, t0: float) -> CaseResult:
     import sbtv
     from sbtv.api import get_problem, resolve_vehicle
     from sbtv.problem.steering import FIT_FRACTION
@@ -191,13 +185,12 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
     model = prob.model
     names, units = model.output_names, model.output_units
     cols = (names, model.state_names, model.input_names)
-    out: dict[str, Any] = {
-        "status": "ok", "error": "",
-        "columns": {"state": model.state_names, "state_units": model.state_units,
-                    "inputs": model.input_names, "inputs_units": model.input_units,
-                    "outputs": names, "outputs_units": units},
-        "envelope": points_table(env.points, *cols),
-    }
+    status = "ok"
+    columns = {"state": model.state_names, "state_units": model.state_units,
+               "inputs": model.input_names, "inputs_units": model.input_units,
+               "outputs": names, "outputs_units": units}
+    steering = gradients = None
+    fit: dict[str, Any] = {}
     sc = {"performance_index": env.pi, "performance_index_acc": env.pi_acc,
           "ay_max": env.ay_max, "ay_at_ax0": env.ay_at_ax0, "ax_min": env.ax_min,
           "ax_max": env.ax_max, "steering_index": float("nan"),
@@ -218,10 +211,10 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
     main = "performance_index_acc" if inputs["accelerating_only"] else "performance_index"
     why = env.pi_reason(accelerating=inputs["accelerating_only"])
     if why:  # the case's rating could not be computed: a failed case, never a number
-        out["status"] = "failed"
+        status = "failed"
         reasons.append(f"{main} not computed: {why}")
     elif not env.complete:
-        out["status"] = "partial"
+        status = "partial"
         reasons.append(f"{len(env.failed)} of {len(env.points)} envelope points did not "
                        "converge; the ratings cover the converged ones")
     if bracket:
@@ -236,8 +229,8 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
         tab["slip_angle_difference"] = np.array(
             [ch.slip_angle_difference(p) for p in ch.points], float)
         tab["rack"] = tab["state"][:, STATE_NAMES.index("rack")]
-        out["steering"] = tab
-        out["steering_fit"] = {"fit_ay_min": ch.fit_range[0], "fit_ay_max": ch.fit_range[1],
+        steering = tab
+        fit = {"fit_ay_min": ch.fit_range[0], "fit_ay_max": ch.fit_range[1],
                                "fit_points": ch.fit_points, "fit_intercept": ch.fit_intercept,
                                "steering_complete": ch.complete,
                                "steering_word": ch.word, "steering_reason": ch.reason}
@@ -251,25 +244,25 @@ def _run(inputs: dict[str, Any], t0: float) -> dict[str, Any]:
         sc["steering_index_linear"] = ch.steering_index_linear
         sc["critical_speed"] = ch.critical_speed
         if ch.word == "not determined":  # recorded, counted, never "ok"
-            if out["status"] == "ok":
-                out["status"] = "warning"
+            if status == "ok":
+                status = "warning"
             reasons.append(f"steering index not determined: {ch.reason}")
     if inputs.get("gradients"):
         from sbtv.problem.sensitivity import envelope_gradients, steering_index_gradient
 
         names_g = list(inputs["gradients"])
         grads = envelope_gradients(prob, env, names_g)
-        out["gradients"] = {"parameter": names_g, **{
+        gradients = {"parameter": names_g, **{
             m: np.array([grads[p][m] for p in names_g], float)
             for m in ("pi", "pi_acc", "ay_max")}}
         si = np.full(len(names_g), np.nan)
         end = next((p for p in env.points if p.kind == "ay_at_ax0" and p.success), None)
-        if "steering" in out and end is not None and np.isfinite(sc["steering_index"]):
+        if steering is not None and end is not None and np.isfinite(sc["steering_index"]):
             g_si = steering_index_gradient(prob, env, ch.points, names_g, FIT_FRACTION)
             si = np.array([g_si[p] for p in names_g], float)
-        out["gradients"]["si"] = si
-    out["error"] = "; ".join(reasons)
-    out["scalars"] = {k: float(v) for k, v in sc.items()}
-    out["meta"] = meta
-    out["wall_time"] = time.perf_counter() - t0
-    return out
+        gradients["si"] = si
+    return CaseResult(case_id=cid, status=status, error="; ".join(reasons),
+                      wall_time=time.perf_counter() - t0,
+                      scalars={k: float(v) for k, v in sc.items()}, meta=meta,
+                      columns=columns, envelope=points_table(env.points, *cols),
+                      steering=steering, gradients=gradients, steering_fit=fit)

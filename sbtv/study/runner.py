@@ -25,8 +25,9 @@ import numpy as np
 
 from sbtv.conventions import EXECUTORS
 from sbtv.errors import ConfigError, raise_if_interrupted
+from sbtv.store.case import CaseResult
 from sbtv.store.hdf5 import Results, ResultsWriter, open_results
-from sbtv.study.compute import SCALAR_KEYS, installed_vehicle, run_case
+from sbtv.study.compute import installed_vehicle, run_case
 from sbtv.study.optimise import CACHE_DECIMALS, Evaluation, OptimisationSpec, optimise
 from sbtv.study.schema import METRICS, Case, Study
 from sbtv.study.uncertainty import study_tables
@@ -60,15 +61,14 @@ class RunSummary:
         return 1 if self.failed or self.partial else 0
 
 
-def _failed(error: str) -> dict[str, Any]:
+def _failed(case: Case, error: str) -> CaseResult:
     """A case that a worker or the scheduler lost: recorded failed, with NaN ratings like
     any other failure (without them it read back with no ratings at all, None)."""
-    return {"status": "failed", "error": error, "wall_time": float("nan"),
-            "scalars": {k: float("nan") for k in SCALAR_KEYS}}
+    return CaseResult.failure(case.case_id, error)
 
 
 def _serial(cases: list[Case], workers: int, scheduler: str | None
-            ) -> Iterator[tuple[Case, dict[str, Any]]]:
+            ) -> Iterator[tuple[Case, CaseResult]]:
     for c in cases:
         yield c, run_case(c.inputs)
 
@@ -95,7 +95,7 @@ def _stop(pool: ProcessPoolExecutor) -> None:
 
 
 def _processes(cases: list[Case], workers: int, scheduler: str | None
-               ) -> Iterator[tuple[Case, dict[str, Any]]]:
+               ) -> Iterator[tuple[Case, CaseResult]]:
     # fork: workers start in milliseconds with sbtv and CasADi already imported (spawn cost
     # ~2 s per worker here, which dominated short studies). The parent has built no NLP
     # and runs no threads at this point, so nothing unsafe is inherited.
@@ -159,7 +159,7 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
                     try:
                         res = solo.submit(run_case, c.inputs).result()
                     except BrokenProcessPool:
-                        res = _failed("the worker process died (killed or crashed) while "
+                        res = _failed(c, "the worker process died (killed or crashed) while "
                                       "computing this case, twice")
                 pending.remove(c)
                 yield c, res
@@ -193,7 +193,7 @@ def _connect(client_cls: Any, address: str) -> Any:
 
 
 def _dask(cases: list[Case], workers: int, scheduler: str | None
-          ) -> Iterator[tuple[Case, dict[str, Any]]]:
+          ) -> Iterator[tuple[Case, CaseResult]]:
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -220,7 +220,7 @@ def _dask(cases: list[Case], workers: int, scheduler: str | None
             try:
                 res = fut.result()
             except Exception as exc:  # KilledWorker and friends: a failed case
-                res = _failed(f"Dask worker failure: {type(exc).__name__}: {exc}")
+                res = _failed(c, f"Dask worker failure: {type(exc).__name__}: {exc}")
             yield c, res
     finally:
         client.close()
@@ -228,7 +228,7 @@ def _dask(cases: list[Case], workers: int, scheduler: str | None
             cluster.close()
 
 
-_EXEC: dict[str, Callable[..., Iterator[tuple[Case, dict[str, Any]]]]] = {
+_EXEC: dict[str, Callable[..., Iterator[tuple[Case, CaseResult]]]] = {
     "serial": _serial, "processes": _processes, "dask": _dask}
 
 
@@ -261,19 +261,19 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
         for case, res in _EXEC[executor](todo, workers, scheduler):
             writer.write_case(case, res)
             raise_if_interrupted()  # a signal whose KeyboardInterrupt was swallowed
-            if res["status"] == "warning":
+            if res.status == "warning":
                 warnings += 1
-            elif res["status"] == "partial":
+            elif res.status == "partial":
                 partial += 1
-            elif res["status"] != "ok":
+            elif res.status != "ok":
                 failed += 1
-            points += int(res.get("meta", {}).get("n_points", 0))
+            points += res.n_points
             if bar is not None:
                 bar.set_postfix(points=points, failed=failed)
                 bar.update(1)
             elif quiet:
-                LOG.info("[%s] %s: %s (%.1f s)", study.name, case.label, res["status"],
-                         res.get("wall_time", float("nan")))
+                LOG.info("[%s] %s: %s (%.1f s)", study.name, case.label, res.status,
+                         res.wall_time)
         if bar is not None:
             bar.close()
         stored = open_results(out, tables=False)  # the cases' ratings, read once for both
