@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
             p.write_text(STUDY.format(n=int(math.isqrt(cases))))
             return p
 
-        fast = params.Vehicle.with_overrides
+        fast, check = params.Vehicle.with_overrides, params.Vehicle.check_overrides
 
         def round_trip(self: params.Vehicle, overrides, source="<override>"):  # type: ignore[no-untyped-def]
             data = params.to_dict(self)
@@ -56,8 +56,10 @@ def main(argv: list[str] | None = None) -> int:
             return params.from_dict(data, source)
 
         params.Vehicle.with_overrides = round_trip  # type: ignore[method-assign]
+        params.Vehicle.check_overrides = round_trip  # type: ignore[method-assign]
         n_ref, t_ref = _time(study(1000))
         params.Vehicle.with_overrides = fast  # type: ignore[method-assign]
+        params.Vehicle.check_overrides = check  # type: ignore[method-assign]
         per_ref = t_ref / n_ref
         print(f"reference (file round trip per grid point): {n_ref} cases in {t_ref:.2f} s, "
               f"{per_ref * 1e3:.3f} ms a case")

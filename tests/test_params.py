@@ -176,8 +176,16 @@ def test_numeric_overrides_fast_path_equals_the_file_round_trip(vehicle):
         fast = vehicle.with_overrides(ov)
         assert to_dict(dataclasses.replace(fast, sources={})) == to_dict(slow(ov))
         assert all(fast.sources[k].startswith("override") for k in ov)
+    for ov in cases:  # the expansion's check without the copy: no error either
+        vehicle.check_overrides(ov)
+    sxm = vehicle.front.tyre.sxm_n
     for bad, key in (({"front.spacer_width": 5.0}, "front.spacer_width"),
                      ({"chassis.cog_x": 3.5}, "chassis.cog_x"),
+                     ({"front.tyre.sxs_n": 0.9 * sxm}, "front.tyre.sxs_n"),
+                     ({"rear.tyre.fys_2n": 1e5}, "rear.tyre.fys_2n"),
                      ({"front.spacer_widht": 0.01}, "front.spacer_widht")):
+        for check in (vehicle.with_overrides, vehicle.check_overrides):
+            with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+                check(bad)
         with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-            vehicle.with_overrides(bad)
+            slow(bad) if "widht" not in key else vehicle.with_overrides(bad)

@@ -526,16 +526,8 @@ class Vehicle:
         checks run on the result, which is the file path's validation without rebuilding
         the other ~190 leaves. Anything else (a choice, an unknown key) goes through the
         file round trip."""
-        fast: dict[str, Any] = {}
-        for key, value in overrides.items():
-            try:
-                if not _is_numeric(key):
-                    break
-            except KeyError:  # not a leaf: the round trip names the key and its neighbours
-                break
-            v, _ = _unwrap(value, key, source)
-            fast[key] = _check_value(key, v, source)
-        else:
+        fast = self._numeric_overrides(overrides, source)
+        if fast is not None:
             srcs = dict(self.sources)
             srcs.update({k: f"override ({source})" for k in overrides})
             laws = {k: v for k, v in self.uncertainties.items() if k not in overrides}
@@ -550,6 +542,32 @@ class Vehicle:
         veh = from_dict(data, source)
         return dataclasses.replace(veh, sources=srcs, uncertainties={
             k: v for k, v in self.uncertainties.items() if k not in overrides})
+
+    def check_overrides(self, overrides: Mapping[str, Any], source: str = "<override>"
+                        ) -> None:
+        """Raise the ConfigError :meth:`with_overrides` would raise, without keeping the
+        vehicle (a study validates every grid point this way: the sources and laws of
+        each point's copy are not built)."""
+        fast = self._numeric_overrides(overrides, source)
+        if fast is None:
+            self.with_overrides(overrides, source)
+        else:
+            _check_consistency(_replace_paths(self, fast), source, architecture=False)
+
+    def _numeric_overrides(self, overrides: Mapping[str, Any], source: str
+                           ) -> dict[str, Any] | None:
+        """The overrides' values unwrapped and range-checked, when every one is a numeric
+        leaf (the fast path); None when one is not (the file round trip decides)."""
+        fast: dict[str, Any] = {}
+        for key, value in overrides.items():
+            try:
+                if not _is_numeric(key):
+                    return None
+            except KeyError:  # not a leaf: the round trip names the key and its neighbours
+                return None
+            v, _ = _unwrap(value, key, source)
+            fast[key] = _check_value(key, v, source)
+        return fast
 
     def replace_numeric(self, values: Mapping[str, Any]) -> Vehicle:
         """Copy with numeric leaves replaced, *without* validation.
@@ -614,7 +632,24 @@ def _replace_paths(obj: Any, values: Mapping[str, Any],
             here[head] = v
     for head, sub in below.items():
         here[head] = _replace_paths(getattr(obj, head), sub)
-    return dataclasses.replace(obj, **here)
+    return _copy_with(obj, here)
+
+
+def _copy_with(obj: Any, changes: Mapping[str, Any]) -> Any:
+    """``dataclasses.replace(obj, **changes)`` for the parameter groups, which are frozen,
+    have no ``__post_init__``, no init-less fields and no cached state: a copy of the
+    instance's fields with ``changes`` set (``replace`` runs ``__init__`` through its
+    keywords: 35 % of a study's expansion). A name that is not a field is refused, as
+    ``replace`` would."""
+    names = obj.__dataclass_fields__
+    for k in changes:
+        if k not in names:
+            raise TypeError(f"{type(obj).__name__} has no field {k!r}")
+    new = object.__new__(type(obj))
+    state = new.__dict__
+    state.update(obj.__dict__)
+    state.update(changes)
+    return new
 
 
 def all_leaf_paths() -> list[str]:
@@ -849,6 +884,13 @@ def _all_fallback(cls: type) -> bool:
     return all(f.metadata.get("fallback") is not None for _, f in _iter_leaves(cls))
 
 
+_TYRE_PEAKS = tuple((f"s{d}m_{lvl}", f"s{d}s_{lvl}", f"f{d}m_{lvl}", f"f{d}s_{lvl}")
+                    for d in ("x", "y") for lvl in ("n", "2n"))
+"""TMeasy's curve points ordered within a curve (s_M < s_S, F_S <= F_M), by leaf name."""
+_TYRE_SLIDING = tuple((f"sy0_{lvl}", f"sye_{lvl}") for lvl in ("n", "2n"))
+"""The pneumatic trail's zero and end slips (s_y0 <= s_yE), by leaf name."""
+
+
 def _check_consistency(veh: Vehicle, source: str, architecture: bool = True) -> None:
     """Cross-field physical checks that a single range cannot express; ``architecture``
     False skips the architecture's (its leaves are all choices, so a numeric override
@@ -858,27 +900,25 @@ def _check_consistency(veh: Vehicle, source: str, architecture: bool = True) -> 
                           f"({veh.wheelbase} m)", veh.chassis.cog_x)
     for axle in ("front", "rear"):
         ax: Axle = getattr(veh, axle)
-        t = ax.tyre
-        for d in ("x", "y"):
-            for lvl in ("n", "2n"):
-                sm, ss = getattr(t, f"s{d}m_{lvl}"), getattr(t, f"s{d}s_{lvl}")
-                fm, fs = getattr(t, f"f{d}m_{lvl}"), getattr(t, f"f{d}s_{lvl}")
-                if not sm < ss:
-                    raise ConfigError(source, f"{axle}.tyre.s{d}s_{lvl}",
-                                      f"a slip above s{d}m_{lvl} = {sm} (s_M < s_S)", ss)
-                if not fs <= fm:
-                    raise ConfigError(source, f"{axle}.tyre.f{d}s_{lvl}",
-                                      f"a force not above f{d}m_{lvl} = {fm} (F_S <= F_M)", fs)
-        for lvl in ("n", "2n"):
-            if not getattr(t, f"sy0_{lvl}") <= getattr(t, f"sye_{lvl}"):
-                raise ConfigError(source, f"{axle}.tyre.sye_{lvl}",
-                                  f"a slip not below sy0_{lvl} (s_y0 <= s_yE)",
-                                  getattr(t, f"sye_{lvl}"))
+        t = ax.tyre.__dict__  # the leaves by name (a frozen group's fields)
+        for sm_, ss_, fm_, fs_ in _TYRE_PEAKS:
+            sm, ss, fm, fs = t[sm_], t[ss_], t[fm_], t[fs_]
+            if not sm < ss:
+                raise ConfigError(source, f"{axle}.tyre.{ss_}",
+                                  f"a slip above {sm_} = {sm} (s_M < s_S)", ss)
+            if not fs <= fm:
+                raise ConfigError(source, f"{axle}.tyre.{fs_}",
+                                  f"a force not above {fm_} = {fm} (F_S <= F_M)", fs)
+        for s0_, se_ in _TYRE_SLIDING:
+            if not t[s0_] <= t[se_]:
+                raise ConfigError(source, f"{axle}.tyre.{se_}",
+                                  f"a slip not below {s0_} (s_y0 <= s_yE)", t[se_])
         # the design pose needs a loaded radius r_0 - F_z,static / c_z above r_0 / 2
-        if not static_wheel_load(veh, axle) / t.vertical_stiffness < 0.5 * t.unloaded_radius:
+        if not (static_wheel_load(veh, axle) / t["vertical_stiffness"]
+                < 0.5 * t["unloaded_radius"]):
             raise ConfigError(source, f"{axle}.tyre.vertical_stiffness",
                               "a stiffness giving a static deflection below half the radius",
-                              t.vertical_stiffness)
+                              t["vertical_stiffness"])
     if not veh.body_mass > 0:
         raise ConfigError(source, "chassis.total_mass",
                           "a mass above the four uprights and wheels", veh.chassis.total_mass)

@@ -741,8 +741,8 @@ def _parse_optimisations(raw: dict[str, Any], src: str, vehicle: Vehicle,
                 raise _err(src, key, "[lo, hi] with lo < hi", b)
             for v in vals:
                 try:
-                    vehicle.with_overrides({**overrides, pname: float(v)},
-                                           source=f"{src} [{pre[:-1]}]")
+                    vehicle.check_overrides({**overrides, pname: float(v)},
+                                            source=f"{src} [{pre[:-1]}]")
                 except ConfigError as exc:
                     raise _err(src, key, f"bounds inside the parameter's range ({exc})"
                                ) from None
@@ -791,7 +791,7 @@ def expand(spec: StudySpec) -> Study:
     points = grid_points(spec)
     for gp in points:  # every grid point must be a valid vehicle
         try:
-            vehicle.with_overrides({**overrides, **gp}, source=f"{src} [grid]")
+            vehicle.check_overrides({**overrides, **gp}, source=f"{src} [grid]")
         except ConfigError as exc:
             raise _err(src, "grid.parameters", f"values giving a valid vehicle ({exc})"
                        ) from None
@@ -867,7 +867,7 @@ def expand(spec: StudySpec) -> Study:
                 for sign, tag in ((-1, "minus"), (1, "plus")):
                     ov = {**overrides, pname: p0 + sign * h}
                     try:
-                        vehicle.with_overrides(ov, source=f"{src} [{pre[:-1]}]")
+                        vehicle.check_overrides(ov, source=f"{src} [{pre[:-1]}]")
                     except ConfigError as exc:
                         raise _err(src, pre + "parameters", f"steps that keep {pname} valid "
                                    f"({exc})") from None
