@@ -66,3 +66,47 @@ def test_no_room_for_the_locks_pid_is_a_clean_error(tmp_path, tiny):
     proc = _run(write_study(tmp_path, STUDY), tiny / "fill.h5")
     _clean_full(proc)
     assert "lock" in proc.stderr
+
+
+MERGE_FILLS = """
+import os, sys
+from sbtv import cli
+from sbtv.store import hdf5
+real = hdf5.merge_parts
+def filling(path):  # the disk fills after the merge's space check would have passed
+    st = os.statvfs(os.path.dirname(path))
+    with open(os.path.join(os.path.dirname(path), "filler"), "wb") as f:
+        f.write(b"\\0" * max(0, st.f_bavail * st.f_frsize - int(sys.argv[1])))
+    hdf5.MERGE_SPACE_FACTOR = 0.0
+    return real(path)
+hdf5.merge_parts = filling
+sys.exit(cli.main(["run", sys.argv[2], "--out", sys.argv[3], "--executor", "serial",
+                   "--quiet"]))
+"""
+
+
+@pytest.mark.parametrize("left", [8_000, 70_000])
+def test_a_disk_filling_during_the_merge_ends_cleanly_and_resume_merges(tmp_path, tiny, left):
+    """The space check passed, then the disk filled while HDF5 wrote the merged file: the
+    clean message naming the full disk, rc 2, the parts kept; with room again, --resume
+    merges every case. Before, the message was HDF5's multi-line error record (file
+    descriptors, buffer addresses), and in one probe (two cases, 70 kB left) an internal
+    'Slist already enabled?' that did not say the disk was full."""
+    study = write_study(tmp_path, STUDY.replace(
+        "40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 110.0", "40.0, 50.0"))
+    out = tiny / "m.h5"
+    proc = subprocess.run([sys.executable, "-c", MERGE_FILLS, str(left), str(study), str(out)],
+                          capture_output=True, text=True, timeout=300)
+    _clean_full(proc)
+    assert "cannot write results (No space left on device, " in proc.stderr
+    assert "filename =" not in proc.stderr and "errno =" not in proc.stderr
+    assert not out.exists() and len(list((tiny / "m.h5.parts" / "cases").iterdir())) == 4
+    assert not [p for p in tiny.iterdir() if p.name.endswith(".tmp")]
+    (tiny / "filler").unlink()
+    again = subprocess.run([sys.executable, "-m", "sbtv.cli", "run", str(study), "--out",
+                            str(out), "--resume", "--executor", "serial", "--quiet"],
+                           capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
+    from sbtv.store import open_results
+
+    assert len(open_results(out).cases) == 4 and not (tiny / "m.h5.parts").exists()

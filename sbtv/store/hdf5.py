@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import errno
 import fcntl
 import json
 import logging
@@ -152,14 +153,36 @@ def _atomic_h5(target: Path, fill: Any, in_memory: bool = True) -> None:
         os.replace(tmp, target)
     except (OSError, RuntimeError) as exc:  # a full disk, a quota, a read-only file system
         # (h5py reports a failed write as RuntimeError when it closes the file)
+        why = _write_failure(exc, target.parent)
         _remove_quietly(tmp)
-        why = getattr(exc, "strerror", None) or exc
         raise SbtvError(f"{target}: cannot write results ({why}); the cases "
                         "committed before are kept (sbtv run --resume continues)") from None
     except BaseException:
         _remove_quietly(tmp)
         raise
     _fsync_dir(target.parent)
+
+
+FULL_BELOW = 1 << 20
+"""Free bytes below which a failed write is reported as a full disk (HDF5's error of a
+write that filled the disk does not always carry ENOSPC: when it fails while closing the
+file it can be an internal one such as 'Slist already enabled?')."""
+
+
+def _write_failure(exc: BaseException, folder: Path) -> str:
+    """What to tell of a failed write: the OS's reason, or 'No space left on device' where
+    the file system is full at the moment of the failure (read before the partial file is
+    removed), else the first line of HDF5's message."""
+    text = (exc.strerror if isinstance(exc, OSError) else None) or str(exc)
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        free = None
+    if (getattr(exc, "errno", None) == errno.ENOSPC or "errno = 28" in text
+            or (free is not None and free < FULL_BELOW)):
+        left = "" if free is None else f", {free / 1024:.0f} kB free"
+        return f"No space left on device{left}"
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _remove_quietly(p: Path) -> None:
