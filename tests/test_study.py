@@ -552,3 +552,68 @@ def test_a_description_only_change_resumes(serial_result, tmp_path):
     p = write_study(tmp_path, edited, "edited.toml")
     again = run_study(load_study(p), out, executor="serial", quiet=True, resume=True)
     assert again.computed == 0 and again.skipped == len(st.cases)
+
+
+def _wait_for_handlers(pid, timeout=30.0):
+    """Until the process catches SIGTERM (the CLI's handler; Python catches SIGINT from its
+    start, SIGTERM only once sbtv installs its handler), read from /proc's SigCgt mask."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        with open(f"/proc/{pid}/status") as f:
+            mask = next(int(ln.split()[1], 16) for ln in f if ln.startswith("SigCgt:"))
+        if mask >> (signal.SIGTERM - 1) & 1:
+            return
+        time.sleep(0.002)
+    raise AssertionError("the run never installed its signal handlers")
+
+
+@pytest.mark.slow
+def test_signals_at_many_moments_end_clean_and_resume_equals(serial_result, tmp_path):
+    """SIGINT and SIGTERM at moments spread over a run: as soon as the command line's
+    handlers are installed (sbtv's modules, numpy and CasADi still loading: before, the
+    command modules loaded first and a Ctrl-C there was an import's KeyboardInterrupt
+    traceback), while the first envelope's solver runs, right after a commit, during the
+    sensitivity tables and the merge (the last seconds). Every trial ends with rc 130 and
+    the one-line message (or rc 0 when the signal came after the run was done), no
+    traceback and no 'Exception ignored'; whatever was committed resumes to the
+    uninterrupted result. (A signal during the interpreter's own start, before any sbtv
+    code runs, is Python's.)"""
+    st, ref, _ = serial_result
+    cmd = [sys.executable, "-m", "sbtv.cli", "run", st.path, "--executor", "serial",
+           "--quiet"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    t0 = time.time()
+    whole = subprocess.run([*cmd, "--out", str(tmp_path / "whole.h5")], env=env,
+                           capture_output=True, timeout=300)
+    span = time.time() - t0
+    assert whole.returncode == 0
+    # (signal, after how many commits, then how far into the remaining run's span)
+    moments = [(signal.SIGINT, 0, 0.0), (signal.SIGTERM, 0, 0.35), (signal.SIGINT, 1, 0.0),
+               (signal.SIGTERM, len(st.cases), 0.0), (signal.SIGINT, len(st.cases), 0.3)]
+    for k, (sig, commits, frac) in enumerate(moments):
+        out = tmp_path / f"m{k}.h5"
+        proc = subprocess.Popen([*cmd, "--out", str(out)], stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, env=env)
+        _wait_for_handlers(proc.pid)
+        seen, lines = 0, []
+        while seen < commits:
+            line = proc.stdout.readline().decode()
+            lines.append(line)
+            if not line:
+                break
+            seen += any(f": {s} (" in line for s in ("ok", "warning", "failed", "partial"))
+        time.sleep(frac * span)
+        proc.send_signal(sig)
+        text = "".join(lines) + proc.communicate(timeout=60)[0].decode()
+        what = f"trial {k} ({sig.name} after {commits} commits + {frac:g} of {span:.1f} s)"
+        assert "Traceback" not in text and "Exception ignored" not in text, (what, text)
+        if proc.returncode == 0:  # the signal came after the run had finished
+            assert out.exists() and not parts_dir(out).exists(), what
+        else:
+            assert proc.returncode == 130, (what, proc.returncode, text[-1500:])
+            assert text.strip().splitlines()[-1].startswith("sbtv: interrupted"), (what, text)
+        if out.exists() or parts_dir(out).exists():
+            run_study(st, out, executor="serial", quiet=True, resume=True)
+        else:
+            run_study(st, out, executor="serial", quiet=True)
+        _same(_case_arrays(out), _case_arrays(ref))

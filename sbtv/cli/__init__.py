@@ -18,8 +18,11 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 from sbtv import __version__  # noqa: E402  (after the thread settings above)
-from sbtv.cli import kinematics, point, results, solvers, study, vehicle  # noqa: E402
 from sbtv.errors import SbtvError  # noqa: E402
+
+# the command modules (numpy, CasADi, h5py behind them) are imported by build_parser, after
+# main() has installed its signal handlers: a Ctrl-C while they load is the one-line
+# message and rc 130, not an import's KeyboardInterrupt traceback
 
 
 class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
@@ -80,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"sbtv {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    from sbtv.cli import kinematics, point, results, solvers, study, vehicle
 
     for group in (vehicle, kinematics, point, study, solvers, results):
         group.register(sub)
@@ -119,18 +123,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     from sbtv.errors import INTERRUPTED
 
-    parser = build_parser()
-    wrong = _did_you_mean(parser, list(sys.argv[1:] if argv is None else argv))
-    if wrong:
-        print(wrong, file=sys.stderr)
-        return 2
-    args = parser.parse_args(argv)
-    if getattr(args, "no_compile", False):
-        os.environ["SBTV_JIT"] = "0"  # read by sbtv.solvers.jit, inherited by the workers
-    if not hasattr(args, "func"):
-        parser.print_help()
-        return 0 if args.command is None else 2
     try:
+        parser = build_parser()
+        wrong = _did_you_mean(parser, list(sys.argv[1:] if argv is None else argv))
+        if wrong:
+            print(wrong, file=sys.stderr)
+            return 2
+        args = parser.parse_args(argv)
+        if getattr(args, "no_compile", False):
+            os.environ["SBTV_JIT"] = "0"  # read by sbtv.solvers.jit, inherited by workers
+        if not hasattr(args, "func"):
+            parser.print_help()
+            return 0 if args.command is None else 2
         rc = int(args.func(args) or 0)
         if INTERRUPTED.is_set():  # the command finished although it was interrupted
             raise KeyboardInterrupt("interrupted")
