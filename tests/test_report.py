@@ -420,6 +420,11 @@ def test_exports_never_overwrite_their_input_or_a_results_file(results, tmp_path
     (folder / "x").write_text("")
     with pytest.raises(ConfigError, match="--overwrite replaces the export"):
         export(mine, "ggv-polar", folder, mode="sbw")
+    # a ggv-polar --out that names a file (it was NotADirectoryError after the work)
+    with pytest.raises(ConfigError) as exc:
+        export(mine, "ggv-polar", precious, mode="sbw", overwrite=True)
+    assert "precious.txt" in str(exc.value)
+    assert precious.read_text().startswith("case_id,label")
     assert not list(tmp_path.rglob("*.tmp"))
 
 

@@ -122,3 +122,61 @@ def test_inconsistent_data_refused_before_any_solver_runs(solver, what):
         x0 = np.zeros(3)
     with pytest.raises(ProblemError, match=expect):
         solve(nlp, x0, pv, solver=solver, bounds=b)
+
+
+# ---------------------------------------------------------------- second order (issue #28)
+def test_a_stationary_maximum_is_not_a_success():
+    """min -x^2 s.t. x >= 0 from x0 = 0: x = 0 is a KKT point (grad f = 0, lam = 0) and
+    a local maximum. CasADi's sqpmethod reported success there; verification now refuses
+    it (the second-order necessary condition fails along d = +1, which the weakly active
+    bound leaves free)."""
+    nlp = _nlp("negquad", 1, lambda x: -x[0] ** 2, lbx=[0.0])
+    for solver in ("casadi-sqpmethod", "sqp-daqp"):
+        res = solve(nlp, np.array([0.0]), np.zeros(0), solver=solver)
+        assert res.x[0] == 0.0 and res.kkt.max() <= KKT_TOL       # first order holds
+        assert not res.success and res.status is SolutionStatus.FEASIBLE, solver
+        assert "not a local minimum" in res.message
+
+
+def _check(nlp, x, lam_g, lam_x):
+    from sbtv.solvers.second_order import negative_curvature
+
+    x = np.asarray(x, float)
+    g, gf, jg = nlp.values(x, np.zeros(0))
+    return negative_curvature(x, g, gf, jg,
+                              lambda: nlp.hessian(x, np.zeros(0), np.asarray(lam_g, float)),
+                              np.asarray(lam_g, float),
+                              np.asarray(lam_x, float), nlp.lbx, nlp.ubx, nlp.lbg, nlp.ubg)
+
+
+def test_the_second_order_check_on_known_points():
+    """Minima pass, saddles and maxima are named, with the constraints' curvature signed as
+    CasADi's multipliers are (L = f + lam_g . g + lam_x . x)."""
+    # the minimum of x^2 on x >= 0, and -x^2 held by a strongly active bound x <= 1
+    assert _check(_nlp("q", 1, lambda x: x[0] ** 2, lbx=[0.0]), [0.0], [], [0.0]) == ""
+    assert _check(_nlp("q", 1, lambda x: -x[0] ** 2, ubx=[1.0]), [1.0], [], [2.0]) == ""
+    # an equality fixes x entirely: no free direction
+    assert _check(_nlp("q", 1, lambda x: -x[0] ** 2, lbx=[0.0], ubx=[0.0]), [0.0], [],
+                  [0.0]) == ""
+    # x1 x2 on x1 = x2 (f = x1^2 there: a minimum) and on x1 = -x2 (-x1^2: a maximum)
+    on = _nlp("s", 2, lambda x: x[0] * x[1], lambda x: [x[0] - x[1]], [0.0], [0.0])
+    assert _check(on, [0.0, 0.0], [0.0], [0.0, 0.0]) == ""
+    off = _nlp("s", 2, lambda x: x[0] * x[1], lambda x: [x[0] + x[1]], [0.0], [0.0])
+    assert "not a local minimum" in _check(off, [0.0, 0.0], [0.0], [0.0, 0.0])
+    # a nonlinear constraint's curvature: min -x2 on the unit disc at (0, 1) is a minimum
+    # (lam = +1/2 on the active upper bound, H = 2 lam I); min x2 outside the disc at
+    # (0, 1) is not (lam = -1/2 on the lower bound, H = -I along the circle)
+    disc = _nlp("d", 2, lambda x: -x[1], lambda x: [x[0] ** 2 + x[1] ** 2], [-INF], [1.0])
+    assert _check(disc, [0.0, 1.0], [0.5], [0.0, 0.0]) == ""
+    out = _nlp("d", 2, lambda x: x[1], lambda x: [x[0] ** 2 + x[1] ** 2], [1.0], [INF])
+    assert "not a local minimum" in _check(out, [0.0, 1.0], [-0.5], [0.0, 0.0])
+
+
+def test_the_second_order_check_never_refuses_a_cone_minimum():
+    """x1^2 + x2^2 + 6 x1 x2 on x >= 0 has a local minimum at the origin with both bounds
+    weakly active; its Hessian's negative curvature (-4 along (1, -1)) leaves the cone
+    both ways, so the (sound, not complete) check passes the point."""
+    nlp = _nlp("cone", 2, lambda x: x[0] ** 2 + x[1] ** 2 + 6 * x[0] * x[1], lbx=[0.0, 0.0])
+    assert _check(nlp, [0.0, 0.0], [], [0.0, 0.0]) == ""
+    res = solve(nlp, np.zeros(2), np.zeros(0), solver="sqp-daqp")
+    assert res.success, res.message

@@ -107,17 +107,26 @@ def check_problem_data(nlp: NLP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.
 
 def verify(nlp: NLP, res: SolveResult, p: np.ndarray, b: dict[str, np.ndarray],
            tol: float = KKT_TOL) -> SolveResult:
-    """Recompute the scaled KKT residuals of ``res`` and keep OPTIMAL only where they hold.
+    """Recompute the scaled KKT residuals of ``res`` and keep OPTIMAL only where they hold
+    and the point is not a saddle or a maximum.
 
     A back-end's "optimal" whose residuals fail ``tol`` becomes FEASIBLE (primal residual
     within ``tol``) or NO_SOLUTION, with the failing residual in the message; a result
-    with non-finite values is NO_SOLUTION. Other statuses pass unchanged, with the
-    recomputed residuals.
+    with non-finite values is NO_SOLUTION. A first-order point with negative curvature of
+    the Lagrangian along a direction of its critical cone (the second-order necessary
+    condition fails, :func:`sbtv.solvers.second_order.negative_curvature`) becomes
+    FEASIBLE, saying so. Other statuses pass unchanged, with the recomputed residuals.
     """
+    from sbtv.solvers.base import KKTEvaluator
+    from sbtv.solvers.second_order import negative_curvature
+
     finite = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.lam_g))
                   and np.all(np.isfinite(res.lam_x)))
     if finite:
-        res.kkt = nlp.kkt(res.x, p, res.lam_g, res.lam_x, **b)
+        g, gf, jg = nlp.values(res.x, p)
+        res.kkt = KKTEvaluator(b["lbx"], b["ubx"], b["lbg"], b["ubg"])(
+            np.asarray(res.x, float), g, gf, jg, np.asarray(res.lam_g, float),
+            np.asarray(res.lam_x, float))
     if res.status is not SolutionStatus.OPTIMAL:
         return res
     if not finite or not np.isfinite(res.f):
@@ -133,6 +142,15 @@ def verify(nlp: NLP, res: SolveResult, p: np.ndarray, b: dict[str, np.ndarray],
         res.message = (f"{res.message}; not verified: "
                        + ", ".join(f"{n} residual {v:.1e}" for n, v in failed)
                        + f" > {tol:g}")
+        return res
+    why = negative_curvature(np.asarray(res.x, float), g, gf, jg,
+                             lambda: nlp.hessian(res.x, p, res.lam_g),
+                             np.asarray(res.lam_g, float),
+                             np.asarray(res.lam_x, float), b["lbx"], b["ubx"], b["lbg"],
+                             b["ubg"])
+    if why:
+        res.status = SolutionStatus.FEASIBLE
+        res.message = f"{res.message}; not verified: {why}"
     return res
 
 

@@ -296,19 +296,49 @@ class NLP:
 
         return evaluate
 
+    def values(self, x: np.ndarray, p: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(g, grad f, dense jac g) at ``x``: from the compiled IPOPT oracle when compiling
+        is on, else from :meth:`derivatives` interpreted."""
+        evaluate = self._kkt_evaluation()
+        if evaluate is not None:
+            _, g, gf, jg = evaluate(np.asarray(x, float), np.asarray(p, float))
+        else:
+            _, g, gf, jg = (np.asarray(v, dtype=float) for v in self.derivatives()(x, p))
+        return g.ravel(), gf.ravel(), np.asarray(jg, float)
+
+    def hessian(self, x: np.ndarray, p: np.ndarray, lam_g: np.ndarray) -> np.ndarray:
+        """The dense symmetric Hessian of the Lagrangian ``f + lam_g . g`` at ``x`` (nx, nx),
+        evaluated in place: the compiled IPOPT oracle's upper triangle, mirrored, when
+        compiling is on, else an interpreted Function built once."""
+        from sbtv.buffered import in_place
+
+        jit = jit_enabled()
+
+        def build() -> ca.Function:
+            if jit:
+                xm, pm = ca.MX.sym("x", self.nx), ca.MX.sym("p", self.p.numel())
+                lm = ca.MX.sym("lam_g", self.ng)
+                hu = self.oracle(True, "ipopt")["hess_lag"](xm, pm, 1.0, lm)
+                return ca.Function(f"{self.name}_hess_check", [xm, pm, lm], [ca.densify(hu)])
+            lam = ca.SX.sym("lam_g", self.ng)
+            hs = ca.triu(ca.hessian(self.f + ca.dot(lam, self.g), self.x)[0])
+            return ca.Function(f"{self.name}_hess_check", [self.x, self.p, lam],
+                               [ca.densify(hs)])
+
+        (hu,) = in_place(self, f"hessian:jit={jit}", build)(
+            np.asarray(x, float), np.asarray(p, float), np.asarray(lam_g, float))
+        return hu + hu.T - np.diag(np.diag(hu))
+
     def kkt(self, x: np.ndarray, p: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray,
             lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray, ubg: np.ndarray
             ) -> KKTResiduals:
         """Scaled KKT residuals of a primal-dual point (CasADi sign convention), from the
         compiled IPOPT oracle's f, grad f, g and jac g when compiling is on (0.45 ms per
         call interpreted, which every verified solve paid)."""
-        evaluate = self._kkt_evaluation()
-        if evaluate is not None:
-            _, g, gf, jg = evaluate(np.asarray(x, float), np.asarray(p, float))
-        else:
-            _, g, gf, jg = (np.asarray(v, dtype=float) for v in self.derivatives()(x, p))
-        return KKTEvaluator(lbx, ubx, lbg, ubg)(np.asarray(x, float), g.ravel(), gf.ravel(),
-                                                jg, np.asarray(lam_g, float),
+        g, gf, jg = self.values(x, p)
+        return KKTEvaluator(lbx, ubx, lbg, ubg)(np.asarray(x, float), g, gf, jg,
+                                                np.asarray(lam_g, float),
                                                 np.asarray(lam_x, float))
 
 
