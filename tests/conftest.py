@@ -41,3 +41,22 @@ def vehicle():
 @pytest.fixture(scope="session")
 def model(vehicle):
     return build_qss_model(vehicle)
+
+
+@pytest.fixture(scope="session")
+def default_envelope():
+    """``default_envelope(mode, solver="ipopt")``: the bundled vehicle's envelope at 50 km/h,
+    mu = 1, default settings, computed once per test run (per xdist worker) and shared by
+    every file that checks it (it was computed again in test_envelope, test_failures and
+    test_solvers_qss). Envelopes are read, never changed, by the tests."""
+    import sbtv
+
+    done = {}
+
+    def get(mode, solver="ipopt"):
+        if (mode, solver) not in done:
+            done[mode, solver] = sbtv.envelope(mode=mode, speed_kph=50.0, mu=1.0,
+                                               solver=solver)
+        return done[mode, solver]
+
+    return get

@@ -70,6 +70,7 @@ def test_values_of_the_wrong_kind(tmp_path, change, key, fragment):
     assert exc.value.key == key and fragment in str(exc.value)
 
 
+@pytest.mark.slow
 def test_bad_command_line_options_leave_no_file(tmp_path):
     p = write_study(tmp_path, SMALL)
     out = tmp_path / "r.h5"
@@ -86,6 +87,7 @@ def test_bad_command_line_options_leave_no_file(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_broken_results_files_for_report_export_and_resume(tmp_path):
     cut = tmp_path / "cut.h5"
     with h5py.File(tmp_path / "whole.h5", "w") as f:
@@ -103,6 +105,7 @@ def test_broken_results_files_for_report_export_and_resume(tmp_path):
            "not one, so sbtv will not replace it")
 
 
+@pytest.mark.slow
 def test_a_full_disk_is_a_clean_error_and_keeps_the_committed_cases(tmp_path):
     p = write_study(tmp_path, SMALL.replace("[50.0]", "[40.0, 50.0, 60.0]"))
     out = tmp_path / "full.h5"
@@ -134,6 +137,7 @@ def test_infinite_optimisation_bounds_are_a_clean_error(tmp_path):
         load_study(p)
 
 
+@pytest.mark.slow
 def test_unwritable_output_folders_are_refused_before_any_work(tmp_path):
     """export, ``report --out`` and ``--plot`` into a folder sbtv cannot write (/proc: no
     file can be made there, whatever the permission bits say to root) are clean errors
@@ -150,6 +154,7 @@ def test_unwritable_output_folders_are_refused_before_any_work(tmp_path):
            "a folder sbtv can write")
 
 
+@pytest.mark.slow
 def test_byte_flipped_results_files_are_clean_errors(tmp_path):
     """Bytes flipped in a results file's metadata (HDF5 checksums it: RuntimeError from the
     attribute iteration) make report, export and resume say the file is damaged, naming it

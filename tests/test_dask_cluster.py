@@ -57,6 +57,7 @@ def _kill(proc):
     proc.wait()
 
 
+@pytest.mark.slow
 def test_a_real_cluster_survives_a_killed_worker(tmp_path):
     p = write_study(tmp_path, STUDY)
     study = load_study(p)

@@ -13,9 +13,8 @@ from sbtv.ratings import NEUTRAL_SI, critical_speed, steering_word
 
 
 @pytest.fixture(scope="module")
-def envs():
-    return {mode: sbtv.envelope(mode=mode, speed_kph=50, mu=1.0)
-            for mode in ("sbw", "sbtv", "combined")}
+def envs(default_envelope):
+    return {mode: default_envelope(mode) for mode in ("sbw", "sbtv", "combined")}
 
 
 def _mu_peak(vehicle):

@@ -49,6 +49,7 @@ def _load_like_tph(path):
     return data
 
 
+@pytest.mark.slow
 def test_ggv_csv_loads_and_means_what_the_tool_assumes(ggv_file, tmp_path):
     out = tmp_path / "x5.ggv.csv"
     export(ggv_file, "ggv-csv", out, case="*gravity=9.81")
@@ -88,6 +89,7 @@ def test_ggv_csv_loads_and_means_what_the_tool_assumes(ggv_file, tmp_path):
         assert word in text
 
 
+@pytest.mark.slow
 def test_ggv_polar_loads_like_the_online_planner(ggv_file, tmp_path):
     out = export(ggv_file, "ggv-polar", tmp_path / "polar")
     res = open_results(ggv_file)
@@ -136,6 +138,7 @@ def test_ggv_polar_loads_like_the_online_planner(ggv_file, tmp_path):
     assert "area_ratio" in meta and "mode: sbtv" in meta
 
 
+@pytest.mark.slow
 def test_ggv_selection_errors(ggv_file, tmp_path):
     with pytest.raises(ConfigError, match="gravity"):  # two gravities, one file
         export(ggv_file, "ggv-csv", tmp_path / "a.ggv.csv")

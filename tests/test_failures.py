@@ -15,8 +15,8 @@ from sbtv.store import open_results
 
 
 @pytest.fixture(scope="module")
-def env50():
-    return sbtv.envelope(mode="sbtv", speed_kph=50, mu=1.0)
+def env50(default_envelope):
+    return default_envelope("sbtv")
 
 
 def test_the_area_rule(env50):
@@ -43,6 +43,7 @@ def test_an_envelope_that_fails_entirely_has_no_ratings():
     assert "did not converge" in env.pi_reason()
 
 
+@pytest.mark.slow
 def test_failed_cases_are_failed_nan_and_counted(tmp_path):
     p = write_study(tmp_path, """
     [study]

@@ -49,6 +49,7 @@ def _clean_full(proc):
     assert "No space left on device" in proc.stderr
 
 
+@pytest.mark.slow
 def test_a_disk_filling_mid_run_ends_cleanly(tmp_path, tiny):
     proc = _run(write_study(tmp_path, STUDY), tiny / "fill.h5")
     _clean_full(proc)
@@ -86,6 +87,7 @@ sys.exit(cli.main(["run", sys.argv[2], "--out", sys.argv[3], "--executor", "seri
 
 
 @pytest.mark.parametrize("left", [8_000, 70_000])
+@pytest.mark.slow
 def test_a_disk_filling_during_the_merge_ends_cleanly_and_resume_merges(tmp_path, tiny, left):
     """The space check passed, then the disk filled while HDF5 wrote the merged file: the
     clean message naming the full disk, rc 2, the parts kept; with room again, --resume

@@ -255,6 +255,7 @@ def test_kc_table_reproduces_the_kingpin_inputs_at_design():
     np.testing.assert_allclose(t.values["wheel_travel"], [-0.08, 0.0, 0.08], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_the_kinematics_command_prints_and_plots(tmp_path, capsys):
     from sbtv.cli import main
 

@@ -26,6 +26,7 @@ def _scan(vehicle, name, lo, hi, n=7):
     return grid, np.array(vals)
 
 
+@pytest.mark.slow
 def test_one_parameter_optimum_agrees_with_a_grid_scan(vehicle):
     grid, vals = _scan(vehicle, "front.kingpin.caster_trail", 0.0, 0.06)
     res = optimise(_spec("slsqp"), vehicle)
@@ -37,6 +38,7 @@ def test_one_parameter_optimum_agrees_with_a_grid_scan(vehicle):
     assert all(np.isfinite(e.gradient["front.kingpin.caster_trail"]) for e in res.evaluations)
 
 
+@pytest.mark.slow
 def test_derivative_free_methods_respect_bounds_and_are_reproducible(vehicle):
     spec = _spec("differential-evolution", max_iterations=2, seed=3,
                  parameters={"front.kingpin.caster_trail": (0.01, 0.05),
@@ -66,6 +68,7 @@ def test_recorded_history_replays_without_solving(vehicle):
     assert again.optimum == first.optimum
 
 
+@pytest.mark.slow
 def test_study_with_an_optimisation(tmp_path):
     from sbtv.store import open_results
     from sbtv.study import load_study
@@ -118,6 +121,7 @@ parameters = { "front.kingpin.caster_trail" = [0.0, 0.06] }
     assert ("BOUND: the range, not the physics" in key) == on_bound, (key, trail)
 
 
+@pytest.mark.slow
 def test_constraints_on_track_and_steering_index(vehicle):
     track = OptimisationSpec(name="t", objective="pi_acc", method="slsqp", mode="sbtv",
                              parameters={"front.spacer_width": (0.0, 0.1)}, max_iterations=10,

@@ -36,6 +36,7 @@ def test_nominal_rating_does_not_gain_from_the_friction_band(vehicle, mode):
     assert EnvelopeSettings().rack_friction == "none"
 
 
+@pytest.mark.slow
 def test_friction_opposing_the_steer_costs_sbtv_and_assisting_is_the_upper_edge(vehicle):
     """The bracket: with the friction opposing the steer into the turn (the torque
     difference must hold it as well) PI falls as the band widens; with it at the
@@ -97,6 +98,7 @@ def test_an_unknown_friction_setting_is_refused():
         dataclasses.replace(EnvelopeSettings(), rack_friction="helping").validate()
 
 
+@pytest.mark.slow
 def test_a_study_reports_the_friction_bracket(tmp_path):
     """``[envelope] friction_bracket = true`` stores each case's ratings with the friction
     opposing and assisting, and the report's cases table shows them as a bracket about the

@@ -44,6 +44,7 @@ def report(results, tmp_path_factory):
     return build_report(results, out)
 
 
+@pytest.mark.slow
 def test_report_has_every_section(report, results):
     text = report.read_text()
     for sid in ("comparison", "cases", "envelopes", "steering", "demand", "sens_geo",
@@ -75,6 +76,7 @@ def test_report_has_every_section(report, results):
     assert "sbtv_version" in text and "[study]" in text
 
 
+@pytest.mark.slow
 def test_figures_exist_and_are_not_blank(report):
     imgs = re.findall(r'<img src="([^"]+)"', report.read_text())
     assert len(imgs) >= 5
@@ -86,6 +88,7 @@ def test_figures_exist_and_are_not_blank(report):
         assert px.std() > 5.0                      # not a blank canvas
 
 
+@pytest.mark.slow
 def test_tables_parse_back_to_stored_numbers(report, results):
     res = open_results(results)
     rows = list(csv.DictReader(open(report.parent / "tables" / "cases.csv")))
@@ -102,6 +105,7 @@ def test_tables_parse_back_to_stored_numbers(report, results):
         [r["elasticity"] for r in stored], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_failed_points_are_listed(tmp_path, results):
     import h5py
 
@@ -116,6 +120,7 @@ def test_failed_points_are_listed(tmp_path, results):
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
                     "(.ci/run installs Debian's chromium)")
+@pytest.mark.slow
 def test_report_renders_in_headless_chromium(report, tmp_path):
     shot = tmp_path / "shot.png"
     cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
@@ -176,6 +181,7 @@ CHROMIUM = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disabl
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
                     "(.ci/run installs Debian's chromium)")
 @pytest.mark.parametrize("plotly", [False, True], ids=["own-plotter", "plotly"])
+@pytest.mark.slow
 def test_tooltip_renders_its_lines_not_markup(results, tmp_path, plotly):
     """The tooltip of a g-g point, as Chromium renders it on hover: one line per field
     (never literal <br> or escaped markup), the case's label first."""
@@ -201,6 +207,7 @@ def test_tooltip_renders_its_lines_not_markup(results, tmp_path, plotly):
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
                     "(.ci/run installs Debian's chromium)")
+@pytest.mark.slow
 def test_single_file_report_is_whole_and_small(results, tmp_path):
     """--single-file: one page that references no file (figures and tables embedded as
     data URIs), small (no plotly.js), and every image decodes in a browser."""
@@ -252,6 +259,7 @@ def test_exports_round_trip(results, tmp_path):
         assert ax_drive == pytest.approx(c.attrs["ax_max"] + d, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_solver_comparison_report(tmp_path):
     from sbtv.study.compare import collect_points, compare, write_comparison
 
@@ -279,6 +287,7 @@ def test_missing_or_foreign_file_is_a_clear_error(tmp_path):
         export(junk, "csv")
 
 
+@pytest.mark.slow
 def test_stability_is_stored_and_reported(report, results):
     """Every converged point carries its linearised stability (results/SCHEMA.md): the loop
     of its mode, a status, the largest real part equal to the stored eigenvalues' and the
@@ -306,6 +315,7 @@ def test_stability_is_stored_and_reported(report, results):
     assert 'id="stability"' in report.read_text()
 
 
+@pytest.mark.slow
 def test_report_reads_like_a_design_review(tmp_path):
     """The comparison against SbW comes first; a 1-D parameter sweep becomes line plots of
     the ratings, a 2-D scan a heat map with its best point; the border-criterion key is
@@ -463,6 +473,7 @@ def test_a_case_lost_by_a_worker_carries_nan_ratings():
     assert all(math.isnan(v) for v in rec.scalars.values())
 
 
+@pytest.mark.slow
 def test_a_study_with_a_grid_and_a_sensitivity_reports(tmp_path):
     """The sensitivity's base case (the study's own vehicle) has no grid value: the sweep
     leaves it out instead of failing the report with KeyError: 'front.spacer_width'."""

@@ -48,6 +48,7 @@ def hostile_file(tmp_path_factory):
 
 
 @pytest.mark.parametrize("plotly", [False, True], ids=["own-plotter", "plotly"])
+@pytest.mark.slow
 def test_hostile_strings_are_text_and_never_paths(hostile_file, tmp_path, plotly):
     index = build_report(hostile_file, tmp_path / "rep", plotly=plotly)
     text = index.read_text()
@@ -66,6 +67,7 @@ def test_hostile_strings_are_text_and_never_paths(hostile_file, tmp_path, plotly
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium not installed "
                     "(.ci/run installs Debian's chromium)")
 @pytest.mark.parametrize("plotly", [False, True], ids=["own-plotter", "plotly"])
+@pytest.mark.slow
 def test_no_script_runs_in_a_browser(hostile_file, tmp_path, plotly):
     index = build_report(hostile_file, tmp_path / "rep", plotly=plotly)
     cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
@@ -91,6 +93,7 @@ def test_no_script_runs_in_a_browser(hostile_file, tmp_path, plotly):
     assert "data-js-errors" not in dom[:dom.index("<head>")]
 
 
+@pytest.mark.slow
 def test_the_default_report_folder_stays_under_reports(hostile_file, tmp_path, monkeypatch):
     weird = tmp_path / "...h5"
     shutil.copy(hostile_file, weird)

@@ -32,6 +32,7 @@ def _converged_full(env):
     return [p for p in env.points if p.success and p.full_model]
 
 
+@pytest.mark.slow
 def test_a_self_steering_geometry_buys_pi_with_unstable_points(envs):
     free = envs["none"]
     k = np.array([p.stability.rack_stiffness for p in _converged_full(free)])
@@ -39,6 +40,7 @@ def test_a_self_steering_geometry_buys_pi_with_unstable_points(envs):
     assert sum(p.stability.status == "unstable" for p in _converged_full(free)) >= 10
 
 
+@pytest.mark.slow
 def test_self_centring_requirement_holds_at_every_point_and_costs_pi(envs):
     req = envs["self_centring"]
     pts = _converged_full(req)
@@ -49,6 +51,7 @@ def test_self_centring_requirement_holds_at_every_point_and_costs_pi(envs):
     assert req.pi < 0.8 * envs["none"].pi  # 35.2 against 54.8 (m/s^2)^2
 
 
+@pytest.mark.slow
 def test_stable_requirement_rejects_unstable_points_as_recorded_failures(envs):
     env = envs["stable"]
     rejected = [p for p in env.points if p.status == "unstable"]
@@ -117,6 +120,7 @@ def test_requirement_settings_are_validated(vehicle):
                          EnvelopeSettings(require="self_centring"))
 
 
+@pytest.mark.slow
 def test_the_command_line_says_whether_a_requirement_was_binding(envs, vehicle):
     from sbtv.cli.point import require_text
 

@@ -33,6 +33,7 @@ def _value(env, name):
 
 
 @pytest.mark.parametrize("mode", ["sbw", "sbtv"])
+@pytest.mark.slow
 def test_exact_equals_frozen_mesh_differences(envs, mode):
     """At a frozen mesh (every point keeps its kind and imposed value and is re-solved),
     the exact derivative equals the central difference of the discrete areas to 1e-4
@@ -59,6 +60,7 @@ def test_exact_equals_frozen_mesh_differences(envs, mode):
 
 
 @pytest.mark.parametrize("mode", ["sbw", "sbtv"])
+@pytest.mark.slow
 def test_exact_equals_whole_envelope_differences(envs, mode):
     """Against central differences of whole, re-refined envelopes, within 0.5 % for every
     parameter of studies/sensitivity.toml. The exact value follows the mesh as the

@@ -7,12 +7,9 @@ import sbtv
 
 
 @pytest.fixture(scope="module")
-def pairs():
-    out = {}
-    for mode in ("sbw", "sbtv"):
-        out[mode] = {s: sbtv.envelope(mode=mode, solver=s) for s in ("ipopt", "sqp-proxqp",
-                                                                    "sqp-osqp")}
-    return out
+def pairs(default_envelope):
+    return {mode: {s: default_envelope(mode, s) for s in ("ipopt", "sqp-proxqp", "sqp-osqp")}
+            for mode in ("sbw", "sbtv")}
 
 
 @pytest.mark.parametrize("mode", ["sbw", "sbtv"])

@@ -76,6 +76,7 @@ def test_envelope_of_b_does_not_depend_on_building_a_first(vehicle, mode, slip):
         np.testing.assert_array_equal(x, y)
 
 
+@pytest.mark.slow
 def test_processes_equal_serial_bit_for_bit_on_a_tyre_and_motor_grid(tmp_path):
     from sbtv.store import open_results
     from sbtv.study import load_study

@@ -211,6 +211,7 @@ def _same(a, b):
         np.testing.assert_allclose(a[k][3], b[k][3], rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_kill_and_resume_equals_uninterrupted(serial_result, tmp_path):
     st, ref, _ = serial_result
     out = tmp_path / "killed.h5"
@@ -271,6 +272,7 @@ def test_local_processes_equal_serial(serial_result, tmp_path):
     _same(_case_arrays(out), _case_arrays(ref))
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_serial(serial_result, tmp_path):
     pytest.importorskip("distributed")
     st, ref, _ = serial_result
@@ -279,6 +281,7 @@ def test_dask_local_cluster_equals_serial(serial_result, tmp_path):
     _same(_case_arrays(out), _case_arrays(ref))
 
 
+@pytest.mark.slow
 def test_cli_dry_run_lists_cases(tmp_path):
     p = write_study(tmp_path, SMALL.replace('["sbtv"]', '["sbw", "sbtv"]'))
     out = subprocess.run([sys.executable, "-m", "sbtv.cli", "run", str(p), "--dry-run"],
@@ -374,6 +377,7 @@ def _alive_with(pid_parent_cmdline_marker):
     return found
 
 
+@pytest.mark.slow
 def test_killed_run_leaves_no_workers_and_no_lock(serial_result, tmp_path):
     st, ref, _ = serial_result
     out = tmp_path / "killed_procs.h5"
@@ -389,6 +393,7 @@ def test_killed_run_leaves_no_workers_and_no_lock(serial_result, tmp_path):
     _same(_case_arrays(out), _case_arrays(ref))
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_at_once_and_commits_no_interrupted_solve(serial_result, tmp_path):
     st, ref, _ = serial_result
     out = tmp_path / "interrupted.h5"
@@ -405,6 +410,7 @@ def test_ctrl_c_stops_at_once_and_commits_no_interrupted_solve(serial_result, tm
     _same(_case_arrays(out), _case_arrays(ref))        # nothing altered was committed
 
 
+@pytest.mark.slow
 def test_a_symlinked_out_shares_the_lock_and_stays_a_link(serial_result, tmp_path):
     st, ref, _ = serial_result
     real = tmp_path / "real.h5"
@@ -460,6 +466,7 @@ def test_resume_refuses_a_vehicle_whose_values_changed(tmp_path, capsys):
         next(iter(held.cases.values())).attrs["vehicle_digest"]}
 
 
+@pytest.mark.slow
 def test_a_kill_while_the_parts_are_removed_never_shows_a_subset(serial_result, tmp_path,
                                                                  monkeypatch):
     """The merged file is in place and the parts are being removed when the run dies: the
@@ -510,6 +517,7 @@ parameters = { "front.spacer_width" = [0.01, 0.0100000000001, 0.02] }
     assert "sbw_50kph_mu1_front.spacer_width=0.02" in labels  # the unambiguous one as before
 
 
+@pytest.mark.slow
 def test_a_pool_broken_before_a_submit_is_rebuilt(serial_result, tmp_path, monkeypatch):
     """A worker that dies between two submits makes the next submit raise
     BrokenProcessPool: that case was never sent, and the run goes on in a new pool (it

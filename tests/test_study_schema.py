@@ -137,6 +137,7 @@ def test_parsing_is_separate_from_expansion():
     assert study.cases == schema.parse_study(raw, "<t>").cases  # deterministic ids
 
 
+@pytest.mark.slow
 def test_a_huge_grid_is_counted_and_refused_before_it_is_expanded(tmp_path):
     import subprocess
     import sys

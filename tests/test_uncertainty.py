@@ -20,6 +20,7 @@ def _ishigami(x):
 PI3 = [un.Distribution("uniform", -math.pi, math.pi)] * 3
 
 
+@pytest.mark.slow
 def test_sobol_indices_of_the_ishigami_function_and_their_seed():
     u = un.unit_samples("sobol", 1024, 3, seed=3)
     assert u.shape == (1024 * 5, 3)
@@ -153,6 +154,7 @@ def _run(tmp_path, text):
     return study, summary, open_results(tmp_path / "r.h5", tables=False)
 
 
+@pytest.mark.slow
 def test_a_small_study_end_to_end(tmp_path):
     text = SMALL + """
 [[uncertainty]]
