@@ -65,6 +65,16 @@ def test_nlpsol_compiled_oracle_matches_interpreted(solver):
     res = [solve(nlp, x0, p, solver=solver, options={"jit": j}) for j in (True, False)]
     assert res[0].iterations == res[1].iterations
     np.testing.assert_allclose(res[0].x, res[1].x, rtol=1e-9, atol=1e-9)
+    # the objective and constraint callbacks too: compiled (an MX call of the compiled fg
+    # part, through nlpsol's cache) with jit, CasADi's interpreted SX ones without
+    from sbtv.solvers.base import _NLPSOL_SOLVERS
+
+    plugin = "ipopt" if solver == "ipopt" else "sqpmethod"
+    built = {k.split(":")[1]: v for k, v in _NLPSOL_SOLVERS[nlp].items()
+             if k.startswith(plugin + ":")}
+    for name in ("nlp_f", "nlp_g") if solver == "ipopt" else ("nlp_fg",):
+        assert built["jit=True"].get_function(name).class_name() == "MXFunction"
+        assert built["jit=False"].get_function(name).class_name() == "SXFunction"
 
 
 @pytest.mark.parametrize("solver", ["sqp-osqp", "sqp-proxqp"])

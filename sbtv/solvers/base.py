@@ -181,6 +181,22 @@ class NLP:
             self._oracles[key] = self._composed_oracle(self.compiled_parts(), plugin)
         return self._oracles[key]
 
+    def evaluation_cache(self, jit: bool) -> dict[str, Any]:
+        """nlpsol's ``cache`` option with ``nlp_f``, ``nlp_g`` (IPOPT) and ``nlp_fg``
+        (sqpmethod) calling the compiled ``fg`` part (when ``jit``; ``{}`` otherwise), so the
+        objective and constraint callbacks at the trial points are compiled too: nlpsol built them from the SX expressions and
+        ran them interpreted, 9.6 calls a point at 181 us (issue #28). The values are the
+        same expressions', the iterates identical (benchmarks/envelope.py)."""
+        if not jit:
+            return {}
+        fg = self.compiled_parts()["fg"]
+        x, p = ca.MX.sym("x", self.nx), ca.MX.sym("p", self.p.numel())
+        f, g = fg(x, p)
+        return {"cache": {
+            "nlp_f": ca.Function("nlp_f", [x, p], [f], ["x", "p"], ["f"]),
+            "nlp_g": ca.Function("nlp_g", [x, p], [g], ["x", "p"], ["g"]),
+            "nlp_fg": ca.Function("nlp_fg", [x, p], [f, g], ["x", "p"], ["f", "g"])}}
+
     def compiled_parts(self) -> dict[str, ca.Function]:
         """:meth:`_oracle_parts`, compiled (:func:`compile_parts`), built once and shared
         by every plugin's oracle and the SQP."""
@@ -496,7 +512,8 @@ def solve_with_nlpsol(nlp: NLP, plugin: str, opts: dict[str, Any], x0: np.ndarra
             with Timer() as t:
                 cache[key] = ca.nlpsol(f"{nlp.name}_{plugin}", plugin,
                                        {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g},
-                                       {**opts, **nlp.oracle(jit, plugin)})
+                                       {**opts, **nlp.oracle(jit, plugin),
+                                        **nlp.evaluation_cache(jit)})
             build = t.elapsed
         solver = cache[key]
     args: dict[str, Any] = {"x0": x0, "p": p, **bounds}
