@@ -184,9 +184,10 @@ class NLP:
     def evaluation_cache(self, jit: bool) -> dict[str, Any]:
         """nlpsol's ``cache`` option with ``nlp_f``, ``nlp_g`` (IPOPT) and ``nlp_fg``
         (sqpmethod) calling the compiled ``fg`` part (when ``jit``; ``{}`` otherwise), so the
-        objective and constraint callbacks at the trial points are compiled too: nlpsol built them from the SX expressions and
-        ran them interpreted, 9.6 calls a point at 181 us (issue #28). The values are the
-        same expressions', the iterates identical (benchmarks/envelope.py)."""
+        objective and constraint callbacks at the trial points are compiled too: nlpsol
+        built them from the SX expressions and ran them interpreted, 9.6 calls a point at
+        181 us (issue #28). The values are the same expressions', the iterates identical
+        (tests/test_solvers_qss.py)."""
         if not jit:
             return {}
         fg = self.compiled_parts()["fg"]
