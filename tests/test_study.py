@@ -625,3 +625,45 @@ def test_signals_at_many_moments_end_clean_and_resume_equals(serial_result, tmp_
         else:
             run_study(st, out, executor="serial", quiet=True)
         _same(_case_arrays(out), _case_arrays(ref))
+
+
+def test_dask_chunk_sizes():
+    from sbtv.study.runner import MAX_CHUNK, chunk_size
+
+    assert chunk_size(5, 2) == 1 and chunk_size(0, 4) == 1
+    assert chunk_size(10_000, 2) == MAX_CHUNK and chunk_size(100, 2) == 12
+
+
+@pytest.mark.slow
+def test_dask_chunks_equal_serial_and_a_killing_case_fails_alone(serial_result, tmp_path,
+                                                                  monkeypatch):
+    """Cases travel to Dask in chunks (several per task); the results equal a serial run's,
+    and a case that kills its worker fails its chunk's task, whose cases are then sent one
+    by one: only that case is recorded failed."""
+    pytest.importorskip("distributed")
+    import dask
+    import distributed  # noqa: F401  (its configuration defaults)
+
+    from sbtv.study import runner
+    from sbtv.study.compute import FAULT_ENV
+
+    st, ref, _ = serial_result
+    monkeypatch.setattr(runner, "CHUNKS_PER_WORKER", 1)  # 5 cases, 2 workers: chunks of 2
+    assert runner.chunk_size(len(st.cases), 2) == 2
+    out = tmp_path / "chunks.h5"
+    run_study(st, out, executor="dask", workers=2, quiet=True)
+    _same(_case_arrays(out), _case_arrays(ref))
+    bad = st.cases[1].case_id
+    monkeypatch.setenv(FAULT_ENV, bad)  # the forked workers inherit it
+    killed = tmp_path / "killed.h5"
+    # Dask's default retries (3): a worker's death also counts against an innocent task
+    # queued on it, which then runs again elsewhere (with fewer retries an innocent case
+    # queued beside the culprit twice would be recorded failed too)
+    assert dask.config.get("distributed.scheduler.allowed-failures") == 3
+    summary = run_study(st, killed, executor="dask", workers=2, quiet=True)
+    res = open_results(killed)
+    assert summary.failed == 1 and res.cases[bad].attrs["status"] == "failed"
+    assert "Dask worker failure" in res.cases[bad].attrs["error"]
+    good = {cid: c for cid, c in res.cases.items() if cid != bad}
+    assert len(good) == len(st.cases) - 1
+    assert {c.attrs["status"] for c in good.values()} <= {"ok", "warning"}

@@ -213,19 +213,73 @@ def _dask(cases: list[Case], workers: int, scheduler: str | None
                                    dashboard_address=None)
         client = Client(cluster)
     try:
-        futs = {client.submit(run_case, c.inputs, key=f"case-{c.case_id}", pure=False): c
-                for c in cases}
-        for fut in as_completed(futs):
-            c = futs[fut]
-            try:
-                res = fut.result()
-            except Exception as exc:  # KilledWorker and friends: a failed case
-                res = _failed(c, f"Dask worker failure: {type(exc).__name__}: {exc}")
-            yield c, res
+        if scheduler:  # a remote cluster: its own worker count sets the chunks
+            workers = max(1, len(client.scheduler_info().get("workers", {})))
+        yield from _dask_chunks(client, as_completed, cases, workers)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+CHUNKS_PER_WORKER = 4
+"""Dask: a study is sent as about this many chunks per worker (each task computes a chunk of
+cases in a row): Dask's cost per task (~1 ms of scheduling, plus the client's bookkeeping
+of every future) then stays a small share of a coarse g-g-v grid's 10^4-10^5 cases, and a
+worker's share still balances over several chunks."""
+MAX_CHUNK = 64
+"""The most cases in one Dask task (a chunk's results travel back together, so a chunk
+bounds what the client holds for it)."""
+
+
+def chunk_size(n_cases: int, workers: int) -> int:
+    """Cases per Dask task for ``n_cases`` over ``workers`` (:data:`CHUNKS_PER_WORKER`,
+    :data:`MAX_CHUNK`; at least 1)."""
+    return max(1, min(MAX_CHUNK, n_cases // max(1, workers * CHUNKS_PER_WORKER)))
+
+
+def run_chunk(chunk: list[dict[str, Any]]) -> list[CaseResult]:
+    """Compute a chunk of cases in a row (what a Dask task runs); each case's failure is its
+    own CaseResult, as in :func:`run_case`."""
+    return [run_case(inputs) for inputs in chunk]
+
+
+def _dask_chunks(client: Any, as_completed: Any, cases: list[Case], workers: int
+                 ) -> Iterator[tuple[Case, CaseResult]]:
+    """The cases as chunks of :func:`chunk_size` with at most ``2 * workers`` chunks in
+    flight (the client holds a bounded number of futures and results whatever the study's
+    size); each chunk's results are yielded as it completes, then released. A chunk whose
+    task failed (a killed worker, three times: Dask's allowed failures) is sent again case
+    by case, so only the case that kills its worker is recorded failed."""
+    size = chunk_size(len(cases), workers)
+    chunks = [cases[k:k + size] for k in range(0, len(cases), size)]
+    pending = list(reversed(chunks))
+    flight = as_completed()
+    futs: dict[Any, list[Case]] = {}
+
+    def submit(chunk: list[Case]) -> None:
+        key = f"cases-{chunk[0].case_id}-{len(chunk)}"
+        fut = client.submit(run_chunk, [c.inputs for c in chunk], key=key, pure=False)
+        futs[fut] = chunk
+        flight.add(fut)
+
+    while pending and len(futs) < 2 * workers:
+        submit(pending.pop())
+    for fut in flight:
+        chunk = futs.pop(fut)
+        try:
+            results, why = fut.result(), ""
+        except Exception as exc:  # KilledWorker and friends
+            results, why = None, f"Dask worker failure: {type(exc).__name__}: {exc}"
+        fut.release()  # the cluster lets go of the chunk's results
+        if results is not None:
+            yield from zip(chunk, results, strict=True)
+        elif len(chunk) > 1:  # again, each case alone: only the culprit fails
+            pending.extend([c] for c in reversed(chunk))
+        else:
+            yield chunk[0], _failed(chunk[0], why)
+        while pending and len(futs) < 2 * workers:
+            submit(pending.pop())
 
 
 _EXEC: dict[str, Callable[..., Iterator[tuple[Case, CaseResult]]]] = {
