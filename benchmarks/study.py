@@ -14,6 +14,15 @@ memory at 25/50/75/100 % (flat), the time-to-finish estimate made at every 10 % 
 against the actual total (goal within 20 % from 10 % on), the final merge, and reading the
 file back. Computing the cases adds a cost per case that does not depend on N.
 
+``--coarse N``: scale-out. A coarse grid study of N real envelopes (SbW, 50 km/h, 3 initial
+points and at most 8, no steering characteristic: the kind of case a g-g-v grid has 10^4-10^5
+of) computed serial, on 2 local processes and on a 2-worker Dask LocalCluster (chunked
+tasks, see ``sbtv.study.runner.chunk_size``), each in a fresh subprocess: wall time, the
+per-case wall cost of the first and the last tenth of the cases (commit times included, goal:
+constant, ratio <= 1.2), peak memory of the main process (bounded) and the speed-up against
+serial. ``--executors`` picks a subset (e.g. ``processes,dask`` for a 10^4 study, whose
+serial run takes about 15 minutes here).
+
 Peak memory is the main process's peak resident set (getrusage ru_maxrss) measured in a fresh
 subprocess per run, so runs do not inherit each other's peak; worker memory is reported for the
 process pool (RUSAGE_CHILDREN, the largest child).
@@ -135,6 +144,68 @@ def scale(n: int, tmp: Path) -> None:
           f"({r['read_attrs']:.2f} s without the point tables)")
 
 
+COARSE_CHILD = """
+import json, logging, resource, sys, time
+from sbtv.study import load_study
+from sbtv.study.runner import run_study
+study = load_study(sys.argv[1])
+stamps = []
+class Stamp(logging.Handler):
+    def emit(self, record):
+        if record.getMessage().startswith("[coarse] "):
+            stamps.append(time.perf_counter())
+log = logging.getLogger("sbtv")
+log.addHandler(Stamp())
+log.setLevel(logging.INFO)
+t0 = time.perf_counter()
+s = run_study(study, sys.argv[2], executor=sys.argv[3], workers=int(sys.argv[4]), quiet=True)
+wall = time.perf_counter() - t0
+case_stamps = stamps[:s.computed]
+tenth = max(1, len(case_stamps) // 10)
+first = (case_stamps[tenth] - case_stamps[0]) / tenth
+last = (case_stamps[-1] - case_stamps[-1 - tenth]) / tenth
+print(json.dumps({"wall": wall, "computed": s.computed, "failed": s.failed,
+                  "first": first, "last": last,
+                  "peak_main_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def coarse(n: int, executors: list[str], tmp: Path) -> None:
+    """The scale-out benchmark (module docstring)."""
+    p = tmp / "coarse.toml"
+    p.write_text(textwrap.dedent(f"""
+        [study]
+        name = "coarse"
+        [cases]
+        modes = ["sbw"]
+        speeds_kph = [50.0]
+        steering = false
+        [envelope]
+        n_initial = 3
+        max_points = 8
+        [grid.parameters]
+        "front.spacer_width" = {{ start = 0.0, stop = 0.06, num = {n} }}
+        """))
+    print(f"{n}-envelope coarse grid study (SbW 50 km/h, 3-8 points an envelope), 2 workers")
+    print(f"{'executor':<16} {'wall [s]':>9} {'ms/case':>8} {'first 10 %':>11} "
+          f"{'last 10 %':>10} {'last/first':>10} {'speed-up':>9} {'peak main [MB]':>15}")
+    ref = None
+    for ex in executors:
+        w = 1 if ex == "serial" else 2
+        res = subprocess.run([sys.executable, "-c", COARSE_CHILD, str(p),
+                              str(tmp / f"coarse_{ex}.h5"), ex, str(w)],
+                             capture_output=True, text=True)
+        if res.returncode != 0:
+            raise SystemExit(f"{ex}: {res.stderr[-3000:]}")
+        r = json.loads(res.stdout.strip().splitlines()[-1])
+        assert r["computed"] == n, r
+        ref = ref if ref is not None else (r["wall"] if ex == "serial" else None)
+        up = f"{ref / r['wall']:9.2f}" if ref else f"{'-':>9}"
+        print(f"{ex:<16} {r['wall']:9.1f} {1e3 * r['wall'] / n:8.1f} "
+              f"{1e3 * r['first']:9.1f}ms {1e3 * r['last']:8.1f}ms "
+              f"{r['last'] / r['first']:10.2f} {up} {r['peak_main_mb']:15.0f}")
+
+
 def run(study: Path, out: Path, executor: str, workers: int) -> dict:
     res = subprocess.run([sys.executable, "-c", CHILD, str(study), str(out), executor,
                           str(workers)], capture_output=True, text=True, check=True)
@@ -146,8 +217,15 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=16, choices=[8, 16])
     ap.add_argument("--scale", type=int, metavar="N",
                     help="the store benchmark with N >= 400 cases instead (e.g. 2000)")
+    ap.add_argument("--coarse", type=int, metavar="N",
+                    help="the scale-out benchmark: N coarse envelopes (e.g. 10000)")
+    ap.add_argument("--executors", default="serial,processes,dask",
+                    help="with --coarse: which executors, in order")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
+    if args.coarse:
+        coarse(args.coarse, args.executors.split(","), tmp)
+        return
     if args.scale:
         if args.scale < 400:
             ap.error("--scale needs at least 400 cases (two windows of 200)")
