@@ -114,6 +114,30 @@ def test_bfgs_option_solves_hs071():
     assert res.success and res.f == pytest.approx(pr.f_opt, rel=1e-6)
 
 
+def test_a_callback_sees_every_step_and_can_stop_the_solve():
+    """The loop's state object (SQPState), updated by each iteration, goes to the callback
+    after every accepted step, as scipy's trust-constr passes its state; a true return ends
+    the solve there, saying so."""
+    pr = next(p for p in hs_problems() if p.name == "hs071")
+    seen = []
+
+    def watch(state):
+        seen.append((state.iteration, state.f, state.x.copy(), state.kkt.max()))
+        return False
+
+    res = solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-daqp", options={"callback": watch})
+    plain = solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-daqp")
+    assert res.success and len(seen) == len(res.log) == len(plain.log)
+    assert [s[0] for s in seen] == [row["iter"] for row in res.log]
+    assert [s[1] for s in seen] == [row["f"] for row in res.log]
+    np.testing.assert_array_equal(seen[-1][2], res.x)   # the last step's iterate is the result
+    np.testing.assert_array_equal(res.x, plain.x)       # watching changes nothing
+    stopped = solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-daqp",
+                    options={"callback": lambda state: len(state.log) >= 2})
+    assert not stopped.success and len(stopped.log) == 2
+    assert stopped.message.startswith("stopped by the callback")
+
+
 def test_unknown_option_is_named():
     with pytest.raises(SolverError, match="unknown SQP options \\['max_iters'\\]"):
         solve(maratos().nlp, [1.0, 0.0], np.zeros(0), solver="sqp-osqp",

@@ -47,6 +47,11 @@ the Lagrangian L = f + lam_g^T g):
 
 Termination on the scaled KKT residuals of :class:`KKTResiduals`, with iteration
 and time limits; an iteration table is logged at ``verbosity >= 1``.
+
+The loop is one description of an iteration: :meth:`SQP.solve` runs :meth:`SQP.stop` and
+:meth:`SQP.iterate` on an :class:`~.solver.SQPState` (the iterate, its evaluation and the
+bookkeeping, updated in place), and ``SQPSettings.callback`` sees that state after every
+accepted step, as scipy's trust-constr hands its state to a callback.
 """
 
 from __future__ import annotations

@@ -6,7 +6,9 @@ are in ``docs/solver-tuning.md`` (by constant name).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 EIG_FLOOR_ABS = 1e-10
 """Smallest eigenvalue of the convexified Hessian (absolute)."""
@@ -90,6 +92,7 @@ MESSAGES = {
     "diverging": "iterates diverge: the objective looks unbounded below",
     "no_progress": "no progress: the best KKT residual fell less than tenfold in the last "
                    "progress_window iterations",
+    "callback": "stopped by the callback",
 }
 """Termination messages by termination key (after scipy's ``TERMINATION_MESSAGES``)."""
 
@@ -147,3 +150,7 @@ class SQPSettings:
     to the interpreted ones without a C compiler."""
     verbosity: int = 0
     """1: log an iteration table (logger ``sbtv.solvers.sqp``, level INFO)."""
+    callback: Callable[[Any], bool] | None = None
+    """Called with the :class:`sbtv.solvers.sqp.solver.SQPState` after every accepted step
+    (scipy's trust-constr ``callback(intermediate_result)``); a true return ends the solve
+    with the message "stopped by the callback"."""

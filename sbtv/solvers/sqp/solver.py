@@ -132,6 +132,78 @@ def _thread_workspace(nlp: NLP) -> _Workspace:
     return spaces[nlp]
 
 
+@dataclass
+class SQPState:
+    """One solve's iterate and bookkeeping, updated in place by every iteration (as scipy's
+    trust-constr hands its state to a callback): what an iteration reads and writes, what
+    a callback (``SQPSettings.callback``) sees and what the result is made of."""
+
+    x: np.ndarray
+    """The iterate (scaled units)."""
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    """Multipliers (CasADi signs)."""
+    f: float
+    g: np.ndarray
+    gf: np.ndarray
+    J: np.ndarray
+    H: np.ndarray
+    """f, g, grad f, jac g and the Hessian of the Lagrangian at x (one evaluation)."""
+    penalty: Penalty
+    damping: Damping
+    reference: NonmonotoneReference
+    B_bfgs: np.ndarray
+    """The damped BFGS approximation (``hessian="bfgs"``)."""
+    budget: float
+    """Time limit of the solve (s), scaled to its iterations after BUDGET_AFTER."""
+    iteration: int = 0
+    kkt: KKTResiduals | None = None
+    """The scaled KKT residuals at x (computed at the top of each iteration)."""
+    warm: QPResult | None = None
+    """The last exact QP's solution, the next QP's warm start."""
+    log: list[dict[str, float]] = field(default_factory=list)
+    """One row per accepted step (the iteration table)."""
+    best: list[float] = field(default_factory=list)
+    """The best KKT residual so far, per iteration (stall detection)."""
+    cap_streak: int = 0
+    infeas_streak: int = 0
+    stall_retries: int = 0
+    raises: int = 0
+    """Capped steps in a row, non-reducing elastic steps in a row, retries of a failed line
+    search, penalty raises."""
+
+
+@dataclass(frozen=True)
+class _Solve:
+    """What stays fixed during one solve: parameters, bounds and their bookkeeping."""
+
+    p: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    kkt_of: KKTEvaluator
+    rows: QPRows
+    t_start: float
+    report: IterationReport
+
+
+TERMINATIONS: dict[str, TerminationCondition] = {
+    "converged": TerminationCondition.CONVERGED,
+    "iteration_limit": TerminationCondition.ITERATION_LIMIT,
+    "time_limit": TerminationCondition.TIME_LIMIT,
+    "no_progress": TerminationCondition.STALLED,
+    "stalled": TerminationCondition.STALLED,
+    "numerical_error": TerminationCondition.NUMERICAL_ERROR,
+    "unbounded": TerminationCondition.UNBOUNDED,
+    "diverging": TerminationCondition.UNBOUNDED,
+    "infeasible": TerminationCondition.INFEASIBLE,
+    "callback": TerminationCondition.ITERATION_LIMIT,
+}
+"""The termination condition of each termination key (:data:`MESSAGES`); a callback's stop
+counts as a user-set iteration limit."""
+
+
 class SQP:
     """The SQP solver bound to one NLP (functions built once per NLP, QP back-end and
     evaluation buffers once per NLP and thread)."""
@@ -178,7 +250,34 @@ class SQP:
 
     def solve(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
               lam_g0: np.ndarray | None, lam_x0: np.ndarray | None, name: str) -> SolveResult:
-        """Run the SQP from ``x0`` (see :mod:`sbtv.solvers.sqp`)."""
+        """Run the SQP from ``x0`` (see :mod:`sbtv.solvers.sqp`): one :meth:`iterate` per
+        iteration on an :class:`SQPState`, until :meth:`stop` or an iteration names a
+        termination key; ``SQPSettings.callback`` sees the state after every accepted
+        step (a true return ends the solve)."""
+        st, sv = self.start(x0, p, b, lam_g0, lam_x0)
+        key = "iteration_limit"
+        callback = self.s.callback
+        for st.iteration in range(self.s.max_iter + 1):
+            st.kkt = sv.kkt_of(st.x, st.g, st.gf, st.J, st.lam_g, st.lam_x)
+            stop = self.stop(st, sv)
+            if stop is not None:
+                key = stop
+                break
+            logged = len(st.log)
+            stop = self.iterate(st, sv)
+            if stop is not None:
+                key = stop
+                break
+            if callback is not None and len(st.log) > logged and callback(st):
+                key = "callback"
+                break
+        return self.result(st, sv, key, name)
+
+    def start(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
+              lam_g0: np.ndarray | None, lam_x0: np.ndarray | None
+              ) -> tuple[SQPState, _Solve]:
+        """The state at ``x0`` (multipliers given, or least-squares equality ones) and the
+        solve's fixed data."""
         s = self.s
         t_start = time.perf_counter()
         reset_backend(self.backend)  # no state from earlier solves (module docstring)
@@ -190,137 +289,144 @@ class SQP:
         if lam_g0 is None and ng:
             lam_g = self.least_squares_multipliers(x, p, lbg, ubg)
         f, g, gf, J, H = self.evaluate(x, p, lam_g)
-        penalty = Penalty()
-        damping = Damping(s.damp_after_backtrack)
-        reference = NonmonotoneReference(s.nonmonotone)
-        report = IterationReport(s.verbosity)
-        B_bfgs = np.eye(nx)
-        warm: QPResult | None = None
-        log: list[dict[str, float]] = []
-        cap_streak = infeas_streak = stall_retries = raises = 0
-        kkt_of = KKTEvaluator(lbx, ubx, lbg, ubg)
-        rows = QPRows.of(lbx, ubx, lbg, ubg, self.jac_pattern)
-        term = TerminationCondition.ITERATION_LIMIT
-        key = "iteration_limit"
-        it = 0
-        best: list[float] = []  # the best KKT residual so far, per iteration
-        budget = s.max_time
-        report.start()
-        for it in range(s.max_iter + 1):
-            kkt = kkt_of(x, g, gf, J, lam_g, lam_x)
-            if self._converged(kkt):
-                term, key = TerminationCondition.CONVERGED, "converged"
-                break
-            if it == s.max_iter:
-                break
-            elapsed = time.perf_counter() - t_start
-            if it == BUDGET_AFTER:  # a time limit scaled to this problem's iterations
-                budget = min(s.max_time, max(MIN_BUDGET, BUDGET_ITERATIONS * elapsed / it))
-            if elapsed > budget:
-                term, key = TerminationCondition.TIME_LIMIT, "time_limit"
-                break
-            best.append(min(kkt.max(), best[-1]) if best else kkt.max())
-            if (s.progress_window and len(best) > s.progress_window
-                    and best[-1] > PROGRESS_FACTOR * best[-1 - s.progress_window]):
-                term, key = TerminationCondition.STALLED, "no_progress"
-                break
-            B = convexify(H, s.eig_floor_rel) if s.hessian == "exact" else B_bfgs
-            cap = step_cap(x)
-            data = rows.qp(damping.apply(B), gf, g, J, x, cap)
-            if s.qp_forcing > 0:
-                data.accept = min(QP_LOOSE, max(QP_ACCEPT, s.qp_forcing * kkt.max()))
-            step = choose_step(self.backend, data, warm, penalty.nu, s.inexact_first, rows, ng)
-            if step is None:
-                if cap_streak >= UNBOUNDED_STREAK - 1:
-                    # the objective fell along capped steps and the QP of a yet larger cap
-                    # fails: the same evidence of an unbounded objective
-                    term, key = TerminationCondition.UNBOUNDED, "unbounded"
-                else:
-                    term, key = TerminationCondition.NUMERICAL_ERROR, "numerical_error"
-                break
-            warm = step.qp if step.kind is StepKind.EXACT else None
-            # an unbounded objective drives the step to its cap
-            capped = step.max_abs >= 0.999 * cap
-            nu = penalty.update(step)
-            viol0 = merit_violation(g, lbg, ubg)
-            phi0 = f + nu * viol0
-            reference.push(f, viol0)
-            dd, reduction = directional_derivative(gf, step.d, g, J, lbg, ubg, nu, viol0)
-            correct = None
-            if s.soc and ng:
+        st = SQPState(x=x, lam_g=lam_g, lam_x=lam_x, f=f, g=g, gf=gf, J=J, H=H,
+                      penalty=Penalty(), damping=Damping(s.damp_after_backtrack),
+                      reference=NonmonotoneReference(s.nonmonotone), B_bfgs=np.eye(nx),
+                      budget=s.max_time)
+        sv = _Solve(p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
+                    kkt_of=KKTEvaluator(lbx, ubx, lbg, ubg),
+                    rows=QPRows.of(lbx, ubx, lbg, ubg, self.jac_pattern), t_start=t_start,
+                    report=IterationReport(s.verbosity))
+        sv.report.start()
+        return st, sv
 
-                def correct(g_trial: np.ndarray, d: np.ndarray = step.d, g: np.ndarray = g,
-                            data: Any = data, warm: QPResult | None = warm,
-                            x: np.ndarray = x, J: np.ndarray = J) -> np.ndarray | None:
-                    """The second-order corrected point for g(x + d) = ``g_trial``."""
-                    if s.soc_method == "qp":
-                        return soc_qp(self.backend, data, rows, d, g_trial, J, x, lbx, ubx,
-                                      lbg, ubg, warm)
-                    return soc_least_squares(g + J @ d, rows, d, g_trial, J, x, lbx, ubx,
-                                             lbg, ubg)
+    def stop(self, st: SQPState, sv: _Solve) -> str | None:
+        """The termination key before an iteration (converged, the iteration or time
+        limit, no progress over the window), or None to iterate."""
+        s, kkt = self.s, st.kkt
+        assert kkt is not None
+        if self._converged(kkt):
+            return "converged"
+        if st.iteration == s.max_iter:
+            return "iteration_limit"
+        elapsed = time.perf_counter() - sv.t_start
+        if st.iteration == BUDGET_AFTER:  # a time limit scaled to this problem's iterations
+            st.budget = min(s.max_time,
+                            max(MIN_BUDGET, BUDGET_ITERATIONS * elapsed / st.iteration))
+        if elapsed > st.budget:
+            return "time_limit"
+        st.best.append(min(kkt.max(), st.best[-1]) if st.best else kkt.max())
+        if (s.progress_window and len(st.best) > s.progress_window
+                and st.best[-1] > PROGRESS_FACTOR * st.best[-1 - s.progress_window]):
+            return "no_progress"
+        return None
 
-            ls = line_search(x, step, nu, phi0, reference.reference(nu), dd, lbx, ubx,
-                             lbg, ubg, lambda xt: self.trial(xt, p), correct)
-            if not ls.accepted:
-                # recovery: more model curvature (a shorter, better-conditioned step) and
-                # the same iteration again, before giving up as stalled
-                stall_retries += 1
-                if stall_retries > STALL_RETRIES:
-                    if self._raise_penalty(penalty, raises, rows, g, J, x, lbg, ubg):
-                        raises += 1
-                        stall_retries = 0
-                        warm = None
-                        continue
-                    term, key = TerminationCondition.STALLED, "stalled"
-                    break
-                damping.stall()
-                warm = None
-                continue
-            stall_retries = 0
-            # a stationary point of the violation: even the elastic QP cannot reduce it
-            if (step.kind is StepKind.ELASTIC and viol0 > s.tol_primal
-                    and reduction <= INFEASIBLE_REDUCTION * max(1.0, viol0)):
-                infeas_streak += 1
-                damping.stall()  # look further before concluding
+    def iterate(self, st: SQPState, sv: _Solve) -> str | None:
+        """One iteration on ``st``: the QP step, the line search, the new iterate and its
+        evaluation (or, after a failed line search, more damping for the same iteration
+        again). Returns a termination key, or None to go on."""
+        s, ng = self.s, self.nlp.ng
+        p, lbx, ubx, lbg, ubg, rows = sv.p, sv.lbx, sv.ubx, sv.lbg, sv.ubg, sv.rows
+        x, g, J, kkt = st.x, st.g, st.J, st.kkt
+        assert kkt is not None
+        B = convexify(st.H, s.eig_floor_rel) if s.hessian == "exact" else st.B_bfgs
+        cap = step_cap(x)
+        data = rows.qp(st.damping.apply(B), st.gf, g, J, x, cap)
+        if s.qp_forcing > 0:
+            data.accept = min(QP_LOOSE, max(QP_ACCEPT, s.qp_forcing * kkt.max()))
+        step = choose_step(self.backend, data, st.warm, st.penalty.nu, s.inexact_first, rows,
+                           ng)
+        if step is None:
+            # the objective fell along capped steps and the QP of a yet larger cap fails:
+            # the same evidence of an unbounded objective
+            return ("unbounded" if st.cap_streak >= UNBOUNDED_STREAK - 1
+                    else "numerical_error")
+        warm = st.warm = step.qp if step.kind is StepKind.EXACT else None
+        # an unbounded objective drives the step to its cap
+        capped = step.max_abs >= 0.999 * cap
+        nu = st.penalty.update(step)
+        viol0 = merit_violation(g, lbg, ubg)
+        phi0 = st.f + nu * viol0
+        st.reference.push(st.f, viol0)
+        dd, reduction = directional_derivative(st.gf, step.d, g, J, lbg, ubg, nu, viol0)
+        correct = None
+        if s.soc and ng:
+
+            def correct(g_trial: np.ndarray, d: np.ndarray = step.d, g: np.ndarray = g,
+                        data: Any = data, warm: QPResult | None = warm,
+                        x: np.ndarray = x, J: np.ndarray = J) -> np.ndarray | None:
+                """The second-order corrected point for g(x + d) = ``g_trial``."""
+                if s.soc_method == "qp":
+                    return soc_qp(self.backend, data, rows, d, g_trial, J, x, lbx, ubx,
+                                  lbg, ubg, warm)
+                return soc_least_squares(g + J @ d, rows, d, g_trial, J, x, lbx, ubx,
+                                         lbg, ubg)
+
+        ls = line_search(x, step, nu, phi0, st.reference.reference(nu), dd, lbx, ubx,
+                         lbg, ubg, lambda xt: self.trial(xt, p), correct)
+        if not ls.accepted:
+            # recovery: more model curvature (a shorter, better-conditioned step) and the
+            # same iteration again, before giving up as stalled
+            st.stall_retries += 1
+            if st.stall_retries > STALL_RETRIES:
+                if self._raise_penalty(st.penalty, st.raises, rows, g, J, x, lbg, ubg):
+                    st.raises += 1
+                    st.stall_retries = 0
+                    st.warm = None
+                    return None
+                return "stalled"
+            st.damping.stall()
+            st.warm = None
+            return None
+        st.stall_retries = 0
+        # a stationary point of the violation: even the elastic QP cannot reduce it
+        if (step.kind is StepKind.ELASTIC and viol0 > s.tol_primal
+                and reduction <= INFEASIBLE_REDUCTION * max(1.0, viol0)):
+            st.infeas_streak += 1
+            st.damping.stall()  # look further before concluding
+        else:
+            st.infeas_streak = 0
+        alpha = ls.alpha
+        f_before = st.f
+        st.damping.after_step(alpha)
+        move = ls.x - x
+        st.lam_g = st.lam_g + alpha * (step.lam_g - st.lam_g)
+        st.lam_x = st.lam_x + alpha * (step.lam_x - st.lam_x)
+        gl_old = st.gf + J.T @ st.lam_g if s.hessian == "bfgs" else None
+        st.x = ls.x
+        st.f, st.g, st.gf, st.J, st.H = self.evaluate(st.x, p, st.lam_g)
+        if gl_old is not None:
+            st.B_bfgs = damped_bfgs(st.B_bfgs, move, st.gf + st.J.T @ st.lam_g - gl_old)
+        # unbounded below: capped steps in a row that keep lowering the objective
+        st.cap_streak = st.cap_streak + 1 if capped and st.f < f_before else 0
+        row = {"iter": st.iteration, "f": st.f, "primal": kkt.primal,
+               "stationarity": kkt.stationarity, "complementarity": kkt.complementarity,
+               "alpha": alpha, "penalty": nu, "qp_iterations": step.qp.iterations,
+               "qp_time": step.qp.time, "soc": float(ls.soc),
+               "elastic": float(step.kind is StepKind.ELASTIC)}
+        st.log.append(row)
+        sv.report.iteration(row, step.kind.value + (" +soc" if ls.soc else ""))
+        if st.cap_streak >= UNBOUNDED_STREAK:
+            return "unbounded"
+        if st.infeas_streak >= INFEASIBLE_STREAK:
+            if self._raise_penalty(st.penalty, st.raises, rows, st.g, st.J, st.x, lbg, ubg):
+                st.raises += 1
+                st.infeas_streak = 0
             else:
-                infeas_streak = 0
-            alpha = ls.alpha
-            f_before = f
-            damping.after_step(alpha)
-            move = ls.x - x
-            lam_g = lam_g + alpha * (step.lam_g - lam_g)
-            lam_x = lam_x + alpha * (step.lam_x - lam_x)
-            gl_old = gf + J.T @ lam_g if s.hessian == "bfgs" else None
-            x = ls.x
-            f, g, gf, J, H = self.evaluate(x, p, lam_g)
-            if gl_old is not None:
-                B_bfgs = damped_bfgs(B_bfgs, move, gf + J.T @ lam_g - gl_old)
-            # unbounded below: capped steps in a row that keep lowering the objective
-            cap_streak = cap_streak + 1 if capped and f < f_before else 0
-            row = {"iter": it, "f": f, "primal": kkt.primal, "stationarity": kkt.stationarity,
-                   "complementarity": kkt.complementarity, "alpha": alpha, "penalty": nu,
-                   "qp_iterations": step.qp.iterations, "qp_time": step.qp.time,
-                   "soc": float(ls.soc), "elastic": float(step.kind is StepKind.ELASTIC)}
-            log.append(row)
-            report.iteration(row, step.kind.value + (" +soc" if ls.soc else ""))
-            if cap_streak >= UNBOUNDED_STREAK:
-                term, key = TerminationCondition.UNBOUNDED, "unbounded"
-                break
-            if infeas_streak >= INFEASIBLE_STREAK:
-                if self._raise_penalty(penalty, raises, rows, g, J, x, lbg, ubg):
-                    raises += 1
-                    infeas_streak = 0
-                else:
-                    term, key = TerminationCondition.INFEASIBLE, "infeasible"
-                    break
-            if not float(np.abs(x).max()) <= DIVERGENCE:  # also catches nan
-                term, key = TerminationCondition.UNBOUNDED, "diverging"
-                break
-        kkt = kkt_of(x, g, gf, J, lam_g, lam_x)
-        return SolveResult(solver=name, x=x, lam_g=lam_g, lam_x=lam_x, f=float(f),
-                           termination=term, status=self._status(term, kkt), iterations=it,
-                           build_time=0.0, solve_time=time.perf_counter() - t_start, kkt=kkt,
-                           message=MESSAGES[key], log=log)
+                return "infeasible"
+        if not float(np.abs(st.x).max()) <= DIVERGENCE:  # also catches nan
+            return "diverging"
+        return None
+
+    def result(self, st: SQPState, sv: _Solve, key: str, name: str) -> SolveResult:
+        """The solve's result from its last state and termination key."""
+        term = TERMINATIONS[key]
+        kkt = sv.kkt_of(st.x, st.g, st.gf, st.J, st.lam_g, st.lam_x)
+        return SolveResult(solver=name, x=st.x, lam_g=st.lam_g, lam_x=st.lam_x, f=float(st.f),
+                           termination=term, status=self._status(term, kkt),
+                           iterations=st.iteration, build_time=0.0,
+                           solve_time=time.perf_counter() - sv.t_start, kkt=kkt,
+                           message=MESSAGES[key], log=st.log)
 
     def _raise_penalty(self, penalty: Penalty, raises: int, rows: QPRows, g: np.ndarray,
                        J: np.ndarray, x: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> bool:
