@@ -189,3 +189,22 @@ def test_numeric_overrides_fast_path_equals_the_file_round_trip(vehicle):
                 check(bad)
         with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
             slow(bad) if "widht" not in key else vehicle.with_overrides(bad)
+
+
+def test_a_vehicle_file_is_parsed_once_per_content(tmp_path):
+    """load_vehicle keeps what it parsed by the file's text: the same file twice is the
+    same (frozen) Vehicle without a second parse; an edited file is read anew."""
+    first = load_vehicle("x5_e70_sbtv")
+    assert load_vehicle("x5_e70_sbtv") is first
+    f = tmp_path / "v.toml"
+    text = resources.files("sbtv.model").joinpath("data/x5_e70_sbtv.toml").read_text()
+    f.write_text(text)
+    a = load_vehicle(str(f))
+    assert load_vehicle(str(f)) is a and a.chassis.total_mass == first.chassis.total_mass
+    assert "total_mass = { value = 2843.0," in text
+    f.write_text(text.replace("total_mass = { value = 2843.0,", "total_mass = { value = 2500.0,"))
+    b = load_vehicle(str(f))
+    assert b is not a and b.chassis.total_mass == 2500.0
+    # overrides apply to a copy: the kept vehicle is unchanged
+    c = load_vehicle(str(f), {"chassis.total_mass": 2400.0})
+    assert c.chassis.total_mass == 2400.0 and load_vehicle(str(f)).chassis.total_mass == 2500.0

@@ -974,13 +974,32 @@ def load_vehicle(name_or_path: str | Path, overrides: Mapping[str, Any] | None =
         raise ConfigError(str(name_or_path), "vehicle",
                           f"a bundled vehicle ({', '.join(bundled_vehicles())}) or an existing "
                           "TOML file")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(source, "<file>", f"valid TOML ({exc})") from None
-    veh = from_dict(data, source)
+    veh = _parsed(source, text)
     if overrides:
         veh = veh.with_overrides(overrides)
+    return veh
+
+
+_PARSED: dict[tuple[str, str], Vehicle] = {}
+"""Vehicles by (source, file text): a vehicle file is parsed and validated once per
+process and content (about 20 ms each; every envelope of a bundled name and every study
+case loaded it again, 10-20 % of a coarse case). Keyed by the text itself, an edited file
+is parsed anew; Vehicles are frozen, and nothing changes their sources or laws in place."""
+_PARSED_MAX = 32
+
+
+def _parsed(source: str, text: str) -> Vehicle:
+    key = (source, text)
+    veh = _PARSED.get(key)
+    if veh is None:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(source, "<file>", f"valid TOML ({exc})") from None
+        veh = from_dict(data, source)
+        if len(_PARSED) >= _PARSED_MAX:
+            _PARSED.pop(next(iter(_PARSED)))
+        _PARSED[key] = veh
     return veh
 
 
