@@ -23,7 +23,7 @@ point passes, as it did before this check.
 Tolerances: a row is active within ``KKT_TOL * max(1, |bound|)`` of its bound, strongly
 active when its multiplier exceeds ``MULTIPLIER_TOL`` (scaled like the stationarity, by
 ``max(1, |grad f|_inf)``); curvature counts as negative below ``-CURVATURE_TOL * max(1,
-|H|_max)``.
+|H|_max)`` (1e-3 of the Hessian's scale, see :data:`CURVATURE_TOL`).
 """
 
 from __future__ import annotations
@@ -37,9 +37,14 @@ from sbtv.solvers.base import INF, KKT_TOL
 MULTIPLIER_TOL = 1e-6
 """A multiplier above this (relative to ``max(1, |grad f|_inf)``) makes its row strongly
 active (its gradient direction is then fixed in the critical cone)."""
-CURVATURE_TOL = 1e-6
+CURVATURE_TOL = KKT_TOL ** 0.5
 """Curvature (an eigenvalue of the reduced Hessian) below ``-CURVATURE_TOL * max(1,
-|H|_max)`` is negative."""
+|H|_max)`` is negative: 1e-3 of the Hessian's scale, the square root of the first-order
+tolerance. A maximum or a saddle worth the name (-2 for min -x^2) is far below it; nearly
+flat directions are not refused: at two points IPOPT solves of the all-in architecture's
+velocity-frame envelope (100 km/h, redundant wheel torques) the reduced Hessian had
+-1.0e-5 and -8.6e-6, a gain of ~5e-6 in the scaled objective over a unit scaled step, and a
+tolerance of 1e-6 made that envelope incomplete (the fresh-clone CI run of 2026-12-22)."""
 
 
 def _active(v: np.ndarray, lb: np.ndarray, ub: np.ndarray, lam: np.ndarray, lam_tol: float
