@@ -237,3 +237,38 @@ def test_a_point_the_solver_fails_gets_the_fallback_solver(vehicle, monkeypatch,
     assert all(p.success and p.solver == "sqp-daqp" for p in grid), [
         (p.status, p.solver) for p in grid]
     assert all(p.attempts >= 2 for p in grid)
+
+
+def test_the_automatic_fallback_is_the_other_solver_family():
+    from sbtv.problem.envelope import EnvelopeSettings
+
+    assert EnvelopeSettings().second_solver == "sqp-daqp"                  # after IPOPT
+    assert EnvelopeSettings(solver="sqp-osqp").second_solver == "ipopt"
+    assert EnvelopeSettings(solver="sqp-daqp").second_solver == "ipopt"
+    assert EnvelopeSettings(solver="sqp-daqp", fallback_solver="none").second_solver == "none"
+    with pytest.raises(ConfigError, match="'none', 'auto' or one of"):
+        EnvelopeSettings(fallback_solver="gurobi").validate()
+
+
+@pytest.mark.slow
+def test_the_automatic_fallback_recovers_points_the_sqp_loses(vehicle):
+    """The SQP's elastic mode stops at local minimisers of the violation at braking points
+    of the combined mode without slip limits, where IPOPT's restoration finds the point.
+    With the automatic fallback (IPOPT after an SQP) an SQP envelope loses fewer of them:
+    at 100 km/h 5 grid points alone, 3 with the fallback (IPOPT's own envelope loses none:
+    a failed point's solved neighbours in the SQP's envelope are farther away, and IPOPT
+    fails from there too; over benchmarks/envelope.py's 12 envelopes 13 failed points
+    alone, 4 with the fallback, IPOPT's 3)."""
+    import sbtv
+    from sbtv.problem.envelope import EnvelopeSettings
+
+    def failed(fallback):
+        env = sbtv.envelope(vehicle, mode="combined", speed_kph=100, slip_limits="off",
+                            settings=EnvelopeSettings(solver="sqp-daqp",
+                                                      fallback_solver=fallback))
+        return {round(p.ax_target, 6) for p in env.failed if p.kind == "grid"}, env
+
+    alone, _ = failed("none")
+    both, env = failed("auto")
+    assert len(both) < len(alone) and both <= alone
+    assert any(p.solver == "ipopt" for p in env.points if p.success)

@@ -83,14 +83,18 @@ class EnvelopeSettings:
     """Only the a_x >= 0 side, as thesis chapter 8 does."""
     solver: str = "ipopt"
     """NLP solver name (see :func:`sbtv.solvers.available_solvers`)."""
-    fallback_solver: str = "sqp-daqp"
+    fallback_solver: str = "auto"
     """A second solver for an envelope point that ``solver`` failed after its retries
-    (``none``: no second try; ignored when it is ``solver``): started from the nearest
-    solved neighbour, then the second, then the homotopy (the first solver's retries), its
-    result verified like any (KKT residuals recomputed) and recorded with its solver. IPOPT
+    (``none``: no second try; ignored when it is ``solver``; ``auto``: the other family,
+    sqp-daqp after IPOPT and IPOPT after any other solver): started from the nearest solved
+    neighbour, then the second, then the homotopy (the first solver's retries), its result
+    verified like any (KKT residuals recomputed) and recorded with its solver. IPOPT
     reports local infeasibility at points the SQP solves (one of the two points
-    studies/hardpoints/steering_geometry_scan.toml lost; the other neither solves); a solver
-    comparison sets ``none``."""
+    studies/hardpoints/steering_geometry_scan.toml lost; the other neither solves), and the
+    SQP's elastic mode stops at local minimisers of the violation from starts IPOPT's
+    restoration leaves (the braking points of combined envelopes without slip limits: over
+    benchmarks/envelope.py's 12 envelopes the SQP alone fails 13 points, with IPOPT after
+    it 4, IPOPT alone 3); a solver comparison sets ``none``."""
     solver_options: dict[str, Any] = field(default_factory=dict)
     stability: bool = True
     """Linearise every point's equations of motion (:mod:`sbtv.model.stability`, ~1 ms a
@@ -128,6 +132,13 @@ class EnvelopeSettings:
     acceleration (-r v sin beta): 4.03 against the power limit's 3.83 m/s^2 there
     (docs/architectures.md). The steering characteristic is always in the vehicle frame."""
 
+    @property
+    def second_solver(self) -> str:
+        """The fallback solver :attr:`fallback_solver` names (``auto`` resolved)."""
+        if self.fallback_solver != "auto":
+            return self.fallback_solver
+        return "sqp-daqp" if self.solver == "ipopt" else "ipopt"
+
     def validate(self) -> None:
         """Raise ConfigError on inconsistent settings."""
         from sbtv.errors import ConfigError
@@ -151,12 +162,12 @@ class EnvelopeSettings:
         if self.rack_friction not in RACK_FRICTION:
             raise ConfigError("<envelope settings>", "rack_friction",
                               f"one of {list(RACK_FRICTION)}", self.rack_friction)
-        if self.fallback_solver != "none":
+        if self.fallback_solver not in ("none", "auto"):
             from sbtv.solvers import available_solvers
 
             if self.fallback_solver not in available_solvers():
                 raise ConfigError("<envelope settings>", "fallback_solver",
-                                  f"'none' or one of {available_solvers()}",
+                                  f"'none', 'auto' or one of {available_solvers()}",
                                   self.fallback_solver)
         if self.frame not in FRAMES:
             raise ConfigError("<envelope settings>", "frame", f"one of {list(FRAMES)}",
@@ -704,7 +715,7 @@ class EnvelopeComputer:
         if not near:
             raise RuntimeError("no solved full-model point to start from")
         pt, attempts = self._retries(target, kind, near, None)
-        fb = self.s.fallback_solver
+        fb = self.s.second_solver
         if not pt.success and fb not in ("none", self.s.solver):
             second, more = self._retries(target, kind, near, fb)
             attempts += more

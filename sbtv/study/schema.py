@@ -184,8 +184,9 @@ class EnvelopeTable:
                                        "the steer into the turn) or assisting (any force "
                                        "in the band)", RACK_FRICTION)
     fallback_solver: str | None = choice(None, "a second solver for a point the first "
-                                         "failed (default sqp-daqp; none: no second try)",
-                                         lambda: ["none", *available_solvers()])
+                                         "failed (default auto: sqp-daqp after IPOPT, "
+                                         "IPOPT after any other; none: no second try)",
+                                         lambda: ["none", "auto", *available_solvers()])
     friction_bracket: bool | None = flag(None, "also solve each case with the rack friction "
                                          "opposing and assisting, and report its ratings' "
                                          "bracket (three envelopes a case)")
