@@ -639,7 +639,9 @@ def test_dask_chunks_equal_serial_and_a_killing_case_fails_alone(serial_result, 
                                                                   monkeypatch):
     """Cases travel to Dask in chunks (several per task); the results equal a serial run's,
     and a case that kills its worker fails its chunk's task, whose cases are then sent one
-    by one: only that case is recorded failed."""
+    by one, a failed one once more alone: only that case is recorded failed (without the
+    run alone, an innocent case queued beside the culprit used up its retries and was
+    recorded failed too, seen under a parallel test run)."""
     pytest.importorskip("distributed")
     import dask
     import distributed  # noqa: F401  (its configuration defaults)

@@ -248,23 +248,36 @@ def _dask_chunks(client: Any, as_completed: Any, cases: list[Case], workers: int
                  ) -> Iterator[tuple[Case, CaseResult]]:
     """The cases as chunks of :func:`chunk_size` with at most ``2 * workers`` chunks in
     flight (the client holds a bounded number of futures and results whatever the study's
-    size); each chunk's results are yielded as it completes, then released. A chunk whose
-    task failed (a killed worker, three times: Dask's allowed failures) is sent again case
-    by case, so only the case that kills its worker is recorded failed."""
+    size); each chunk's results are yielded as it completes, then released.
+
+    A worker's death counts against every task queued on it (Dask's ``allowed-failures``),
+    so a failed task does not name its culprit: a chunk whose task failed is sent again
+    case by case, and a case whose own task failed runs once more alone, with nothing else
+    in flight, before it is recorded failed. Only the case that kills its worker is."""
     size = chunk_size(len(cases), workers)
-    chunks = [cases[k:k + size] for k in range(0, len(cases), size)]
-    pending = list(reversed(chunks))
+    pending = [cases[k:k + size] for k in range(0, len(cases), size)][::-1]
+    isolate: list[Case] = []    # failed beside others: to run again alone
+    alone: set[str] = set()     # ran alone already
     flight = as_completed()
     futs: dict[Any, list[Case]] = {}
 
     def submit(chunk: list[Case]) -> None:
-        key = f"cases-{chunk[0].case_id}-{len(chunk)}"
+        key = f"cases-{chunk[0].case_id}-{len(chunk)}-{len(alone)}"
         fut = client.submit(run_chunk, [c.inputs for c in chunk], key=key, pure=False)
         futs[fut] = chunk
         flight.add(fut)
 
-    while pending and len(futs) < 2 * workers:
-        submit(pending.pop())
+    def refill() -> None:
+        if isolate:  # drain, then the suspect alone
+            if not futs:
+                c = isolate.pop()
+                alone.add(c.case_id)
+                submit([c])
+            return
+        while pending and len(futs) < 2 * workers:
+            submit(pending.pop())
+
+    refill()
     for fut in flight:
         chunk = futs.pop(fut)
         try:
@@ -274,12 +287,13 @@ def _dask_chunks(client: Any, as_completed: Any, cases: list[Case], workers: int
         fut.release()  # the cluster lets go of the chunk's results
         if results is not None:
             yield from zip(chunk, results, strict=True)
-        elif len(chunk) > 1:  # again, each case alone: only the culprit fails
+        elif len(chunk) > 1:  # again, case by case
             pending.extend([c] for c in reversed(chunk))
+        elif chunk[0].case_id not in alone:
+            isolate.append(chunk[0])
         else:
             yield chunk[0], _failed(chunk[0], why)
-        while pending and len(futs) < 2 * workers:
-            submit(pending.pop())
+        refill()
 
 
 _EXEC: dict[str, Callable[..., Iterator[tuple[Case, CaseResult]]]] = {
