@@ -658,14 +658,41 @@ def test_dask_chunks_equal_serial_and_a_killing_case_fails_alone(serial_result, 
     bad = st.cases[1].case_id
     monkeypatch.setenv(FAULT_ENV, bad)  # the forked workers inherit it
     killed = tmp_path / "killed.h5"
-    # Dask's default retries (3): a worker's death also counts against an innocent task
-    # queued on it, which then runs again elsewhere (with fewer retries an innocent case
-    # queued beside the culprit twice would be recorded failed too)
-    assert dask.config.get("distributed.scheduler.allowed-failures") == 3
-    summary = run_study(st, killed, executor="dask", workers=2, quiet=True)
+    # no retries: each kill fails every task queued on the worker, innocent ones included,
+    # and the runner alone tells them apart (each failed case runs once more alone); fewer
+    # kills, fewer worker restarts (a run of the default 3 retries hung once in a
+    # fresh-clone CI run with every worker gone, which the runner now ends after
+    # NO_WORKERS_TIMEOUT instead of waiting for ever)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        summary = run_study(st, killed, executor="dask", workers=2, quiet=True)
     res = open_results(killed)
     assert summary.failed == 1 and res.cases[bad].attrs["status"] == "failed"
     assert "Dask worker failure" in res.cases[bad].attrs["error"]
     good = {cid: c for cid, c in res.cases.items() if cid != bad}
     assert len(good) == len(st.cases) - 1
     assert {c.attrs["status"] for c in good.values()} <= {"ok", "warning"}
+
+
+def test_a_dask_cluster_without_workers_ends_the_run_instead_of_waiting(monkeypatch):
+    """Every worker of the cluster gone and none restarted: the run ends with a clean error
+    after NO_WORKERS_TIMEOUT instead of waiting for ever (a test run hung so once)."""
+    from sbtv.study import runner
+    from sbtv.study.schema import Case
+
+    class Client:
+        def submit(self, fn, arg, key, pure):
+            return object()
+
+        def scheduler_info(self):
+            return {"workers": {}}
+
+    def never(futs, timeout, return_when):
+        raise TimeoutError
+
+    monkeypatch.setattr(runner, "NO_WORKERS_TIMEOUT", 0.05)
+    cases = [Case(f"c{k}", f"c{k}", "grid", {}) for k in range(3)]
+    gen = runner._dask_chunks(Client(), never, cases, 2)
+    t0 = time.monotonic()
+    with pytest.raises(SbtvError, match="no worker for 0.05 s"):
+        while time.monotonic() - t0 < 5:
+            next(gen)

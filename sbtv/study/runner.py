@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from sbtv.conventions import EXECUTORS
-from sbtv.errors import ConfigError, raise_if_interrupted
+from sbtv.errors import ConfigError, SbtvError, raise_if_interrupted
 from sbtv.store.case import CaseResult
 from sbtv.store.hdf5 import Results, ResultsWriter, open_results
 from sbtv.study.compute import installed_vehicle, run_case
@@ -195,7 +195,8 @@ def _connect(client_cls: Any, address: str) -> Any:
 def _dask(cases: list[Case], workers: int, scheduler: str | None
           ) -> Iterator[tuple[Case, CaseResult]]:
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, LocalCluster
+        from distributed import wait as wait_futures
     except ImportError:
         raise ConfigError("<command line>", "--executor dask",
                           "the Dask extra: pip install 'sbtv[dask]'") from None
@@ -215,7 +216,7 @@ def _dask(cases: list[Case], workers: int, scheduler: str | None
     try:
         if scheduler:  # a remote cluster: its own worker count sets the chunks
             workers = max(1, len(client.scheduler_info().get("workers", {})))
-        yield from _dask_chunks(client, as_completed, cases, workers)
+        yield from _dask_chunks(client, wait_futures, cases, workers)
     finally:
         client.close()
         if cluster is not None:
@@ -244,7 +245,7 @@ def run_chunk(chunk: list[dict[str, Any]]) -> list[CaseResult]:
     return [run_case(inputs) for inputs in chunk]
 
 
-def _dask_chunks(client: Any, as_completed: Any, cases: list[Case], workers: int
+def _dask_chunks(client: Any, wait_futures: Any, cases: list[Case], workers: int
                  ) -> Iterator[tuple[Case, CaseResult]]:
     """The cases as chunks of :func:`chunk_size` with at most ``2 * workers`` chunks in
     flight (the client holds a bounded number of futures and results whatever the study's
@@ -258,14 +259,12 @@ def _dask_chunks(client: Any, as_completed: Any, cases: list[Case], workers: int
     pending = [cases[k:k + size] for k in range(0, len(cases), size)][::-1]
     isolate: list[Case] = []    # failed beside others: to run again alone
     alone: set[str] = set()     # ran alone already
-    flight = as_completed()
     futs: dict[Any, list[Case]] = {}
 
     def submit(chunk: list[Case]) -> None:
         key = f"cases-{chunk[0].case_id}-{len(chunk)}-{len(alone)}"
         fut = client.submit(run_chunk, [c.inputs for c in chunk], key=key, pure=False)
         futs[fut] = chunk
-        flight.add(fut)
 
     def refill() -> None:
         if isolate:  # drain, then the suspect alone
@@ -278,22 +277,46 @@ def _dask_chunks(client: Any, as_completed: Any, cases: list[Case], workers: int
             submit(pending.pop())
 
     refill()
-    for fut in flight:
-        chunk = futs.pop(fut)
+    lonely = None  # since when the cluster has had no worker
+    while futs:
         try:
-            results, why = fut.result(), ""
-        except Exception as exc:  # KilledWorker and friends
-            results, why = None, f"Dask worker failure: {type(exc).__name__}: {exc}"
-        fut.release()  # the cluster lets go of the chunk's results
-        if results is not None:
-            yield from zip(chunk, results, strict=True)
-        elif len(chunk) > 1:  # again, case by case
-            pending.extend([c] for c in reversed(chunk))
-        elif chunk[0].case_id not in alone:
-            isolate.append(chunk[0])
-        else:
-            yield chunk[0], _failed(chunk[0], why)
+            done, _ = wait_futures(list(futs), timeout=WATCH_SECONDS,
+                                   return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            if client.scheduler_info().get("workers"):
+                lonely = None
+            elif lonely is None:
+                lonely = time.monotonic()
+            elif time.monotonic() - lonely > NO_WORKERS_TIMEOUT:
+                raise SbtvError(
+                    f"the Dask cluster has had no worker for {NO_WORKERS_TIMEOUT:g} s (they "
+                    "died and were not restarted); the cases committed are kept (sbtv run "
+                    "--resume continues)") from None
+            continue
+        for fut in done:
+            chunk = futs.pop(fut)
+            try:
+                results, why = fut.result(), ""
+            except Exception as exc:  # KilledWorker and friends
+                results, why = None, f"Dask worker failure: {type(exc).__name__}: {exc}"
+            fut.release()  # the cluster lets go of the chunk's results
+            if results is not None:
+                yield from zip(chunk, results, strict=True)
+            elif len(chunk) > 1:  # again, case by case
+                pending.extend([c] for c in reversed(chunk))
+            elif chunk[0].case_id not in alone:
+                isolate.append(chunk[0])
+            else:
+                yield chunk[0], _failed(chunk[0], why)
         refill()
+
+
+WATCH_SECONDS = 5.0
+"""Dask: how often the client looks whether its cluster still has workers while it waits."""
+NO_WORKERS_TIMEOUT = 60.0
+"""Dask: seconds without any worker after which a run ends with a clean error instead of
+waiting for ever (a LocalCluster whose workers died and were not restarted hung a test run
+of 2026-12-22 that way)."""
 
 
 _EXEC: dict[str, Callable[..., Iterator[tuple[Case, CaseResult]]]] = {
