@@ -117,16 +117,14 @@ def verify(nlp: NLP, res: SolveResult, p: np.ndarray, b: dict[str, np.ndarray],
     condition fails, :func:`sbtv.solvers.second_order.negative_curvature`) becomes
     FEASIBLE, saying so. Other statuses pass unchanged, with the recomputed residuals.
     """
-    from sbtv.solvers.base import KKTEvaluator
+    from sbtv.solvers.base import kkt_residuals
     from sbtv.solvers.second_order import negative_curvature
 
     finite = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.lam_g))
                   and np.all(np.isfinite(res.lam_x)))
     if finite:
-        g, gf, jg = nlp.values(res.x, p)
-        res.kkt = KKTEvaluator(b["lbx"], b["ubx"], b["lbg"], b["ubg"])(
-            np.asarray(res.x, float), g, gf, jg, np.asarray(res.lam_g, float),
-            np.asarray(res.lam_x, float))
+        g, gf, jg = values = nlp.values(res.x, p)  # also the second-order check's
+        res.kkt = kkt_residuals(values, res.x, res.lam_g, res.lam_x, **b)
     if res.status is not SolutionStatus.OPTIMAL:
         return res
     if not finite or not np.isfinite(res.f):

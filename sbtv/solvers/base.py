@@ -353,10 +353,17 @@ class NLP:
         """Scaled KKT residuals of a primal-dual point (CasADi sign convention), from the
         compiled IPOPT oracle's f, grad f, g and jac g when compiling is on (0.45 ms per
         call interpreted, which every verified solve paid)."""
-        g, gf, jg = self.values(x, p)
-        return KKTEvaluator(lbx, ubx, lbg, ubg)(np.asarray(x, float), g, gf, jg,
-                                                np.asarray(lam_g, float),
-                                                np.asarray(lam_x, float))
+        return kkt_residuals(self.values(x, p), x, lam_g, lam_x, lbx, ubx, lbg, ubg)
+
+
+def kkt_residuals(values: tuple[np.ndarray, np.ndarray, np.ndarray], x: np.ndarray,
+                  lam_g: np.ndarray, lam_x: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+                  lbg: np.ndarray, ubg: np.ndarray) -> KKTResiduals:
+    """:meth:`NLP.kkt` from its :meth:`NLP.values` (g, grad f, jac g) at ``x``, for a caller
+    that needs those values too (the verification's second-order check)."""
+    g, gf, jg = values
+    return KKTEvaluator(lbx, ubx, lbg, ubg)(np.asarray(x, float), g, gf, jg,
+                                            np.asarray(lam_g, float), np.asarray(lam_x, float))
 
 
 @contextlib.contextmanager
