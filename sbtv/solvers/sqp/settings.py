@@ -10,6 +10,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from sbtv.solvers.base import TerminationCondition
+
 EIG_FLOOR_ABS = 1e-10
 """Smallest eigenvalue of the convexified Hessian (absolute)."""
 EIG_FLOOR_REL = 1e-6
@@ -95,6 +97,21 @@ MESSAGES = {
     "callback": "stopped by the callback",
 }
 """Termination messages by termination key (after scipy's ``TERMINATION_MESSAGES``)."""
+
+TERMINATIONS: dict[str, TerminationCondition] = {
+    "converged": TerminationCondition.CONVERGED,
+    "iteration_limit": TerminationCondition.ITERATION_LIMIT,
+    "time_limit": TerminationCondition.TIME_LIMIT,
+    "no_progress": TerminationCondition.STALLED,
+    "stalled": TerminationCondition.STALLED,
+    "numerical_error": TerminationCondition.NUMERICAL_ERROR,
+    "unbounded": TerminationCondition.UNBOUNDED,
+    "diverging": TerminationCondition.UNBOUNDED,
+    "infeasible": TerminationCondition.INFEASIBLE,
+    "callback": TerminationCondition.ITERATION_LIMIT,
+}
+"""The termination condition of each termination key (:data:`MESSAGES`); a callback's stop
+counts as a user-set iteration limit."""
 
 
 @dataclass

@@ -60,6 +60,7 @@ from sbtv.solvers.sqp.settings import (
     PROGRESS_FACTOR,
     QP_LOOSE,
     STALL_RETRIES,
+    TERMINATIONS,
     UNBOUNDED_STREAK,
     SQPSettings,
 )
@@ -186,22 +187,6 @@ class _Solve:
     rows: QPRows
     t_start: float
     report: IterationReport
-
-
-TERMINATIONS: dict[str, TerminationCondition] = {
-    "converged": TerminationCondition.CONVERGED,
-    "iteration_limit": TerminationCondition.ITERATION_LIMIT,
-    "time_limit": TerminationCondition.TIME_LIMIT,
-    "no_progress": TerminationCondition.STALLED,
-    "stalled": TerminationCondition.STALLED,
-    "numerical_error": TerminationCondition.NUMERICAL_ERROR,
-    "unbounded": TerminationCondition.UNBOUNDED,
-    "diverging": TerminationCondition.UNBOUNDED,
-    "infeasible": TerminationCondition.INFEASIBLE,
-    "callback": TerminationCondition.ITERATION_LIMIT,
-}
-"""The termination condition of each termination key (:data:`MESSAGES`); a callback's stop
-counts as a user-set iteration limit."""
 
 
 class SQP:
