@@ -124,9 +124,7 @@ def scale(n: int, tmp: Path) -> None:
         [grid.parameters]
         "front.spacer_width" = {{ start = 0.0, stop = 0.06, num = {n} }}
         """))
-    out = subprocess.run([sys.executable, "-c", SCALE_CHILD, str(p), str(tmp / "scale.h5")],
-                         capture_output=True, text=True, check=True)
-    r = json.loads(out.stdout.strip().splitlines()[-1])
+    r = child(SCALE_CHILD, p, tmp / "scale.h5")
     print(f"{r['n']} cases committed one by one (real case payload):")
     print(f"  commit, first 200: {1e3 * r['first']:.2f} ms/case; last 200: "
           f"{1e3 * r['last']:.2f} ms/case; ratio {r['last'] / r['first']:.2f} (goal <= 1.2)")
@@ -192,24 +190,29 @@ def coarse(n: int, executors: list[str], tmp: Path) -> None:
     ref = None
     for ex in executors:
         w = 1 if ex == "serial" else 2
-        res = subprocess.run([sys.executable, "-c", COARSE_CHILD, str(p),
-                              str(tmp / f"coarse_{ex}.h5"), ex, str(w)],
-                             capture_output=True, text=True)
-        if res.returncode != 0:
-            raise SystemExit(f"{ex}: {res.stderr[-3000:]}")
-        r = json.loads(res.stdout.strip().splitlines()[-1])
+        r = child(COARSE_CHILD, p, tmp / f"coarse_{ex}.h5", ex, w)
         assert r["computed"] == n, r
-        ref = ref if ref is not None else (r["wall"] if ex == "serial" else None)
+        if ex == "serial":
+            ref = r["wall"]
         up = f"{ref / r['wall']:9.2f}" if ref else f"{'-':>9}"
         print(f"{ex:<16} {r['wall']:9.1f} {1e3 * r['wall'] / n:8.1f} "
               f"{1e3 * r['first']:9.1f}ms {1e3 * r['last']:8.1f}ms "
               f"{r['last'] / r['first']:10.2f} {up} {r['peak_main_mb']:15.0f}")
 
 
-def run(study: Path, out: Path, executor: str, workers: int) -> dict:
-    res = subprocess.run([sys.executable, "-c", CHILD, str(study), str(out), executor,
-                          str(workers)], capture_output=True, text=True, check=True)
+def child(code: str, *args: object) -> dict:
+    """Run a benchmark child (``python -c code args``) in a fresh process and return the
+    JSON its last line prints; a failed child ends the benchmark with its stderr."""
+    res = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
+                         text=True)
+    if res.returncode != 0:
+        raise SystemExit(f"benchmark child {' '.join(map(str, args))} failed:\n"
+                         f"{res.stderr[-3000:]}")
     return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def run(study: Path, out: Path, executor: str, workers: int) -> dict:
+    return child(CHILD, study, out, executor, workers)
 
 
 def main() -> None:
