@@ -110,10 +110,9 @@ def negative_curvature(x: np.ndarray, g: np.ndarray, grad_f: np.ndarray, jac_g: 
     scale = max(1.0, float(np.abs(H).max(initial=0.0)))
     w, V = np.linalg.eigh(Z.T @ H @ Z)
     W = np.vstack([jac_g[wg] * sgg[wg, None], eye[wx] * sgx[wx, None]])
+    ok = 1e-9 * max(1.0, float(np.abs(W).max(initial=0.0)))
     for k in np.flatnonzero(w < -CURVATURE_TOL * scale):
-        d = Z @ V[:, k]
-        slack = W @ d
-        ok = 1e-9 * max(1.0, float(np.abs(W).max(initial=0.0)))
+        slack = W @ (Z @ V[:, k])
         if np.all(slack >= -ok) or np.all(-slack >= -ok):
             return (f"a stationary point, not a local minimum: curvature {w[k]:.3g} of the "
                     f"Lagrangian along a direction the active constraints leave free "
