@@ -463,11 +463,9 @@ def test_exports_write_non_converged_points_as_nan_with_their_status(results, tm
 def test_a_case_lost_by_a_worker_carries_nan_ratings():
     import math
 
-    from sbtv.store.case import RATING_KEYS
-    from sbtv.study.runner import _failed
-    from sbtv.study.schema import Case
+    from sbtv.store.case import RATING_KEYS, CaseResult
 
-    rec = _failed(Case("c0ffee", "x", "grid", {}), "worker died")
+    rec = CaseResult.failure("c0ffee", "worker died")  # what the runner records for it
     assert rec.status == "failed" and rec.case_id == "c0ffee"
     assert set(rec.scalars) == set(RATING_KEYS)
     assert all(math.isnan(v) for v in rec.scalars.values())

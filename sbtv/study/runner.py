@@ -61,12 +61,6 @@ class RunSummary:
         return 1 if self.failed or self.partial else 0
 
 
-def _failed(case: Case, error: str) -> CaseResult:
-    """A case that a worker or the scheduler lost: recorded failed, with NaN ratings like
-    any other failure (without them it read back with no ratings at all, None)."""
-    return CaseResult.failure(case.case_id, error)
-
-
 def _serial(cases: list[Case], workers: int, scheduler: str | None
             ) -> Iterator[tuple[Case, CaseResult]]:
     for c in cases:
@@ -159,8 +153,10 @@ def _processes(cases: list[Case], workers: int, scheduler: str | None
                     try:
                         res = solo.submit(run_case, c.inputs).result()
                     except BrokenProcessPool:
-                        res = _failed(c, "the worker process died (killed or crashed) while "
-                                      "computing this case, twice")
+                        # recorded failed, with NaN ratings like any other failure
+                        res = CaseResult.failure(c.case_id, "the worker process died "
+                                                 "(killed or crashed) while computing this "
+                                                 "case, twice")
                 pending.remove(c)
                 yield c, res
             suspects = []
@@ -307,7 +303,7 @@ def _dask_chunks(client: Any, wait_futures: Any, cases: list[Case], workers: int
             elif chunk[0].case_id not in alone:
                 isolate.append(chunk[0])
             else:
-                yield chunk[0], _failed(chunk[0], why)
+                yield chunk[0], CaseResult.failure(chunk[0].case_id, why)
         refill()
 
 
