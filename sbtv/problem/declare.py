@@ -528,6 +528,20 @@ class CompiledProblem:
             np.asarray(xs, float), np.asarray(p, float))
         return g.ravel()
 
+    def outputs(self, xs: np.ndarray, p: np.ndarray) -> dict[str, float]:
+        """The declared outputs by name at a scaled point ``xs`` and parameter vector ``p``
+        (one interpreted Function of every output, built on first use)."""
+        nlp = self.nlp
+
+        def build() -> ca.Function:
+            out = ca.vertcat(*self.model.outputs.values()) if self.model.outputs \
+                else ca.SX(0, 1)
+            return ca.Function(f"{self.model.name}_outputs", [nlp.x, nlp.p], [out])
+
+        vals = np.asarray(self._function("outputs", build)(
+            np.asarray(xs, float), np.asarray(p, float)), float).ravel()
+        return dict(zip(self.output_names, map(float, vals), strict=True))
+
     def eval_g(self, xs: np.ndarray, p: np.ndarray) -> dict[str, np.ndarray]:
         """Physical constraint expression values by name."""
         g = self.constraint_values(xs, p) * self.g_scale
