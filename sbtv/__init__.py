@@ -12,12 +12,12 @@ __version__ = "0.3.0"
 
 logging.getLogger("sbtv").addHandler(logging.NullHandler())  # the application configures
 
-_LAZY = {"envelope", "steering_characteristic", "load_vehicle", "default_vehicle",
-         "EnvelopeSettings"}
+_LAZY = {"envelope", "steering_characteristic", "yaw_moment_diagram", "load_vehicle",
+         "default_vehicle", "EnvelopeSettings", "YMDSettings"}
 
 
 def __getattr__(name: str) -> Any:  # lazy: `sbtv --version` need not import CasADi
-    if name in ("envelope", "steering_characteristic"):
+    if name in ("envelope", "steering_characteristic", "yaw_moment_diagram"):
         from sbtv import api
 
         return getattr(api, name)
@@ -29,4 +29,8 @@ def __getattr__(name: str) -> Any:  # lazy: `sbtv --version` need not import Cas
         from sbtv.problem.envelope import EnvelopeSettings
 
         return EnvelopeSettings
+    if name == "YMDSettings":
+        from sbtv.problem.ymd import YMDSettings
+
+        return YMDSettings
     raise AttributeError(f"module 'sbtv' has no attribute {name!r}")

@@ -13,6 +13,7 @@ from sbtv.model.params import Vehicle, load_vehicle
 from sbtv.problem.envelope import Envelope, EnvelopeComputer, EnvelopeSettings
 from sbtv.problem.qss import ProblemCache, QSSProblem, SlipLimits, slip_limits
 from sbtv.problem.steering import FIT_FRACTION, SteeringCharacteristic, compute_steering
+from sbtv.problem.ymd import YawMomentDiagram, YMDComputer, YMDSettings
 from sbtv.units import kph_to_mps
 
 PROBLEMS = ProblemCache()
@@ -154,3 +155,42 @@ def steering_characteristic(vehicle: str | Vehicle = DEFAULT_VEHICLE,
                                       reason="the a_y-at-a_x=0 end point did not converge: "
                                              f"{ax0.status} ({ax0.message})")
     return compute_steering(comp, ax0, n_points, fit_fraction, tv_yaw)
+
+
+def yaw_moment_diagram(vehicle: str | Vehicle = DEFAULT_VEHICLE,
+                       mode: str | Architecture = "sbw", speed_kph: float = 50.0,
+                       mu: float = 1.0, settings: YMDSettings | None = None,
+                       overrides: Mapping[str, Any] | None = None,
+                       problems: ProblemCache | None = None) -> YawMomentDiagram:
+    """Compute a yaw-moment diagram (Milliken moment method, :mod:`sbtv.problem.ymd`).
+
+    Parameters
+    ----------
+    vehicle : str or Vehicle
+        Bundled vehicle name, TOML path or a :class:`Vehicle`.
+    mode : str or Architecture
+        Steering mode or actuator architecture, as for :func:`envelope`.
+    speed_kph : float
+        Speed of a constant-speed diagram (km/h); a constant-radius diagram starts from
+        straight running at this speed.
+    mu : float
+        Road friction coefficient (-).
+    settings : YMDSettings, optional
+        Grid (body slip angles, steering inputs), kind, steering input, slip limits, solver.
+    overrides : mapping, optional
+        Vehicle parameter overrides (dotted paths, SI units).
+    problems : ProblemCache, optional
+        Where the compiled problem comes from (default: the process's ``PROBLEMS``).
+
+    Returns
+    -------
+    YawMomentDiagram
+        Grid points (failed ones recorded with their status, NaN in the matrices), trims,
+        limit, derivatives and control authority.
+    """
+    _check(mode, speed_kph, mu, "drivable")
+    st = settings or YMDSettings()
+    st.validate("<arguments>")
+    veh = resolve_vehicle(vehicle, overrides)
+    prob = get_problem(veh, problems, architecture=mode)
+    return YMDComputer(prob, veh, mode, kph_to_mps(speed_kph), mu, st).run()

@@ -10,24 +10,29 @@ steering input the control authority.
 Here every diagram point is a QSS condition of the nine-body model (thesis ch. 5,
 :mod:`sbtv.model.vehicle`) with the chassis yaw row of the residual left free and read as
 the yaw moment N (N m, ISO 8855: positive turns the nose left). Every other row holds: the
-longitudinal and lateral force balance with the steady-corner kinematics a_y = r v cos beta
-(beta and r constant, r' = 0, thesis 5.13), the heave, roll and pitch moments, the
-suspension and spin rows and the rack row. N is thus the generalised force of the yaw
-coordinate, sum of the applied yaw moments minus the inertial ones of the steady motion:
-the moment that would start a yaw acceleration r' = N / I_zz,total out of this condition.
+longitudinal and lateral force balance with the steady-corner kinematics (beta and r
+constant, r' = 0, thesis 5.13; at v' = 0 the lateral acceleration is a_y = r v cos beta),
+the heave, roll and pitch moments, the suspension and spin rows and the rack row. N is
+thus the generalised force of the yaw coordinate, sum of the applied yaw moments minus
+the inertial ones of the steady motion: the moment that would start a yaw acceleration
+r' = N / I_zz,total out of this condition.
+The yaw row of the model is the moment about the chassis frame's origin (at the front
+axle); the diagram's N is the moment about the CoG, the row plus cog_x times the lateral
+row, the same number wherever the lateral balance holds.
 The NLP (one per :class:`sbtv.problem.qss.QSSStructure`, :func:`ymd_problem`) has
 
 * variables: the QSS state and inputs of the structure and the speed v;
 * rows: the residual without ``chassis_yaw``; block ``speed_imposed`` (v = v_des) for the
   constant-speed diagram or ``radius_imposed`` (r R - v = 0: a path of radius R) for the
-  constant-radius one; ``ax_imposed`` (a_x = a_x,des, default 0: the motors hold the
-  speed against the resistances; the brakes are held at zero as in the steering
-  characteristic); ``beta_imposed``; ``steer_imposed`` (the mean front road-wheel angle
-  delta = (delta_1 + delta_2)/2, the kinematic steer of the wheels, so the rack follows
-  from the kinematics); ``dT_front`` / ``dT_rear`` (each driven axle's wheel-torque
-  difference right minus left held at dT_des, which holds an ``equal`` axle's torques
-  equal at 0); ``yaw_balance`` (N = 0, the trim and limit points); the slip, motor
-  torque / power and rack travel rows of the envelope problem;
+  constant-radius one; ``ax_imposed`` (a_t = v' = a_x,des in the velocity frame, default 0:
+  the motors hold the speed steady against the resistances; or the vehicle frame's a_x;
+  the brakes are held at zero as in the steering characteristic); ``beta_imposed``;
+  ``steer_imposed`` (the mean front road-wheel angle delta = (delta_1 + delta_2)/2, the
+  kinematic steer of the wheels, so the rack follows from the kinematics); ``dT_front`` /
+  ``dT_rear`` (each driven axle's wheel-torque difference right minus left held at
+  dT_des, which holds an ``equal`` axle's torques equal at 0); ``yaw_balance`` (N = 0,
+  the trim and limit points); the slip, motor torque / power and rack travel rows of the
+  envelope problem;
 * objective: maximise ``w_n N / N_REF + w_ay a_y - w_alloc sum_i (T_i / TORQUE_SCALE)^2``.
   A diagram point is a square system in SbW and SbTV (the objective then only chooses
   among nothing); on an axle-pair of motors whose front/rear split the rows leave free
@@ -166,8 +171,12 @@ def build_ymd_problem(qm: QSSModel) -> CompiledProblem:
         m.equal("speed_imposed", v - speed_des, 0.0, scale=1.0, unit="m/s")
     with m.block("radius_imposed"):
         m.equal("radius_imposed", state["yaw_rate"] * radius - v, 0.0, scale=1.0, unit="m/s")
+    frame = m.parameter("frame", 1, 1.0, "-", doc="1: a_t = v' imposed (steady speed "
+                        "along the path, the diagram's default); 0: the vehicle frame's a_x "
+                        "(along the chassis, as the steering characteristic)")
     with m.block("ax_imposed"):
-        m.equal("ax", out["ax"] - ax_des, 0.0, unit="m/s^2")
+        m.equal("ax", out["ax"] + frame * (out["a_tangential"] - out["ax"]) - ax_des, 0.0,
+                unit="m/s^2")
     with m.block("beta_imposed"):
         m.equal("beta_imposed", state["sideslip"] - beta_des, 0.0, scale=0.01, unit="rad")
     with m.block("steer_imposed"):
@@ -258,6 +267,11 @@ class YMDSettings:
     """Imposed longitudinal acceleration (m/s^2)."""
     slip_limits: str = "none"
     """:data:`YMD_SLIP`."""
+    frame: str = "velocity"
+    """The frame of the imposed :attr:`ax`: ``velocity`` (a_t = v', the default: at a_t = 0
+    the speed is steady, Milliken's constant-speed condition) or ``vehicle`` (a_x along
+    the chassis, as the envelope and the steering characteristic impose it; at a body slip
+    the speed then changes at v' = r v tan(beta))."""
     authority: bool = True
     """Compute the control-authority points where the architecture has individually driven
     axles."""
@@ -285,6 +299,8 @@ class YMDSettings:
             raise ConfigError(src, "betas", "body slip angles within +-25 deg", self.betas)
         if not (np.isfinite(self.radius) and self.radius > 0):
             raise ConfigError(src, "radius", "a positive radius (m)", self.radius)
+        if self.frame not in ("velocity", "vehicle"):
+            raise ConfigError(src, "frame", "velocity or vehicle", self.frame)
         if not np.isfinite(self.ax):
             raise ConfigError(src, "ax", "a finite acceleration (m/s^2)", self.ax)
 
@@ -499,7 +515,8 @@ class YMDComputer:
             "vehicle": self.prob.model.param_vector(self.veh), "mu": self.mu,
             "speed_des": self.speed, "radius": self.s.radius, "ax_des": self.s.ax,
             "beta_des": beta, "delta_des": steer if self.steer_input == "road_wheel_angle"
-            else 0.0, "weights": np.asarray(weights, float)}
+            else 0.0, "weights": np.asarray(weights, float),
+            "frame": 1.0 if self.s.frame == "velocity" else 0.0}
         for axle in self.driven:
             out[f"dT_{axle}_des"] = steer if (axle == "front" and self.steer_input
                                               == "torque_difference") else 0.0
@@ -740,7 +757,8 @@ def _outward(values: np.ndarray) -> list[int]:
     return out
 
 
-def bicycle_derivatives(cf: float, cr: float, a: float, b: float, mass: float, speed: float
+def bicycle_derivatives(cf: float, cr: float, a: float, b: float, mass: float, speed: float,
+                        trail_front: float = 0.0, trail_rear: float = 0.0
                         ) -> dict[str, float]:
     """The constant-speed diagram's derivatives of the linear single-track model at beta = 0,
     delta = 0 (Milliken ch. 8): axle cornering stiffnesses ``cf``, ``cr`` (N/rad, both
@@ -749,13 +767,17 @@ def bicycle_derivatives(cf: float, cr: float, a: float, b: float, mass: float, s
     Slip angles alpha_f = beta + a r / v - delta, alpha_r = beta - b r / v, forces
     F = -C alpha (ISO 8855). The lateral balance m v r = F_f + F_r gives
     r = (C_f delta - (C_f + C_r) beta) / (m v + (a C_f - b C_r) / v); N = a F_f - b F_r.
+    The tyres' pneumatic trails ``trail_front``, ``trail_rear`` (m) move each axle's force
+    behind its contact point (the aligning torque -n F_y): N = (a - n_f) F_f - (b + n_r) F_r.
     Returns dN/dbeta, dN/ddelta (N m/rad) and da_y/dbeta, da_y/ddelta (m/s^2/rad), a_y = r v,
-    each along its grid line (the other input held, r following).
+    each along its grid line (the other input held, r following), and Milliken's partial
+    derivatives N_beta, N_r, N_steer (r or beta held, the lateral balance open).
     """
     den = mass * speed + (a * cf - b * cr) / speed
     dr_db, dr_dd = -(cf + cr) / den, cf / den
-    # N = a F_f - b F_r = -a C_f (beta + a r/v - delta) + b C_r (beta - b r/v)
-    dn_db = -a * cf + b * cr - (a * a * cf + b * b * cr) / speed * dr_db
-    dn_dd = a * cf - (a * a * cf + b * b * cr) / speed * dr_dd
-    return {"dN_dbeta": dn_db, "dN_dsteer": dn_dd, "day_dbeta": speed * dr_db,
-            "day_dsteer": speed * dr_dd}
+    la, lb = a - trail_front, b + trail_rear
+    # N = la F_f - lb F_r = -la C_f (beta + a r/v - delta) + lb C_r (beta - b r/v)
+    n_beta, n_r, n_delta = -la * cf + lb * cr, -(la * a * cf + lb * b * cr) / speed, la * cf
+    return {"dN_dbeta": n_beta + n_r * dr_db, "dN_dsteer": n_delta + n_r * dr_dd,
+            "day_dbeta": speed * dr_db, "day_dsteer": speed * dr_dd,
+            "N_beta": n_beta, "N_r": n_r, "N_steer": n_delta}
