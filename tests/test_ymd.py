@@ -42,29 +42,40 @@ def _trail(vehicle, axle):
 
 
 STIFF_ROLL = 30.0
-"""Anti-roll bar rates times this make the body nearly roll-free: the single-track model's
-assumption (its axles do not roll, camber or roll-steer under the turn's inertia)."""
+"""Anti-roll bar rates times this make the body nearly roll-free."""
+
+
+def single_track_vehicle(vehicle):
+    """``vehicle`` with what the single-track model leaves out switched off: the body's
+    roll under the turn's inertia (anti-roll bars x :data:`STIFF_ROLL`), and the tyres'
+    camber thrust, rolling resistance and bore torque (TMeasy's switches), whose left/right
+    differences under the lateral load transfer make a yaw moment in r."""
+    tyres = {f"{axle}.tyre.{k}": 0.0 for axle in ("front", "rear")
+             for k in ("camber_force", "rolling_resistance", "bore_torque")}
+    return vehicle.with_overrides({
+        "front.anti_roll_bar_rate": STIFF_ROLL * vehicle.front.anti_roll_bar_rate,
+        "rear.anti_roll_bar_rate": STIFF_ROLL * vehicle.rear.anti_roll_bar_rate, **tyres})
 
 
 @pytest.mark.parametrize("kph", [50.0, 100.0])
-@pytest.mark.parametrize("roll", ["as_built", "stiff"])
-def test_small_angles_are_a_single_track_models(vehicle, kph, roll):
+@pytest.mark.parametrize("which", ["single_track", "as_built"])
+def test_small_angles_are_a_single_track_models(vehicle, kph, which):
     """The derivatives at straight running against the linear single-track model with
     TMeasy's pneumatic trails (:func:`bicycle_derivatives`).
 
     The axle cornering stiffnesses are the model's own (C_f = Y_delta, C_r = -Y_beta -
-    C_f; within 15 % of 2 dF0_y at the static load, 9-10 % above it as built); what is
-    tested is how the model composes them. Milliken's N_beta and N_steer (r held) agree
-    within 3 % of a C_f (measured 0.1-1.7 %). What the single-track model leaves out is
-    the body's roll under the turn's inertia (roll camber and steer): as built it moves
-    Y_r by 6-7 % and the grid-line derivatives by up to 12 % of a C_f, so those are held to
-    3 % on a nearly roll-free body (anti-roll bars x30: measured 0.2-2.9 %) and Y_r to 8 %
-    as built. N_r is held to 15 % of a^2 C_f / v: the model's yaw damping exceeds the
-    single-track one's by 2-3 % at 50 km/h and 10-13 % at 100 km/h, a speed-growing term
-    (not the roll: the stiff body shows it too) that is not isolated yet (docs/ymd.md)."""
-    veh = vehicle if roll == "as_built" else vehicle.with_overrides({
-        "front.anti_roll_bar_rate": STIFF_ROLL * vehicle.front.anti_roll_bar_rate,
-        "rear.anti_roll_bar_rate": STIFF_ROLL * vehicle.rear.anti_roll_bar_rate})
+    C_f; within 15 % of 2 dF0_y at the static load: 6-9 % above it), so what is tested is
+    how the model composes them: the yaw moment about the CoG, the damping in r, the
+    steady turn's inertia in Y_r, and the diagram's derivatives along its grid lines with
+    r following the lateral balance.
+
+    On :func:`single_track_vehicle` every derivative agrees within 3 % of its scale (a C_f
+    for the moments, a^2 C_f / v for N_r; 1 % for a_y and Y_r; measured 0.02-2.0 %). As
+    built, Milliken's N_beta and N_steer still agree within 3 % (measured 0.4-1.7 %); the
+    roll, the camber thrust and the rolling resistance move N_r by 2-13 %, Y_r by 6-7 % and
+    the grid-line derivatives by up to 12 % of a C_f (docs/ymd.md), so only their signs are
+    held there."""
+    veh = single_track_vehicle(vehicle) if which == "single_track" else vehicle
     d = _diagram(veh, kph=kph, betas=(0.0, 0.5 * DEG), steers=(0.0, 0.5 * DEG))
     lin, v = d.linear, kph / 3.6
     a = veh.chassis.cog_x
@@ -79,14 +90,17 @@ def test_small_angles_are_a_single_track_models(vehicle, kph, roll):
     scale = a * cf
     assert abs(lin["N_steer"] - ref["N_steer"]) < 0.03 * scale
     assert abs(lin["N_beta"] - ref["N_beta"]) < 0.03 * scale
-    assert abs(lin["N_r"] - ref["N_r"]) < 0.15 * scale * a / v
     y_r = -(a * cf - b * cr) / v - m * v  # the tyres' and the turn's inertia -m v
-    assert lin["Y_r"] == pytest.approx(y_r, rel=0.08 if roll == "as_built" else 0.02)
-    if roll == "stiff":
+    if which == "single_track":
+        assert abs(lin["N_r"] - ref["N_r"]) < 0.03 * scale * a / v
+        assert lin["Y_r"] == pytest.approx(y_r, rel=0.01)
         for key in ("dN_dbeta", "dN_dsteer"):
             assert abs(d.derivatives[f"{key}_straight"] - ref[key]) < 0.03 * scale, key
         for key in ("day_dbeta", "day_dsteer"):
-            assert d.derivatives[f"{key}_straight"] == pytest.approx(ref[key], rel=0.03), key
+            assert d.derivatives[f"{key}_straight"] == pytest.approx(ref[key], rel=0.01), key
+    else:
+        assert lin["N_r"] < 0 and lin["Y_r"] < 0
+        assert d.derivatives["day_dsteer_straight"] > 0 > d.derivatives["day_dbeta_straight"]
     # directionally stable and steerable at straight running
     assert d.derivatives["dN_dbeta_straight"] > 0
     assert lin["N_steer"] > 0
