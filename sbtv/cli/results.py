@@ -75,9 +75,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="draw the hoverable figures with plotly.js (zoom and pan; adds "
                     "4.8 MB) instead of the report's own 6 kB plotter")
     rp.set_defaults(func=cmd_report)
-    ex = sub.add_parser("export", help="export envelopes (csv, json) or g-g-v files for "
+    ex = sub.add_parser("export", help="export envelopes (csv, json), g-g-v files for "
                         "racing-line tools (ggv-csv: TUM global_racetrajectory_optimization; "
-                        "ggv-polar: TUM online_3D_racing_line_planning)")
+                        "ggv-polar: TUM online_3D_racing_line_planning) or yaw-moment "
+                        "diagram points (ymd-csv)")
     ex.add_argument("results")
     ex.add_argument("--format", required=True, choices=list(FORMATS))
     ex.add_argument("--out", help="output file (ggv-polar: folder); default next to the "

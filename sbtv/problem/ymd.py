@@ -23,10 +23,11 @@ The NLP (one per :class:`sbtv.problem.qss.QSSStructure`, :func:`ymd_problem`) ha
 
 * variables: the QSS state and inputs of the structure and the speed v;
 * rows: the residual without ``chassis_yaw``; block ``speed_imposed`` (v = v_des) for the
-  constant-speed diagram or ``radius_imposed`` (r R - v = 0: a path of radius R) for the
-  constant-radius one; ``ax_imposed`` (a_t = v' = a_x,des in the velocity frame, default 0:
-  the motors hold the speed steady against the resistances; or the vehicle frame's a_x;
-  the brakes are held at zero as in the steering characteristic); ``beta_imposed``;
+  constant-speed diagram or ``radius_imposed`` (r - kappa v = 0: a path of curvature
+  kappa = 1/R) for the constant-radius one; ``ax_imposed`` (a_t = v' = a_x,des in the
+  velocity frame, default 0: the motors hold the speed steady against the resistances;
+  or the vehicle frame's a_x; the brakes are held at zero as in the steering
+  characteristic); ``beta_imposed``;
   ``steer_imposed`` (the mean front road-wheel angle delta = (delta_1 + delta_2)/2, the
   kinematic steer of the wheels, so the rack follows from the kinematics); ``dT_front`` /
   ``dT_rear`` (each driven axle's wheel-torque difference right minus left held at
@@ -116,6 +117,9 @@ ALLOCATION_WEIGHT = 1.0
 """w_alloc of a diagram point (module docstring)."""
 MIN_GRID = 2
 """Fewest values of a diagram axis."""
+HOMOTOPY_STEPS = 4
+"""Steps in the path curvature that carry a constant-speed point onto a constant-radius
+diagram's radius."""
 
 
 def _axle_wheels(axle: str) -> tuple[int, int]:
@@ -141,7 +145,7 @@ def build_ymd_problem(qm: QSSModel) -> CompiledProblem:
     p_veh = m.parameter("vehicle", len(qm.param_names), np.nan, labels=qm.param_names)
     mu = m.parameter("mu", 1, 1.0, "-")
     speed_des = m.parameter("speed_des", 1, 13.9, "m/s")
-    radius = m.parameter("radius", 1, 50.0, "m")
+    curvature = m.parameter("curvature", 1, 0.02, "1/m")
     ax_des = m.parameter("ax_des", 1, 0.0, "m/s^2")
     beta_des = m.parameter("beta_des", 1, 0.0, "rad")
     delta_des = m.parameter("delta_des", 1, 0.0, "rad")
@@ -169,8 +173,9 @@ def build_ymd_problem(qm: QSSModel) -> CompiledProblem:
                 unit="rad/s")
     with m.block("speed_imposed"):
         m.equal("speed_imposed", v - speed_des, 0.0, scale=1.0, unit="m/s")
-    with m.block("radius_imposed"):
-        m.equal("radius_imposed", state["yaw_rate"] * radius - v, 0.0, scale=1.0, unit="m/s")
+    with m.block("radius_imposed"):  # the path's curvature r / v = 1/R (steady beta)
+        m.equal("radius_imposed", state["yaw_rate"] - curvature * v, 0.0, scale=0.01,
+                unit="rad/s")
     frame = m.parameter("frame", 1, 1.0, "-", doc="1: a_t = v' imposed (steady speed "
                         "along the path, the diagram's default); 0: the vehicle frame's a_x "
                         "(along the chassis, as the steering characteristic)")
@@ -479,6 +484,8 @@ class YMDComputer:
             self._slip = problem.slip_bounds(vehicle, settings.slip_limits, mu)
         self._guard = problem.slip_bounds(vehicle, "off", mu) \
             if settings.slip_limits == "none" else self._slip
+        self._path = "radius" if settings.kind == "constant_radius" else "speed"
+        self._curvature = 1.0 / settings.radius
         self.fallback = settings.fallback_solver
         if self.fallback == "auto":
             self.fallback = "sqp-daqp" if settings.solver == "ipopt" else "ipopt"
@@ -492,7 +499,7 @@ class YMDComputer:
 
     def _blocks(self, beta: bool = True, steer: bool = True, yaw: bool = False,
                 free_dt: bool = False) -> list[str]:
-        out = ["radius_imposed" if self.s.kind == "constant_radius" else "speed_imposed",
+        out = ["radius_imposed" if self._path == "radius" else "speed_imposed",
                "ax_imposed", "lateral_balance"]
         if beta:
             out.append("beta_imposed")
@@ -513,7 +520,7 @@ class YMDComputer:
                 ) -> dict[str, Any]:
         out: dict[str, Any] = {
             "vehicle": self.prob.model.param_vector(self.veh), "mu": self.mu,
-            "speed_des": self.speed, "radius": self.s.radius, "ax_des": self.s.ax,
+            "speed_des": self.speed, "curvature": self._curvature, "ax_des": self.s.ax,
             "beta_des": beta, "delta_des": steer if self.steer_input == "road_wheel_angle"
             else 0.0, "weights": np.asarray(weights, float),
             "frame": 1.0 if self.s.frame == "velocity" else 0.0}
@@ -599,9 +606,9 @@ class YMDComputer:
 
     # ---------------------------------------------------------------- the diagram
     def seed(self) -> YMDPoint:
-        """Straight running (beta = 0, steer 0) at the diagram's speed, from the straight-line
-        equilibrium (a constant-radius diagram starts from its constant-speed twin at the
-        case speed, then imposes the radius)."""
+        """Straight running (beta = 0, steer 0) at the case speed, from the straight-line
+        equilibrium (also the straight-running point of a constant-radius diagram, which
+        has none of its own)."""
         from sbtv.problem.envelope import EnvelopeComputer, EnvelopeSettings, _as_full_init
 
         comp = EnvelopeComputer(self.prob, self.veh, self.arch, self.speed, self.mu, "off",
@@ -609,13 +616,29 @@ class YMDComputer:
         eq = comp.solve_straight(0.0, None, "equilibrium", brake_free=False)
         init = _as_full_init(eq, self.prob.model)
         init["speed"] = self.speed
-        kind = self.s.kind
-        self.s.kind = "constant_speed"
+        path, self._path = self._path, "speed"
         try:
             pt = self.solve("straight", 0.0, 0.0, init, self._blocks())
         finally:
-            self.s.kind = kind
+            self._path = path
         return pt
+
+    def to_radius(self, pt: YMDPoint, steer: float) -> YMDPoint:
+        """A constant-speed point at beta = 0 carried onto the diagram's radius: a homotopy
+        in the path curvature from the point's own r / v to 1/R in
+        :data:`HOMOTOPY_STEPS` steps, the speed free (the last step's result, failed or
+        not)."""
+        k0 = pt.values["yaw_rate"] / pt.values["speed"] if pt.success else self._curvature
+        cur = pt
+        try:
+            for t in np.linspace(0.0, 1.0, HOMOTOPY_STEPS + 1)[1:]:
+                self._curvature = k0 + t * (1.0 / self.s.radius - k0)
+                cur = self.solve("grid", 0.0, steer, cur, self._blocks())
+                if not cur.success:
+                    break
+        finally:
+            self._curvature = 1.0 / self.s.radius
+        return cur
 
     def run(self) -> YawMomentDiagram:
         """The whole diagram (module docstring): the grid by continuation from straight
@@ -626,22 +649,32 @@ class YMDComputer:
         steers = np.sort(np.asarray(self.s.steers, float))
         reasons: list[str] = []
         straight = self.seed()
-        if self.s.kind == "constant_radius":
-            start = straight
-            straight = self.solve("straight", 0.0, 0.0, start, self._blocks())
-            if not straight.success:  # the radius may need steer: try the anchor line
-                straight = start
         grid: dict[tuple[int, int], YMDPoint] = {}
         anchors: dict[int, YMDPoint] = {}
+        path, self._path = self._path, "speed"
+        try:  # the beta = 0 line at the case speed (constant radius: then onto R)
+            blocks = self._blocks()
+            for j in _outward(steers):
+                near = [anchors[k] for k in sorted(anchors, key=lambda k: abs(k - j))
+                        if anchors[k].success]
+                start = near[0] if near else straight
+                pt = self.solve("grid", 0.0, float(steers[j]), start, blocks)
+                if not pt.success and start is not straight:
+                    pt = self.solve("grid", 0.0, float(steers[j]), straight, blocks)
+                anchors[j] = pt
+        finally:
+            self._path = path
         blocks = self._blocks()
-        for j in _outward(steers):
-            near = [anchors[k] for k in sorted(anchors, key=lambda k: abs(k - j))
-                    if anchors[k].success]
-            start = near[0] if near else straight
-            pt = self.solve("grid", 0.0, float(steers[j]), start, blocks)
-            if not pt.success and start is not straight:
-                pt = self.solve("grid", 0.0, float(steers[j]), straight, blocks)
-            anchors[j] = pt
+        if self._path == "radius":
+            onto: dict[int, YMDPoint] = {}
+            for j in _outward(steers):
+                pt = self.to_radius(anchors[j], float(steers[j]))
+                near = [onto[k] for k in sorted(onto, key=lambda k: abs(k - j))
+                        if onto[k].success]
+                if not pt.success and near:  # from the nearest line already on R
+                    pt = self.solve("grid", 0.0, float(steers[j]), near[0], blocks)
+                onto[j] = pt
+            anchors = onto
         for j in range(steers.size):
             for i in _outward(betas):
                 b = float(betas[i])

@@ -38,9 +38,20 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "elasticity": ("elasticity [-]", "+.3f"), "derivative": ("derivative", ".3g"),
     "method": ("method", ""), "point": ("point", ""), "ax_target": ("a_x target [m/s²]", ".2f"),
     "message": ("message", ""),
+    # yaw-moment diagrams (sbtv.report.ymd): moments to 100 N m per unit (a few per cent of
+    # the slopes, which the single-track check holds to 3 %), a_y to 0.01 m/s^2
+    "diagram": ("diagram", ""), "steer_input": ("steering input", ""),
+    "limit_ay": ("limit a_y [m/s²]", ".2f"),
+    "dN_dbeta_straight": ("dN/dβ, straight [N m/rad]", ".3g"),
+    "dN_dsteer_straight": ("dN/d(steer), straight [N m per unit]", ".3g"),
+    "dN_dbeta_limit": ("dN/dβ, limit [N m/rad]", ".3g"),
+    "dN_dsteer_limit": ("dN/d(steer), limit [N m per unit]", ".3g"),
+    "N_beta": ("N_β [N m/rad]", ".3g"), "N_r": ("N_r [N m s/rad]", ".3g"),
+    "N_steer": ("N_steer [N m per unit]", ".3g"), "steer_unit": ("steering unit", ""),
+    "failed": ("failed grid points", ""), "note": ("note", ""),
 }
 """Column key -> (header, format spec for numbers; "" leaves the value as text)."""
-NOTE_COLUMNS = frozenset({"SI_note", "message"})
+NOTE_COLUMNS = frozenset({"SI_note", "message", "note"})
 """Columns whose text becomes a numbered footnote under the table (the cell shows its
 number), so one long note does not wrap a row over many lines."""
 _METRICS = {"pi": ("PI", "(m/s²)²"), "pi_acc": ("PI_acc", "(m/s²)²"),

@@ -1,5 +1,6 @@
-"""Exports of a results file: envelope points as CSV / JSON, and g-g-v files that racing-line
-tools load as they are.
+"""Exports of a results file: envelope points as CSV / JSON, g-g-v files that racing-line
+tools load as they are, and the yaw-moment diagrams' points as CSV (``ymd-csv``,
+:data:`YMD_COLUMNS`).
 
 ``ggv-csv`` — TUM's ``global_racetrajectory_optimization`` (through
 ``trajectory_planning_helpers.import_veh_dyn_info``: ``np.loadtxt(fh, comments='#',
@@ -55,7 +56,7 @@ import numpy as np
 
 from sbtv.errors import ConfigError
 
-FORMATS = ("csv", "json", "ggv-csv", "ggv-polar")
+FORMATS = ("csv", "json", "ggv-csv", "ggv-polar", "ymd-csv")
 ALPHA_POINTS = 721
 """Polar angles of ``ggv-polar`` in [-pi, pi] (0.5 deg apart; the planner's own generator
 uses 250 and reads any number from ``alpha_list.npy``): sbtv's envelopes have kinks where a
@@ -168,7 +169,8 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
                 raise ConfigError(str(path), "<file>", "a study's results file (this is a "
                                   "solver comparison: `sbtv report` shows it)")
     res = open_results(path)
-    suffix = {"csv": ".csv", "json": ".json", "ggv-csv": ".ggv.csv", "ggv-polar": ".ggv"}[fmt]
+    suffix = {"csv": ".csv", "json": ".json", "ggv-csv": ".ggv.csv", "ggv-polar": ".ggv",
+              "ymd-csv": ".ymd.csv"}[fmt]
     out = Path(out) if out else path.with_suffix(suffix)
     _check_targets(path, fmt, out, overwrite)
     if fmt in ("ggv-csv", "ggv-polar"):
@@ -176,6 +178,8 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
         if fmt == "ggv-csv":
             return write_ggv_csv(sel, res, path, out)
         return write_ggv_polar(sel, res, path, out)
+    if fmt == "ymd-csv":
+        return write_ymd_csv(res, path, out)
     if fmt == "csv":
         def write_csv(tmp: Path) -> None:
             with open(tmp, "w", newline="") as f:
@@ -201,6 +205,57 @@ def export(path: str | Path, fmt: str, out: str | Path | None = None, mode: str 
                 "envelope": {k: _jsonable(v) for k, v in _converged_only(c.envelope).items()
                              if np.ndim(v) == 1}})
         _replace_with(out, lambda tmp: tmp.write_text(json.dumps(doc, indent=1)))
+    return out
+
+
+YMD_COLUMNS = ("case_id", "label", "mode", "speed_kph", "mu", "diagram", "point", "i_beta",
+               "i_steer", "beta_deg", "steer_input", "steer", "steer_unit", "success",
+               "status", "yaw_moment_nm", "yaw_moment_norm", "ay_mps2", "ay_g",
+               "lateral_force_n", "road_wheel_angle_deg", "speed_point_kph", "yaw_rate_radps",
+               "dT_front_nm", "dT_rear_nm", "message")
+"""The columns of ``ymd-csv``: one row per diagram point, failed ones included (their values
+``nan``, their status and message kept: a gap, never filled); ``yaw_moment_norm`` is
+N / (m g l) and ``ay_g`` a_y / g, Milliken's axes; ``steer`` is in deg (road-wheel angle)
+or N m (torque difference) as ``steer_unit`` says; ``i_beta`` / ``i_steer`` place a grid
+point in its diagram (-1 for trim, limit, straight-running and authority points)."""
+
+
+def write_ymd_csv(res: Any, path: Path, out: Path) -> Path:
+    """Every yaw-moment-diagram point of the results file as CSV (:data:`YMD_COLUMNS`);
+    refused when the file holds none."""
+    cases = [c for c in res.cases.values() if c.ymd]
+    if not cases:
+        raise ConfigError(str(path), "<file>", "a results file with yaw-moment diagrams (a "
+                          "study with a [ymd] table)")
+
+    def num(v: Any) -> str:
+        return repr(float(v))
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(YMD_COLUMNS)
+            for c in cases:
+                y, a = c.ymd, c.attrs
+                g = float(a.get("gravity", 9.81))
+                for k in range(len(y["point"])):
+                    kind = str(y["diagram"][k])
+                    norm = float(a.get(f"ymd_{kind}_normaliser", math.nan))
+                    tv = str(y["steer_input"][k]) == "torque_difference"
+                    steer = float(y["steer"][k])
+                    n = float(y["yaw_moment"][k])
+                    w.writerow([c.case_id, c.label, a.get("mode"), a.get("speed_kph"),
+                                a.get("mu"), kind, y["point"][k], int(y["i_beta"][k]),
+                                int(y["i_steer"][k]), num(math.degrees(y["beta"][k])),
+                                y["steer_input"][k], num(steer if tv else math.degrees(steer)),
+                                "N m" if tv else "deg", bool(y["success"][k]), y["status"][k],
+                                num(n), num(n / norm), num(y["ay"][k]), num(y["ay"][k] / g),
+                                num(y["lateral_force"][k]),
+                                num(math.degrees(y["road_wheel_angle"][k])),
+                                num(y["speed"][k] * 3.6), num(y["yaw_rate"][k]),
+                                num(y["dT_front"][k]), num(y["dT_rear"][k]), y["message"][k]])
+
+    _replace_with(out, write)
     return out
 
 

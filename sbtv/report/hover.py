@@ -83,11 +83,18 @@ SCRIPT = r"""
     div.appendChild(tip);
     fig.traces.forEach(function (t, k) {
       var pts = [];
+      function line() {  // a missing point (null) ends a segment: a gap, never bridged
+        if (pts.length) {
+          el("polyline", {points: pts.join(" "), fill: "none", stroke: t.colour,
+                          "stroke-width": 1.6, "stroke-dasharray": DASH[t.dash] || ""}, svg);
+        }
+        pts = [];
+      }
       t.x.forEach(function (v, i) {
         if (v !== null && t.y[i] !== null) { pts.push(sx(v) + "," + sy(t.y[i])); }
+        else { line(); }
       });
-      el("polyline", {points: pts.join(" "), fill: "none", stroke: t.colour,
-                      "stroke-width": 1.6, "stroke-dasharray": DASH[t.dash] || ""}, svg);
+      line();
       t.x.forEach(function (v, i) {
         if (v === null || t.y[i] === null) { return; }
         var c = el("circle", {cx: sx(v), cy: sy(t.y[i]), r: 3.5, fill: t.colour,

@@ -23,6 +23,8 @@ from sbtv.report.optimisation import optimisation
 from sbtv.report.page import Report, count_points, html_text, provenance
 from sbtv.report.sensitivity import sensitivity_pivot
 from sbtv.report.sweeps import MAX_LINES, sweeps
+from sbtv.report.ymd import failed_points as ymd_failed_points
+from sbtv.report.ymd import ymd_section
 from sbtv.style import CRITERION_KEY, mode_colours
 
 
@@ -260,6 +262,7 @@ def study_report(rep: Report, res: Any, cases: list[Any]) -> None:
                                   "mechanical trail [mm]", f"Mechanical trail, {side}",
                                   yscale=1e3)
             rep.section("kinematics", "Steering-axis geometry at the envelope points", body)
+    ymd_section(rep, cases)
     for name, rows in res.sensitivity.items():
         if not rows:
             continue
@@ -289,6 +292,7 @@ def study_report(rep: Report, res: Any, cases: list[Any]) -> None:
                 fails.append({"case": c.label, "point": f"{part}[{k}]",
                               "kind": str(tab["kind"][k]), "ax_target": float(tab["ax_target"][k]),
                               "status": str(tab["status"][k]), "message": str(tab["message"][k])})
+    fails += ymd_failed_points(cases)
     rep.section("failures", f"Failed points and cases ({len(fails)})",
                 rep.table(fails, "failures", ["case", "point", "kind", "ax_target", "status",
                                               "message"]) if fails else

@@ -30,7 +30,7 @@ RATING_KEYS = ("performance_index", "performance_index_acc", "steering_index",
 """Case ratings stored as attributes (SI units; NaN when not defined or failed; the
 critical speed is NaN unless the SI word is "oversteer")."""
 
-TABLES = ("envelope", "steering", "gradients")
+TABLES = ("envelope", "steering", "gradients", "ymd")
 """The point tables a case may hold, each a column table (:mod:`sbtv.store.tables`)."""
 
 Table = Mapping[str, Any]
@@ -60,8 +60,9 @@ class CaseResult:
     columns : dict[str, list[str]]
         Names and units of the 2-D columns (``state``, ``inputs``, ``outputs`` and their
         ``*_units``) of the point tables.
-    envelope, steering, gradients : Table or None
-        The point tables (:data:`TABLES`), absent when not computed.
+    envelope, steering, gradients, ymd : Table or None
+        The point tables (:data:`TABLES`), absent when not computed (``ymd``: the points of
+        the case's yaw-moment diagrams, :func:`sbtv.study.compute.ymd_table`).
     steering_fit : dict[str, Any]
         The steering index's fit range, intercept and word.
     """
@@ -76,6 +77,7 @@ class CaseResult:
     envelope: Table | None = None
     steering: Table | None = None
     gradients: Table | None = None
+    ymd: Table | None = None
     steering_fit: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

@@ -645,6 +645,8 @@ class CaseRecord:
     steering: dict[str, np.ndarray] = field(default_factory=dict)
     gradients: dict[str, np.ndarray] = field(default_factory=dict)
     """Exact d(metric)/d(parameter) per requested parameter (``parameter``, ``pi``, ...)."""
+    ymd: dict[str, np.ndarray] = field(default_factory=dict)
+    """The points of the case's yaw-moment diagrams (results/SCHEMA.md)."""
     columns: dict[str, list[str]] = field(default_factory=dict)
 
     @property
@@ -728,7 +730,7 @@ def _read(f: h5py.File, into: Results, tables: bool = True) -> None:
     into.attrs.update({k: to_python(v) for k, v in f.attrs.items()})
     for cid, g in f.get("cases", {}).items():
         rec = CaseRecord(cid, {k: to_python(v) for k, v in g.attrs.items()})
-        for part in ("envelope", "steering", "gradients") if tables else ("gradients",):
+        for part in ("envelope", "steering", "gradients", "ymd") if tables else ("gradients",):
             if part in g:
                 tab, cols = read_table(g[part])
                 setattr(rec, part, tab)

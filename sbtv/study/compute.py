@@ -100,6 +100,70 @@ def stability_columns(points: list[Any]) -> dict[str, Any]:
     }
 
 
+YMD_VALUES = ("yaw_moment", "lateral_force", "ay", "ax", "road_wheel_angle", "speed",
+              "yaw_rate", "sideslip", "dT_front", "dT_rear")
+"""The value columns of a case's ``ymd`` table (SI units; NaN where a point did not converge
+or the structure has no such value, e.g. ``dT_rear`` without rear motors)."""
+
+
+def ymd_table(diagrams: list[Any], state_names: list[str], input_names: list[str]
+              ) -> dict[str, Any]:
+    """Column arrays of every point of a case's yaw-moment diagrams
+    (:class:`sbtv.problem.ymd.YawMomentDiagram`): ``diagram`` (its kind), ``point``
+    (:data:`sbtv.problem.ymd.POINT_KINDS`), ``i_beta`` / ``i_steer`` (grid indices, -1 off
+    the grid), the imposed or found ``beta`` (rad) and ``steer`` (rad or N m, as
+    ``steer_input`` says), the solver's record and :data:`YMD_VALUES`; a point that did not
+    converge keeps its status and message, and its values read NaN (a gap)."""
+    rows: list[tuple[Any, Any, int, int]] = []
+    for d in diagrams:
+        ns = len(d.steers)
+        rows += [(d, p, k // ns, k % ns) for k, p in enumerate(d.grid)]
+        rows += [(d, p, -1, -1) for p in d.points[len(d.grid):]]
+    nan = float("nan")
+
+    def val(p: Any, k: str) -> float:
+        return float(p.values.get(k, nan)) if p.success else nan
+
+    n = len(rows)
+    return {
+        "diagram": [d.kind for d, _, _, _ in rows],
+        "steer_input": [d.steer_input for d, _, _, _ in rows],
+        "point": [p.kind for _, p, _, _ in rows],
+        "i_beta": np.array([i for _, _, i, _ in rows], np.int64),
+        "i_steer": np.array([j for _, _, _, j in rows], np.int64),
+        "beta": np.array([p.beta for _, p, _, _ in rows], float),
+        "steer": np.array([p.steer for _, p, _, _ in rows], float),
+        "success": np.array([p.success for _, p, _, _ in rows], bool),
+        "status": [p.status for _, p, _, _ in rows],
+        "message": [p.message for _, p, _, _ in rows],
+        "solver": [p.solver for _, p, _, _ in rows],
+        "iterations": np.array([p.iterations for _, p, _, _ in rows], np.int64),
+        "solve_time": np.array([p.solve_time for _, p, _, _ in rows], float),
+        "kkt_max": np.array([p.kkt_max for _, p, _, _ in rows], float),
+        **{k: np.array([val(p, k) for _, p, _, _ in rows], float) for k in YMD_VALUES},
+        "state": np.array([[p.state.get(k, nan) for k in state_names] for _, p, _, _ in rows],
+                          float).reshape(n, len(state_names)),
+        "inputs": np.array([[p.inputs.get(k, nan) for k in input_names]
+                            for _, p, _, _ in rows], float).reshape(n, len(input_names)),
+    }
+
+
+def ymd_meta(d: Any) -> dict[str, Any]:
+    """A diagram's scalars as case attributes ``ymd_<kind>_<key>``: the limit a_y (m/s^2),
+    the derivatives at straight running and at the limit, Milliken's derivatives, the
+    normaliser m g l (N m), the failed grid points and the wall time (s)."""
+    pre = f"ymd_{d.kind}_"
+    out: dict[str, Any] = {pre + "limit_ay": float(d.limit_ay),
+                           pre + "normaliser": float(d.normaliser),
+                           pre + "n_grid": len(d.grid), pre + "n_failed": int(d.n_failed),
+                           pre + "wall_time": float(d.wall_time),
+                           pre + "speed": float(d.speed), pre + "radius": float(d.radius),
+                           pre + "reasons": "; ".join(d.reasons)}
+    out.update({pre + k: float(v) for k, v in d.derivatives.items()})
+    out.update({pre + k: float(v) for k, v in d.linear.items()})
+    return out
+
+
 FAULT_ENV = "SBTV_FAULT_KILL_CASE"
 """Fault injection for the executor tests: a worker computing the case with this id exits
 at once, as a crashed or OOM-killed process would."""
@@ -247,6 +311,23 @@ def _run(inputs: dict[str, Any], cid: str, t0: float) -> CaseResult:
             if status == "ok":
                 status = "warning"
             reasons.append(f"steering index not determined: {ch.reason}")
+    ymd = None
+    if inputs.get("ymd"):
+        from sbtv.problem.ymd import YMDComputer
+        from sbtv.study.schema import ymd_settings
+
+        plain = get_problem(veh, architecture=arch)
+        diagrams = []
+        for kind in inputs["ymd"]["kinds"]:
+            ys = ymd_settings(inputs["ymd"], plain.architecture(arch), kind, inputs["solver"])
+            d = YMDComputer(plain, veh, arch, env.speed, inputs["mu"], ys).run()
+            diagrams.append(d)
+            meta.update(ymd_meta(d))
+            if d.reasons:  # the limit or straight running not computed: recorded, counted
+                if status == "ok":
+                    status = "warning"
+                reasons.append(f"yaw-moment diagram ({kind}): " + "; ".join(d.reasons))
+        ymd = ymd_table(diagrams, model.state_names, model.input_names)
     if inputs.get("gradients"):
         from sbtv.problem.sensitivity import envelope_gradients, steering_index_gradient
 
@@ -265,4 +346,4 @@ def _run(inputs: dict[str, Any], cid: str, t0: float) -> CaseResult:
                       wall_time=time.perf_counter() - t0,
                       scalars={k: float(v) for k, v in sc.items()}, meta=meta,
                       columns=columns, envelope=points_table(env.points, *cols),
-                      steering=steering, gradients=gradients, steering_fit=fit)
+                      steering=steering, gradients=gradients, ymd=ymd, steering_fit=fit)

@@ -74,6 +74,8 @@ from sbtv.model.architecture import INSTALLED, VEHICLE_ARCHITECTURE, Architectur
 from sbtv.model.distributions import Distribution, distribution
 from sbtv.model.params import Vehicle, leaf_spec, load_vehicle, vehicle_digest
 from sbtv.problem.qss import SLIP_PRESETS
+from sbtv.problem.ymd import KINDS as YMD_KINDS
+from sbtv.problem.ymd import YMD_SLIP
 from sbtv.solvers import available_solvers
 from sbtv.study.fields import (
     check_keys,
@@ -114,7 +116,7 @@ table's step column)."""
 MAX_RELATIVE_STEP = 0.5
 """Largest relative finite-difference step."""
 TOP_TABLES = ("study", "vehicle", "cases", "envelope", "grid", "sensitivity", "optimisation",
-              "uncertainty")
+              "uncertainty", "ymd")
 
 
 @dataclass
@@ -269,6 +271,44 @@ class OptimisationTable:
         "rule": None})
 
 
+def _grid_field(default: dict[str, float], doc: str, unit: str) -> Any:
+    """A grid axis: a list of numbers or {start, stop, num} (checked by the caller)."""
+    return field(default_factory=lambda: dict(default),
+                 metadata={"doc": doc, "unit": unit, "rule": None})
+
+
+@dataclass
+class YMDTable:
+    """``[ymd]``: a yaw-moment diagram (sbtv.problem.ymd) per case, beside its envelope."""
+
+    kinds: list[str] = names(["constant_speed"], "diagram kinds: constant_speed (at the "
+                             "case speed), constant_radius (on radius_m)", "diagram kinds",
+                             YMD_KINDS, plural="kinds")
+    beta_deg: Any = _grid_field({"start": -8.0, "stop": 8.0, "num": 9},
+                                "body slip angles of the grid", "deg")
+    steer_deg: Any = _grid_field({"start": -4.0, "stop": 4.0, "num": 9},
+                                 "road-wheel angles of the grid (architectures whose front "
+                                 "rack has an actuator)", "deg")
+    torque_difference: Any = _grid_field({"start": -1500.0, "stop": 1500.0, "num": 9},
+                                         "front wheel-torque differences of the grid "
+                                         "(architectures steered by torque vectoring)", "N m")
+    radius_m: float = number(50.0, "path radius of the constant-radius diagram", 1.0,
+                             unit="m")
+    radius_steer_deg: Any = _grid_field({}, "road-wheel angles of the constant-radius grid "
+                                        "(default: steer_deg; a left-hand radius R needs "
+                                        "about the Ackermann angle l/R and more)", "deg")
+    radius_torque_difference: Any = _grid_field({}, "torque differences of the "
+                                                "constant-radius grid (default: "
+                                                "torque_difference)", "N m")
+    ax: float = number(0.0, "imposed longitudinal acceleration", -20.0, 20.0, unit="m/s^2")
+    frame: str = choice("velocity", "frame of ax: velocity (a_t, steady speed at 0) or "
+                        "vehicle (along the chassis)", ("velocity", "vehicle"))
+    slip_limits: str = choice("none", "slip limits of the diagram points (none: the tyres' "
+                              "whole range)", YMD_SLIP)
+    authority: bool = flag(True, "the control-authority points (largest and smallest yaw "
+                           "moment over the torque differences at each beta)")
+
+
 @dataclass
 class Case:
     """One resolved computation: a vehicle with overrides at one operating point."""
@@ -333,6 +373,9 @@ class StudySpec:
     """The study's own architectures (``[cases] architectures`` tables) by name, as tables
     (:meth:`sbtv.model.architecture.Architecture.as_dict`)."""
     uncertainties: list[UncertaintySpec] = field(default_factory=list)
+    ymd: dict[str, Any] | None = None
+    """The ``[ymd]`` table resolved (grid axes as value lists, SI-free units as in the
+    file), None without one: it enters every case's inputs (and so its identity)."""
 
 
 @dataclass
@@ -542,6 +585,7 @@ def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
             raise _err(src, "grid.parameters", "lists of equal length for combine = 'zip'",
                        {k: len(v) for k, v in axes.items()})
 
+    ymd = _parse_ymd(raw, src, vehicle, cases, archs) if raw.get("ymd") is not None else None
     sens = _parse_sensitivities(raw, src, vehicle, cases, known)
     uncs = _parse_uncertainties(raw, src, vehicle.with_overrides(vt.overrides), cases, known)
     opts = _parse_optimisations(raw, src, vehicle, vt.overrides, cases, env, known, archs)
@@ -556,7 +600,59 @@ def parse_spec(raw: dict[str, Any], src: str = "<study>", text: str = "",
                      vehicle_ref=vehicle_ref, vehicle=vehicle, overrides=dict(vt.overrides),
                      cases=cases, envelope=env, grid_combine=combine, grid_axes=axes,
                      sensitivities=sens, optimisations=opts, architectures=archs,
-                     uncertainties=uncs)
+                     uncertainties=uncs, ymd=ymd)
+
+
+def _parse_ymd(raw: dict[str, Any], src: str, vehicle: Vehicle, cases: CasesTable,
+               archs: dict[str, dict[str, str]]) -> dict[str, Any]:
+    """``[ymd]`` checked against every case architecture (each needs the steering input
+    its grid gives), resolved to plain values."""
+    from sbtv.model.architecture import resolve
+
+    yt = parse_table(src, "ymd.", raw["ymd"], YMDTable)
+    out: dict[str, Any] = {"kinds": list(yt.kinds), "radius_m": yt.radius_m, "ax": yt.ax,
+                           "frame": yt.frame, "slip_limits": yt.slip_limits,
+                           "authority": yt.authority}
+    for key in ("beta_deg", "steer_deg", "torque_difference"):  # rule None: checked here
+        out[key] = _grid_values(src, f"ymd.{key}", raw["ymd"].get(key, getattr(yt, key)))
+    for key in ("radius_steer_deg", "radius_torque_difference"):
+        out[key] = _grid_values(src, f"ymd.{key}", raw["ymd"][key]) if key in raw["ymd"] \
+            else out[key.removeprefix("radius_")]
+    for mode in cases.modes:
+        arch = from_table(archs[mode], src, "cases.architectures") if mode in archs \
+            else resolve(mode, vehicle)
+        for kind in out["kinds"]:
+            settings = ymd_settings(out, arch, kind)
+            try:
+                settings.validate(src)
+                settings.steer_input_of(arch)
+            except ConfigError as exc:
+                steer = "torque_difference" if settings.steer_input == "torque_difference" \
+                    else "steer_deg"
+                steer = ("radius_" + steer) if kind == "constant_radius" else steer
+                key = {"betas": "beta_deg", "steers": steer, "radius": "radius_m"}.get(
+                    exc.key, exc.key)
+                raise _err(src, f"ymd.{key}", f"{exc.expected} (architecture {mode})",
+                           exc.got) from None
+    return out
+
+
+def ymd_settings(table: dict[str, Any], arch: Architecture, kind: str = "constant_speed",
+                 solver: str = "ipopt") -> Any:
+    """The :class:`sbtv.problem.ymd.YMDSettings` of a resolved ``[ymd]`` table for one
+    architecture and diagram kind (the grid of its steering input, in SI units)."""
+    from sbtv.problem.ymd import YMDSettings
+
+    tv = arch.steering("front") == "sbtv"
+    pre = "radius_" if kind == "constant_radius" else ""
+    steers = (table[pre + "torque_difference"] if tv else
+              [math.radians(v) for v in table[pre + "steer_deg"]])
+    return YMDSettings(kind=kind, betas=tuple(math.radians(v) for v in table["beta_deg"]),
+                       steers=tuple(float(v) for v in steers),
+                       steer_input="torque_difference" if tv else "road_wheel_angle",
+                       radius=float(table["radius_m"]), ax=float(table["ax"]),
+                       frame=table["frame"], slip_limits=table["slip_limits"],
+                       authority=bool(table["authority"]), solver=solver)
 
 
 def _parse_architectures(src: str, raw: Any, vehicle: Vehicle
@@ -803,6 +899,8 @@ def expand(spec: StudySpec) -> Study:
             "sbtv_version": __version__, "solver": ct.solver, "steering": ct.steering,
             "steering_points": ct.steering_points, "accelerating_only": ct.accelerating_only,
             "envelope": spec.envelope, "installed": ct.installed}
+    if spec.ymd is not None:  # only then: the cases of a study without one keep their ids
+        base["ymd"] = spec.ymd
     cases: dict[str, Case] = {}
     varied_of: dict[str, dict[str, float]] = {}
 
