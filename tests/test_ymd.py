@@ -142,6 +142,7 @@ def test_mirror_symmetry(vehicle, mode):
     assert abs(n[1, 1]) < 1e-6 * scale and abs(ay[1, 1]) < 1e-6
 
 
+@pytest.mark.slow
 def test_trim_line_crosses_the_steering_characteristic(vehicle):
     """The trim point (N = 0, beta free) at the road-wheel angle of a steering
     characteristic point is that point (same a_y and body slip; both at a_x = 0 in the

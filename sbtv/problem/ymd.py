@@ -681,12 +681,16 @@ class YMDComputer:
                 if b == 0.0:
                     grid[i, j] = anchors[j]
                     continue
-                inner = i - 1 if b > 0 else i + 1
-                prev = grid.get((inner, j)) if 0 <= inner < betas.size else None
-                if prev is None or betas[inner] * b < 0:
-                    prev = anchors[j]
-                cands = [q for q in (prev, grid.get((i, j - 1)), anchors[j], straight)
-                         if q is not None and q.success]
+                # from the nearest converged point inward on this line (its anchor at the
+                # latest), then the same beta's on the line before: two starts, as the
+                # outward march past the feasible edge would otherwise pay every start
+                # for each point beyond it
+                step = -1 if b > 0 else 1
+                inward = [grid[k, j] for k in range(i + step, -1 if b > 0 else betas.size,
+                                                    step)
+                          if (k, j) in grid and grid[k, j].success and betas[k] * b > 0]
+                prev = inward[0] if inward else anchors[j]
+                cands = [q for q in (prev, grid.get((i, j - 1))) if q is not None and q.success]
                 got: YMDPoint | None = None
                 for q in _unique(cands):
                     got = self.solve("grid", b, float(steers[j]), q, blocks)

@@ -1,0 +1,109 @@
+"""Yaw-moment diagrams in a study: the [ymd] table is checked before any work, its points
+reach the results file (failed ones included, as gaps), the report draws them and the
+ymd-csv export lists every one."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+from helpers import run_small_study, tiny_study, write_study
+
+from sbtv.errors import ConfigError
+from sbtv.study import load_study
+
+YMD = """[ymd]
+beta_deg = [-3.0, 0.0, 3.0, 14.0]
+steer_deg = { start = -2.0, stop = 2.0, num = 3 }
+slip_limits = "drivable"
+"""
+"""A tiny diagram whose beta = 14 deg row lies beyond the drivability limits: gaps."""
+
+
+def _refused(tmp_path, ymd, *fragments, arch=None):
+    text = tiny_study("y", extra="")
+    if arch is not None:
+        text = text.replace('modes = ["sbw"]', f"architectures = [{arch}]")
+    p = write_study(tmp_path, text + ymd)
+    with pytest.raises(ConfigError) as exc:
+        load_study(p)
+    msg = str(exc.value)
+    assert str(p) in msg
+    for f in fragments:
+        assert f in msg, msg
+
+
+def test_bad_ymd_tables_are_refused_before_any_work(tmp_path):
+    _refused(tmp_path, "[ymd]\nbetas = [0.0, 1.0]\n", "ymd.betas")
+    _refused(tmp_path, "[ymd]\nbeta_deg = [1.0]\n", "ymd.beta_deg", "at least 2")
+    _refused(tmp_path, "[ymd]\nbeta_deg = [0.0, 40.0]\n", "ymd.beta_deg", "25 deg")
+    _refused(tmp_path, '[ymd]\nkinds = ["constant_torque"]\n', "ymd.kinds")
+    _refused(tmp_path, "[ymd]\nsteer_deg = [1.0, 1.0]\n", "ymd.steer_deg", "distinct")
+    _refused(tmp_path, "[ymd]\nradius_m = -5.0\n", "ymd.radius_m")
+    _refused(tmp_path, '[ymd]\nkinds = ["constant_radius"]\nradius_steer_deg = [2.0]\n',
+             "ymd.radius_steer_deg")
+    # an architecture whose front axle has no steering input of its own
+    _refused(tmp_path, "[ymd]\n", "ymd.steer_input", "rear_only",
+             arch='{ name = "rear_only", rear_steering = "sbw", front_drive = "equal" }')
+
+
+def test_a_study_without_ymd_keeps_its_case_ids(tmp_path):
+    plain = load_study(write_study(tmp_path, tiny_study("y"), "a.toml"))
+    with_ymd = load_study(write_study(tmp_path, tiny_study("y") + YMD, "b.toml"))
+    assert "ymd" not in plain.cases[0].inputs
+    assert with_ymd.cases[0].inputs["ymd"]["beta_deg"] == [-3.0, 0.0, 3.0, 14.0]
+    assert plain.cases[0].case_id != with_ymd.cases[0].case_id
+
+
+@pytest.fixture(scope="module")
+def ymd_file(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ymd")
+    return d, run_small_study(d, tiny_study("ymd") + YMD, "ymd")
+
+
+def test_points_reach_the_file_with_their_gaps(ymd_file):
+    from sbtv.store import open_results
+
+    _, path = ymd_file
+    (case,) = open_results(path).cases.values()
+    y = case.ymd
+    grid = np.asarray(y["point"]) == "grid"
+    assert grid.sum() == 4 * 3
+    beyond = grid & (np.asarray(y["beta"]) > math.radians(10))
+    assert beyond.sum() == 3 and not np.asarray(y["success"])[beyond].any()
+    assert np.isnan(np.asarray(y["yaw_moment"])[beyond]).all()
+    assert all(s != "optimal" for s in np.asarray(y["status"])[beyond])
+    inside = grid & ~beyond
+    assert np.asarray(y["success"])[inside].all()
+    assert case.attrs["ymd_constant_speed_n_failed"] == 3
+    assert case.attrs["ymd_constant_speed_dN_dbeta_straight"] > 0
+    assert np.isfinite(case.attrs["ymd_constant_speed_limit_ay"])
+    assert case.columns["ymd.state"] == case.columns["envelope.state"]
+
+
+@pytest.mark.slow
+def test_report_and_export_show_every_point(ymd_file, tmp_path):
+    from sbtv.report import build_report, export
+    from sbtv.store import open_results
+
+    d, path = ymd_file
+    page = build_report(path, tmp_path / "rep").read_text()
+    assert 'id="ymd"' in page and "Yaw-moment diagrams" in page
+    assert (tmp_path / "rep" / "tables" / "ymd_derivatives.csv").is_file()
+    assert any(f.name.startswith("ymd_") for f in (tmp_path / "rep" / "figures").iterdir())
+    assert "constant_speed grid" in page  # the failed points in the failures table
+    out = export(path, "ymd-csv", tmp_path / "p.ymd.csv")
+    rows = list(csv.DictReader(out.open()))
+    (case,) = open_results(path).cases.values()
+    assert len(rows) == len(case.ymd["point"])
+    failed = [r for r in rows if r["success"] == "False"]
+    assert len(failed) >= 3 and all(r["yaw_moment_nm"] == "nan" for r in failed)
+    ok = [r for r in rows if r["success"] == "True" and r["point"] == "grid"]
+    r = ok[0]
+    norm = float(r["yaw_moment_nm"]) / float(r["yaw_moment_norm"])
+    assert norm == pytest.approx(case.attrs["ymd_constant_speed_normaliser"])
+    with pytest.raises(ConfigError, match="yaw-moment diagrams"):
+        plain = run_small_study(d, tiny_study("plain"), "plain")
+        export(plain, "ymd-csv", tmp_path / "q.csv")
