@@ -175,6 +175,25 @@ def test_trim_line_crosses_the_steering_characteristic(vehicle):
         assert lo - 1e-9 <= trim.beta <= hi + 1e-9
 
 
+@pytest.mark.slow
+def test_the_limit_is_the_envelopes_point_at_zero_ax(vehicle):
+    """The diagram's limit (the trim point of largest a_y) is the g-g envelope's a_y at
+    a_x = 0 when both impose a_x in the same frame and slip limits (SbW: equal torques and
+    no brake in either; measured 1e-5 apart at 50 and 100 km/h). A diagram's default holds
+    a_t = 0, the steady speed, whose limit is lower: at the limit's body slip the envelope's
+    a_x = 0 along the chassis is a path deceleration of a_y tan(beta)."""
+    for kph in (50.0, 100.0):
+        env = sbtv.envelope(vehicle, "sbw", speed_kph=kph, slip_limits="off")
+        p = next(q for q in env.points if q.kind == "ay_at_ax0")
+        d = _diagram(vehicle, kph=kph, betas=(0.0, DEG), steers=(0.0, DEG), frame="vehicle",
+                     slip_limits="off")
+        assert d.limit is not None and d.limit.success
+        assert d.limit_ay == pytest.approx(p.ay, rel=1e-4)
+        steady = _diagram(vehicle, kph=kph, betas=(0.0, DEG), steers=(0.0, DEG),
+                          slip_limits="off")
+        assert steady.limit_ay < d.limit_ay
+
+
 def test_a_point_that_cannot_converge_is_a_recorded_gap(vehicle):
     """With drivability limits, a body slip far beyond the rear limit has no feasible point:
     it is recorded with its status and reads NaN, never interpolated."""
