@@ -591,8 +591,13 @@ class YMDComputer:
         keys = [f"{q}_{x}" for q in ("N", "Y") for x in ("beta", "r", "steer")]
         if not straight.success:
             return dict.fromkeys(keys, nan)
-        blocks = [b for b in self._blocks() if b != "lateral_balance"] + ["yaw_rate_imposed"]
-        pt = self.solve("straight", 0.0, 0.0, straight, blocks)
+        path, self._path = self._path, "speed"  # straight running: at the case speed
+        try:
+            blocks = [b for b in self._blocks() if b != "lateral_balance"] + [
+                "yaw_rate_imposed"]
+            pt = self.solve("straight", 0.0, 0.0, straight, blocks)
+        finally:
+            self._path = path
         if not pt.success or pt.solution is None:
             return dict.fromkeys(keys, nan)
         steer_p = "delta_des" if self.steer_input == "road_wheel_angle" else "dT_front_des"
