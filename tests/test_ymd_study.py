@@ -42,6 +42,10 @@ def test_bad_ymd_tables_are_refused_before_any_work(tmp_path):
     _refused(tmp_path, '[ymd]\nkinds = ["constant_torque"]\n', "ymd.kinds")
     _refused(tmp_path, "[ymd]\nsteer_deg = [1.0, 1.0]\n", "ymd.steer_deg", "distinct")
     _refused(tmp_path, "[ymd]\nradius_m = -5.0\n", "ymd.radius_m")
+    _refused(tmp_path, "[ymd]\nradius_m = inf\n", "ymd.radius_m")
+    _refused(tmp_path, "[ymd]\nbeta_deg = [0.0, nan]\n", "ymd.beta_deg")
+    _refused(tmp_path, "[ymd]\nbeta_deg = { start = -8, stop = 8, num = 1000 }\n"
+             "steer_deg = { start = -4, stop = 4, num = 1000 }\n", "ymd.beta_deg", "10000")
     _refused(tmp_path, '[ymd]\nkinds = ["constant_radius"]\nradius_steer_deg = [2.0]\n',
              "ymd.radius_steer_deg")
     # an architecture whose front axle has no steering input of its own

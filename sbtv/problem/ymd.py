@@ -117,6 +117,9 @@ ALLOCATION_WEIGHT = 1.0
 """w_alloc of a diagram point (module docstring)."""
 MIN_GRID = 2
 """Fewest values of a diagram axis."""
+MAX_GRID_POINTS = 10_000
+"""Most grid points of one diagram (100 x 100; a 15 x 15 diagram takes 2-4 s): a larger
+grid is refused before any work rather than left running for hours."""
 HOMOTOPY_STEPS = 4
 """Steps in the path curvature that carry a constant-speed point onto a constant-radius
 diagram's radius."""
@@ -300,6 +303,9 @@ class YMDSettings:
                     or np.unique(a).size != a.size:
                 raise ConfigError(src, key, f"at least {MIN_GRID} distinct finite values",
                                   vals)
+        if len(self.betas) * len(self.steers) > MAX_GRID_POINTS:
+            raise ConfigError(src, "betas", f"at most {MAX_GRID_POINTS} grid points (beta x "
+                              "steer) a diagram", f"{len(self.betas)} x {len(self.steers)}")
         if np.max(np.abs(self.betas)) > np.deg2rad(25.0):
             raise ConfigError(src, "betas", "body slip angles within +-25 deg", self.betas)
         if not (np.isfinite(self.radius) and self.radius > 0):
