@@ -433,6 +433,7 @@ def compile_parts(nlps: Sequence[NLP]) -> None:
     k = 0
     for n, ps in zip(todo, parts, strict=True):
         n._oracles["_parts"] = dict(zip(ps, flat[k:k + len(ps)], strict=True))
+        n._oracles["_sx_parts"] = dict(ps)  # what was compiled (the lean SQP finds the libraries)
         k += len(ps)
 
 

@@ -126,6 +126,26 @@ def compiled_many(fns: list[ca.Function], cold: Sequence[bool] | None = None
     return out
 
 
+def ensure_library(fn: ca.Function, cold: bool = False) -> Path | None:
+    """The cached library of ``fn``, compiled now when missing whatever its size (the lean
+    SQP calls even small Functions by their C entry points: :mod:`sbtv.solvers.sqp.lean`),
+    or None (no compiler, ``SBTV_JIT=0``, or gcc failed: the reason in
+    :data:`LAST_FALLBACK`)."""
+    lib = library(fn, cold)
+    if lib.exists():
+        return lib
+    if os.environ.get("SBTV_JIT", "1") == "0":
+        return None
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        LAST_FALLBACK[fn.name()] = "no C compiler on PATH"
+        return None
+    with _compile_lock(True):
+        if not lib.exists():
+            _compile(cc, [fn], [(0, lib)], [cold])
+    return lib if lib.exists() else None
+
+
 @contextlib.contextmanager
 def _compile_lock(needed: bool) -> Iterator[None]:
     """Hold the cache's compile lock (``<cache>/.compile.lock``, an exclusive flock) while

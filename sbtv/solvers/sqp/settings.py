@@ -165,6 +165,10 @@ class SQPSettings:
     jit: bool = True
     """Evaluate with compiled, disk-cached CasADi Functions (sbtv.solvers.jit); falls back
     to the interpreted ones without a C compiler."""
+    lean: bool = True
+    """With the ``daqp`` back-end, the exact Hessian and compiled Functions: try the
+    compiled lean path first (:mod:`sbtv.solvers.sqp.lean`), the Python SQP after it for
+    anything it does not finish (no verbosity, no callback)."""
     verbosity: int = 0
     """1: log an iteration table (logger ``sbtv.solvers.sqp``, level INFO)."""
     callback: Callable[[Any], bool] | None = None

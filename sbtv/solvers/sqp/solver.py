@@ -445,6 +445,45 @@ class SQP:
                 else SolutionStatus.INFEASIBLE)
 
 
+def _lean_applies(nlp: NLP, s: SQPSettings) -> bool:
+    """Whether the compiled lean path may take the solve first (:mod:`.lean`)."""
+    return (s.lean and s.qp == "daqp" and s.hessian == "exact" and s.jit
+            and s.callback is None and s.verbosity == 0 and nlp.ng > 0)
+
+
+def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
+                lam_g0: np.ndarray | None, lam_x0: np.ndarray | None, name: str
+                ) -> SolveResult | None:
+    """The lean path's result when it converged (its KKT residuals recomputed here, as the
+    Python SQP's are), else None (counted in :data:`.lean.STATS`) for the Python SQP."""
+    from sbtv.solvers.sqp import lean
+
+    lp = lean.lean_problem(solver.nlp)
+    if lp is None:
+        return None
+    nx, ng = solver.nlp.nx, solver.nlp.ng
+    lbx, ubx, lbg, ubg = b["lbx"], b["ubx"], b["lbg"], b["ubg"]
+    t0 = time.perf_counter()
+    x = np.clip(np.asarray(x0, float), lbx, ubx)
+    lam_g = (solver.least_squares_multipliers(x, p, lbg, ubg) if lam_g0 is None
+             else np.asarray(lam_g0, float))
+    lam_x = np.zeros(nx) if lam_x0 is None else np.asarray(lam_x0, float)
+    code, x, lam_g, lam_x, r, _ = lp.solve(x, p, b, lam_g, lam_x, solver.s)
+    if code != 0:
+        lean.STATS["fallback"] += 1
+        return None
+    lean.STATS["lean"] += 1
+    _, g, gf, J, _ = solver.evaluate(x, p, lam_g)
+    kkt = KKTEvaluator(lbx, ubx, lbg, ubg)(x, g, gf, J, lam_g, lam_x)
+    assert lam_g.size == ng
+    term = TERMINATIONS["converged"]
+    return SolveResult(solver=name, x=x, lam_g=lam_g, lam_x=lam_x, f=float(r.f),
+                       termination=term, status=solver._status(term, kkt),
+                       iterations=int(r.iterations), build_time=0.0,
+                       solve_time=time.perf_counter() - t0, kkt=kkt,
+                       message=MESSAGES["converged"] + " (compiled lean path)", log=[])
+
+
 def make_sqp_solver(qp: str) -> Any:
     """A registry entry ``solve(nlp, x0, p, bounds, ...)`` for the SQP with back-end ``qp``."""
 
@@ -461,6 +500,11 @@ def make_sqp_solver(qp: str) -> Any:
         t0 = time.perf_counter()
         solver = SQP(nlp, settings)
         build = time.perf_counter() - t0
+        if _lean_applies(nlp, settings):
+            res = _solve_lean(solver, x0, p, bounds, lam_g0, lam_x0, name)
+            if res is not None:
+                res.build_time = build
+                return res
         res = solver.solve(x0, p, bounds, lam_g0, lam_x0, name)
         res.build_time = build
         return res

@@ -1,0 +1,286 @@
+/* The SQP's lean path (sbtv/solvers/sqp/lean.py): the converging iterations in C.
+ *
+ * Per iteration: one call of each compiled CasADi Function (gradient, Jacobian, Hessian of
+ * the Lagrangian: their C entry points, from the libraries sbtv.solvers.jit compiled), the
+ * Hessian convexified by eigenvalue modification (LAPACK dsyev, Greenstadt's absolute
+ * value with the floor delta = max(EIG_FLOOR_ABS, floor_rel max|w|), as linalg.convexify),
+ * the QP by DAQP (CasADi's libdaqp; simple bounds first, the constraint rows after, the
+ * equality rows flagged; warm-started with the previous QP's active set), an Armijo
+ * backtracking on the exact l1 merit phi = f + nu ||viol(g)||_1 (nu >= PENALTY_FACTOR
+ * ||lam_QP||_inf, never lowered), and the scaled KKT test of KKTEvaluator. Anything
+ * unusual (a QP DAQP does not solve, a line search that backtracks below alpha_min, a
+ * non-finite value, the iteration limit) returns a code, and the Python SQP takes over
+ * from the original start: this path has no elastic mode, second-order correction or
+ * damping, so robustness stays the Python SQP's. */
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "daqp/types.h"
+#include "daqp/api.h"
+
+typedef long long int casadi_int;
+typedef int (*cas_fn)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
+typedef void (*dsyev_fn)(char *jobz, char *uplo, int *n, double *a, int *lda, double *w,
+                         double *work, int *lwork, int *info);
+
+enum { LEAN_CONVERGED = 0, LEAN_QP_FAILED = 1, LEAN_LINE_SEARCH = 2, LEAN_ITER_LIMIT = 3,
+       LEAN_NOT_FINITE = 4, LEAN_NO_MEMORY = 5, LEAN_EIGEN = 6 };
+
+#define DAQP_BIG 1e30
+#define INF_BOUND 1e20 /* sbtv.solvers.INF: a bound at or beyond it is missing */
+#define ACTIVE 1
+#define LOWER 2
+#define EQUALITY 5
+
+typedef struct {
+    cas_fn fn;
+    casadi_int sz_arg, sz_res, sz_iw, sz_w;
+    int n_out;
+    const casadi_int *sp[2]; /* CasADi's compressed sparsity of each output */
+} lean_fun;
+
+typedef struct {
+    int nx, ng, np;
+    lean_fun grad_f, jac_g, hess_l, fg;
+    dsyev_fn dsyev;
+} lean_problem;
+
+typedef struct {
+    int max_iter;
+    double tol_primal, tol_stationarity, tol_complementarity;
+    double eig_floor_abs, eig_floor_rel;
+    double armijo, alpha_min, penalty_factor, step_cap, step_cap_growth, qp_tol;
+} lean_settings;
+
+typedef struct {
+    int status, iterations, qp_iterations, evaluations;
+    double f, primal, stationarity, complementarity;
+} lean_result;
+
+/* dense (column-major, nrow x ncol) from a CasADi sparse output */
+static void densify(const casadi_int *sp, const double *nz, double *dense) {
+    casadi_int nrow = sp[0], ncol = sp[1];
+    const casadi_int *colind = sp + 2, *row = sp + 2 + ncol + 1;
+    memset(dense, 0, sizeof(double) * (size_t)(nrow * ncol));
+    for (casadi_int c = 0; c < ncol; ++c)
+        for (casadi_int k = colind[c]; k < colind[c + 1]; ++k)
+            dense[row[k] + c * nrow] = nz[k];
+}
+
+static casadi_int nnz(const casadi_int *sp) { return sp[2 + sp[1]]; }
+
+typedef struct {
+    const double **arg;
+    double **res;
+    casadi_int *iw;
+    double *w;
+    double *out[2];
+} call_ws;
+
+static int call_init(const lean_fun *F, call_ws *c) {
+    c->arg = malloc(sizeof(double *) * (size_t)(F->sz_arg > 0 ? F->sz_arg : 1));
+    c->res = malloc(sizeof(double *) * (size_t)(F->sz_res > 0 ? F->sz_res : 1));
+    c->iw = malloc(sizeof(casadi_int) * (size_t)(F->sz_iw > 0 ? F->sz_iw : 1));
+    c->w = malloc(sizeof(double) * (size_t)(F->sz_w > 0 ? F->sz_w : 1));
+    for (int k = 0; k < 2; ++k)
+        c->out[k] = k < F->n_out ? malloc(sizeof(double) * (size_t)(nnz(F->sp[k]) + 1)) : NULL;
+    return c->arg && c->res && c->iw && c->w && c->out[0] && (F->n_out < 2 || c->out[1]);
+}
+
+static void call_free(call_ws *c) {
+    free(c->arg); free(c->res); free(c->iw); free(c->w); free(c->out[0]); free(c->out[1]);
+}
+
+static int call(const lean_fun *F, call_ws *c, const double **args, int n_args) {
+    for (casadi_int k = 0; k < F->sz_arg; ++k) c->arg[k] = k < n_args ? args[k] : NULL;
+    for (casadi_int k = 0; k < F->sz_res; ++k) c->res[k] = k < F->n_out ? c->out[k] : NULL;
+    return F->fn(c->arg, c->res, c->iw, c->w, 0);
+}
+
+static double violation(const double *g, const double *lbg, const double *ubg, int ng) {
+    double v = 0.0;
+    for (int i = 0; i < ng; ++i) {
+        double d = fmax(lbg[i] - g[i], g[i] - ubg[i]);
+        if (d > 0) v += d;
+    }
+    return v;
+}
+
+static int all_finite(const double *v, int n) {
+    for (int i = 0; i < n; ++i) if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* KKTEvaluator (sbtv/solvers/base.py): primal, stationarity over max(1, |grad f|_inf),
+ * complementarity (1e3 |lam| on a missing bound) */
+static void kkt(int nx, int ng, const double *x, const double *g, const double *gf,
+                const double *J /* ng x nx col-major */, const double *lam_g,
+                const double *lam_x, const double *lbx, const double *ubx, const double *lbg,
+                const double *ubg, double *out) {
+    double prim = 0.0, stat = 0.0, comp = 0.0, gmax = 0.0;
+    for (int i = 0; i < nx + ng; ++i) {
+        double v = i < nx ? x[i] : g[i - nx];
+        double lo = i < nx ? lbx[i] : lbg[i - nx], hi = i < nx ? ubx[i] : ubg[i - nx];
+        double lam = i < nx ? lam_x[i] : lam_g[i - nx];
+        prim = fmax(prim, fmax(lo - v, v - hi));
+        double val;
+        if (lam > 0) val = hi >= INF_BOUND ? 1e3 * fabs(lam) : fabs(lam) * fabs(hi - v);
+        else val = lo <= -INF_BOUND ? 1e3 * fabs(lam) : fabs(lam) * fabs(v - lo);
+        if (!isfinite(val)) val = 1e3 * fabs(lam);
+        comp = fmax(comp, val);
+    }
+    for (int j = 0; j < nx; ++j) {
+        double s = gf[j] + lam_x[j];
+        for (int i = 0; i < ng; ++i) s += J[i + j * ng] * lam_g[i];
+        stat = fmax(stat, fabs(s));
+        gmax = fmax(gmax, fabs(gf[j]));
+    }
+    out[0] = fmax(prim, 0.0);
+    out[1] = stat / fmax(1.0, gmax);
+    out[2] = comp;
+}
+
+/* B = V diag(max(|w|, delta)) V^T in place (h symmetric, n x n); 0 on success */
+static int convexify(const lean_problem *P, const lean_settings *S, double *h, double *v,
+                     double *w, double *work, int lwork) {
+    int n = P->nx, info = 0;
+    char jobz = 'V', uplo = 'L';
+    memcpy(v, h, sizeof(double) * (size_t)(n * n));
+    P->dsyev(&jobz, &uplo, &n, v, &n, w, work, &lwork, &info);
+    if (info != 0) return LEAN_EIGEN;
+    double wmax = 0.0;
+    for (int i = 0; i < n; ++i) wmax = fmax(wmax, fabs(w[i]));
+    double delta = fmax(S->eig_floor_abs, S->eig_floor_rel * wmax);
+    for (int i = 0; i < n; ++i) w[i] = fmax(fabs(w[i]), delta);
+    for (int c = 0; c < n; ++c)
+        for (int r = 0; r < n; ++r) {
+            double s = 0.0;
+            for (int k = 0; k < n; ++k) s += v[r + k * n] * w[k] * v[c + k * n];
+            h[r + c * n] = s;
+        }
+    return 0;
+}
+
+int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p,
+                  const double *lbx, const double *ubx, const double *lbg, const double *ubg,
+                  double *x, double *lam_g, double *lam_x, lean_result *R) {
+    int nx = P->nx, ng = P->ng, status = LEAN_ITER_LIMIT;
+    int m = nx + ng, lwork = 64 * (nx > 1 ? nx : 1);
+    double lam_f = 1.0;
+    call_ws cg, cj, ch, cf;
+    memset(R, 0, sizeof(*R));
+    int ok = call_init(&P->grad_f, &cg) & call_init(&P->jac_g, &cj)
+             & call_init(&P->hess_l, &ch) & call_init(&P->fg, &cf);
+    size_t nn = (size_t)nx * (size_t)nx, gn = (size_t)ng * (size_t)nx;
+    double *gf = malloc(sizeof(double) * (size_t)nx), *g = malloc(sizeof(double) * (size_t)(ng + 1));
+    double *J = malloc(sizeof(double) * (gn + 1)), *Jr = malloc(sizeof(double) * (gn + 1));
+    double *H = malloc(sizeof(double) * nn), *V = malloc(sizeof(double) * nn);
+    double *w = malloc(sizeof(double) * (size_t)nx), *work = malloc(sizeof(double) * (size_t)lwork);
+    double *bu = malloc(sizeof(double) * (size_t)m), *bl = malloc(sizeof(double) * (size_t)m);
+    double *d = malloc(sizeof(double) * (size_t)nx), *lam = malloc(sizeof(double) * (size_t)m);
+    double *xt = malloc(sizeof(double) * (size_t)nx), *gt = malloc(sizeof(double) * (size_t)(ng + 1));
+    double *lam_prev = calloc((size_t)m, sizeof(double));
+    int *sense = malloc(sizeof(int) * (size_t)m);
+    double f = 0.0, nu = 1.0, res[3];
+    if (!(ok && gf && g && J && Jr && H && V && w && work && bu && bl && d && lam && xt && gt
+          && lam_prev && sense)) {
+        status = LEAN_NO_MEMORY;
+        goto done;
+    }
+    DAQPSettings qs;
+    daqp_default_settings(&qs);
+    qs.primal_tol = S->qp_tol;
+    qs.dual_tol = S->qp_tol;
+    int have_prev = 0;
+    for (int it = 0;; ++it) {
+        /* evaluate f, grad f, g, J, H at x (H at the current multipliers) */
+        const double *a2[2] = {x, p};
+        const double *a4[4] = {x, p, &lam_f, lam_g};
+        if (call(&P->grad_f, &cg, a2, 2) || call(&P->jac_g, &cj, a2, 2)
+            || call(&P->hess_l, &ch, a4, 4)) { status = LEAN_NOT_FINITE; goto done; }
+        R->evaluations += 1;
+        densify(P->grad_f.sp[0], cg.out[0], &f);
+        densify(P->grad_f.sp[1], cg.out[1], gf);
+        densify(P->jac_g.sp[0], cj.out[0], g);
+        densify(P->jac_g.sp[1], cj.out[1], J);
+        densify(P->hess_l.sp[0], ch.out[0], H); /* upper triangle: mirror */
+        for (int c = 0; c < nx; ++c)
+            for (int r = c + 1; r < nx; ++r) H[r + c * nx] = H[c + r * nx];
+        if (!isfinite(f) || !all_finite(gf, nx) || !all_finite(g, ng) || !all_finite(J, (int)gn)
+            || !all_finite(H, (int)nn)) { status = LEAN_NOT_FINITE; goto done; }
+        kkt(nx, ng, x, g, gf, J, lam_g, lam_x, lbx, ubx, lbg, ubg, res);
+        R->f = f; R->primal = res[0]; R->stationarity = res[1]; R->complementarity = res[2];
+        R->iterations = it;
+        if (res[0] <= S->tol_primal && res[1] <= S->tol_stationarity
+            && res[2] <= S->tol_complementarity) { status = LEAN_CONVERGED; goto done; }
+        if (it >= S->max_iter) { status = LEAN_ITER_LIMIT; goto done; }
+        int e = convexify(P, S, H, V, w, work, lwork);
+        if (e) { status = e; goto done; }
+        /* the QP in DAQP's layout: box on d (the bounds and the step cap), then the rows */
+        double xmax = 0.0;
+        for (int j = 0; j < nx; ++j) xmax = fmax(xmax, fabs(x[j]));
+        double cap = fmax(S->step_cap, S->step_cap_growth * xmax);
+        for (int j = 0; j < nx; ++j) {
+            bu[j] = fmin(ubx[j] >= INF_BOUND ? DAQP_BIG : ubx[j] - x[j], cap);
+            bl[j] = fmax(lbx[j] <= -INF_BOUND ? -DAQP_BIG : lbx[j] - x[j], -cap);
+        }
+        for (int i = 0; i < ng; ++i) {
+            bu[nx + i] = ubg[i] >= INF_BOUND ? DAQP_BIG : ubg[i] - g[i];
+            bl[nx + i] = lbg[i] <= -INF_BOUND ? -DAQP_BIG : lbg[i] - g[i];
+            for (int j = 0; j < nx; ++j) Jr[(size_t)i * (size_t)nx + (size_t)j] = J[i + j * ng];
+        }
+        for (int k = 0; k < m; ++k) {
+            sense[k] = 0;
+            if (k >= nx && lbg[k - nx] == ubg[k - nx]) sense[k] = EQUALITY;
+            else if (have_prev && lam_prev[k] != 0.0)
+                sense[k] = lam_prev[k] < 0 ? (ACTIVE | LOWER) : ACTIVE;
+        }
+        DAQPProblem qp = {0};
+        qp.n = nx; qp.m = m; qp.ms = nx;
+        qp.H = H; qp.f = gf; qp.A = Jr; qp.bupper = bu; qp.blower = bl; qp.sense = sense;
+        DAQPResult qr = {0};
+        qr.x = d; qr.lam = lam;
+        daqp_quadprog(&qr, &qp, &qs);
+        R->qp_iterations += qr.iter;
+        if (qr.exitflag <= 0 || !all_finite(d, nx) || !all_finite(lam, m)) {
+            status = LEAN_QP_FAILED; goto done;
+        }
+        memcpy(lam_prev, lam, sizeof(double) * (size_t)m);
+        have_prev = 1;
+        /* exact l1 merit: nu >= PENALTY_FACTOR |lam_QP|_inf, never lowered */
+        double lmax = 0.0;
+        for (int i = 0; i < ng; ++i) lmax = fmax(lmax, fabs(lam[nx + i]));
+        nu = fmax(nu, S->penalty_factor * lmax);
+        double viol0 = violation(g, lbg, ubg, ng), phi0 = f + nu * viol0, dd = -nu * viol0;
+        for (int j = 0; j < nx; ++j) dd += gf[j] * d[j];
+        double alpha = 1.0;
+        int accepted = 0;
+        while (alpha >= S->alpha_min) {
+            for (int j = 0; j < nx; ++j)
+                xt[j] = fmin(fmax(x[j] + alpha * d[j], lbx[j]), ubx[j]);
+            double ft = 0.0;
+            const double *at[2] = {xt, p};
+            if (call(&P->fg, &cf, at, 2)) { status = LEAN_NOT_FINITE; goto done; }
+            densify(P->fg.sp[0], cf.out[0], &ft);
+            densify(P->fg.sp[1], cf.out[1], gt);
+            if (isfinite(ft) && all_finite(gt, ng)
+                && ft + nu * violation(gt, lbg, ubg, ng) <= phi0 + S->armijo * alpha * fmin(dd, 0.0)) {
+                accepted = 1;
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if (!accepted) { status = LEAN_LINE_SEARCH; goto done; }
+        memcpy(x, xt, sizeof(double) * (size_t)nx);
+        for (int j = 0; j < nx; ++j) lam_x[j] += alpha * (lam[j] - lam_x[j]);
+        for (int i = 0; i < ng; ++i) lam_g[i] += alpha * (lam[nx + i] - lam_g[i]);
+    }
+done:
+    R->status = status;
+    call_free(&cg); call_free(&cj); call_free(&ch); call_free(&cf);
+    free(gf); free(g); free(J); free(Jr); free(H); free(V); free(w); free(work); free(bu);
+    free(bl); free(d); free(lam); free(xt); free(gt); free(lam_prev); free(sense);
+    return status;
+}

@@ -1,0 +1,251 @@
+"""The SQP's lean path: the common, converging case of ``sqp-daqp`` in C (``lean.c``).
+
+An envelope or diagram point warm-started from its neighbour converges in a few full SQP
+steps; most of the Python SQP's time there is per-call overhead (issue #28: ~450 Python
+calls an iteration). ``lean.c`` runs those iterations with no Python in the loop: the
+compiled CasADi Functions of the NLP called by their C entry points (the libraries
+:mod:`sbtv.solvers.jit` keeps for :meth:`sbtv.solvers.base.NLP.compiled_parts`), LAPACK's
+``dsyev`` (scipy's, by the pointer :mod:`scipy.linalg.cython_lapack` exports) for the
+convexification, DAQP from CasADi's wheel (``casadi/libdaqp.so`` and its headers) for the
+QP, an Armijo line search on the exact l1 merit and the KKT test. Everything unusual
+returns a code (:data:`REASONS`) and the full Python SQP solves the point again from the
+original start, so robustness is unchanged; :data:`STATS` counts both. The result is
+verified like any other (:func:`sbtv.solvers.verify`): ``success`` still means recomputed
+KKT residuals.
+
+The module is compiled on first use by the machine's C compiler into the compile cache
+(``$SBTV_CACHE``), keyed by a hash of its source and of CasADi's DAQP build, like the
+model's Functions: ``pip install`` needs no compiler, and a machine without one (or
+``SBTV_JIT=0``, or an NLP with apart row groups, or no compiled Functions) runs the Python
+SQP, logging why once (:data:`UNAVAILABLE`).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import threading
+import time
+import weakref
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+LOG = logging.getLogger(__name__)
+
+SOURCE = Path(__file__).with_name("lean.c")
+REASONS = {0: "converged", 1: "QP not solved", 2: "line search failed",
+           3: "iteration limit", 4: "non-finite value", 5: "out of memory",
+           6: "eigen-decomposition failed"}
+"""The C path's return codes; every code but 0 hands the point to the Python SQP."""
+STATS: dict[str, int] = {"lean": 0, "fallback": 0}
+"""Solves the lean path finished (``lean``) and handed to the Python SQP (``fallback``), in
+this process (:func:`reset_stats`)."""
+UNAVAILABLE: dict[str, str] = {}
+"""Why the lean path is not used: ``"module"`` (it could not be built or loaded) or an NLP
+name -> the reason; logged once each."""
+LEAN_MAX_ITER = 30
+"""Iterations the lean path takes before handing over (warm-started points converge in
+3-8; a point that needs more is an unusual one)."""
+ALPHA_MIN = 1e-3
+"""Smallest line-search step the lean path accepts (below it the Python SQP's damping,
+second-order correction and elastic mode are needed)."""
+
+_LOCK = threading.Lock()
+_MODULE: list[Any] = []
+
+
+def reset_stats() -> None:
+    """Zero :data:`STATS`."""
+    for k in STATS:
+        STATS[k] = 0
+
+
+class _Fun(ctypes.Structure):
+    _fields_ = [("fn", ctypes.c_void_p), ("sz_arg", ctypes.c_longlong),
+                ("sz_res", ctypes.c_longlong), ("sz_iw", ctypes.c_longlong),
+                ("sz_w", ctypes.c_longlong), ("n_out", ctypes.c_int),
+                ("sp", ctypes.c_void_p * 2)]
+
+
+class _Problem(ctypes.Structure):
+    _fields_ = [("nx", ctypes.c_int), ("ng", ctypes.c_int), ("np", ctypes.c_int),
+                ("grad_f", _Fun), ("jac_g", _Fun), ("hess_l", _Fun), ("fg", _Fun),
+                ("dsyev", ctypes.c_void_p)]
+
+
+class _Settings(ctypes.Structure):
+    _fields_ = [("max_iter", ctypes.c_int)] + [(n, ctypes.c_double) for n in (
+        "tol_primal", "tol_stationarity", "tol_complementarity", "eig_floor_abs",
+        "eig_floor_rel", "armijo", "alpha_min", "penalty_factor", "step_cap",
+        "step_cap_growth", "qp_tol")]
+
+
+class _Result(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_int) for n in ("status", "iterations", "qp_iterations",
+                                            "evaluations")] + [
+        (n, ctypes.c_double) for n in ("f", "primal", "stationarity", "complementarity")]
+
+
+def _casadi_dir() -> Path:
+    import casadi
+
+    return Path(casadi.__file__).parent
+
+
+def _library() -> Path:
+    """Where the built module is cached: a hash of the source and of CasADi's DAQP."""
+    from sbtv.solvers.jit import cache_dir
+
+    daqp = _casadi_dir() / "libdaqp.so"
+    key = hashlib.sha256(SOURCE.read_bytes() + str(daqp.stat().st_size).encode()
+                         + str(daqp.stat().st_mtime_ns).encode()).hexdigest()[:20]
+    return cache_dir() / f"sbtv_lean_sqp_{key}.so"
+
+
+def _build(lib: Path) -> None:
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        raise RuntimeError("no C compiler on PATH")
+    cas = _casadi_dir()
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    tmp = lib.parent / f".{lib.name}.{os.getpid()}.tmp"
+    cmd = [cc, "-O2", "-fPIC", "-shared", str(SOURCE), "-o", str(tmp),
+           f"-I{cas / 'include'}", f"-L{cas}", "-ldaqp", f"-Wl,-rpath,{cas}", "-lm"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    if out.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        raise RuntimeError(f"{cc} failed: {out.stderr[-400:]}")
+    os.replace(tmp, lib)
+
+
+def _dsyev_pointer() -> int:
+    from scipy.linalg import cython_lapack
+
+    cap = cython_lapack.__pyx_capi__["dsyev"]
+    api = ctypes.pythonapi
+    api.PyCapsule_GetName.restype = ctypes.c_char_p
+    api.PyCapsule_GetName.argtypes = [ctypes.py_object]
+    api.PyCapsule_GetPointer.restype = ctypes.c_void_p
+    api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+    return int(api.PyCapsule_GetPointer(cap, api.PyCapsule_GetName(cap)))
+
+
+def module() -> Any | None:
+    """The built and loaded C module (built on first use), or None when it cannot be (the
+    reason in :data:`UNAVAILABLE`, logged once)."""
+    with _LOCK:
+        if _MODULE:
+            return _MODULE[0]
+        if "module" in UNAVAILABLE:
+            return None
+        try:
+            from sbtv.solvers.jit import _compile_lock
+
+            if os.environ.get("SBTV_JIT", "1") == "0":
+                raise RuntimeError("SBTV_JIT=0")
+            lib = _library()
+            if not lib.exists():
+                with _compile_lock(True):
+                    if not lib.exists():
+                        _build(lib)
+            mod = ctypes.CDLL(str(lib))
+            mod.sbtv_lean_sqp.restype = ctypes.c_int
+            _MODULE.append((mod, _dsyev_pointer()))
+            return _MODULE[0]
+        except (OSError, RuntimeError, KeyError, subprocess.SubprocessError) as exc:
+            UNAVAILABLE["module"] = f"{type(exc).__name__}: {exc}"
+            LOG.warning("the SQP's compiled lean path is not available (%s); the Python SQP "
+                        "solves every point", UNAVAILABLE["module"])
+            return None
+
+
+class LeanProblem:
+    """One NLP's compiled Functions as the C path calls them (their C entry points and
+    output sparsities), kept alive with the libraries they live in."""
+
+    def __init__(self, nlp: Any) -> None:
+        from sbtv.solvers.jit import ensure_library
+
+        sx = nlp._oracles.get("_sx_parts")
+        if sx is None or set(sx) != {"grad_f", "fg", "jac_g", "hess_l"}:
+            raise RuntimeError("no compiled Functions of the plain oracle (apart row groups "
+                               "or an uncompiled NLP)")
+        self._keep: list[Any] = []
+        funs = {}
+        for key, fn in sx.items():
+            path = ensure_library(fn, nlp.rarely_used)
+            if path is None:
+                raise RuntimeError(f"{fn.name()} could not be compiled")
+            lib = ctypes.CDLL(str(path))
+            self._keep.append(lib)
+            name = fn.name()
+            work = getattr(lib, f"{name}_work")
+            work.restype = ctypes.c_int
+            sizes = [ctypes.c_longlong() for _ in range(4)]
+            work(*[ctypes.byref(s) for s in sizes])
+            sps = []
+            for k in range(fn.n_out()):
+                arr = np.asarray(fn.sparsity_out(k).compress(), dtype=np.int64)
+                self._keep.append(arr)
+                sps.append(arr.ctypes.data)
+            f = _Fun(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value,
+                     *[s.value for s in sizes], fn.n_out(), (ctypes.c_void_p * 2)(*sps, None)
+                     if len(sps) == 1 else (ctypes.c_void_p * 2)(*sps))
+            funs[key] = f
+        mod = module()
+        if mod is None:
+            raise RuntimeError(UNAVAILABLE.get("module", "no module"))
+        self.mod, dsyev = mod
+        self.struct = _Problem(nlp.nx, nlp.ng, int(nlp.p.numel()), funs["grad_f"],
+                               funs["jac_g"], funs["hess_l"], funs["fg"], dsyev)
+
+    def solve(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
+              lam_g: np.ndarray, lam_x: np.ndarray, settings: Any
+              ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, _Result, float]:
+        """Run the C loop; returns (code, x, lam_g, lam_x, result, seconds)."""
+        from sbtv.solvers.qp.data import QP_TOL
+        from sbtv.solvers.sqp.direction import STEP_CAP_GROWTH
+        from sbtv.solvers.sqp.settings import ARMIJO, EIG_FLOOR_ABS, PENALTY_FACTOR, STEP_CAP
+
+        s = _Settings(min(LEAN_MAX_ITER, settings.max_iter), settings.tol_primal,
+                      settings.tol_stationarity, settings.tol_complementarity, EIG_FLOOR_ABS,
+                      settings.eig_floor_rel, ARMIJO, ALPHA_MIN, PENALTY_FACTOR, STEP_CAP,
+                      STEP_CAP_GROWTH, QP_TOL)
+        x = np.ascontiguousarray(np.clip(x0, b["lbx"], b["ubx"]), dtype=float)
+        lg = np.ascontiguousarray(lam_g, dtype=float).copy()
+        lx = np.ascontiguousarray(lam_x, dtype=float).copy()
+        arrs = [np.ascontiguousarray(a, dtype=float) for a in
+                (p, b["lbx"], b["ubx"], b["lbg"], b["ubg"])]
+        r = _Result()
+        ptr = ctypes.c_void_p
+        t0 = time.perf_counter()
+        code = self.mod.sbtv_lean_sqp(ctypes.byref(self.struct), ctypes.byref(s),
+                                      *[ptr(a.ctypes.data) for a in arrs],
+                                      ptr(x.ctypes.data), ptr(lg.ctypes.data),
+                                      ptr(lx.ctypes.data), ctypes.byref(r))
+        return int(code), x, lg, lx, r, time.perf_counter() - t0
+
+
+_PROBLEMS: weakref.WeakKeyDictionary[Any, LeanProblem | None] = weakref.WeakKeyDictionary()
+
+
+def lean_problem(nlp: Any) -> LeanProblem | None:
+    """The C path's view of ``nlp`` (built once per NLP), or None when it has none (the
+    reason in :data:`UNAVAILABLE` under the NLP's name, logged once)."""
+    if nlp in _PROBLEMS:
+        return _PROBLEMS[nlp]
+    try:
+        lp: LeanProblem | None = LeanProblem(nlp)
+    except (RuntimeError, OSError, AttributeError) as exc:
+        lp = None
+        if nlp.name not in UNAVAILABLE:
+            UNAVAILABLE[nlp.name] = str(exc)
+            LOG.debug("no lean SQP path for %s: %s", nlp.name, exc)
+    _PROBLEMS[nlp] = lp
+    return lp
