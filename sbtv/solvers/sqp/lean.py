@@ -176,6 +176,12 @@ class LeanProblem:
         if sx is None or set(sx) != {"grad_f", "fg", "jac_g", "hess_l"}:
             raise RuntimeError("no compiled Functions of the plain oracle (apart row groups "
                                "or an uncompiled NLP)")
+        from sbtv.solvers.jit import library
+
+        for key in ("jac_g", "hess_l"):  # the large ones: compiled with the NLP, or no lean
+            if not library(sx[key], nlp.rarely_used).exists():
+                raise RuntimeError(f"{sx[key].name()} is not compiled (a small NLP: the "
+                                   "Python SQP is as fast)")
         self._keep: list[Any] = []
         funs = {}
         for key, fn in sx.items():

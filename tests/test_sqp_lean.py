@@ -1,0 +1,103 @@
+"""The SQP's compiled lean path (sbtv/solvers/sqp/lean.py): the same points as the Python
+SQP, every unusual solve handed to it and counted, nothing lost where it cannot run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sbtv
+from sbtv.problem.envelope import EnvelopeSettings
+from sbtv.solvers.sqp import lean
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return sbtv.load_vehicle("x5_e70_sbtv")
+
+
+def _envelope(vehicle, mode, use_lean, **kw):
+    st = EnvelopeSettings(solver="sqp-daqp", solver_options={"lean": use_lean},
+                          fallback_solver="none", **kw)
+    return sbtv.envelope(vehicle, mode, settings=st)
+
+
+@pytest.mark.parametrize("mode", ["sbw", "sbtv"])
+def test_lean_path_gives_the_python_sqps_points(vehicle, mode):
+    """Point for point the same verified optimum as the Python SQP (scaled x within 1e-6,
+    PI within 1e-9), most points finished in C."""
+    if lean.module() is None:
+        pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
+    ref = _envelope(vehicle, mode, False)
+    lean.reset_stats()
+    got = _envelope(vehicle, mode, True)
+    assert lean.STATS["lean"] >= 0.8 * len(got.points)
+    assert [p.success for p in got.points] == [p.success for p in ref.points]
+    for a, b in zip(got.points, ref.points, strict=True):
+        if a.success:
+            assert np.abs(a.x_scaled - b.x_scaled).max() < 1e-6, a.kind
+            assert a.solution.result.kkt.max() <= 1e-6
+    assert got.pi == pytest.approx(ref.pi, rel=1e-9)
+    lean_points = [p for p in got.points if "lean path" in p.message]
+    assert lean_points and all(p.success for p in lean_points)
+
+
+def test_an_unusual_solve_is_handed_to_the_python_sqp(vehicle):
+    """What the lean path does not finish, the Python SQP solves again from the same start,
+    and the hand-over is counted: a budget of 2 iterations from the design state (the lean
+    path cannot converge in it) returns the Python SQP's own iteration-limit result; the
+    straight-running start of an a_x = 0 point, which the lean path hands over here, is
+    solved by the Python SQP."""
+    if lean.module() is None:
+        pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
+    from sbtv.api import get_problem
+    from sbtv.problem.envelope import EnvelopeComputer
+
+    prob = get_problem(vehicle)
+    start = {"state": prob.model.design_state(50 / 3.6, vehicle)}
+
+    def computer(**options):
+        return EnvelopeComputer(prob, vehicle, "sbtv", 50 / 3.6, 1.0, "off", EnvelopeSettings(
+            solver="sqp-daqp", fallback_solver="none", stability=False,
+            solver_options=options))
+
+    lean.reset_stats()
+    p = computer(max_iter=2).solve_full(-6.0, start, "grid")
+    assert lean.STATS == {"lean": 0, "fallback": 1}
+    assert not p.success and p.termination == "iteration_limit"
+    assert "lean path" not in p.message
+    lean.reset_stats()
+    p = computer().solve_full(0.0, start, "grid")
+    assert lean.STATS["lean"] + lean.STATS["fallback"] == 1
+    assert p.success and p.solution.result.kkt.max() <= 1e-6
+
+
+def test_without_the_module_the_python_sqp_solves(vehicle, monkeypatch):
+    """A machine where the lean path cannot be built: the same envelope, by the Python SQP
+    alone, and the reason kept."""
+    monkeypatch.setattr(lean, "_MODULE", [])
+    monkeypatch.setitem(lean.UNAVAILABLE, "module", "RuntimeError: no C compiler on PATH")
+    monkeypatch.setattr(lean, "_PROBLEMS", lean.weakref.WeakKeyDictionary())
+    lean.reset_stats()
+    env = _envelope(vehicle, "sbw", True, stability=False)
+    assert env.complete and lean.STATS == {"lean": 0, "fallback": 0}
+    assert not any("lean path" in p.message for p in env.points)
+
+
+def test_small_nlps_stay_on_the_python_path():
+    """An NLP whose derivative Functions are too small to compile (a textbook problem) is
+    not compiled for the lean path: the Python SQP is as fast on it."""
+    import casadi as ca
+
+    from sbtv.solvers import solve
+    from sbtv.solvers.base import NLP
+
+    x = ca.SX.sym("x", 2)
+    nlp = NLP(x=x, p=ca.SX(0, 1), f=(x[0] - 1) ** 2 + (x[1] - 2) ** 2, g=x[0] + x[1],
+              lbx=np.full(2, -10.0), ubx=np.full(2, 10.0), lbg=np.array([-1e20]),
+              ubg=np.array([2.0]), name="tiny_lean")
+    lean.reset_stats()
+    res = solve(nlp, np.zeros(2), np.zeros(0), solver="sqp-daqp")
+    assert res.success
+    np.testing.assert_allclose(res.x, [0.5, 1.5], atol=1e-6)
+    assert lean.STATS == {"lean": 0, "fallback": 0}
