@@ -12,6 +12,12 @@ solved, the false successes (status optimal but failing the KKT or objective che
 median, p90 and largest time and the largest time over the median (goals: >= 99.5 %
 solved, no false success, no solve above 20x the median).
 
+``--stress N --seed S --lean-ab``: the same points by ``sqp-daqp`` with its compiled lean
+path (``sbtv/solvers/sqp/lean.py``) and by the Python SQP alone (``SBTV_SQP_LEAN=0``), two
+interleaved rounds, the best time kept: the share solved by each, the points where the two
+differ (success, or the scaled solution by more than 1e-6), the summed solve times and
+their ratio, and the lean path's hand-overs (goal: no point differs).
+
 The point set and the success rule are those of ``sbtv solvers compare``
 (sbtv/study/compare.py): all points of the default vehicle's SbW, SbTV and combined
 envelopes at 50 and 100 km/h, mu = 1.0 and 0.33 (``--quick``: SbW and SbTV at 50 km/h, mu = 1).
@@ -45,7 +51,13 @@ def main() -> None:
     ap.add_argument("--solvers", default=",".join(available_solvers()))
     ap.add_argument("--stress", type=int, metavar="N", help="a random stress set of N points")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--lean-ab", action="store_true",
+                    help="with --stress: sqp-daqp with its compiled lean path against the "
+                    "Python SQP alone (SBTV_SQP_LEAN=0) on the same points, interleaved")
     args = ap.parse_args()
+    if args.stress and args.lean_ab:
+        lean_ab(args.stress, args.seed)
+        return
     if args.stress:
         stress(args.stress, args.seed, args.solvers.split(","))
         return
@@ -61,6 +73,52 @@ def main() -> None:
         print(f"{r['solver']:<18} {r['regime']:<6} {100 * r['success_rate']:9.1f}% "
               f"{1e3 * r['median_time']:12.2f} {1e3 * r['p90_time']:9.2f} "
               f"{r['median_ratio_vs_ipopt']:13.2f}")
+
+
+def lean_ab(n: int, seed: int, rounds: int = 2) -> None:
+    """The lean path's A/B on a stress set: per regime, success of each, points where they
+    differ (success, or scaled x by more than 1e-6 where both succeed), summed time and
+    its ratio, the lean path's hand-overs; ``rounds`` interleaved, the best time kept."""
+    import os
+
+    import numpy as np
+
+    from sbtv.solvers.sqp import lean
+
+    points, prob, _ = collect_stress_points(n, seed)
+    best: dict[str, list[dict]] = {}
+    stats = {}
+    for _ in range(rounds):
+        for tag, flag in (("lean", "1"), ("python", "0")):
+            os.environ["SBTV_SQP_LEAN"] = flag
+            lean.reset_stats()
+            rows = compare(points, prob, ["sqp-daqp"], progress=False, seed=seed,
+                           keep_x=True)
+            stats[tag] = dict(lean.STATS)
+            if tag not in best:
+                best[tag] = rows
+            else:
+                for a, b in zip(best[tag], rows, strict=True):
+                    a["time"] = min(a["time"], b["time"])
+    os.environ.pop("SBTV_SQP_LEAN", None)
+    print(f"lean A/B: {len(points)} stress points (seed {seed}), sqp-daqp, best of {rounds}")
+    print(f"{'regime':<6} {'lean ok':>8} {'python ok':>10} {'differ':>7} {'lean s':>8} "
+          f"{'python s':>9} {'ratio':>6}")
+    for regime in ("warm", "cold"):
+        a = [r for r in best["lean"] if r["regime"] == regime]
+        b = [r for r in best["python"] if r["regime"] == regime]
+        differ = 0
+        for ra, rb in zip(a, b, strict=True):
+            if ra["success"] != rb["success"]:
+                differ += 1
+            elif ra["success"] and np.abs(np.asarray(ra["x"]) - np.asarray(rb["x"])).max() > 1e-6:
+                differ += 1
+        ta, tb = sum(r["time"] for r in a), sum(r["time"] for r in b)
+        print(f"{regime:<6} {100 * np.mean([r['success'] for r in a]):7.1f}% "
+              f"{100 * np.mean([r['success'] for r in b]):9.1f}% {differ:7d} {ta:8.3f} "
+              f"{tb:9.3f} {ta / tb:6.2f}")
+    print(f"lean path (last round): {stats['lean']['lean']} finished in C, "
+          f"{stats['lean']['fallback']} handed to the Python SQP")
 
 
 def stress(n: int, seed: int, solvers: list[str]) -> None:

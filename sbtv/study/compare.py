@@ -140,8 +140,9 @@ def collect_stress_points(n: int, seed: int = 0, vehicle: str = DEFAULT_VEHICLE
 
 def compare(points: list[PointInstance], prob: Any, solvers: list[str],
             regimes: tuple[str, ...] = ("warm", "cold"), progress: bool = True,
-            seed: int = 0) -> list[dict[str, Any]]:
-    """Solve every point with every solver in every regime; classify success.
+            seed: int = 0, keep_x: bool = False) -> list[dict[str, Any]]:
+    """Solve every point with every solver in every regime; classify success (``keep_x``:
+    each row also holds the solution ``x``, scaled, for an A/B of two builds).
 
     The solves of one point run in a random order (``seed``): a solver run right after
     another one's code pays for the cold instruction and data caches, which made the same
@@ -188,6 +189,8 @@ def compare(points: list[PointInstance], prob: Any, solvers: list[str],
                     "stationarity": np.nan if kkt is None else kkt.stationarity,
                     "complementarity": np.nan if kkt is None else kkt.complementarity,
                 })
+                if keep_x:
+                    rows[-1]["x"] = np.asarray(res.x, float).copy()
             except Exception as exc:  # a crashing solver is a failure with its reason
                 rows.append({
                     "point_id": pt.point_id, "mode": pt.mode, "speed_kph": pt.speed_kph,

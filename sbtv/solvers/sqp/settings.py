@@ -168,7 +168,8 @@ class SQPSettings:
     lean: bool = True
     """With the ``daqp`` back-end, the exact Hessian and compiled Functions: try the
     compiled lean path first (:mod:`sbtv.solvers.sqp.lean`), the Python SQP after it for
-    anything it does not finish (no verbosity, no callback)."""
+    anything it does not finish (no verbosity, no callback; ``SBTV_SQP_LEAN=0`` in the
+    environment switches it off everywhere)."""
     verbosity: int = 0
     """1: log an iteration table (logger ``sbtv.solvers.sqp``, level INFO)."""
     callback: Callable[[Any], bool] | None = None

@@ -446,9 +446,13 @@ class SQP:
 
 
 def _lean_applies(nlp: NLP, s: SQPSettings) -> bool:
-    """Whether the compiled lean path may take the solve first (:mod:`.lean`)."""
+    """Whether the compiled lean path may take the solve first (:mod:`.lean`;
+    ``SBTV_SQP_LEAN=0`` in the environment switches it off, as the benchmarks' A/B does)."""
+    import os
+
     return (s.lean and s.qp == "daqp" and s.hessian == "exact" and s.jit
-            and s.callback is None and s.verbosity == 0 and nlp.ng > 0)
+            and s.callback is None and s.verbosity == 0 and nlp.ng > 0
+            and os.environ.get("SBTV_SQP_LEAN", "1") != "0")
 
 
 def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
