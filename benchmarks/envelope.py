@@ -4,7 +4,9 @@ the gain of compiling once.
 Run:  python benchmarks/envelope.py [--rebuild-mode sbtv] [--no-accuracy]
       python benchmarks/envelope.py --solvers ipopt,sqp-proxqp,sqp-osqp,sqp-daqp [--rounds 3]
 
-``--solvers``: whole envelopes, the product's unit of work. The default SbW, SbTV and
+``--solvers``: whole envelopes, the product's unit of work (``sqp-daqp:python``: sqp-daqp
+with its compiled lean path off, the Python SQP alone; the last column counts the solves the
+lean path finished and handed to the Python SQP, summed over the rounds). The default SbW, SbTV and
 combined envelopes at 50 and 100 km/h, mu = 1, with slip limits ``drivable`` and ``off``
 (12 envelopes), computed by every solver interleaved (each envelope by each solver in turn,
 ``--rounds`` times, the best round kept per envelope and solver), reporting per solver the
@@ -100,39 +102,63 @@ def accuracy(prob, veh) -> None:
           f"{GOAL} % goal)")
 
 
+def _run_as(solver: str) -> tuple[str, str]:
+    """(solver name, SBTV_SQP_LEAN value): ``sqp-daqp:python`` is sqp-daqp with its compiled
+    lean path switched off, the Python SQP alone."""
+    name, _, variant = solver.partition(":")
+    return name, "0" if variant == "python" else "1"
+
+
 def whole_envelopes(solvers: list[str], rounds: int) -> None:
     """The whole-envelope speed benchmark (module docstring)."""
+    import resource
+
     import numpy as np
 
     import sbtv
+    from sbtv.solvers.sqp import lean
+
+    def cpu() -> float:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
 
     cases = [(m, v, s) for s in ("drivable", "off") for v in (50, 100)
              for m in ("sbw", "sbtv", "combined")]
     veh = default_vehicle()
     for solver in solvers:  # set-up (compilation, solver objects) outside the timing
-        sbtv.envelope(veh, mode="sbtv", speed_kph=50, solver=solver,
-                      settings=EnvelopeSettings(n_initial=1, max_points=6, solver=solver,
+        name, _ = _run_as(solver)
+        sbtv.envelope(veh, mode="sbtv", speed_kph=50, solver=name,
+                      settings=EnvelopeSettings(n_initial=1, max_points=6, solver=name,
                                                 fallback_solver="none"))
     best: dict[tuple[str, tuple], float] = {}
+    cpus: dict[tuple[str, tuple], float] = {}
     envs: dict[tuple[str, tuple], Envelope] = {}
+    handed: dict[str, list[int]] = {s: [0, 0] for s in solvers}
     for _ in range(rounds):
         for case in cases:
             for solver in solvers:
                 m, v, sl = case
-                t0 = time.perf_counter()
+                name, flag = _run_as(solver)
+                os.environ["SBTV_SQP_LEAN"] = flag
+                lean.reset_stats()
+                t0, c0 = time.perf_counter(), cpu()
                 # no fallback solver: each solver's own failures are what is compared
-                env = sbtv.envelope(veh, mode=m, speed_kph=v, slip_limits=sl, solver=solver,
-                                    settings=EnvelopeSettings(solver=solver,
+                env = sbtv.envelope(veh, mode=m, speed_kph=v, slip_limits=sl, solver=name,
+                                    settings=EnvelopeSettings(solver=name,
                                                               fallback_solver="none"))
-                wall = time.perf_counter() - t0
+                wall, used = time.perf_counter() - t0, cpu() - c0
+                handed[solver][0] += lean.STATS["lean"]
+                handed[solver][1] += lean.STATS["fallback"]
                 key = (solver, case)
                 if wall < best.get(key, np.inf):
-                    best[key], envs[key] = wall, env
+                    best[key], envs[key], cpus[key] = wall, env, used
+    os.environ.pop("SBTV_SQP_LEAN", None)
     ref = sum(best[("ipopt", c)] for c in cases) if "ipopt" in solvers else np.nan
     print(f"{len(cases)} envelopes (sbw/sbtv/combined x 50/100 km/h x drivable/off, mu 1), "
           f"best of {rounds} interleaved rounds")
-    print(f"{'solver':<14} {'sum [s]':>8} {'p90 env [s]':>11} {'vs ipopt':>9} "
-          f"{'ms/point':>9} {'failed pts':>10} {'max |dPI|/PI':>13} {'(both complete)':>16}")
+    print(f"{'solver':<16} {'sum [s]':>8} {'p90 env [s]':>11} {'vs ipopt':>9} "
+          f"{'ms/point':>9} {'cpu ms/pt':>9} {'failed pts':>10} {'max |dPI|/PI':>13} "
+          f"{'(both complete)':>16} {'lean/handed':>12}")
     for solver in solvers:
         walls = np.array([best[(solver, c)] for c in cases])
         npts = sum(len(envs[(solver, c)].points) for c in cases)
@@ -144,9 +170,11 @@ def whole_envelopes(solvers: list[str], rounds: int) -> None:
                 and envs[("ipopt", c)].complete]
         dpi_ok = max((abs(envs[(solver, c)].pi - envs[("ipopt", c)].pi)
                       / abs(envs[("ipopt", c)].pi) for c in both), default=np.nan)
-        print(f"{solver:<14} {walls.sum():8.3f} {np.percentile(walls, 90):11.3f} "
-              f"{walls.sum() / ref:9.2f} {1e3 * walls.sum() / npts:9.2f} {failed:10d} "
-              f"{dpi:13.1e} {dpi_ok:9.1e} ({len(both)})")
+        used = sum(cpus[(solver, c)] for c in cases)
+        print(f"{solver:<16} {walls.sum():8.3f} {np.percentile(walls, 90):11.3f} "
+              f"{walls.sum() / ref:9.2f} {1e3 * walls.sum() / npts:9.2f} "
+              f"{1e3 * used / npts:9.2f} {failed:10d} {dpi:13.1e} {dpi_ok:9.1e} "
+              f"({len(both)}) {handed[solver][0]:>6d}/{handed[solver][1]:<5d}")
 
 
 def architectures(rounds: int) -> None:
