@@ -15,8 +15,9 @@ solved, no false success, no solve above 20x the median).
 ``--stress N --seed S --lean-ab``: the same points by ``sqp-daqp`` with its compiled lean
 path (``sbtv/solvers/sqp/lean.py``) and by the Python SQP alone (``SBTV_SQP_LEAN=0``), two
 interleaved rounds, the best time kept: the share solved by each, the points where the two
-differ (success, or the scaled solution by more than 1e-6), the summed solve times and
-their ratio, and the lean path's hand-overs (goal: no point differs).
+differ in success or, both solved, in the optimal objective (by more than 1e-6 relative),
+the points with the same objective at another solution (a flat optimum set: redundant
+actuators), the summed solve times and their ratio, and the lean path's hand-overs.
 
 The point set and the success rule are those of ``sbtv solvers compare``
 (sbtv/study/compare.py): all points of the default vehicle's SbW, SbTV and combined
@@ -102,21 +103,32 @@ def lean_ab(n: int, seed: int, rounds: int = 2) -> None:
                     a["time"] = min(a["time"], b["time"])
     os.environ.pop("SBTV_SQP_LEAN", None)
     print(f"lean A/B: {len(points)} stress points (seed {seed}), sqp-daqp, best of {rounds}")
-    print(f"{'regime':<6} {'lean ok':>8} {'python ok':>10} {'differ':>7} {'lean s':>8} "
-          f"{'python s':>9} {'ratio':>6}")
+    print(f"{'regime':<6} {'lean ok':>8} {'python ok':>10} {'ok differs':>11} "
+          f"{'f differs':>10} {'x differs':>10} {'lean s':>8} {'python s':>9} {'ratio':>6}")
+    notes = []
     for regime in ("warm", "cold"):
         a = [r for r in best["lean"] if r["regime"] == regime]
         b = [r for r in best["python"] if r["regime"] == regime]
-        differ = 0
+        ok_diff = f_diff = x_diff = 0
         for ra, rb in zip(a, b, strict=True):
             if ra["success"] != rb["success"]:
-                differ += 1
-            elif ra["success"] and np.abs(np.asarray(ra["x"]) - np.asarray(rb["x"])).max() > 1e-6:
-                differ += 1
+                ok_diff += 1
+                notes.append(f"  {regime} {ra['point_id']} {ra['kind']} {ra['mode']}: lean "
+                             f"{ra['reason'] or 'ok'}; python {rb['reason'] or 'ok'}")
+            elif ra["success"]:
+                fa, fb = ra["objective"], rb["objective"]
+                if abs(fa - fb) > 1e-6 * max(1.0, abs(fb)):
+                    f_diff += 1
+                    notes.append(f"  {regime} {ra['point_id']} {ra['kind']} {ra['mode']}: "
+                                 f"objective {fa:.8g} against {fb:.8g}")
+                elif np.abs(np.asarray(ra["x"]) - np.asarray(rb["x"])).max() > 1e-6:
+                    x_diff += 1  # the same optimum value at another point of a flat set
         ta, tb = sum(r["time"] for r in a), sum(r["time"] for r in b)
         print(f"{regime:<6} {100 * np.mean([r['success'] for r in a]):7.1f}% "
-              f"{100 * np.mean([r['success'] for r in b]):9.1f}% {differ:7d} {ta:8.3f} "
-              f"{tb:9.3f} {ta / tb:6.2f}")
+              f"{100 * np.mean([r['success'] for r in b]):9.1f}% {ok_diff:11d} {f_diff:10d} "
+              f"{x_diff:10d} {ta:8.3f} {tb:9.3f} {ta / tb:6.2f}")
+    for line in notes:
+        print(line)
     print(f"lean path (last round): {stats['lean']['lean']} finished in C, "
           f"{stats['lean']['fallback']} handed to the Python SQP")
 
