@@ -477,8 +477,10 @@ def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndar
         lean.STATS["fallback"] += 1
         return None
     lean.STATS["lean"] += 1
-    _, g, gf, J, _ = solver.evaluate(x, p, lam_g)
-    kkt = KKTEvaluator(lbx, ubx, lbg, ubg)(x, g, gf, J, lam_g, lam_x)
+    # the C loop's own residuals at its last evaluation (KKTEvaluator's definition, there at
+    # that point); sbtv.solvers.verify recomputes them from a fresh evaluation in any case
+    kkt = KKTResiduals(primal=float(r.primal), stationarity=float(r.stationarity),
+                       complementarity=float(r.complementarity))
     assert lam_g.size == ng
     term = TERMINATIONS["converged"]
     return SolveResult(solver=name, x=x, lam_g=lam_g, lam_x=lam_x, f=float(r.f),
