@@ -460,9 +460,9 @@ def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndar
                 ) -> SolveResult | None:
     """The lean path's result when it converged (its KKT residuals recomputed here, as the
     Python SQP's are), else None (counted in :data:`.lean.STATS`) for the Python SQP."""
-    from sbtv.solvers.sqp import lean
+    from sbtv.solvers.sqp.lean import STATS, lean_problem  # the module, not the package
 
-    lp = lean.lean_problem(solver.nlp)
+    lp = lean_problem(solver.nlp)
     if lp is None:
         return None
     nx, ng = solver.nlp.nx, solver.nlp.ng
@@ -474,9 +474,9 @@ def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndar
     lam_x = np.zeros(nx) if lam_x0 is None else np.asarray(lam_x0, float)
     code, x, lam_g, lam_x, r, _ = lp.solve(x, p, b, lam_g, lam_x, solver.s)
     if code != 0:
-        lean.STATS["fallback"] += 1
+        STATS["fallback"] += 1
         return None
-    lean.STATS["lean"] += 1
+    STATS["lean"] += 1
     # the C loop's own residuals at its last evaluation (KKTEvaluator's definition, there at
     # that point); sbtv.solvers.verify recomputes them from a fresh evaluation in any case
     kkt = KKTResiduals(primal=float(r.primal), stationarity=float(r.stationarity),
