@@ -2,8 +2,9 @@
 
 The estimate adds the compilations the study's model structures still need on this machine
 (their instruction counts against the compile cache, :func:`sbtv.solvers.jit.estimate_seconds`)
-to the cases' solve time: each case's envelope at :data:`ENVELOPE_SECONDS` and its steering
-characteristic at :data:`STEERING_SECONDS`, spread over the workers. The per-case figures are
+to the cases' solve time: each case's envelope at :data:`ENVELOPE_SECONDS`, its steering
+characteristic at :data:`STEERING_SECONDS` and its yaw-moment diagrams' grid points at
+:data:`YMD_POINT_SECONDS`, spread over the workers. The per-case figures are
 measurements (``python benchmarks/envelope.py``, README), so a study with unusual settings
 (many more points, a slow solver) takes longer than said.
 """
@@ -21,6 +22,10 @@ case in the studies' results files (``wall_time``; quickstart, thesis/friction,
 architectures; 2026-12-21), the heavier architectures at the top."""
 STEERING_SECONDS = 0.1
 """One steering characteristic of 10 points, on top of its envelope."""
+YMD_POINT_SECONDS = 0.012
+"""One yaw-moment-diagram grid point with its share of trims, limit and authority: 7.7-14
+ms of CPU a point over 15 x 15 diagrams (``python benchmarks/ymd.py``, 2026-12-22), the
+diagrams with points past the feasible edge at the top."""
 SETUP_SECONDS = 1.4
 """What a worker pays once per model structure it meets: building the graphs, loading the
 compiled libraries, composing the oracles (a worker's first case of a structure took
@@ -61,6 +66,19 @@ class Estimate:
         return line + "; a loaded machine takes longer)"
 
 
+def _ymd_seconds(table: dict[str, Any] | None) -> float:
+    """A case's yaw-moment diagrams: their grid points at :data:`YMD_POINT_SECONDS`."""
+    if not table:
+        return 0.0
+    n = 0
+    for kind in table.get("kinds", []):
+        pre = "radius_" if kind == "constant_radius" else ""
+        steers = max(len(table.get(pre + "steer_deg", [])),
+                     len(table.get(pre + "torque_difference", [])))
+        n += len(table.get("beta_deg", [])) * steers
+    return n * YMD_POINT_SECONDS
+
+
 def estimate(study: Any, workers: int | None = None) -> Estimate:
     """The expected wall time of ``study`` (an expanded :class:`~sbtv.study.schema.Study`)
     with ``workers`` processes (default: this machine's cores, at most the cases)."""
@@ -74,7 +92,7 @@ def estimate(study: Any, workers: int | None = None) -> Estimate:
     cases = list(study.cases)
     k = max(1, min(workers or os.cpu_count() or 1, len(cases) or 1))
     per = [ENVELOPE_SECONDS + (STEERING_SECONDS if c.inputs.get("steering") else 0.0)
-           for c in cases]
+           + _ymd_seconds(c.inputs.get("ymd")) for c in cases]
     compiled = jit_enabled()
     seconds, structures = 0.0, 0
     by_structure: dict[Any, int] = {}
@@ -96,7 +114,13 @@ def estimate(study: Any, workers: int | None = None) -> Estimate:
         if not compiled or by_structure[key] > 1:
             continue
         prob = build_qss_problem(veh, sc, arch, compile_now=False)  # the graphs only
-        fns, cold = oracle_functions([prob.full.nlp, prob.straight.nlp])
+        nlps = [prob.full.nlp, prob.straight.nlp]
+        if c.inputs.get("ymd"):  # and the yaw-moment diagrams' own NLP (sbtv.problem.ymd)
+            from sbtv.problem.ymd import build_ymd_problem
+
+            plain = prob if not sc else build_qss_problem(veh, False, arch, compile_now=False)
+            nlps.append(build_ymd_problem(plain.model).nlp)
+        fns, cold = oracle_functions(nlps)
         todo = set(map(id, jit.uncached(fns, cold)))
         pending = [(f.n_instructions(), c) for f, c in zip(fns, cold, strict=True)
                    if id(f) in todo]
