@@ -46,6 +46,8 @@ REASONS = {0: "converged", 1: "QP not solved", 2: "line search failed",
 STATS: dict[str, int] = {"lean": 0, "fallback": 0}
 """Solves the lean path finished (``lean``) and handed to the Python SQP (``fallback``), in
 this process (:func:`reset_stats`)."""
+HANDED: dict[str, int] = {}
+"""The hand-overs by reason (:data:`REASONS`), in this process."""
 UNAVAILABLE: dict[str, str] = {}
 """Why the lean path is not used: ``"module"`` (it could not be built or loaded) or an NLP
 name -> the reason; logged once each."""
@@ -61,9 +63,10 @@ _MODULE: list[Any] = []
 
 
 def reset_stats() -> None:
-    """Zero :data:`STATS`."""
+    """Zero :data:`STATS` and :data:`HANDED`."""
     for k in STATS:
         STATS[k] = 0
+    HANDED.clear()
 
 
 class _Fun(ctypes.Structure):

@@ -460,7 +460,12 @@ def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndar
                 ) -> SolveResult | None:
     """The lean path's result when it converged (its KKT residuals recomputed here, as the
     Python SQP's are), else None (counted in :data:`.lean.STATS`) for the Python SQP."""
-    from sbtv.solvers.sqp.lean import STATS, lean_problem  # the module, not the package
+    from sbtv.solvers.sqp.lean import (  # the module, not the package
+        HANDED,
+        REASONS,
+        STATS,
+        lean_problem,
+    )
 
     lp = lean_problem(solver.nlp)
     if lp is None:
@@ -475,6 +480,8 @@ def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndar
     code, x, lam_g, lam_x, r, _ = lp.solve(x, p, b, lam_g, lam_x, solver.s)
     if code != 0:
         STATS["fallback"] += 1
+        why = REASONS.get(code, f"code {code}")
+        HANDED[why] = HANDED.get(why, 0) + 1
         return None
     STATS["lean"] += 1
     # the C loop's own residuals at its last evaluation (KKTEvaluator's definition, there at
