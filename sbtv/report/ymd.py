@@ -155,8 +155,10 @@ def diagram_figure(rep: Report, case: Any, kind: str, name: str) -> Markup:
                          np.nan) / gl["norm"]
             order = np.argsort(b)
             ax2.plot(b[order], n[order], "o-", color=colour, label=label)
-        ax2.fill_between(np.degrees(gl["beta"]), np.nanmin(gl["n"], axis=1),
-                         np.nanmax(gl["n"], axis=1), color="grey", alpha=0.25,
+        rows = np.isfinite(gl["n"]).any(axis=1)  # a beta whose every point failed: a gap
+        lo, hi = np.full(rows.size, np.nan), np.full(rows.size, np.nan)
+        lo[rows], hi[rows] = np.nanmin(gl["n"][rows], axis=1), np.nanmax(gl["n"][rows], axis=1)
+        ax2.fill_between(np.degrees(gl["beta"]), lo, hi, where=rows, color="grey", alpha=0.25,
                          label="the diagram's N over its steering inputs")
         ax2.set_xlabel("β [deg]")
         ax2.set_ylabel("N / (m g l) [-]")
