@@ -111,3 +111,36 @@ def test_report_and_export_show_every_point(ymd_file, tmp_path):
     with pytest.raises(ConfigError, match="yaw-moment diagrams"):
         plain = run_small_study(d, tiny_study("plain"), "plain")
         export(plain, "ymd-csv", tmp_path / "q.csv")
+
+
+@pytest.mark.skipif(__import__("shutil").which("chromium") is None,
+                    reason="chromium not installed (.ci/run installs Debian's chromium)")
+@pytest.mark.slow
+def test_the_hover_plotter_draws_a_gap_not_a_bridge(tmp_path):
+    """A missing point (NaN: a diagram point that did not converge) ends the line in the
+    report's own plotter, as Chromium renders it: three points, the middle one missing, are
+    two separate segments, never one line through the gap."""
+    import re
+    import subprocess
+
+    from sbtv.report.page import Report
+
+    rep = Report(tmp_path)
+    traces = [{"name": "gap", "colour": "#1f77b4", "dash": "solid", "x": [0.0, 1.0, 2.0, 3.0],
+               "y": [0.0, float("nan"), 1.0, 2.0], "tips": [["a"], ["b"], ["c"], ["d"]]},
+              {"name": "whole", "colour": "#ff7f0e", "dash": "solid", "x": [0.0, 1.0, 2.0],
+               "y": [1.0, 2.0, 3.0], "tips": [["e"], ["f"], ["g"]]}]
+    rep.section("s", "s", rep.interactive(traces, {"title": "t", "xlabel": "x",
+                                                   "ylabel": "y"}, "g"))
+    page = rep.write("gap")
+    dom = subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu",
+                          f"--user-data-dir={tmp_path / 'profile'}",
+                          "--virtual-time-budget=5000", "--dump-dom", page.as_uri()],
+                         capture_output=True, text=True, timeout=120).stdout
+    lines = re.findall(r"<polyline[^>]*points=\"([^\"]*)\"[^>]*stroke=\"([^\"]*)\"", dom)
+    by_colour: dict[str, list[int]] = {}
+    for points, colour in lines:
+        by_colour.setdefault(colour, []).append(len(points.split()))
+    assert sorted(by_colour["#1f77b4"]) == [1, 2], lines  # 0 | 2, 3: the gap kept
+    assert by_colour["#ff7f0e"] == [3], lines
+    assert len(re.findall(r"<circle", dom)) == 6  # a marker for each existing point
