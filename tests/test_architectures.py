@@ -16,7 +16,21 @@ from sbtv.problem.envelope import Envelope, EnvelopeComputer, EnvelopeSettings
 from sbtv.problem.qss import ProblemCache
 from sbtv.problem.sensitivity import envelope_gradients, frozen_mesh_areas
 
-pytestmark = pytest.mark.slow  # each new structure compiles once (~35 s on a cold cache)
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module", autouse=True)
+def interpreted():
+    """This module's Functions interpreted (SBTV_JIT=0), as tests/test_hardpoint_envelopes.py
+    does: compiling its four architecture structures took 143 s of gcc on a cold CI run
+    (2026-12-22, the suite's slowest set-up; ~35 s a structure), its envelopes of 5-14 points
+    take seconds interpreted, and the compiled Functions equal the interpreted ones
+    (tests/test_compile.py, tests/test_sqp.py::test_jit_twin_matches_interpreted)."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SBTV_JIT", "0")
+    yield
+    mp.undo()
+
 
 REAR_MOTORS = {"motor_torque_left_rear": 0.0, "motor_torque_right_rear": 0.0}
 # name: (architecture, the thesis mode it reduces to, what is held, extra blocks)
