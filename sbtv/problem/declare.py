@@ -411,6 +411,9 @@ class CompiledProblem:
         self.g_scale = np.concatenate([c.scale for c in model.constraints.values()])
         self.blocks = sorted({c.block for c in model.constraints.values() if c.block})
         self.output_names = list(model.outputs)
+        self._bound_templates: dict[frozenset[str], tuple[np.ndarray, np.ndarray]] = {}
+        """Scaled row bounds by set of active blocks (:meth:`bounds`; structure, never a
+        call's values: those are applied to a copy)."""
         self._functions: dict[str, ca.Function] = {
             "g": ca.Function(f"{model.name}_g", [nlp.x, nlp.p], [nlp.g])}
 
@@ -494,19 +497,24 @@ class CompiledProblem:
                con_bounds: Mapping[str, tuple[Any, Any]] | None = None) -> Bounds:
         """Scaled bounds: inactive blocks relaxed, named variable/constraint bounds replaced
         (physical values)."""
-        unknown = set(active_blocks) - set(self.blocks)
-        if unknown:
-            raise ProblemError(f"unknown blocks {sorted(unknown)}; known: {self.blocks}")
+        key = frozenset(active_blocks)
+        template = self._bound_templates.get(key)
+        if template is None:  # the declared row bounds with these blocks: built once
+            unknown = set(active_blocks) - set(self.blocks)
+            if unknown:
+                raise ProblemError(f"unknown blocks {sorted(unknown)}; known: {self.blocks}")
+            lbg, ubg = self.nlp.lbg.copy(), self.nlp.ubg.copy()
+            for c in self.model.constraints.values():
+                s = self.con_slices[c.name]
+                if c.block and c.block not in active_blocks:
+                    lbg[s], ubg[s] = -INF, INF
+            template = self._bound_templates[key] = (lbg, ubg)
         lbx, ubx = self.nlp.lbx.copy(), self.nlp.ubx.copy()
-        lbg, ubg = self.nlp.lbg.copy(), self.nlp.ubg.copy()
+        lbg, ubg = template[0].copy(), template[1].copy()
         for name, (lo, hi) in (var_bounds or {}).items():
             s = self.var_slices[self._var(name)]
             lbx[s] = _scale_bound(np.broadcast_to(lo, lbx[s].shape), self.x_scale[s])
             ubx[s] = _scale_bound(np.broadcast_to(hi, ubx[s].shape), self.x_scale[s])
-        for c in self.model.constraints.values():
-            s = self.con_slices[c.name]
-            if c.block and c.block not in active_blocks:
-                lbg[s], ubg[s] = -INF, INF
         for name, (lo, hi) in (con_bounds or {}).items():
             if name not in self.con_slices:
                 raise ProblemError(f"unknown constraint '{name}'")
