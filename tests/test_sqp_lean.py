@@ -101,3 +101,21 @@ def test_small_nlps_stay_on_the_python_path():
     assert res.success
     np.testing.assert_allclose(res.x, [0.5, 1.5], atol=1e-6)
     assert lean.STATS == {"lean": 0, "fallback": 0}
+
+
+def test_a_cache_it_cannot_be_built_in_is_a_logged_fallback(tmp_path, monkeypatch, caplog):
+    """The module cannot be built (its cache directory cannot be created): the reason is
+    kept and logged once (a second call neither retries nor logs again)."""
+    import logging
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("SBTV_CACHE", str(blocker / "cache"))
+    monkeypatch.setattr(lean, "_MODULE", [])
+    monkeypatch.setattr(lean, "UNAVAILABLE", {})
+    monkeypatch.setattr(lean, "_PROBLEMS", lean.weakref.WeakKeyDictionary())
+    with caplog.at_level(logging.WARNING, logger="sbtv.solvers.sqp.lean"):
+        assert lean.module() is None
+        assert lean.module() is None
+    assert "Error" in lean.UNAVAILABLE["module"]
+    assert len([r for r in caplog.records if "lean path is not available" in r.message]) == 1
