@@ -144,3 +144,21 @@ def test_the_hover_plotter_draws_a_gap_not_a_bridge(tmp_path):
     assert sorted(by_colour["#1f77b4"]) == [1, 2], lines  # 0 | 2, 3: the gap kept
     assert by_colour["#ff7f0e"] == [3], lines
     assert len(re.findall(r"<circle", dom)) == 6  # a marker for each existing point
+
+
+def test_the_ymd_command(tmp_path, capsys):
+    """``sbtv ymd`` prints the diagram, its trims, limit and derivatives and writes every
+    point; an architecture whose front has no steering input is refused before any work."""
+    from sbtv.cli import main
+
+    out = tmp_path / "d.csv"
+    rc = main(["ymd", "--mode", "sbw", "--beta=-2:2:3", "--steer=-1,0,1", "--no-authority",
+               "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "limit a_y = " in text and "N_beta" in text and "9 grid points, 0 not converged" in text
+    rows = list(csv.DictReader(out.open()))
+    assert sum(r["point"] == "grid" for r in rows) == 9
+    rc = main(["ymd", "--architecture", "rear_steering=sbw,front_drive=equal"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "steer_input" in err and "Traceback" not in err

@@ -83,9 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"sbtv {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
-    from sbtv.cli import kinematics, point, results, solvers, study, vehicle
+    from sbtv.cli import kinematics, point, results, solvers, study, vehicle, ymd
 
-    for group in (vehicle, kinematics, point, study, solvers, results):
+    for group in (vehicle, kinematics, point, ymd, study, solvers, results):
         group.register(sub)
     return parser
 
