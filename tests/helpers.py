@@ -21,6 +21,24 @@ def write_study(directory: Path, text: str, name: str = "s.toml") -> Path:
     return p
 
 
+def refused_study(directory: Path, text: str, *fragments: str) -> str:
+    """Write the study ``text`` into ``directory`` and assert that loading it is refused with
+    a ConfigError naming the file and every one of ``fragments``; the message."""
+    import pytest
+
+    from sbtv.errors import ConfigError
+    from sbtv.study import load_study
+
+    p = write_study(directory, text)
+    with pytest.raises(ConfigError) as exc:
+        load_study(p)
+    msg = str(exc.value)
+    assert str(p) in msg
+    for f in fragments:
+        assert f in msg, msg
+    return msg
+
+
 def run_small_study(directory: Path, text: str, name: str) -> Path:
     """Write the study ``text`` as ``<name>.toml`` in ``directory`` and compute it serially
     into ``<name>.h5``; the results file."""

@@ -12,7 +12,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from helpers import tiny_study, write_study
+from helpers import refused_study, tiny_study, write_study
 
 from sbtv.errors import ConfigError, SbtvError
 from sbtv.store.hdf5 import ResultsWriter, open_results, parts_dir
@@ -35,14 +35,7 @@ max_points = 8
 
 
 def _err(tmp_path, text, *fragments):
-    p = write_study(tmp_path, text)
-    with pytest.raises(ConfigError) as exc:
-        load_study(p)
-    msg = str(exc.value)
-    assert str(p) in msg
-    for f in fragments:
-        assert f in msg, msg
-    return msg
+    return refused_study(tmp_path, text, *fragments)
 
 
 def test_typo_key(tmp_path):

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import run_small_study, tiny_study, write_study
+from helpers import refused_study, run_small_study, tiny_study, write_study
 
 from sbtv.errors import ConfigError
 from sbtv.study import load_study
@@ -26,13 +26,7 @@ def _refused(tmp_path, ymd, *fragments, arch=None):
     text = tiny_study("y", extra="")
     if arch is not None:
         text = text.replace('modes = ["sbw"]', f"architectures = [{arch}]")
-    p = write_study(tmp_path, text + ymd)
-    with pytest.raises(ConfigError) as exc:
-        load_study(p)
-    msg = str(exc.value)
-    assert str(p) in msg
-    for f in fragments:
-        assert f in msg, msg
+    refused_study(tmp_path, text + ymd, *fragments)
 
 
 def test_bad_ymd_tables_are_refused_before_any_work(tmp_path):
