@@ -29,7 +29,6 @@ import os
 import shutil
 import subprocess
 import threading
-import time
 import weakref
 from pathlib import Path
 from typing import Any
@@ -173,14 +172,12 @@ class LeanProblem:
     output sparsities), kept alive with the libraries they live in."""
 
     def __init__(self, nlp: Any) -> None:
-        from sbtv.solvers.jit import ensure_library
+        from sbtv.solvers.jit import ensure_library, library
 
         sx = nlp._oracles.get("_sx_parts")
         if sx is None or set(sx) != {"grad_f", "fg", "jac_g", "hess_l"}:
             raise RuntimeError("no compiled Functions of the plain oracle (apart row groups "
                                "or an uncompiled NLP)")
-        from sbtv.solvers.jit import library
-
         for key in ("jac_g", "hess_l"):  # the large ones: compiled with the NLP, or no lean
             if not library(sx[key], nlp.rarely_used).exists():
                 raise RuntimeError(f"{sx[key].name()} is not compiled (a small NLP: the "
@@ -203,10 +200,9 @@ class LeanProblem:
                 arr = np.asarray(fn.sparsity_out(k).compress(), dtype=np.int64)
                 self._keep.append(arr)
                 sps.append(arr.ctypes.data)
-            f = _Fun(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value,
-                     *[s.value for s in sizes], fn.n_out(), (ctypes.c_void_p * 2)(*sps, None)
-                     if len(sps) == 1 else (ctypes.c_void_p * 2)(*sps))
-            funs[key] = f
+            funs[key] = _Fun(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value,
+                             *[s.value for s in sizes], fn.n_out(),
+                             (ctypes.c_void_p * 2)(*sps))  # a second output's slot: NULL
         mod = module()
         if mod is None:
             raise RuntimeError(UNAVAILABLE.get("module", "no module"))
@@ -216,8 +212,9 @@ class LeanProblem:
 
     def solve(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
               lam_g: np.ndarray, lam_x: np.ndarray, settings: Any
-              ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, _Result, float]:
-        """Run the C loop; returns (code, x, lam_g, lam_x, result, seconds)."""
+              ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, _Result]:
+        """Run the C loop from ``x0`` (within the bounds: :meth:`SQP.initial_point`) and the
+        multipliers (neither changed); returns (code, x, lam_g, lam_x, result)."""
         from sbtv.solvers.qp.data import QP_TOL
         from sbtv.solvers.sqp.direction import STEP_CAP_GROWTH
         from sbtv.solvers.sqp.settings import ARMIJO, EIG_FLOOR_ABS, PENALTY_FACTOR, STEP_CAP
@@ -226,19 +223,18 @@ class LeanProblem:
                       settings.tol_stationarity, settings.tol_complementarity, EIG_FLOOR_ABS,
                       settings.eig_floor_rel, ARMIJO, ALPHA_MIN, PENALTY_FACTOR, STEP_CAP,
                       STEP_CAP_GROWTH, QP_TOL)
-        x = np.ascontiguousarray(np.clip(x0, b["lbx"], b["ubx"]), dtype=float)
+        x = np.array(x0, dtype=float)  # copies: the C loop writes its iterate into them
         lg = np.ascontiguousarray(lam_g, dtype=float).copy()
         lx = np.ascontiguousarray(lam_x, dtype=float).copy()
         arrs = [np.ascontiguousarray(a, dtype=float) for a in
                 (p, b["lbx"], b["ubx"], b["lbg"], b["ubg"])]
         r = _Result()
         ptr = ctypes.c_void_p
-        t0 = time.perf_counter()
         code = self.mod.sbtv_lean_sqp(ctypes.byref(self.struct), ctypes.byref(s),
                                       *[ptr(a.ctypes.data) for a in arrs],
                                       ptr(x.ctypes.data), ptr(lg.ctypes.data),
                                       ptr(lx.ctypes.data), ctypes.byref(r))
-        return int(code), x, lg, lx, r, time.perf_counter() - t0
+        return int(code), x, lg, lx, r
 
 
 _PROBLEMS: weakref.WeakKeyDictionary[Any, LeanProblem | None] = weakref.WeakKeyDictionary()

@@ -258,6 +258,23 @@ class SQP:
                 break
         return self.result(st, sv, key, name)
 
+    def initial_point(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
+                      lam_g0: np.ndarray | None, lam_x0: np.ndarray | None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x, lam_g, lam_x) a solve starts from: ``x0`` clipped into the bounds, the
+        multipliers given (copied) or zero, least-squares equality ones when ``lam_g0`` is
+        None (:meth:`least_squares_multipliers`)."""
+        nx, ng = self.nlp.nx, self.nlp.ng
+        x = np.clip(np.asarray(x0, float), b["lbx"], b["ubx"])
+        lam_x = np.zeros(nx) if lam_x0 is None else np.asarray(lam_x0, float).copy()
+        if lam_g0 is not None:
+            lam_g = np.asarray(lam_g0, float).copy()
+        elif ng:
+            lam_g = self.least_squares_multipliers(x, p, b["lbg"], b["ubg"])
+        else:
+            lam_g = np.zeros(0)
+        return x, lam_g, lam_x
+
     def start(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
               lam_g0: np.ndarray | None, lam_x0: np.ndarray | None
               ) -> tuple[SQPState, _Solve]:
@@ -266,13 +283,9 @@ class SQP:
         s = self.s
         t_start = time.perf_counter()
         reset_backend(self.backend)  # no state from earlier solves (module docstring)
-        nx, ng = self.nlp.nx, self.nlp.ng
+        nx = self.nlp.nx
         lbx, ubx, lbg, ubg = b["lbx"], b["ubx"], b["lbg"], b["ubg"]
-        x = np.clip(np.asarray(x0, float), lbx, ubx)
-        lam_g = np.zeros(ng) if lam_g0 is None else np.asarray(lam_g0, float).copy()
-        lam_x = np.zeros(nx) if lam_x0 is None else np.asarray(lam_x0, float).copy()
-        if lam_g0 is None and ng:
-            lam_g = self.least_squares_multipliers(x, p, lbg, ubg)
+        x, lam_g, lam_x = self.initial_point(x0, p, b, lam_g0, lam_x0)
         f, g, gf, J, H = self.evaluate(x, p, lam_g)
         st = SQPState(x=x, lam_g=lam_g, lam_x=lam_x, f=f, g=g, gf=gf, J=J, H=H,
                       penalty=Penalty(), damping=Damping(s.damp_after_backtrack),
@@ -455,11 +468,13 @@ def _lean_applies(nlp: NLP, s: SQPSettings) -> bool:
             and os.environ.get("SBTV_SQP_LEAN", "1") != "0")
 
 
-def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
-                lam_g0: np.ndarray | None, lam_x0: np.ndarray | None, name: str
+def _solve_lean(solver: SQP, x: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
+                lam_g: np.ndarray, lam_x: np.ndarray, name: str, t_start: float
                 ) -> SolveResult | None:
-    """The lean path's result when it converged (its KKT residuals recomputed here, as the
-    Python SQP's are), else None (counted in :data:`.lean.STATS`) for the Python SQP."""
+    """The lean path's result from the start (x, lam_g, lam_x) of :meth:`SQP.initial_point`
+    (computed from ``t_start`` on) when it converged, with the C loop's KKT residuals at its
+    last evaluation, else None (counted in :data:`.lean.STATS` and :data:`.lean.HANDED`)
+    for the Python SQP."""
     from sbtv.solvers.sqp.lean import (  # the module, not the package
         HANDED,
         REASONS,
@@ -470,14 +485,7 @@ def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndar
     lp = lean_problem(solver.nlp)
     if lp is None:
         return None
-    nx, ng = solver.nlp.nx, solver.nlp.ng
-    lbx, ubx, lbg, ubg = b["lbx"], b["ubx"], b["lbg"], b["ubg"]
-    t0 = time.perf_counter()
-    x = np.clip(np.asarray(x0, float), lbx, ubx)
-    lam_g = (solver.least_squares_multipliers(x, p, lbg, ubg) if lam_g0 is None
-             else np.asarray(lam_g0, float))
-    lam_x = np.zeros(nx) if lam_x0 is None else np.asarray(lam_x0, float)
-    code, x, lam_g, lam_x, r, _ = lp.solve(x, p, b, lam_g, lam_x, solver.s)
+    code, x, lam_g, lam_x, r = lp.solve(x, p, b, lam_g, lam_x, solver.s)
     if code != 0:
         STATS["fallback"] += 1
         why = REASONS.get(code, f"code {code}")
@@ -488,12 +496,11 @@ def _solve_lean(solver: SQP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndar
     # that point); sbtv.solvers.verify recomputes them from a fresh evaluation in any case
     kkt = KKTResiduals(primal=float(r.primal), stationarity=float(r.stationarity),
                        complementarity=float(r.complementarity))
-    assert lam_g.size == ng
     term = TERMINATIONS["converged"]
     return SolveResult(solver=name, x=x, lam_g=lam_g, lam_x=lam_x, f=float(r.f),
                        termination=term, status=solver._status(term, kkt),
                        iterations=int(r.iterations), build_time=0.0,
-                       solve_time=time.perf_counter() - t0, kkt=kkt,
+                       solve_time=time.perf_counter() - t_start, kkt=kkt,
                        message=MESSAGES["converged"] + " (compiled lean path)", log=[])
 
 
@@ -514,7 +521,10 @@ def make_sqp_solver(qp: str) -> Any:
         solver = SQP(nlp, settings)
         build = time.perf_counter() - t0
         if _lean_applies(nlp, settings):
-            res = _solve_lean(solver, x0, p, bounds, lam_g0, lam_x0, name)
+            t_start = time.perf_counter()
+            # one start for both paths: a hand-over does not compute its multipliers again
+            x0, lam_g0, lam_x0 = solver.initial_point(x0, p, bounds, lam_g0, lam_x0)
+            res = _solve_lean(solver, x0, p, bounds, lam_g0, lam_x0, name, t_start)
             if res is not None:
                 res.build_time = build
                 return res
