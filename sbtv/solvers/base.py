@@ -438,10 +438,11 @@ def compile_parts(nlps: Sequence[NLP]) -> None:
 
 
 def jit_enabled() -> bool:
-    """Whether compiled Functions are allowed (``SBTV_JIT=0`` switches them off)."""
-    import os
+    """Whether compiled Functions are allowed (``SBTV_JIT=0`` switches them off:
+    :func:`sbtv.solvers.jit.enabled`)."""
+    from sbtv.solvers.jit import enabled
 
-    return os.environ.get("SBTV_JIT", "1") != "0"
+    return enabled()
 
 
 class KKTEvaluator:

@@ -59,6 +59,17 @@ LAST_FALLBACK: dict[str, str] = {}
 """Function name -> why it runs interpreted (empty when compiled)."""
 
 
+def enabled() -> bool:
+    """Whether compiling is allowed (``SBTV_JIT=0`` in the environment switches it off;
+    read at each call, so a test or ``--no-compile`` can set it)."""
+    return os.environ.get("SBTV_JIT", "1") != "0"
+
+
+def c_compiler() -> str | None:
+    """The C compiler on PATH (gcc, else cc), or None."""
+    return shutil.which("gcc") or shutil.which("cc")
+
+
 def cache_dir() -> Path:
     """Where compiled Functions are kept."""
     return Path(os.environ.get("SBTV_CACHE", Path.home() / ".cache" / "sbtv"))
@@ -96,11 +107,11 @@ def compiled_many(fns: list[ca.Function], cold: Sequence[bool] | None = None
     evaluated rarely and compiled at :data:`COLD_CFLAGS`."""
     flags = list(cold) if cold is not None else [False] * len(fns)
     out = list(fns)
-    if os.environ.get("SBTV_JIT", "1") == "0":
+    if not enabled():
         for fn in fns:
             LAST_FALLBACK[fn.name()] = "SBTV_JIT=0"
         return out
-    cc = shutil.which("gcc") or shutil.which("cc")
+    cc = c_compiler()
     todo: list[tuple[int, Path]] = []
     for i, fn in enumerate(fns):
         if fn.n_instructions() < MIN_INSTRUCTIONS:
@@ -134,9 +145,9 @@ def ensure_library(fn: ca.Function, cold: bool = False) -> Path | None:
     lib = library(fn, cold)
     if lib.exists():
         return lib
-    if os.environ.get("SBTV_JIT", "1") == "0":
+    if not enabled():
         return None
-    cc = shutil.which("gcc") or shutil.which("cc")
+    cc = c_compiler()
     if cc is None:
         LAST_FALLBACK[fn.name()] = "no C compiler on PATH"
         return None

@@ -26,7 +26,6 @@ import ctypes
 import hashlib
 import logging
 import os
-import shutil
 import subprocess
 import threading
 import weakref
@@ -111,7 +110,9 @@ def _library() -> Path:
 
 
 def _build(lib: Path) -> None:
-    cc = shutil.which("gcc") or shutil.which("cc")
+    from sbtv.solvers.jit import c_compiler
+
+    cc = c_compiler()
     if cc is None:
         raise RuntimeError("no C compiler on PATH")
     cas = _casadi_dir()
@@ -147,9 +148,9 @@ def module() -> Any | None:
         if "module" in UNAVAILABLE:
             return None
         try:
-            from sbtv.solvers.jit import _compile_lock
+            from sbtv.solvers.jit import _compile_lock, enabled
 
-            if os.environ.get("SBTV_JIT", "1") == "0":
+            if not enabled():
                 raise RuntimeError("SBTV_JIT=0")
             lib = _library()
             if not lib.exists():
