@@ -490,8 +490,9 @@ class YMDComputer:
             self._slip = problem.slip_bounds(vehicle, settings.slip_limits, mu)
         self._guard = problem.slip_bounds(vehicle, "off", mu) \
             if settings.slip_limits == "none" else self._slip
+        # the diagram's own path row; straight running and the beta = 0 anchors are at the
+        # case speed whatever the kind (_blocks(path="speed"))
         self._path = "radius" if settings.kind == "constant_radius" else "speed"
-        self._curvature = 1.0 / settings.radius
         self.fallback = settings.fallback_solver
         if self.fallback == "auto":
             self.fallback = "sqp-daqp" if settings.solver == "ipopt" else "ipopt"
@@ -504,8 +505,8 @@ class YMDComputer:
         return self.cp.bounds(blocks, var_b, con_b)
 
     def _blocks(self, beta: bool = True, steer: bool = True, yaw: bool = False,
-                free_dt: bool = False) -> list[str]:
-        out = ["radius_imposed" if self._path == "radius" else "speed_imposed",
+                free_dt: bool = False, path: str | None = None) -> list[str]:
+        out = ["radius_imposed" if (path or self._path) == "radius" else "speed_imposed",
                "ax_imposed", "lateral_balance"]
         if beta:
             out.append("beta_imposed")
@@ -522,11 +523,14 @@ class YMDComputer:
             out.append("steer_imposed")
         return out
 
-    def _params(self, beta: float, steer: float, weights: tuple[float, float, float]
-                ) -> dict[str, Any]:
+    def _params(self, beta: float, steer: float, weights: tuple[float, float, float],
+                curvature: float | None = None) -> dict[str, Any]:
+        """The point's parameters (``curvature``: the path's, default 1/R)."""
         out: dict[str, Any] = {
             "vehicle": self.prob.model.param_vector(self.veh), "mu": self.mu,
-            "speed_des": self.speed, "curvature": self._curvature, "ax_des": self.s.ax,
+            "speed_des": self.speed,
+            "curvature": 1.0 / self.s.radius if curvature is None else curvature,
+            "ax_des": self.s.ax,
             "beta_des": beta, "delta_des": steer if self.steer_input == "road_wheel_angle"
             else 0.0, "weights": np.asarray(weights, float),
             "frame": 1.0 if self.s.frame == "velocity" else 0.0}
@@ -537,10 +541,13 @@ class YMDComputer:
 
     def solve(self, kind: str, beta: float, steer: float, start: YMDPoint | dict[str, Any],
               blocks: list[str], weights: tuple[float, float, float] = (
-                  0.0, 0.0, ALLOCATION_WEIGHT), guard: bool = False) -> YMDPoint:
+                  0.0, 0.0, ALLOCATION_WEIGHT), guard: bool = False,
+              curvature: float | None = None) -> YMDPoint:
         """One diagram point from a start (a solved point, or initial values by name),
-        with the fallback solver from the same start when the first does not converge."""
-        params, bounds = self._params(beta, steer, weights), self._bounds(blocks, guard)
+        with the fallback solver from the same start when the first does not converge
+        (``curvature``: of a radius row, default 1/R)."""
+        params = self._params(beta, steer, weights, curvature)
+        bounds = self._bounds(blocks, guard)
         sol = None
         for name in dict.fromkeys([self.s.solver, self.fallback]):
             if name == "none":
@@ -597,13 +604,9 @@ class YMDComputer:
         keys = [f"{q}_{x}" for q in ("N", "Y") for x in ("beta", "r", "steer")]
         if not straight.success:
             return dict.fromkeys(keys, nan)
-        path, self._path = self._path, "speed"  # straight running: at the case speed
-        try:
-            blocks = [b for b in self._blocks() if b != "lateral_balance"] + [
-                "yaw_rate_imposed"]
-            pt = self.solve("straight", 0.0, 0.0, straight, blocks)
-        finally:
-            self._path = path
+        blocks = [b for b in self._blocks(path="speed")  # straight running: case speed
+                  if b != "lateral_balance"] + ["yaw_rate_imposed"]
+        pt = self.solve("straight", 0.0, 0.0, straight, blocks)
         if not pt.success or pt.solution is None:
             return dict.fromkeys(keys, nan)
         steer_p = "delta_des" if self.steer_input == "road_wheel_angle" else "dT_front_des"
@@ -627,28 +630,21 @@ class YMDComputer:
         eq = comp.solve_straight(0.0, None, "equilibrium", brake_free=False)
         init = _as_full_init(eq, self.prob.model)
         init["speed"] = self.speed
-        path, self._path = self._path, "speed"
-        try:
-            pt = self.solve("straight", 0.0, 0.0, init, self._blocks())
-        finally:
-            self._path = path
-        return pt
+        return self.solve("straight", 0.0, 0.0, init, self._blocks(path="speed"))
 
     def to_radius(self, pt: YMDPoint, steer: float) -> YMDPoint:
         """A constant-speed point at beta = 0 carried onto the diagram's radius: a homotopy
         in the path curvature from the point's own r / v to 1/R in
         :data:`HOMOTOPY_STEPS` steps, the speed free (the last step's result, failed or
         not)."""
-        k0 = pt.values["yaw_rate"] / pt.values["speed"] if pt.success else self._curvature
+        k1 = 1.0 / self.s.radius
+        k0 = pt.values["yaw_rate"] / pt.values["speed"] if pt.success else k1
         cur = pt
-        try:
-            for t in np.linspace(0.0, 1.0, HOMOTOPY_STEPS + 1)[1:]:
-                self._curvature = k0 + t * (1.0 / self.s.radius - k0)
-                cur = self.solve("grid", 0.0, steer, cur, self._blocks())
-                if not cur.success:
-                    break
-        finally:
-            self._curvature = 1.0 / self.s.radius
+        for t in np.linspace(0.0, 1.0, HOMOTOPY_STEPS + 1)[1:]:
+            cur = self.solve("grid", 0.0, steer, cur, self._blocks(),
+                             curvature=k0 + t * (k1 - k0))
+            if not cur.success:
+                break
         return cur
 
     def run(self) -> YawMomentDiagram:
@@ -662,28 +658,22 @@ class YMDComputer:
         straight = self.seed()
         grid: dict[tuple[int, int], YMDPoint] = {}
         anchors: dict[int, YMDPoint] = {}
-        path, self._path = self._path, "speed"
-        try:  # the beta = 0 line at the case speed (constant radius: then onto R)
-            blocks = self._blocks()
-            for j in _outward(steers):
-                near = [anchors[k] for k in sorted(anchors, key=lambda k: abs(k - j))
-                        if anchors[k].success]
-                start = near[0] if near else straight
-                pt = self.solve("grid", 0.0, float(steers[j]), start, blocks)
-                if not pt.success and start is not straight:
-                    pt = self.solve("grid", 0.0, float(steers[j]), straight, blocks)
-                anchors[j] = pt
-        finally:
-            self._path = path
+        at_speed = self._blocks(path="speed")  # the beta = 0 line at the case speed
+        for j in _outward(steers):
+            near = _nearest_solved(anchors, j)
+            start = near or straight
+            pt = self.solve("grid", 0.0, float(steers[j]), start, at_speed)
+            if not pt.success and start is not straight:
+                pt = self.solve("grid", 0.0, float(steers[j]), straight, at_speed)
+            anchors[j] = pt
         blocks = self._blocks()
-        if self._path == "radius":
+        if self._path == "radius":  # then onto R
             onto: dict[int, YMDPoint] = {}
             for j in _outward(steers):
                 pt = self.to_radius(anchors[j], float(steers[j]))
-                near = [onto[k] for k in sorted(onto, key=lambda k: abs(k - j))
-                        if onto[k].success]
+                near = _nearest_solved(onto, j)
                 if not pt.success and near:  # from the nearest line already on R
-                    pt = self.solve("grid", 0.0, float(steers[j]), near[0], blocks)
+                    pt = self.solve("grid", 0.0, float(steers[j]), near, blocks)
                 onto[j] = pt
             anchors = onto
         for j in range(steers.size):
@@ -733,11 +723,10 @@ class YMDComputer:
                                f"({limit.message})")
         else:
             reasons.append("no trim point converged, so the limit was not computed")
+        at_limit = self.derivatives(limit_point) if limit_point is not None else \
+            dict.fromkeys(DERIVATIVE_KEYS, float("nan"))  # NaN too where it did not converge
         der = {f"{k}_straight": v for k, v in self.derivatives(straight).items()}
-        der.update({f"{k}_limit": v for k, v in self.derivatives(
-            limit_point if limit_point is not None else straight).items()}
-            if limit_point is not None and limit_point.success
-            else dict.fromkeys((f"{k}_limit" for k in DERIVATIVE_KEYS), float("nan")))
+        der.update({f"{k}_limit": v for k, v in at_limit.items()})
         if not straight.success:
             reasons.append(f"straight running did not converge: {straight.status}")
         linear = self.linear_derivatives(straight)
@@ -782,6 +771,13 @@ class YMDComputer:
                 assert best is not None
                 out.append(best)
         return out
+
+
+def _nearest_solved(done: dict[int, YMDPoint], j: int) -> YMDPoint | None:
+    """The converged point of ``done`` (by steering index) nearest to index ``j``, or
+    None."""
+    near = [done[k] for k in sorted(done, key=lambda k: abs(k - j)) if done[k].success]
+    return near[0] if near else None
 
 
 def _unique(points: list[YMDPoint]) -> list[YMDPoint]:
