@@ -230,6 +230,10 @@ def test_settings_are_checked_before_any_work(vehicle):
         YMDSettings(betas=(0.0,)).validate()
     with pytest.raises(ConfigError, match="kind"):
         YMDSettings(kind="constant_torque").validate()
+    with pytest.raises(ConfigError, match="solver.*one of"):
+        YMDSettings(solver="sqp-nonesuch").validate()
+    with pytest.raises(ConfigError, match="fallback_solver.*'none', 'auto'"):
+        YMDSettings(fallback_solver="sometimes").validate()
     with pytest.raises(ConfigError, match="steer_input"):
         YMDSettings(steer_input="road_wheel_angle").steer_input_of(
             sbtv.api.resolve("sbtv", vehicle))

@@ -134,10 +134,11 @@ class EnvelopeSettings:
 
     @property
     def second_solver(self) -> str:
-        """The fallback solver :attr:`fallback_solver` names (``auto`` resolved)."""
-        if self.fallback_solver != "auto":
-            return self.fallback_solver
-        return "sqp-daqp" if self.solver == "ipopt" else "ipopt"
+        """The fallback solver :attr:`fallback_solver` names (``auto`` resolved:
+        :func:`sbtv.solvers.second_solver`)."""
+        from sbtv.solvers import second_solver
+
+        return second_solver(self.solver, self.fallback_solver)
 
     def validate(self) -> None:
         """Raise ConfigError on inconsistent settings."""

@@ -94,7 +94,7 @@ from sbtv.problem.qss import (
     _drive_limits,
     _state_scale_bounds,
 )
-from sbtv.solvers import INF
+from sbtv.solvers import INF, available_solvers, second_solver
 from sbtv.solvers.base import compile_parts, jit_enabled
 
 LOG = logging.getLogger(__name__)
@@ -310,6 +310,12 @@ class YMDSettings:
             raise ConfigError(src, "betas", "body slip angles within +-25 deg", self.betas)
         if not (np.isfinite(self.radius) and self.radius > 0):
             raise ConfigError(src, "radius", "a positive radius (m)", self.radius)
+        if self.solver not in available_solvers():
+            raise ConfigError(src, "solver", f"one of {available_solvers()}", self.solver)
+        if self.fallback_solver not in ("none", "auto", *available_solvers()):
+            raise ConfigError(src, "fallback_solver",
+                              f"'none', 'auto' or one of {available_solvers()}",
+                              self.fallback_solver)
         if self.frame not in ("velocity", "vehicle"):
             raise ConfigError(src, "frame", "velocity or vehicle", self.frame)
         if not np.isfinite(self.ax):
@@ -493,9 +499,7 @@ class YMDComputer:
         # the diagram's own path row; straight running and the beta = 0 anchors are at the
         # case speed whatever the kind (_blocks(path="speed"))
         self._path = "radius" if settings.kind == "constant_radius" else "speed"
-        self.fallback = settings.fallback_solver
-        if self.fallback == "auto":
-            self.fallback = "sqp-daqp" if settings.solver == "ipopt" else "ipopt"
+        self.fallback = second_solver(settings.solver, settings.fallback_solver)
 
     # ---------------------------------------------------------------- one point
     def _bounds(self, blocks: list[str], guard: bool = False) -> Any:

@@ -51,6 +51,15 @@ def available_solvers() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def second_solver(solver: str, fallback: str) -> str:
+    """The solver a fallback setting names for ``solver``: ``auto`` is the other family
+    (sqp-daqp after IPOPT, IPOPT after any other solver), any other value itself
+    (``none``: no second try)."""
+    if fallback != "auto":
+        return fallback
+    return "sqp-daqp" if solver == "ipopt" else "ipopt"
+
+
 _register_builtin()
 
 
