@@ -82,8 +82,19 @@ def _speed(text: str) -> float:
 
 def add_point_options(p: argparse.ArgumentParser) -> None:
     """Vehicle, mode, speed, friction, slip limits, solver, overrides and a plot file."""
+    add_operating_options(p)
+    p.add_argument("--slip-limits", default="drivable", choices=list(SLIP_PRESET_NAMES),
+                   help="drivability slip-limit preset")
+    p.add_argument("--solver", default="ipopt", help="NLP solver (see `sbtv solvers list`)")
+    add_set_option(p)
+    p.add_argument("--plot", metavar="PNG", help="write a plot to this file (its folder must "
+                   "exist)")
+
+
+def add_operating_options(p: argparse.ArgumentParser, mode: str = "sbtv") -> None:
+    """Vehicle, mode or architecture (default ``mode``), speed and friction."""
     p.add_argument("--vehicle", default=DEFAULT_VEHICLE, help="bundled name or TOML path")
-    p.add_argument("--mode", default="sbtv", choices=[*MODES, "vehicle"],
+    p.add_argument("--mode", default=mode, choices=[*MODES, "vehicle"],
                    help="a thesis mode, or the vehicle file's own [architecture] (default: "
                    "%(default)s)")
     p.add_argument("--architecture", metavar="KEY=VALUE,...",
@@ -94,12 +105,6 @@ def add_point_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=_speed, default=50.0,
                    help="speed: km/h, or with a unit (50kph, 50km/h, 13.9m/s)")
     p.add_argument("--mu", type=float, default=1.0, help="road friction coefficient")
-    p.add_argument("--slip-limits", default="drivable", choices=list(SLIP_PRESET_NAMES),
-                   help="drivability slip-limit preset")
-    p.add_argument("--solver", default="ipopt", help="NLP solver (see `sbtv solvers list`)")
-    add_set_option(p)
-    p.add_argument("--plot", metavar="PNG", help="write a plot to this file (its folder must "
-                   "exist)")
 
 
 def check_writable(target: str | Path, key: str) -> None:

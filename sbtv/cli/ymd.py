@@ -6,8 +6,13 @@ from __future__ import annotations
 import argparse
 import math
 
-from sbtv.cli.args import _speed, add_set_option, check_writable, parse_set, point_mode
-from sbtv.conventions import DEFAULT_VEHICLE, MODES
+from sbtv.cli.args import (
+    add_operating_options,
+    add_set_option,
+    check_writable,
+    parse_set,
+    point_mode,
+)
 
 
 def _grid(text: str) -> tuple[float, ...]:
@@ -101,15 +106,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``ymd``."""
     p = sub.add_parser("ymd", help="compute one yaw-moment diagram (Milliken moment method; "
                        "quick look)")
-    p.add_argument("--vehicle", default=DEFAULT_VEHICLE, help="bundled name or TOML path")
-    p.add_argument("--mode", default="sbw", choices=[*MODES, "vehicle"],
-                   help="a thesis mode, or the vehicle file's own [architecture] (default: "
-                   "%(default)s)")
-    p.add_argument("--architecture", metavar="KEY=VALUE,...",
-                   help="any actuator architecture instead of --mode (docs/architectures.md)")
-    p.add_argument("--speed", type=_speed, default=50.0,
-                   help="speed: km/h, or with a unit (50kph, 13.9m/s)")
-    p.add_argument("--mu", type=float, default=1.0, help="road friction coefficient")
+    add_operating_options(p, mode="sbw")
     p.add_argument("--solver", default="ipopt", help="NLP solver (see `sbtv solvers list`)")
     p.add_argument("--kind", default="constant_speed",
                    choices=["constant_speed", "constant_radius"])
