@@ -142,7 +142,8 @@ def test_the_hover_plotter_draws_a_gap_not_a_bridge(tmp_path):
 
 def test_the_ymd_command(tmp_path, capsys):
     """``sbtv ymd`` prints the diagram, its trims, limit and derivatives and writes every
-    point; an architecture whose front has no steering input is refused before any work."""
+    point; an existing --out file and an architecture whose front has no steering input
+    are refused before any work."""
     from sbtv.cli import main
 
     out = tmp_path / "d.csv"
@@ -153,6 +154,10 @@ def test_the_ymd_command(tmp_path, capsys):
     assert "limit a_y = " in text and "N_beta" in text and "9 grid points, 0 not converged" in text
     rows = list(csv.DictReader(out.open()))
     assert sum(r["point"] == "grid" for r in rows) == 9
+    before = out.read_bytes()  # an existing file is never replaced, before any work
+    rc = main(["ymd", "--mode", "sbw", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "a new file (it exists" in err and out.read_bytes() == before
     rc = main(["ymd", "--architecture", "rear_steering=sbw,front_drive=equal"])
     err = capsys.readouterr().err
     assert rc == 2 and "steer_input" in err and "Traceback" not in err

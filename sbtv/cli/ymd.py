@@ -35,7 +35,14 @@ def cmd_ymd(args: argparse.Namespace) -> int:
     from sbtv.model.architecture import resolve
     from sbtv.problem.ymd import YMDSettings
 
-    if args.out:
+    if args.out:  # a new file, refused before any work (never over a results file)
+        from pathlib import Path
+
+        from sbtv.errors import ConfigError
+
+        if Path(args.out).exists():
+            raise ConfigError("--out", args.out, "a new file (it exists; sbtv ymd never "
+                              "replaces a file)")
         check_writable(args.out, "--out")
     veh = resolve_vehicle(args.vehicle, parse_set(args.set))
     mode = point_mode(args)
@@ -88,16 +95,22 @@ def cmd_ymd(args: argparse.Namespace) -> int:
           f"{d.wall_time:.2f} s" + ("; " + "; ".join(d.reasons) if d.reasons else ""))
     if args.out:
         import csv
+        from pathlib import Path
 
+        from sbtv.report.export import _replace_with
         from sbtv.study.compute import ymd_table
 
         tab = ymd_table([d], list(d.grid[0].state), list(d.grid[0].inputs))
         keys = [k for k, v in tab.items() if np.ndim(v) == 1]
-        with open(args.out, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(keys)
-            for r in range(len(tab["point"])):
-                w.writerow([tab[k][r] for k in keys])
+
+        def write(tmp: Path) -> None:  # under a temporary name, renamed when whole
+            with open(tmp, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(keys)
+                for r in range(len(tab["point"])):
+                    w.writerow([tab[k][r] for k in keys])
+
+        _replace_with(Path(args.out), write)
         print(f"points written to {args.out}")
     return 0 if d.n_failed < len(d.grid) else 1
 
