@@ -250,25 +250,47 @@ def test_the_automatic_fallback_is_the_other_solver_family():
         EnvelopeSettings(fallback_solver="gurobi").validate()
 
 
+def test_a_point_past_the_neighbours_fold_is_solved_from_the_straight_line(vehicle):
+    """Combined mode, no slip limits, 50 km/h: the high-a_y branch of the braking side
+    ends at a fold (the inner rear wheel's spin balance runs out of friction as a_x falls),
+    so from the a_x = -4.5 m/s^2 optimum both solvers stop at a local minimiser of the
+    violation at -5.26. The straight line at the same a_x (``line_start``) is feasible, and
+    both solvers reach the same optimum from it (IPOPT is the reference)."""
+    from sbtv.api import get_problem
+    from sbtv.problem.envelope import EnvelopeComputer, EnvelopeSettings
+
+    st = EnvelopeSettings(solver="sqp-daqp", fallback_solver="none")
+    c = EnvelopeComputer(get_problem(vehicle, None, st, "combined"), vehicle, "combined",
+                         50 / 3.6, 1.0, "off", st)
+    assert c.line_start(-5.26) is None  # no equilibrium yet: no start
+    c.equilibrium = c.solve_straight(0.0, None, "equilibrium", brake_free=False)
+    upper = c.solve_full(-4.5, c.line_start(-4.5), "grid")
+    assert upper.success and upper.ay > 6.9
+    ays = {}
+    for solver in ("sqp-daqp", "ipopt"):
+        stuck = c.solve_full(-5.26, upper, "grid", solver=solver)
+        assert not stuck.success and stuck.status == "infeasible"
+        start = c.line_start(-5.26, solver)
+        assert start is not None and abs(start["state"][c.prob.model.state_names.index(
+            "rack")]) == 0.0
+        pt = c.solve_full(-5.26, start, "grid", solver=solver)
+        assert pt.success and pt.solver == solver
+        ays[solver] = pt.ay
+    assert abs(ays["sqp-daqp"] - ays["ipopt"]) < 1e-5
+
+
 @pytest.mark.slow
-def test_the_automatic_fallback_recovers_points_the_sqp_loses(vehicle):
-    """The SQP's elastic mode stops at local minimisers of the violation at braking points
-    of the combined mode without slip limits, where IPOPT's restoration finds the point.
-    With the automatic fallback (IPOPT after an SQP) an SQP envelope loses fewer of them:
-    at 100 km/h 5 grid points alone, 3 with the fallback (IPOPT's own envelope loses none:
-    a failed point's solved neighbours in the SQP's envelope are farther away, and IPOPT
-    fails from there too; over benchmarks/envelope.py's 12 envelopes 13 failed points
-    alone, 4 with the fallback, IPOPT's 3)."""
+def test_the_sqp_alone_loses_no_grid_point_of_the_combined_off_envelopes(vehicle):
+    """benchmarks/envelope.py's combined ``off`` envelopes, where the SQP without a
+    fallback lost 5-6 grid points each (and IPOPT 0-3) before the straight-line start:
+    none is lost now, and the points past the fold took it (the fourth attempt)."""
     import sbtv
     from sbtv.problem.envelope import EnvelopeSettings
 
-    def failed(fallback):
-        env = sbtv.envelope(vehicle, mode="combined", speed_kph=100, slip_limits="off",
+    for speed in (50, 100):
+        env = sbtv.envelope(vehicle, mode="combined", speed_kph=speed, slip_limits="off",
                             settings=EnvelopeSettings(solver="sqp-daqp",
-                                                      fallback_solver=fallback))
-        return {round(p.ax_target, 6) for p in env.failed if p.kind == "grid"}, env
-
-    alone, _ = failed("none")
-    both, env = failed("auto")
-    assert len(both) < len(alone) and both <= alone
-    assert any(p.solver == "ipopt" for p in env.points if p.success)
+                                                      fallback_solver="none"))
+        assert not [p for p in env.failed if p.kind == "grid"]
+        assert all(p.solver == "sqp-daqp" for p in env.points)
+        assert max(p.attempts for p in env.points if p.kind == "grid") >= 4

@@ -482,6 +482,8 @@ class EnvelopeComputer:
                                  for axle, c in offsets.items() if c}
         lo, hi = problem.state_bounds(self.arch)
         self.hold = dict(hold or {})
+        self.equilibrium: PointResult | None = None
+        """The straight-line equilibrium (:meth:`run`; the start of :meth:`line_start`)."""
         model = problem.model
         held_racks = {state: (axle, force) for axle, (state, force) in RACKS.items()}
         for name, value in self.hold.items():
@@ -618,6 +620,40 @@ class EnvelopeComputer:
         """Named parameters of a straight-line point."""
         return self.prob.straight_params(self.veh, self.speed, self.mu, spec.weight)
 
+    def _expand_straight(self, sol: Solution) -> tuple[np.ndarray, np.ndarray]:
+        """The full model's state and input vectors of a straight-line solution (the
+        symmetric embedding, thesis eqs. 5.19-5.24)."""
+        model = self.prob.model
+        state = StraightLineModel.expand_state(sol.x["state"], len(model.state_names))
+        reduced = np.array([float(sol.x[n][0]) for n in self.prob.straight.model.variables
+                            if n != "state"])
+        return state, StraightLineModel.expand_inputs(reduced, model)
+
+    def line_start(self, ax: float, solver: str | None = None) -> dict[str, Any] | None:
+        """A start for a full-model point at imposed a_x = ``ax`` (m/s^2) that is feasible
+        whatever the neighbours are: the straight line at the same a_x (the reduction at
+        imposed a_x, from the straight-line equilibrium), embedded in the full model (a_y =
+        0, rack centred). Between a_x,min and a_x,max the straight line is feasible, so the
+        full point starts inside its feasible set instead of past a fold of the neighbours'
+        branch (a stationary point of the violation, where a first-order step cannot reach
+        it: seen on the combined ``off`` envelopes, the inner rear wheel's spin balance
+        beyond its friction as a_x falls at high a_y). The equilibrium, not the a_x,min
+        point, is the reduction's start: at a_x,min the gradient of a_x vanishes on the
+        feasible set, so no linearised step can move a_x from there. None if the straight
+        line does not converge."""
+        if self.equilibrium is None or not self.equilibrium.success:
+            return None
+        name = solver or self.s.solver
+        opts = (self.s.solver_options or None) if name == self.s.solver else None
+        params = self.prob.straight_params(self.veh, self.speed, self.mu, 0.0, ax_des=ax)
+        sol = self.prob.straight.solve(self.equilibrium.solution, params,
+                                       self.straight_bounds(StraightPoint(0.0, True)),
+                                       solver=name, duals=False, options=opts)
+        if not sol.success:
+            return None
+        state, inputs = self._expand_straight(sol)
+        return {"state": state, "inputs": inputs}
+
     def point_bounds(self, pt: PointResult) -> Bounds:
         """The bounds ``pt`` was solved with, rebuilt for this computer's vehicle and
         operating point (the sensitivities differentiate them)."""
@@ -641,11 +677,7 @@ class EnvelopeComputer:
             state = sol.x["state"]
             inputs = sol.x["inputs"]
         else:
-            model = self.prob.model
-            state = StraightLineModel.expand_state(sol.x["state"], len(model.state_names))
-            reduced = np.array([float(sol.x[n][0]) for n in self.prob.straight.model.variables
-                                if n != "state"])
-            inputs = StraightLineModel.expand_inputs(reduced, model)
+            state, inputs = self._expand_straight(sol)
         finite = bool(np.all(np.isfinite(state)) and np.all(np.isfinite(inputs)))
         if finite:
             _, outs = self.prob.model.evaluate(state, inputs, self.speed, self.mu, self.veh)
@@ -708,7 +740,8 @@ class EnvelopeComputer:
     def _solve_with_retries(self, target: tuple[str, float, float], kind: str,
                             near: list[PointResult] | None = None) -> PointResult:
         """A point from its nearest solved neighbour, then the second nearest, then by a
-        homotopy in the imposed value from the nearest one; if all fail, the same again
+        homotopy in the imposed value from the nearest one, then (imposed a_x) from the
+        straight line at the same a_x (:meth:`line_start`); if all fail, the same again
         with the fallback solver (:attr:`EnvelopeSettings.fallback_solver`)."""
         if near is None:
             near = sorted([q for q in self.points if q.success and q.full_model],
@@ -747,6 +780,12 @@ class EnvelopeComputer:
                 cur = trial
             else:
                 pt = cur
+        if not pt.success and axis == "ax":
+            attempts += 1
+            start = self.line_start(value, solver)
+            if start is not None:
+                trial = self._solve_target(target, start, kind, solver)
+                pt = trial if trial.success else pt
         return pt, attempts
 
     def ay_at_ax0(self, eq: PointResult) -> PointResult:
@@ -775,7 +814,8 @@ class EnvelopeComputer:
 
     def run(self) -> list[PointResult]:
         """Compute all envelope points."""
-        eq = self.solve_straight(0.0, None, "equilibrium", brake_free=False)
+        eq = self.equilibrium = self.solve_straight(0.0, None, "equilibrium",
+                                                    brake_free=False)
         if not eq.success:
             eq.kind = "ax_max"
             self.points.append(eq)
