@@ -58,18 +58,25 @@ def test_a_two_motor_architecture_is_not_resized(vehicle):
         assert equal_installed(vehicle, builtin(mode, vehicle)) == {}
 
 
-@pytest.mark.slow  # the four-motor structure compiles once
-def test_equal_installed_awd_reaches_the_same_torque_limited_ax_max(vehicle):
+@pytest.mark.slow
+def test_equal_installed_awd_reaches_the_same_torque_limited_ax_max(vehicle, monkeypatch):
     """At 50 km/h SbW's a_x,max is torque-limited; four motors sharing the same installed
     wheel torque reach the same a_x,max (the same total drive force, to 1 %: a torque makes
     F_x = T / r_D, and the loaded rear wheels' dynamic radius is ~0.25 % smaller, the front's
-    ~0.25 % larger, at 3 m/s²: 0.63 % seen), while as built they reach far more."""
+    ~0.25 % larger, at 3 m/s²: 0.63 % seen), while as built they reach far more. The
+    four-motor structure runs interpreted, in a cache of its own, as in
+    tests/test_architectures.py: no other test compiles it, and its gcc took 34 s of a
+    cold CI run (2026-12-22) for two 14-point envelopes."""
+    from sbtv.problem.qss import ProblemCache
+
     st = EnvelopeSettings(n_initial=5, max_points=14, stability=False)
     sbw = sbtv.envelope(vehicle, mode="sbw", speed_kph=50, settings=st)
     assert "T" in next(p for p in sbw.points if p.kind == "ax_max").border
+    monkeypatch.setenv("SBTV_JIT", "0")
+    own = ProblemCache()
     eq = sbtv.envelope(vehicle.with_overrides(equal_installed(vehicle, AWD)), mode=AWD,
-                       speed_kph=50, settings=st)
-    built = sbtv.envelope(vehicle, mode=AWD, speed_kph=50, settings=st)
+                       speed_kph=50, settings=st, problems=own)
+    built = sbtv.envelope(vehicle, mode=AWD, speed_kph=50, settings=st, problems=own)
     assert eq.ax_max == pytest.approx(sbw.ax_max, rel=1e-2)
     assert built.ax_max > 1.3 * sbw.ax_max
 

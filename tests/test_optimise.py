@@ -40,9 +40,11 @@ def test_one_parameter_optimum_agrees_with_a_grid_scan(vehicle):
 
 @pytest.mark.slow
 def test_derivative_free_methods_respect_bounds_and_are_reproducible(vehicle):
-    spec = _spec("differential-evolution", max_iterations=2, seed=3,
+    # reproducibility and bounds need no accurate envelope: 8 points each, one generation
+    spec = _spec("differential-evolution", max_iterations=1, seed=3,
                  parameters={"front.kingpin.caster_trail": (0.01, 0.05),
-                             "front.spacer_width": (0.0, 0.05)})
+                             "front.spacer_width": (0.0, 0.05)},
+                 envelope={"n_initial": 3, "max_points": 8})
     a = optimise(spec, vehicle)
     b = optimise(spec, vehicle)
     assert [e.parameters for e in a.evaluations] == [e.parameters for e in b.evaluations]
