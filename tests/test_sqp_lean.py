@@ -25,13 +25,17 @@ def _envelope(vehicle, mode, use_lean, **kw):
 @pytest.mark.parametrize("mode", ["sbw", "sbtv"])
 def test_lean_path_gives_the_python_sqps_points(vehicle, mode):
     """Point for point the same verified optimum as the Python SQP (scaled x within 1e-6,
-    PI within 1e-9), most points finished in C."""
+    PI within 1e-9), most points finished in C; the only hand-overs are QPs DAQP does not
+    solve (an inconsistent linearisation: the Python SQP's elastic mode), none for the
+    iteration limit or a failed line search (the C loop has the Python SQP's damping,
+    retries, nonmonotone reference and second-order correction)."""
     if lean.module() is None:
         pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
     ref = _envelope(vehicle, mode, False)
     lean.reset_stats()
     got = _envelope(vehicle, mode, True)
     assert lean.STATS["lean"] >= 0.8 * len(got.points)
+    assert set(lean.HANDED) <= {"QP not solved"}, lean.HANDED
     assert [p.success for p in got.points] == [p.success for p in ref.points]
     for a, b in zip(got.points, ref.points, strict=True):
         if a.success:
@@ -119,3 +123,51 @@ def test_a_cache_it_cannot_be_built_in_is_a_logged_fallback(tmp_path, monkeypatc
         assert lean.module() is None
     assert "Error" in lean.UNAVAILABLE["module"]
     assert len([r for r in caplog.records if "lean path is not available" in r.message]) == 1
+
+
+@pytest.mark.parametrize("theta", [0.1, 0.3])
+def test_the_c_loop_takes_the_python_sqps_iterations_on_the_maratos_problem(theta,
+                                                                            monkeypatch):
+    """N&W Example 15.4, min 2 (x1^2 + x2^2 - 1) - x1 s.t. x1^2 + x2^2 = 1 from
+    (cos theta, sin theta), where the full SQP step raises the l1 merit (the Maratos
+    effect): the C loop (its Functions compiled although small) takes the Python SQP's
+    iterations to the same point (1, 0), with and without the second-order correction, and
+    the correction is what shortens the solve."""
+    if lean.module() is None:
+        pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
+    import casadi as ca
+
+    from sbtv.solvers import jit, solve
+    from sbtv.solvers.base import NLP
+
+    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)  # the lean path needs them compiled
+    runs: list = []
+    original = lean.LeanProblem.solve
+
+    def spy(self, *args):
+        out = original(self, *args)
+        runs.append(out)
+        return out
+
+    monkeypatch.setattr(lean.LeanProblem, "solve", spy)
+    x = ca.SX.sym("x", 2)
+    nlp = NLP(x=x, p=ca.SX(0, 1), f=2 * (x[0] ** 2 + x[1] ** 2 - 1) - x[0],
+              g=x[0] ** 2 + x[1] ** 2 - 1, lbx=np.full(2, -10.0), ubx=np.full(2, 10.0),
+              lbg=np.zeros(1), ubg=np.zeros(1), name=f"maratos_lean_{int(theta * 10)}")
+    x0 = np.array([np.cos(theta), np.sin(theta)])
+    iterations = {}
+    for soc in (True, False):
+        runs.clear()
+        lean.reset_stats()
+        c = solve(nlp, x0, np.zeros(0), solver="sqp-daqp", options={"soc": soc})
+        assert lean.STATS == {"lean": 1, "fallback": 0} and len(runs) == 1
+        assert (runs[0][4].soc_steps > 0) == soc
+        py = solve(nlp, x0, np.zeros(0), solver="sqp-daqp", options={"soc": soc, "lean": False})
+        assert c.success and py.success
+        assert c.iterations == py.iterations
+        np.testing.assert_allclose(c.x, [1.0, 0.0], atol=1e-8)
+        np.testing.assert_allclose(c.x, py.x, atol=1e-9)
+        # grad f + J^T lam = 0 (CasADi's sign): (3, 0) + lam (2, 0) = 0
+        np.testing.assert_allclose(c.lam_g, [-1.5], atol=1e-7)
+        iterations[soc] = c.iterations
+    assert iterations[True] < iterations[False]

@@ -7,11 +7,14 @@
  * the QP by DAQP (CasADi's libdaqp; simple bounds first, the constraint rows after, the
  * equality rows flagged; warm-started with the previous QP's active set), an Armijo
  * backtracking on the exact l1 merit phi = f + nu ||viol(g)||_1 (nu >= PENALTY_FACTOR
- * ||lam_QP||_inf, never lowered), and the scaled KKT test of KKTEvaluator. Anything
- * unusual (a QP DAQP does not solve, a line search that backtracks below alpha_min, a
- * non-finite value, the iteration limit) returns a code, and the Python SQP takes over
- * from the original start: this path has no elastic mode, second-order correction or
- * damping, so robustness stays the Python SQP's. */
+ * ||lam_QP||_inf, never lowered) against the nonmonotone reference (the largest merit of
+ * the last `nonmonotone` iterates at the current nu: Grippo, Lampariello & Lucidi 1986,
+ * as linesearch.NonmonotoneReference), the minimum-norm second-order correction when the
+ * full step is rejected (N&W eq. 15.36, as linesearch.soc_least_squares), and the scaled
+ * KKT test of KKTEvaluator. Anything unusual (a QP DAQP does not solve, a line search that
+ * backtracks below alpha_min, a non-finite value, the iteration limit) returns a code, and
+ * the Python SQP takes over from the original start: this path has no elastic mode or
+ * Levenberg damping, so robustness stays the Python SQP's. */
 
 #include <math.h>
 #include <stdlib.h>
@@ -52,10 +55,16 @@ typedef struct {
     double tol_primal, tol_stationarity, tol_complementarity;
     double eig_floor_abs, eig_floor_rel;
     double armijo, alpha_min, penalty_factor, step_cap, step_cap_growth, qp_tol;
+    int nonmonotone, soc;
+    double active_tol, soc_damping;
+    int damp_after_backtrack, stall_retries;
+    double tau_min, tau_up, tau_down, tau_stall;
 } lean_settings;
 
+#define MEMORY_MAX 64 /* the longest nonmonotone memory kept */
+
 typedef struct {
-    int status, iterations, qp_iterations, evaluations;
+    int status, iterations, qp_iterations, evaluations, soc_steps;
     double f, primal, stationarity, complementarity;
 } lean_result;
 
@@ -163,6 +172,101 @@ static int convexify(const lean_problem *P, const lean_settings *S, double *h, d
     return 0;
 }
 
+/* Cholesky of the n x n SPD matrix a (column-major, lower triangle used) in place, then the
+ * solve a y = b in place of b; 0 on success, 1 on a pivot that is not positive. */
+static int chol_solve(int n, double *a, double *b) {
+    for (int j = 0; j < n; ++j) {
+        double s = a[j + j * n];
+        for (int k = 0; k < j; ++k) s -= a[j + k * n] * a[j + k * n];
+        if (!(s > 0.0)) return 1;
+        double l = sqrt(s);
+        a[j + j * n] = l;
+        for (int i = j + 1; i < n; ++i) {
+            double t = a[i + j * n];
+            for (int k = 0; k < j; ++k) t -= a[i + k * n] * a[j + k * n];
+            a[i + j * n] = t / l;
+        }
+    }
+    for (int i = 0; i < n; ++i) { /* L z = b */
+        double t = b[i];
+        for (int k = 0; k < i; ++k) t -= a[i + k * n] * b[k];
+        b[i] = t / a[i + i * n];
+    }
+    for (int i = n - 1; i >= 0; --i) { /* L^T y = z */
+        double t = b[i];
+        for (int k = i + 1; k < n; ++k) t -= a[k + i * n] * b[k];
+        b[i] = t / a[i + i * n];
+    }
+    return 0;
+}
+
+/* The minimum-norm second-order correction (linesearch.soc_least_squares): d_s solves
+ * J_A d_s = -(g(x + d) - target)_A in the damped least-squares sense over the variables
+ * strictly inside their bounds at x + d, A the equality rows and the rows whose
+ * linearisation g + J d lies within active_tol of a bound; the damping is soc_damping
+ * (1 + largest diagonal of the smaller Gram matrix), as linalg.damped_min_norm. Writes the
+ * corrected point, clipped to the bounds, into xs; 0 when there is one, 1 when not. The
+ * work arrays: ia (ng), jf (nx), A (ng nx), G (min(ng, nx)^2 + nx), r (ng). */
+static int soc_point(int nx, int ng, const double *x, const double *d, const double *g,
+                     const double *J, const double *gt, const double *lbx, const double *ubx,
+                     const double *lbg, const double *ubg, double tol, double damping,
+                     int *ia, int *jf, double *A, double *G, double *r, double *xs) {
+    int na = 0, nf = 0;
+    for (int i = 0; i < ng; ++i) {
+        double gl = g[i];
+        for (int j = 0; j < nx; ++j) gl += J[i + j * ng] * d[j];
+        double target;
+        if (lbg[i] == ubg[i]) target = lbg[i];
+        else if (ubg[i] < INF_BOUND && gl >= ubg[i] - tol) target = ubg[i];
+        else if (lbg[i] > -INF_BOUND && gl <= lbg[i] + tol) target = lbg[i];
+        else continue;
+        r[na] = -(gt[i] - target);
+        ia[na++] = i;
+    }
+    for (int j = 0; j < nx; ++j) {
+        double v = x[j] + d[j];
+        if (v > lbx[j] + tol && v < ubx[j] - tol) jf[nf++] = j;
+    }
+    if (na == 0 || nf == 0) return 1;
+    for (int c = 0; c < nf; ++c) /* A = J[act, free], na x nf column-major */
+        for (int k = 0; k < na; ++k) A[k + c * na] = J[ia[k] + jf[c] * ng];
+    int small = na <= nf ? na : nf;
+    for (int a = 0; a < small; ++a) /* the smaller Gram matrix, lower triangle */
+        for (int b = a; b < small; ++b) {
+            double s = 0.0;
+            if (na <= nf) for (int c = 0; c < nf; ++c) s += A[b + c * na] * A[a + c * na];
+            else for (int k = 0; k < na; ++k) s += A[k + b * na] * A[k + a * na];
+            G[b + a * small] = s;
+        }
+    double dmax = 0.0;
+    for (int a = 0; a < small; ++a) dmax = fmax(dmax, G[a + a * small]);
+    for (int a = 0; a < small; ++a) G[a + a * small] += damping * (1.0 + dmax);
+    memcpy(xs, x, sizeof(double) * (size_t)nx);
+    for (int j = 0; j < nx; ++j) xs[j] += d[j];
+    if (na <= nf) { /* s = A^T (A A^T + eps I)^-1 r */
+        if (chol_solve(na, G, r)) return 1;
+        for (int c = 0; c < nf; ++c) {
+            double s = 0.0;
+            for (int k = 0; k < na; ++k) s += A[k + c * na] * r[k];
+            xs[jf[c]] += s;
+        }
+    } else { /* s = (A^T A + eps I)^-1 A^T r */
+        double *atr = G + (size_t)small * (size_t)small; /* G holds small^2 + nx */
+        for (int c = 0; c < nf; ++c) {
+            double s = 0.0;
+            for (int k = 0; k < na; ++k) s += A[k + c * na] * r[k];
+            atr[c] = s;
+        }
+        if (chol_solve(nf, G, atr)) return 1;
+        for (int c = 0; c < nf; ++c) xs[jf[c]] += atr[c];
+    }
+    for (int j = 0; j < nx; ++j) {
+        if (!isfinite(xs[j])) return 1;
+        xs[j] = fmin(fmax(xs[j], lbx[j]), ubx[j]);
+    }
+    return 0;
+}
+
 int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p,
                   const double *lbx, const double *ubx, const double *lbg, const double *ubg,
                   double *x, double *lam_g, double *lam_x, lean_result *R) {
@@ -183,9 +287,18 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
     double *xt = malloc(sizeof(double) * (size_t)nx), *gt = malloc(sizeof(double) * (size_t)(ng + 1));
     double *lam_prev = calloc((size_t)m, sizeof(double));
     int *sense = malloc(sizeof(int) * (size_t)m);
+    size_t small = (size_t)(ng < nx ? ng : nx);
+    int *ia = malloc(sizeof(int) * (size_t)(ng + 1)), *jf = malloc(sizeof(int) * (size_t)nx);
+    double *As = malloc(sizeof(double) * (gn + 1)), *G = malloc(sizeof(double) * (small * small + (size_t)nx));
+    double *rs = malloc(sizeof(double) * (size_t)(ng + 1)), *xs = malloc(sizeof(double) * (size_t)nx);
+    double hist_f[MEMORY_MAX], hist_v[MEMORY_MAX];
+    int memory = S->nonmonotone < 1 ? 1 : (S->nonmonotone > MEMORY_MAX ? MEMORY_MAX : S->nonmonotone);
+    int n_hist = 0, head = 0, retries = 0;
+    double tau = S->tau_min;
+    double *Hc = malloc(sizeof(double) * nn);
     double f = 0.0, nu = 1.0, res[3];
     if (!(ok && gf && g && J && Jr && H && V && w && work && bu && bl && d && lam && xt && gt
-          && lam_prev && sense)) {
+          && lam_prev && sense && ia && jf && As && G && rs && xs && Hc)) {
         status = LEAN_NO_MEMORY;
         goto done;
     }
@@ -218,6 +331,10 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
         if (it >= S->max_iter) { status = LEAN_ITER_LIMIT; goto done; }
         int e = convexify(P, S, H, V, w, work, lwork);
         if (e) { status = e; goto done; }
+        memcpy(Hc, H, sizeof(double) * nn); /* kept for a retry with more damping */
+    retry:
+        memcpy(H, Hc, sizeof(double) * nn);
+        for (int j = 0; j < nx; ++j) H[j + j * nx] += tau; /* Levenberg damping: damping.py */
         /* the QP in DAQP's layout: box on d (the bounds and the step cap), then the rows */
         double xmax = 0.0;
         for (int j = 0; j < nx; ++j) xmax = fmax(xmax, fabs(x[j]));
@@ -255,9 +372,20 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
         nu = fmax(nu, S->penalty_factor * lmax);
         double viol0 = violation(g, lbg, ubg, ng), phi0 = f + nu * viol0, dd = -nu * viol0;
         for (int j = 0; j < nx; ++j) dd += gf[j] * d[j];
-        double alpha = 1.0;
+        /* the nonmonotone reference: this iterate joins the last `memory` ones */
+        hist_f[head] = f; hist_v[head] = viol0;
+        head = (head + 1) % memory;
+        if (n_hist < memory) n_hist += 1;
+        double phi_ref = -INFINITY;
+        for (int k = 0; k < n_hist; ++k) phi_ref = fmax(phi_ref, hist_f[k] + nu * hist_v[k]);
+        double alpha = 1.0, dmax = 0.0;
+        for (int j = 0; j < nx; ++j) dmax = fmax(dmax, fabs(d[j]));
         int accepted = 0;
-        while (alpha >= S->alpha_min) {
+        if (dmax <= 1e-14 * fmax(1.0, xmax)) { /* a zero step: only the multipliers move */
+            memcpy(xt, x, sizeof(double) * (size_t)nx);
+            accepted = 1;
+        }
+        while (!accepted && alpha >= S->alpha_min) {
             for (int j = 0; j < nx; ++j)
                 xt[j] = fmin(fmax(x[j] + alpha * d[j], lbx[j]), ubx[j]);
             double ft = 0.0;
@@ -265,14 +393,44 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
             if (call(&P->fg, &cf, at, 2)) { status = LEAN_NOT_FINITE; goto done; }
             densify(P->fg.sp[0], cf.out[0], &ft);
             densify(P->fg.sp[1], cf.out[1], gt);
-            if (isfinite(ft) && all_finite(gt, ng)
-                && ft + nu * violation(gt, lbg, ubg, ng) <= phi0 + S->armijo * alpha * fmin(dd, 0.0)) {
-                accepted = 1;
-                break;
+            if (isfinite(ft) && all_finite(gt, ng)) {
+                double phit = ft + nu * violation(gt, lbg, ubg, ng);
+                if (phit <= phi_ref + S->armijo * alpha * fmin(dd, 0.0)
+                    || (dd > -1e-14 && phit <= phi0 + 1e-14 * fmax(1.0, fabs(phi0)))) {
+                    accepted = 1;
+                    break;
+                }
+                if (alpha == 1.0 && S->soc
+                    && !soc_point(nx, ng, x, d, g, J, gt, lbx, ubx, lbg, ubg, S->active_tol,
+                                  S->soc_damping, ia, jf, As, G, rs, xs)) {
+                    const double *as[2] = {xs, p};
+                    if (call(&P->fg, &cf, as, 2)) { status = LEAN_NOT_FINITE; goto done; }
+                    double fs = 0.0;
+                    densify(P->fg.sp[0], cf.out[0], &fs);
+                    densify(P->fg.sp[1], cf.out[1], gt);
+                    if (isfinite(fs) && all_finite(gt, ng)
+                        && fs + nu * violation(gt, lbg, ubg, ng)
+                               <= phi_ref + S->armijo * fmin(dd, 0.0)) {
+                        memcpy(xt, xs, sizeof(double) * (size_t)nx);
+                        R->soc_steps += 1;
+                        accepted = 1;
+                        break;
+                    }
+                }
             }
             alpha *= 0.5;
         }
-        if (!accepted) { status = LEAN_LINE_SEARCH; goto done; }
+        if (!accepted) {
+            /* as the Python SQP: more curvature (a shorter step) and the same iteration
+             * again, STALL_RETRIES times, before handing over */
+            if (++retries > S->stall_retries) { status = LEAN_LINE_SEARCH; goto done; }
+            tau = fmax(S->tau_min, tau) * S->tau_stall;
+            have_prev = 0;
+            goto retry;
+        }
+        retries = 0;
+        if (alpha < 1.0 && S->damp_after_backtrack) tau = fmax(S->tau_min, tau * S->tau_up);
+        else tau = tau > S->tau_min ? tau / S->tau_down : 0.0;
         memcpy(x, xt, sizeof(double) * (size_t)nx);
         for (int j = 0; j < nx; ++j) lam_x[j] += alpha * (lam[j] - lam_x[j]);
         for (int i = 0; i < ng; ++i) lam_g[i] += alpha * (lam[nx + i] - lam_g[i]);
@@ -282,5 +440,6 @@ done:
     call_free(&cg); call_free(&cj); call_free(&ch); call_free(&cf);
     free(gf); free(g); free(J); free(Jr); free(H); free(V); free(w); free(work); free(bu);
     free(bl); free(d); free(lam); free(xt); free(gt); free(lam_prev); free(sense);
+    free(ia); free(jf); free(As); free(G); free(rs); free(xs); free(Hc);
     return status;
 }

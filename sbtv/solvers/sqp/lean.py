@@ -7,7 +7,8 @@ compiled CasADi Functions of the NLP called by their C entry points (the librari
 :mod:`sbtv.solvers.jit` keeps for :meth:`sbtv.solvers.base.NLP.compiled_parts`), LAPACK's
 ``dsyev`` (scipy's, by the pointer :mod:`scipy.linalg.cython_lapack` exports) for the
 convexification, DAQP from CasADi's wheel (``casadi/libdaqp.so`` and its headers) for the
-QP, an Armijo line search on the exact l1 merit and the KKT test. Everything unusual
+QP, an Armijo line search on the exact l1 merit against the nonmonotone reference with the
+least-squares second-order correction (as :mod:`.linesearch`) and the KKT test. Everything unusual
 returns a code (:data:`REASONS`) and the full Python SQP solves the point again from the
 original start, so robustness is unchanged; :data:`STATS` counts both. The result is
 verified like any other (:func:`sbtv.solvers.verify`): ``success`` still means recomputed
@@ -53,8 +54,9 @@ LEAN_MAX_ITER = 30
 """Iterations the lean path takes before handing over (warm-started points converge in
 3-8; a point that needs more is an unusual one)."""
 ALPHA_MIN = 1e-3
-"""Smallest line-search step the lean path accepts (below it the Python SQP's damping,
-second-order correction and elastic mode are needed)."""
+"""Smallest line-search step the lean path accepts; below it the iteration is retried with
+more damping (STALL_RETRIES times, as the Python SQP), then handed over (the Python SQP's
+elastic mode and penalty raises are needed)."""
 
 _LOCK = threading.Lock()
 _MODULE: list[Any] = []
@@ -84,12 +86,17 @@ class _Settings(ctypes.Structure):
     _fields_ = [("max_iter", ctypes.c_int)] + [(n, ctypes.c_double) for n in (
         "tol_primal", "tol_stationarity", "tol_complementarity", "eig_floor_abs",
         "eig_floor_rel", "armijo", "alpha_min", "penalty_factor", "step_cap",
-        "step_cap_growth", "qp_tol")]
+        "step_cap_growth", "qp_tol")] + [("nonmonotone", ctypes.c_int), ("soc", ctypes.c_int),
+                                         ("active_tol", ctypes.c_double),
+                                         ("soc_damping", ctypes.c_double),
+                                         ("damp_after_backtrack", ctypes.c_int),
+                                         ("stall_retries", ctypes.c_int)] + [
+        (n, ctypes.c_double) for n in ("tau_min", "tau_up", "tau_down", "tau_stall")]
 
 
 class _Result(ctypes.Structure):
     _fields_ = [(n, ctypes.c_int) for n in ("status", "iterations", "qp_iterations",
-                                            "evaluations")] + [
+                                            "evaluations", "soc_steps")] + [
         (n, ctypes.c_double) for n in ("f", "primal", "stationarity", "complementarity")]
 
 
@@ -218,12 +225,27 @@ class LeanProblem:
         multipliers (neither changed); returns (code, x, lam_g, lam_x, result)."""
         from sbtv.solvers.qp.data import QP_TOL
         from sbtv.solvers.sqp.direction import STEP_CAP_GROWTH
-        from sbtv.solvers.sqp.settings import ARMIJO, EIG_FLOOR_ABS, PENALTY_FACTOR, STEP_CAP
+        from sbtv.solvers.sqp.settings import (
+            ACTIVE_TOL,
+            ARMIJO,
+            EIG_FLOOR_ABS,
+            PENALTY_FACTOR,
+            SOC_DAMPING,
+            STALL_RETRIES,
+            STEP_CAP,
+            TAU_DOWN,
+            TAU_MIN,
+            TAU_STALL,
+            TAU_UP,
+        )
 
+        soc = int(settings.soc and settings.soc_method == "least_squares")
         s = _Settings(min(LEAN_MAX_ITER, settings.max_iter), settings.tol_primal,
                       settings.tol_stationarity, settings.tol_complementarity, EIG_FLOOR_ABS,
                       settings.eig_floor_rel, ARMIJO, ALPHA_MIN, PENALTY_FACTOR, STEP_CAP,
-                      STEP_CAP_GROWTH, QP_TOL)
+                      STEP_CAP_GROWTH, QP_TOL, max(1, int(settings.nonmonotone)), soc,
+                      ACTIVE_TOL, SOC_DAMPING, int(settings.damp_after_backtrack),
+                      STALL_RETRIES, TAU_MIN, TAU_UP, TAU_DOWN, TAU_STALL)
         x = np.array(x0, dtype=float)  # copies: the C loop writes its iterate into them
         lg = np.ascontiguousarray(lam_g, dtype=float).copy()
         lx = np.ascontiguousarray(lam_x, dtype=float).copy()
