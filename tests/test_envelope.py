@@ -279,6 +279,54 @@ def test_a_point_past_the_neighbours_fold_is_solved_from_the_straight_line(vehic
     assert abs(ays["sqp-daqp"] - ays["ipopt"]) < 1e-5
 
 
+def test_an_imposed_ay_point_past_a_fold_is_solved_from_the_other_side(vehicle):
+    """SbTV, no slip limits, 100 km/h: the refined braking point at a_y = 0.336 lies between
+    a_x,min and a neighbour at a_y = 0.671, and from both the SQP's iterates run past the
+    fold to an infeasible a_x with exploding multipliers (elastic QPs that fail, DAQP and
+    ProxQP alike; IPOPT's restoration gets there from the second). The solved point nearest
+    in a_y that is not a neighbour, on the accelerating side, is a start from which the
+    solve only moves a_x: the SQP alone loses no point of the envelope, and its PI is
+    IPOPT's (1e-6 relative)."""
+    import sbtv
+    from sbtv.problem.envelope import EnvelopeSettings
+
+    pis = {}
+    for solver in ("sqp-daqp", "ipopt"):
+        env = sbtv.envelope(vehicle, mode="sbtv", speed_kph=100, slip_limits="off",
+                            settings=EnvelopeSettings(solver=solver, fallback_solver="none",
+                                                      stability=False))
+        assert not env.failed, [(p.kind, p.ay, p.message) for p in env.failed]
+        assert all(p.solver == solver for p in env.points)
+        pis[solver] = env.pi
+        if solver == "sqp-daqp":
+            # the braking point next to a_x,min took the fourth attempt (two neighbours,
+            # the homotopy, then the point nearest in a_y)
+            assert [(p.kind, p.attempts) for p in env.points
+                    if p.ax < -10 and 0.2 < p.ay < 0.5] == [("refined", 4)]
+    assert pis["sqp-daqp"] == pytest.approx(pis["ipopt"], rel=1e-6)
+
+
+def test_an_imposed_ay_point_at_a_poor_local_optimum_is_solved_again(vehicle):
+    """Combined mode, no slip limits, 50 km/h: IPOPT's largest a_x at the refined a_y = 1.73
+    (between a point at a_x = 2.81 and a_x,max = 3.06) is a KKT point at a_x = -3.39, which
+    the SQP does not stop at. The multi-start sees the point far inside its refinement
+    neighbours' chord and solves it again (the straight line at the chord's a_x is the start
+    that reaches 3.03), during the refinement, so the mesh is refined around the better
+    optimum: both solvers then give the same envelope (PI within 1e-6)."""
+    import sbtv
+    from sbtv.problem.envelope import EnvelopeSettings
+
+    envs = {s: sbtv.envelope(vehicle, mode="combined", speed_kph=50, slip_limits="off",
+                             settings=EnvelopeSettings(solver=s, fallback_solver="none",
+                                                       stability=False))
+            for s in ("ipopt", "sqp-daqp")}
+    ipopt = envs["ipopt"]
+    assert ipopt.multistart["improved"] >= 1 and ipopt.multistart["largest_gain"] > 6.0
+    [pt] = [p for p in ipopt.points if p.ay_target is not None and abs(p.ay - 1.729) < 1e-3]
+    assert pt.success and pt.ax > 3.0
+    assert envs["sqp-daqp"].pi == pytest.approx(ipopt.pi, rel=1e-6)
+
+
 @pytest.mark.slow
 def test_the_sqp_alone_loses_no_grid_point_of_the_combined_off_envelopes(vehicle):
     """benchmarks/envelope.py's combined ``off`` envelopes, where the SQP without a

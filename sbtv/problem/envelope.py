@@ -21,6 +21,7 @@ kept with its solver status (never dropped, never interpolated) and PI is flagge
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -741,8 +742,9 @@ class EnvelopeComputer:
                             near: list[PointResult] | None = None) -> PointResult:
         """A point from its nearest solved neighbour, then the second nearest, then by a
         homotopy in the imposed value from the nearest one, then (imposed a_x) from the
-        straight line at the same a_x (:meth:`line_start`); if all fail, the same again
-        with the fallback solver (:attr:`EnvelopeSettings.fallback_solver`)."""
+        straight line at the same a_x (:meth:`line_start`) or (imposed a_y) from the solved
+        point nearest in a_y (:meth:`_nearest_in_ay`); if all fail, the same again with the
+        fallback solver (:attr:`EnvelopeSettings.fallback_solver`)."""
         if near is None:
             near = sorted([q for q in self.points if q.success and q.full_model],
                           key=lambda q: abs(q.ax - target[1]))
@@ -786,7 +788,28 @@ class EnvelopeComputer:
             if start is not None:
                 trial = self._solve_target(target, start, kind, solver)
                 pt = trial if trial.success else pt
+        if not pt.success and axis == "ay":
+            other = self._nearest_in_ay(value, near)
+            if other is not None:
+                attempts += 1
+                trial = self._solve_target(target, other, kind, solver)
+                pt = trial if trial.success else pt
         return pt, attempts
+
+    def _nearest_in_ay(self, ay: float, exclude: list[PointResult]) -> PointResult | None:
+        """The solved full-model point nearest in a_y to ``ay`` that is not one of
+        ``exclude`` (the neighbours already tried), or None: the start of an imposed-a_y
+        point whose neighbours, along the envelope's edge, lie past a fold of the solution
+        branch (the braking points next to a_x,min of the SbTV 'off' envelope at 100 km/h:
+        from there the SQP's iterates run to an infeasible a_x with exploding multipliers,
+        DAQP and ProxQP alike). At nearly the same a_y the other side of the envelope is
+        a point of the same imposed row; the solve then only moves a_x."""
+        tried = {id(q) for q in exclude}
+        cands = [q for q in self.points
+                 if q.success and q.full_model and id(q) not in tried]
+        if not cands:
+            return None
+        return min(cands, key=lambda q: abs(q.ay - ay))
 
     def ay_at_ax0(self, eq: PointResult) -> PointResult:
         """The largest a_y at a_x = 0 (thesis 5.4.3) from the straight-line equilibrium
@@ -845,7 +868,7 @@ class EnvelopeComputer:
             self.points.append(pt)
         self._recheck_ay_max()  # before refinement: the mesh follows the true peak
         self._refine()
-        if self.s.multistart:
+        if self.s.multistart:  # a point whose neighbours changed since it was solved
             self._multistart()
         self._recheck_ay_max()  # a refined point may still lie above it
         return self.points
@@ -861,52 +884,114 @@ class EnvelopeComputer:
 
     def _multistart(self) -> None:
         """A cheap multi-start (issue #25, 8) where an envelope has several local optima
-        (brake-by-wire envelopes, stress points): a converged point at imposed a_x whose
-        converged neighbours disagree with it -- it lies more than :data:`DENT_TOL` below
-        their chord, or its rack has the other sign than both of theirs (a branch jump; a
-        rack crossing zero along a_x is not one) -- is solved again from each
-        neighbour and from its own solution with the rack mirrored (the other steer
-        branch), and the best verified optimum is kept (same imposed a_x and mesh; its
-        ``attempts`` count the extra solves). ``self.multistart`` counts the points
-        checked, improved, and the largest gain in a_y."""
+        (brake-by-wire envelopes, stress points, the combined mode's redundant actuators
+        without slip limits): a converged point whose converged neighbours disagree with it
+        is solved again from each neighbour, from its own solution with the rack mirrored
+        (the other steer branch) and from a start off the neighbours' branch, and the best
+        verified optimum is kept (same target and mesh; its ``attempts`` count the extra
+        solves). At imposed a_x (a_y maximised) the neighbours are those in a_x: the point
+        disagrees if it lies more than :data:`DENT_TOL` below their chord or its rack has
+        the other sign than both of theirs (a branch jump; a rack crossing zero along a_x is
+        not one), and the start off the branch is the straight line at its a_x
+        (:meth:`line_start`). At imposed a_y (a_x maximised or minimised, the envelope's
+        steep ends) the neighbours are the two points it was refined between: it disagrees
+        if its a_x is more than DENT_TOL less extreme than their chord at its a_y (seen:
+        IPOPT's maximal a_x at a_y = 1.73 on the combined 'off' envelope at 50 km/h was a
+        KKT point at -3.39 m/s^2 against 3.03 beside it: from the straight line at the
+        chord's a_x both solvers reach 3.03), and the starts off the branch are the point
+        nearest in a_y (:meth:`_nearest_in_ay`) and the straight line at the chord's a_x
+        (:meth:`line_start`; None outside a_x,min..a_x,max). ``self.multistart`` counts the
+        points checked, improved, and the largest gain (m/s^2, in the maximised
+        acceleration)."""
         order = sorted((i for i, p in enumerate(self.points) if p.success),
                        key=lambda i: self.points[i].ax)
-        checked = improved = 0
-        gain = 0.0
-        rack = self.prob.model.state_names.index("rack")
         for j in range(1, len(order) - 1):
-            k = order[j]
-            pt = self.points[k]
-            if not (pt.full_model and pt.ay_target is None and pt.ax_target is not None):
-                continue
-            lo, hi = self.points[order[j - 1]], self.points[order[j + 1]]
-            t = (pt.ax - lo.ax) / (hi.ax - lo.ax) if hi.ax > lo.ax else 0.5
-            chord = lo.ay + t * (hi.ay - lo.ay)
-            sign = [np.sign(q.state["rack"]) if q.full_model
-                    and abs(q.state["rack"]) > self.RACK_SIGN_TOL else 0.0
-                    for q in (lo, pt, hi)]
-            flipped = sign[0] == sign[2] != 0 and sign[1] == -sign[0]
-            if chord - pt.ay <= self.DENT_TOL and not flipped:
-                continue
-            checked += 1
-            starts: list[PointResult | dict[str, Any]] = [q for q in (lo, hi) if q.full_model]
-            x = np.array(pt.solution.x["state"], float)
-            x[rack] = -x[rack]
-            starts.append({"state": x, "inputs": np.array(pt.solution.x["inputs"], float)})
-            best = pt
-            for st in starts:
-                trial = self.solve_full(pt.ax_target, st, pt.kind)
-                if trial.success and trial.ay > best.ay + self.AY_MAX_TOL:
-                    best = trial
-            if best is not pt:
-                best.mesh = pt.mesh
-                best.attempts = pt.attempts + len(starts)
-                gain = max(gain, best.ay - pt.ay)
-                self.points[k] = best
-                improved += 1
-            else:
-                pt.attempts += len(starts)
-        self.multistart = {"checked": checked, "improved": improved, "largest_gain": gain}
+            self._repair(order[j], self.points[order[j - 1]], self.points[order[j + 1]])
+
+    def _repair(self, k: int, lo: PointResult, hi: PointResult) -> None:
+        """The multi-start of :meth:`_multistart` on ``self.points[k]``, whose neighbours in
+        a_x are ``lo`` and ``hi`` (an imposed-a_y point uses its refinement neighbours);
+        the refinement calls it on each new point, so that the mesh is refined around the
+        best optimum found, not around a local one (counted in ``self.multistart``)."""
+        pt = self.points[k]
+        if not pt.success or not pt.full_model or pt.solution is None:
+            return
+        if pt.ay_target is None and pt.ax_target is not None:
+            found = self._ax_dent(pt, lo, hi)
+        elif pt.ay_target is not None and pt.mesh and pt.mesh[0] == "mid":
+            found = self._ay_dent(pt)
+        else:
+            return
+        if found is None:
+            return
+        starts, score = found
+        self.multistart["checked"] += 1
+        best, best_score = pt, score(pt)
+        for st in starts:
+            trial = (self.solve_full(pt.ax_target, st, pt.kind) if pt.ay_target is None
+                     else self._solve_target(("ay", pt.ay_target, _side(pt)), st, pt.kind))
+            if trial.success and score(trial) > best_score + self.AY_MAX_TOL:
+                best, best_score = trial, score(trial)
+        if best is not pt:
+            best.mesh = pt.mesh
+            best.attempts = pt.attempts + len(starts)
+            self.multistart["largest_gain"] = max(self.multistart["largest_gain"],
+                                                  best_score - score(pt))
+            self.points[k] = best
+            self.multistart["improved"] += 1
+        else:
+            pt.attempts += len(starts)
+
+    def _mirrored(self, pt: PointResult) -> dict[str, Any]:
+        """``pt``'s solution with the rack mirrored: a start on the other steer branch."""
+        assert pt.solution is not None
+        x = np.array(pt.solution.x["state"], float)
+        rack = self.prob.model.state_names.index("rack")
+        x[rack] = -x[rack]
+        return {"state": x, "inputs": np.array(pt.solution.x["inputs"], float)}
+
+    def _ax_dent(self, pt: PointResult, lo: PointResult, hi: PointResult
+                 ) -> tuple[list[PointResult | dict[str, Any]], _Score] | None:
+        """(starts, score) of an imposed-a_x point its a_x neighbours ``lo`` and ``hi``
+        disagree with (:meth:`_multistart`), or None."""
+        t = (pt.ax - lo.ax) / (hi.ax - lo.ax) if hi.ax > lo.ax else 0.5
+        chord = lo.ay + t * (hi.ay - lo.ay)
+        sign = [np.sign(q.state["rack"]) if q.full_model
+                and abs(q.state["rack"]) > self.RACK_SIGN_TOL else 0.0
+                for q in (lo, pt, hi)]
+        flipped = sign[0] == sign[2] != 0 and sign[1] == -sign[0]
+        if chord - pt.ay <= self.DENT_TOL and not flipped:
+            return None
+        starts: list[PointResult | dict[str, Any]] = [q for q in (lo, hi) if q.full_model]
+        starts.append(self._mirrored(pt))
+        assert pt.ax_target is not None
+        line = self.line_start(pt.ax_target)
+        if line is not None:
+            starts.append(line)
+        return starts, lambda q: q.ay
+
+    def _ay_dent(self, pt: PointResult
+                 ) -> tuple[list[PointResult | dict[str, Any]], _Score] | None:
+        """(starts, score) of an imposed-a_y point its refinement neighbours disagree with
+        (:meth:`_multistart`), or None."""
+        assert pt.mesh is not None and pt.ay_target is not None
+        side = _side(pt)
+        lo, hi = self.points[pt.mesh[1]], self.points[pt.mesh[2]]
+        if not (lo.success and hi.success) or abs(hi.ay - lo.ay) < 1e-12:
+            return None
+        t = (pt.ay - lo.ay) / (hi.ay - lo.ay)
+        chord = lo.ax + t * (hi.ax - lo.ax)
+        if side * (chord - pt.ax) <= self.DENT_TOL:
+            return None
+        starts: list[PointResult | dict[str, Any]] = [q for q in (lo, hi) if q.full_model]
+        starts.append(self._mirrored(pt))
+        other = self._nearest_in_ay(pt.ay, [lo, hi, pt])
+        if other is not None:
+            starts.append(other)
+        line = self.line_start(chord)
+        if line is not None:
+            starts.append(line)
+        return starts, lambda q: side * q.ax
 
     AY_MAX_TOL = 1e-4
     """How far (m/s^2) a converged point's a_y may exceed the a_y,max point's before that
@@ -1000,9 +1085,21 @@ class EnvelopeComputer:
                 new = self._solve_with_retries(target, "refined", near)
                 new.mesh = ("mid", order[k], order[k + 1])
                 self.points.append(new)
+                if self.s.multistart:
+                    self._repair(len(self.points) - 1, pts[k], pts[k + 1])
                 break
             else:  # no segment left to split
                 return
+
+
+_Score = Callable[["PointResult"], float]
+"""What the multi-start maximises over a point's re-solves (a_y, or +-a_x)."""
+
+
+def _side(pt: PointResult) -> float:
+    """+1 where an imposed-a_y point maximises a_x, -1 where it minimises it."""
+    spec = pt.spec
+    return float(spec.weights[1]) if isinstance(spec, FullPoint) else 0.0
 
 
 def _as_full_init(pt: PointResult, model: Any) -> dict[str, Any]:

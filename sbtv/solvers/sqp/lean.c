@@ -366,6 +366,9 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
         }
         memcpy(lam_prev, lam, sizeof(double) * (size_t)m);
         have_prev = 1;
+        for (int j = 0; j < nx; ++j) /* a multiplier on the step cap is no bound's */
+            if ((lam[j] > 0 && ubx[j] >= INF_BOUND) || (lam[j] < 0 && lbx[j] <= -INF_BOUND))
+                lam[j] = 0.0;
         /* exact l1 merit: nu >= PENALTY_FACTOR |lam_QP|_inf, never lowered */
         double lmax = 0.0;
         for (int i = 0; i < ng; ++i) lmax = fmax(lmax, fabs(lam[nx + i]));
