@@ -12,6 +12,11 @@ solved, the false successes (status optimal but failing the KKT or objective che
 median, p90 and largest time and the largest time over the median (goals: >= 99.5 %
 solved, no false success, no solve above 20x the median).
 
+``--stress N --seeds S1,S2,...``: the stress benchmark on several seeded sets, each printed
+as above, then the spread over the seeds per solver and regime: the smallest, median and
+largest share solved and the failures summed (a share from one seed hides how much it moves
+with the draw; choose seeds after any tuning).
+
 ``--stress N --seed S --lean-ab``: the same points by ``sqp-daqp`` with its compiled lean
 path (``sbtv/solvers/sqp/lean.py``) and by the Python SQP alone (``SBTV_SQP_LEAN=0``), two
 interleaved rounds, the best time kept: the share solved by each, the points where the two
@@ -52,12 +57,16 @@ def main() -> None:
     ap.add_argument("--solvers", default=",".join(available_solvers()))
     ap.add_argument("--stress", type=int, metavar="N", help="a random stress set of N points")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", help="with --stress: comma-separated seeds, and their spread")
     ap.add_argument("--lean-ab", action="store_true",
                     help="with --stress: sqp-daqp with its compiled lean path against the "
                     "Python SQP alone (SBTV_SQP_LEAN=0) on the same points, interleaved")
     args = ap.parse_args()
     if args.stress and args.lean_ab:
         lean_ab(args.stress, args.seed)
+        return
+    if args.stress and args.seeds:
+        spread(args.stress, [int(v) for v in args.seeds.split(",")], args.solvers.split(","))
         return
     if args.stress:
         stress(args.stress, args.seed, args.solvers.split(","))
@@ -133,8 +142,27 @@ def lean_ab(n: int, seed: int, rounds: int = 2) -> None:
           f"{stats['lean']['fallback']} handed to the Python SQP")
 
 
-def stress(n: int, seed: int, solvers: list[str]) -> None:
-    """The stress benchmark (module docstring)."""
+def spread(n: int, seeds: list[int], solvers: list[str]) -> None:
+    """The stress benchmark on each of ``seeds``, then the spread of the shares solved."""
+    import numpy as np
+
+    shares: dict[tuple[str, str], list[float]] = {}
+    failed: dict[tuple[str, str], int] = {}
+    for seed in seeds:
+        for key, (share, fails) in stress(n, seed, solvers).items():
+            shares.setdefault(key, []).append(share)
+            failed[key] = failed.get(key, 0) + fails
+        print()
+    print(f"spread over seeds {seeds} ({n} points each):")
+    print(f"{'solver':<18} {'regime':<6} {'min':>7} {'median':>7} {'max':>7} {'failed':>7}")
+    for (solver, regime), v in shares.items():
+        print(f"{solver:<18} {regime:<6} {100 * min(v):6.1f}% {100 * np.median(v):6.1f}% "
+              f"{100 * max(v):6.1f}% {failed[solver, regime]:7d}")
+
+
+def stress(n: int, seed: int, solvers: list[str]) -> dict[tuple[str, str], tuple[float, int]]:
+    """The stress benchmark (module docstring); returns (share solved, failures) per
+    (solver, regime)."""
     import time
 
     import numpy as np
@@ -148,6 +176,7 @@ def stress(n: int, seed: int, solvers: list[str]) -> None:
           f"(seed {seed}; presets {presets}; generated in {gen:.0f} s)")
     print(f"{'solver':<18} {'regime':<6} {'solved':>8} {'false ok':>9} {'median':>8} "
           f"{'p90':>8} {'max':>8} {'max/med':>8}  [ms]")
+    out: dict[tuple[str, str], tuple[float, int]] = {}
     for solver in solvers:
         for regime in ("warm", "cold"):
             sel = [r for r in rows if r["solver"] == solver and r["regime"] == regime]
@@ -155,6 +184,7 @@ def stress(n: int, seed: int, solvers: list[str]) -> None:
             ok = np.array([r["success"] for r in sel])
             false_ok = sum(r["status"] == "optimal" and not r["success"] for r in sel)
             med = float(np.nanmedian(t))
+            out[solver, regime] = (float(ok.mean()), int((~ok).sum()))
             print(f"{solver:<18} {regime:<6} {100 * ok.mean():7.1f}% {false_ok:9d} "
                   f"{1e3 * med:8.2f} {1e3 * np.nanpercentile(t, 90):8.2f} "
                   f"{1e3 * np.nanmax(t):8.2f} {np.nanmax(t) / med:8.1f}")
@@ -165,6 +195,7 @@ def stress(n: int, seed: int, solvers: list[str]) -> None:
             print(f"  {r['solver']:<14} {r['regime']:<5} {r['point_id']:<14} {r['kind']:<9} "
                   f"{r['mode']:<8} {r['speed_kph']:5.0f} km/h mu {r['mu']:.2f}: {r['reason']}"
                   [:150])
+    return out
 
 
 if __name__ == "__main__":

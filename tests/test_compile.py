@@ -108,6 +108,28 @@ def test_the_self_centring_structure_shares_the_base_structures_libraries():
     assert sc["jac_g0"].size1_in(1) == sc_nlp.p.numel() - 1  # without the margin
 
 
+def test_a_library_key_is_hashed_once_per_function(monkeypatch, tmp_path):
+    """The cache key hashes the serialised Function (40 ms for a QSS derivative Function,
+    which the lean SQP's first solve of an NLP paid again, 0.25 s): it is computed once per
+    Function object and flag set, the directory read at each call (SBTV_CACHE may change),
+    and a Function of other content still gets another key."""
+    import hashlib
+
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("keyed", [x], [ca.sin(x[0]) * x[1]])
+    monkeypatch.setenv("SBTV_CACHE", str(tmp_path / "a"))
+    first = jit.library(fn)
+    expected = hashlib.sha256(fn.serialize().encode() + " ".join(jit.CFLAGS).encode()
+                              ).hexdigest()[:20]
+    assert first == tmp_path / "a" / f"keyed_{expected}.so"
+    assert jit._KEYS[fn] == {False: expected}
+    monkeypatch.setenv("SBTV_CACHE", str(tmp_path / "b"))
+    assert jit.library(fn) == tmp_path / "b" / first.name
+    assert jit.library(fn, cold=True).name != first.name
+    other = ca.Function("keyed", [x], [ca.cos(x[0]) * x[1]])
+    assert jit.library(other).name != first.name
+
+
 def test_estimate_is_the_longest_or_the_total_over_the_cores():
     r = jit.COMPILE_RATE
     assert jit.estimate_seconds([]) == 0.0

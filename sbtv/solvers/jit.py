@@ -29,6 +29,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+import weakref
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -84,12 +85,20 @@ def _flags(cold: bool) -> list[str]:
     return COLD_CFLAGS if cold else CFLAGS
 
 
+_KEYS: weakref.WeakKeyDictionary[ca.Function, dict[bool, str]] = weakref.WeakKeyDictionary()
+"""The cache keys computed so far, per Function object and flag set: serialising a QSS
+problem's derivative Functions to hash them takes ~40 ms each, which the lean SQP's first
+solve of an NLP paid again (0.25 s) after the NLP's compilation had computed them."""
+
+
 def library(fn: ca.Function, cold: bool = False) -> Path:
     """Where the compiled ``fn`` is cached (a hash of its serialised form and the flags;
-    ``cold``: at :data:`COLD_CFLAGS`)."""
-    key = hashlib.sha256(fn.serialize().encode() + " ".join(_flags(cold)).encode()
-                         ).hexdigest()[:20]
-    return cache_dir() / f"{fn.name()}_{key}.so"
+    ``cold``: at :data:`COLD_CFLAGS`), under the cache directory of the moment."""
+    keys = _KEYS.setdefault(fn, {})
+    if cold not in keys:
+        keys[cold] = hashlib.sha256(fn.serialize().encode() + " ".join(_flags(cold)).encode()
+                                    ).hexdigest()[:20]
+    return cache_dir() / f"{fn.name()}_{keys[cold]}.so"
 
 
 def uncached(fns: list[ca.Function], cold: Sequence[bool] | None = None
