@@ -171,3 +171,43 @@ def test_the_c_loop_takes_the_python_sqps_iterations_on_the_maratos_problem(thet
         np.testing.assert_allclose(c.lam_g, [-1.5], atol=1e-7)
         iterations[soc] = c.iterations
     assert iterations[True] < iterations[False]
+
+
+@pytest.mark.parametrize("x0, elastic", [((0.0, 0.0), 1), ((1e-3, 0.0), 3)])
+def test_an_inconsistent_linearisation_takes_elastic_steps_in_c(x0, elastic, monkeypatch):
+    """min (x1 - 2)^2 + x2^2 s.t. x1^2 + x2^2 = 1, x1 x2 <= 0.5: at (0, 0) the equality's
+    Jacobian row is zero against a right-hand side of 1 (DAQP reports that QP solved; the
+    recomputed residuals do not pass, as the Python SQP's check), at (1e-3, 0) the step it
+    asks for is beyond the cap. The C loop takes the Python SQP's elastic steps (Sl1QP,
+    whose slack hint makes CasADi's DAQP refuse the zero row's dependent start: retried
+    without) and its iterations to (1, 0), with no hand-over."""
+    if lean.module() is None:
+        pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
+    import casadi as ca
+
+    from sbtv.solvers import jit, solve
+    from sbtv.solvers.base import NLP
+
+    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)
+    runs: list = []
+    original = lean.LeanProblem.solve
+
+    def spy(self, *args):
+        out = original(self, *args)
+        runs.append(out)
+        return out
+
+    monkeypatch.setattr(lean.LeanProblem, "solve", spy)
+    x = ca.SX.sym("x", 2)
+    nlp = NLP(x=x, p=ca.SX(0, 1), f=(x[0] - 2) ** 2 + x[1] ** 2,
+              g=ca.vertcat(x[0] ** 2 + x[1] ** 2, x[0] * x[1]), lbx=np.full(2, -10.0),
+              ubx=np.full(2, 10.0), lbg=np.array([1.0, -1e20]), ubg=np.array([1.0, 0.5]),
+              name=f"elastic_lean_{elastic}")
+    lean.reset_stats()
+    c = solve(nlp, np.array(x0), np.zeros(0), solver="sqp-daqp")
+    assert lean.STATS == {"lean": 1, "fallback": 0} and runs[0][4].elastic_steps == elastic
+    py = solve(nlp, np.array(x0), np.zeros(0), solver="sqp-daqp", options={"lean": False})
+    assert sum(row["elastic"] for row in py.log) == elastic
+    assert c.success and py.success and c.iterations == py.iterations
+    np.testing.assert_allclose(c.x, [1.0, 0.0], atol=1e-8)
+    np.testing.assert_allclose(c.x, py.x, atol=1e-9)

@@ -5,16 +5,21 @@
  * Hessian convexified by eigenvalue modification (LAPACK dsyev, Greenstadt's absolute
  * value with the floor delta = max(EIG_FLOOR_ABS, floor_rel max|w|), as linalg.convexify),
  * the QP by DAQP (CasADi's libdaqp; simple bounds first, the constraint rows after, the
- * equality rows flagged; warm-started with the previous QP's active set), an Armijo
- * backtracking on the exact l1 merit phi = f + nu ||viol(g)||_1 (nu >= PENALTY_FACTOR
- * ||lam_QP||_inf, never lowered) against the nonmonotone reference (the largest merit of
- * the last `nonmonotone` iterates at the current nu: Grippo, Lampariello & Lucidi 1986,
- * as linesearch.NonmonotoneReference), the minimum-norm second-order correction when the
- * full step is rejected (N&W eq. 15.36, as linesearch.soc_least_squares), and the scaled
- * KKT test of KKTEvaluator. Anything unusual (a QP DAQP does not solve, a line search that
- * backtracks below alpha_min, a non-finite value, the iteration limit) returns a code, and
- * the Python SQP takes over from the original start: this path has no elastic mode or
- * Levenberg damping, so robustness stays the Python SQP's. */
+ * equality rows flagged; warm-started with the previous QP's active set), the QP's residuals
+ * recomputed and held to the SQP's acceptance (qp_check, as QPResult.ok), the elastic QP
+ * (Sl1QP, as direction.elastic_qp) when the QP is inconsistent, an Armijo backtracking on
+ * the exact l1 merit phi = f + nu ||viol(g)||_1 (nu >= PENALTY_FACTOR ||lam_QP||_inf, after
+ * an elastic step >= ELASTIC_PENALTY, never lowered) against the nonmonotone reference (the
+ * largest merit of the last `nonmonotone` iterates at the current nu: Grippo, Lampariello &
+ * Lucidi 1986, as linesearch.NonmonotoneReference), the minimum-norm second-order
+ * correction when the full step is rejected (N&W eq. 15.36, as
+ * linesearch.soc_least_squares), the Levenberg damping and its schedule (damping.py; a
+ * failed line search retried with more damping STALL_RETRIES times), and the scaled KKT
+ * test of KKTEvaluator. Anything unusual (an elastic QP DAQP does not solve, a line search
+ * that fails after its retries, INFEASIBLE_STREAK elastic steps that cannot reduce the
+ * violation, a non-finite value, the iteration limit) returns a code, and the Python SQP
+ * takes over from the original start: the conclusions this path does not draw (infeasible,
+ * stalled, unbounded, penalty raises) stay the Python SQP's, so robustness is its. */
 
 #include <math.h>
 #include <stdlib.h>
@@ -29,9 +34,10 @@ typedef void (*dsyev_fn)(char *jobz, char *uplo, int *n, double *a, int *lda, do
                          double *work, int *lwork, int *info);
 
 enum { LEAN_CONVERGED = 0, LEAN_QP_FAILED = 1, LEAN_LINE_SEARCH = 2, LEAN_ITER_LIMIT = 3,
-       LEAN_NOT_FINITE = 4, LEAN_NO_MEMORY = 5, LEAN_EIGEN = 6 };
+       LEAN_NOT_FINITE = 4, LEAN_NO_MEMORY = 5, LEAN_EIGEN = 6, LEAN_ELASTIC_STALL = 7 };
 
 #define DAQP_BIG 1e30
+#define EXIT_OVERDETERMINED (-6) /* DAQP: the starting active set is not independent */
 #define INF_BOUND 1e20 /* sbtv.solvers.INF: a bound at or beyond it is missing */
 #define ACTIVE 1
 #define LOWER 2
@@ -59,12 +65,15 @@ typedef struct {
     double active_tol, soc_damping;
     int damp_after_backtrack, stall_retries;
     double tau_min, tau_up, tau_down, tau_stall;
+    int elastic, infeasible_streak;
+    double elastic_penalty, elastic_curvature, infeasible_reduction;
+    double qp_accept, qp_loose, qp_forcing;
 } lean_settings;
 
 #define MEMORY_MAX 64 /* the longest nonmonotone memory kept */
 
 typedef struct {
-    int status, iterations, qp_iterations, evaluations, soc_steps;
+    int status, iterations, qp_iterations, evaluations, soc_steps, elastic_steps;
     double f, primal, stationarity, complementarity;
 } lean_result;
 
@@ -169,6 +178,128 @@ static int convexify(const lean_problem *P, const lean_settings *S, double *h, d
             for (int k = 0; k < n; ++k) s += v[r + k * n] * w[k] * v[c + k * n];
             h[r + c * n] = s;
         }
+    return 0;
+}
+
+/* The QP's relative primal and dual residuals at (d, slacks s, multipliers), as
+ * QPData.residuals (sbtv/solvers/qp/data.py) on the QP the SQP posed: the box of d
+ * (max(lbx - x, -cap) .. min(ubx - x, cap)), the rows lbg - g <= J d (+ slacks) <= ubg - g,
+ * objective (Hc + tau I) and gf on d, c and rho on the k slacks of the elastic QP (row[],
+ * sign[]: which row a slack enters and how; k = 0: the plain QP). Primal: the largest
+ * violation over max(1, largest finite |rhs|, box sides below the cap); dual: the larger of
+ * the stationarity residual and the complementarity residual (|multiplier| times the
+ * distance to the bound its sign picks; none on equality rows) over max(1, |q|_inf). The
+ * values come from the C loop's own arrays, not those DAQP was handed. */
+static void qp_check(int nx, int ng, const double *Hc, double tau, const double *gf,
+                     const double *J, const double *x, const double *lbx, const double *ubx,
+                     const double *g, const double *lbg, const double *ubg, double cap,
+                     const double *d, const double *lam, int k, const int *row,
+                     const int *sign, const double *sl, const double *lam_s, double rho,
+                     double c, double *prim_out, double *dual_out) {
+    double prim = 0.0, stat = 0.0, comp = 0.0, scale = 1.0, qs = 1.0;
+    for (int j = 0; j < nx; ++j) { /* the box of d */
+        double lo = fmax(lbx[j] <= -INF_BOUND ? -INFINITY : lbx[j] - x[j], -cap);
+        double hi = fmin(ubx[j] >= INF_BOUND ? INFINITY : ubx[j] - x[j], cap);
+        if (fabs(lo) < cap) scale = fmax(scale, fabs(lo));
+        if (fabs(hi) < cap) scale = fmax(scale, fabs(hi));
+        prim = fmax(prim, fmax(lo - d[j], d[j] - hi));
+        double dist = fabs(lam[j] > 0 ? hi - d[j] : d[j] - lo);
+        if (isfinite(dist)) comp = fmax(comp, fabs(lam[j]) * dist);
+        double r = gf[j] + tau * d[j] + lam[j];
+        for (int i = 0; i < nx; ++i) r += Hc[j + i * nx] * d[i];
+        for (int i = 0; i < ng; ++i) r += J[i + j * ng] * lam[nx + i];
+        stat = fmax(stat, fabs(r));
+        qs = fmax(qs, fabs(gf[j]));
+    }
+    for (int i = 0; i < ng; ++i) { /* the rows */
+        double v = 0.0;
+        for (int j = 0; j < nx; ++j) v += J[i + j * ng] * d[j];
+        for (int t = 0; t < k; ++t) if (row[t] == i) v += sign[t] * sl[t];
+        double lo = lbg[i] <= -INF_BOUND ? -INFINITY : lbg[i] - g[i];
+        double hi = ubg[i] >= INF_BOUND ? INFINITY : ubg[i] - g[i];
+        if (isfinite(lo)) scale = fmax(scale, fabs(lo));
+        if (isfinite(hi)) scale = fmax(scale, fabs(hi));
+        prim = fmax(prim, fmax(lo - v, v - hi));
+        if (lbg[i] != ubg[i]) {
+            double dist = fabs(lam[nx + i] > 0 ? hi - v : v - lo);
+            if (isfinite(dist)) comp = fmax(comp, fabs(lam[nx + i]) * dist);
+        }
+    }
+    for (int t = 0; t < k; ++t) { /* the slacks: 0 <= s, rho + c s + lam_s + sign lam_row */
+        prim = fmax(prim, -sl[t]);
+        if (lam_s[t] < 0) comp = fmax(comp, fabs(lam_s[t]) * fabs(sl[t]));
+        stat = fmax(stat, fabs(rho + c * sl[t] + lam_s[t] + sign[t] * lam[nx + row[t]]));
+        qs = fmax(qs, rho);
+    }
+    if (!isfinite(prim + stat + comp)) { *prim_out = *dual_out = INFINITY; return; }
+    *prim_out = fmax(prim, 0.0) / scale;
+    *dual_out = fmax(stat, comp / scale) / qs;
+}
+
+/* The elastic QP's work arrays (sized for nx + 2 ng variables and ng rows). */
+typedef struct {
+    double *H, *f, *A, *bu, *bl, *x, *lam;
+    int *sense, *row, *sign;
+} elastic_ws;
+
+/* Sl1QP (N&W 18.5), as direction.elastic_qp: slacks >= 0 on every row, v (entering as +v)
+ * where its lower side is finite and w (-w) where its upper side is, the penalty rho on
+ * their sum and the curvature c on their squares (strictly convex); always feasible. B is
+ * the convexified Hessian Hc plus the damping tau; the step's box, the rows' bounds and the
+ * rows (row-major, Jr) are the plain QP's. The slacks start at their lower bound (as the
+ * Python SQP's lower_hint). Writes d and the plain QP's multipliers (box of d, rows);
+ * 0 on success. */
+static int elastic_step(int nx, int ng, const double *Hc, double tau, const double *gf,
+                        const double *Jr, const double *bu, const double *bl,
+                        const double *lbg, const double *ubg, double rho, double c,
+                        DAQPSettings *qs, elastic_ws *E, double *d, double *lam,
+                        int *qp_iterations, int *n_slacks) {
+    int k = 0;
+    for (int i = 0; i < ng; ++i) if (lbg[i] > -INF_BOUND) { E->row[k] = i; E->sign[k++] = 1; }
+    for (int i = 0; i < ng; ++i) if (ubg[i] < INF_BOUND) { E->row[k] = i; E->sign[k++] = -1; }
+    int ne = nx + k;
+    *n_slacks = k;
+    memset(E->H, 0, sizeof(double) * (size_t)ne * (size_t)ne);
+    for (int cc = 0; cc < nx; ++cc)
+        for (int r = 0; r < nx; ++r) E->H[r + cc * ne] = Hc[r + cc * nx];
+    for (int j = 0; j < nx; ++j) E->H[j + j * ne] += tau;
+    for (int s = 0; s < k; ++s) E->H[(nx + s) + (nx + s) * ne] = c;
+    memcpy(E->f, gf, sizeof(double) * (size_t)nx);
+    for (int s = 0; s < k; ++s) E->f[nx + s] = rho;
+    memset(E->A, 0, sizeof(double) * (size_t)ng * (size_t)ne);
+    for (int i = 0; i < ng; ++i)
+        memcpy(E->A + (size_t)i * (size_t)ne, Jr + (size_t)i * (size_t)nx,
+               sizeof(double) * (size_t)nx);
+    for (int s = 0; s < k; ++s) E->A[(size_t)E->row[s] * (size_t)ne + (size_t)(nx + s)] = E->sign[s];
+    for (int j = 0; j < nx; ++j) { E->bu[j] = bu[j]; E->bl[j] = bl[j]; E->sense[j] = 0; }
+    for (int s = 0; s < k; ++s) {
+        E->bu[nx + s] = DAQP_BIG; E->bl[nx + s] = 0.0; E->sense[nx + s] = ACTIVE | LOWER;
+    }
+    for (int i = 0; i < ng; ++i) {
+        E->bu[ne + i] = bu[nx + i]; E->bl[ne + i] = bl[nx + i];
+        E->sense[ne + i] = lbg[i] == ubg[i] ? EQUALITY : 0;
+    }
+    DAQPProblem qp = {0};
+    qp.n = ne; qp.m = ne + ng; qp.ms = ne;
+    qp.H = E->H; qp.f = E->f; qp.A = E->A; qp.bupper = E->bu; qp.blower = E->bl;
+    qp.sense = E->sense;
+    DAQPResult qr = {0};
+    qr.x = E->x; qr.lam = E->lam;
+    daqp_quadprog(&qr, &qp, qs);
+    *qp_iterations += qr.iter;
+    if (qr.exitflag == EXIT_OVERDETERMINED) {
+        /* the hint made the starting active set dependent (a zero Jacobian row of an
+         * equality, whose two slacks and itself then fix the same value): no hint */
+        for (int s = 0; s < k; ++s) E->sense[nx + s] = 0;
+        for (int i = 0; i < ng; ++i) { E->bu[ne + i] = bu[nx + i]; E->bl[ne + i] = bl[nx + i]; }
+        for (int j = 0; j < ne; ++j) if (j >= nx) { E->bu[j] = DAQP_BIG; E->bl[j] = 0.0; }
+        daqp_quadprog(&qr, &qp, qs);
+        *qp_iterations += qr.iter;
+    }
+    if (qr.exitflag <= 0 || !all_finite(E->x, ne) || !all_finite(E->lam, ne + ng)) return 1;
+    memcpy(d, E->x, sizeof(double) * (size_t)nx);
+    memcpy(lam, E->lam, sizeof(double) * (size_t)nx);
+    memcpy(lam + nx, E->lam + ne, sizeof(double) * (size_t)ng);
     return 0;
 }
 
@@ -293,12 +424,20 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
     double *rs = malloc(sizeof(double) * (size_t)(ng + 1)), *xs = malloc(sizeof(double) * (size_t)nx);
     double hist_f[MEMORY_MAX], hist_v[MEMORY_MAX];
     int memory = S->nonmonotone < 1 ? 1 : (S->nonmonotone > MEMORY_MAX ? MEMORY_MAX : S->nonmonotone);
-    int n_hist = 0, head = 0, retries = 0;
+    int n_hist = 0, head = 0, retries = 0, infeas_streak = 0;
     double tau = S->tau_min;
     double *Hc = malloc(sizeof(double) * nn);
+    size_t ne = (size_t)nx + 2 * (size_t)ng, me = ne + (size_t)ng;
+    elastic_ws E = {malloc(sizeof(double) * ne * ne), malloc(sizeof(double) * ne),
+                    malloc(sizeof(double) * ((size_t)ng * ne + 1)), malloc(sizeof(double) * me),
+                    malloc(sizeof(double) * me), malloc(sizeof(double) * ne),
+                    malloc(sizeof(double) * me), malloc(sizeof(int) * me),
+                    malloc(sizeof(int) * (2 * (size_t)ng + 1)),
+                    malloc(sizeof(int) * (2 * (size_t)ng + 1))};
     double f = 0.0, nu = 1.0, res[3];
     if (!(ok && gf && g && J && Jr && H && V && w && work && bu && bl && d && lam && xt && gt
-          && lam_prev && sense && ia && jf && As && G && rs && xs && Hc)) {
+          && lam_prev && sense && ia && jf && As && G && rs && xs && Hc && E.H && E.f && E.A
+          && E.bu && E.bl && E.x && E.lam && E.sense && E.row && E.sign)) {
         status = LEAN_NO_MEMORY;
         goto done;
     }
@@ -361,19 +500,56 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
         qr.x = d; qr.lam = lam;
         daqp_quadprog(&qr, &qp, &qs);
         R->qp_iterations += qr.iter;
-        if (qr.exitflag <= 0 || !all_finite(d, nx) || !all_finite(lam, m)) {
-            status = LEAN_QP_FAILED; goto done;
+        /* the QP is used if its residuals, recomputed, pass the SQP's acceptance (as
+         * QPResult.ok with the inexact SQP's forcing: DAQP has reported a solution of an
+         * inconsistent QP, a zero Jacobian row against a nonzero right-hand side) */
+        double kmax = fmax(res[0], fmax(res[1], res[2])), qprim, qdual;
+        double accept = S->qp_forcing > 0
+            ? fmin(S->qp_loose, fmax(S->qp_accept, S->qp_forcing * kmax)) : S->qp_accept;
+        int usable = qr.exitflag > 0 && all_finite(d, nx) && all_finite(lam, m);
+        if (usable) {
+            qp_check(nx, ng, Hc, tau, gf, J, x, lbx, ubx, g, lbg, ubg, cap, d, lam, 0, NULL,
+                     NULL, NULL, NULL, 0.0, 0.0, &qprim, &qdual);
+            usable = qprim <= accept && qdual <= accept;
+        }
+        int elastic = 0;
+        if (!usable) {
+            /* an inconsistent linearisation (or a QP DAQP does not solve): the elastic QP */
+            int k = 0;
+            double rho = fmax(S->elastic_penalty, nu);
+            if (!S->elastic
+                || elastic_step(nx, ng, Hc, tau, gf, Jr, bu, bl, lbg, ubg, rho,
+                                S->elastic_curvature, &qs, &E, d, lam, &R->qp_iterations,
+                                &k)) {
+                status = LEAN_QP_FAILED; goto done;
+            }
+            qp_check(nx, ng, Hc, tau, gf, J, x, lbx, ubx, g, lbg, ubg, cap, d, lam, k, E.row,
+                     E.sign, E.x + nx, E.lam + nx, rho, S->elastic_curvature, &qprim, &qdual);
+            if (!(qprim <= accept && qdual <= accept)) { status = LEAN_QP_FAILED; goto done; }
+            elastic = 1;
+            R->elastic_steps += 1;
         }
         memcpy(lam_prev, lam, sizeof(double) * (size_t)m);
-        have_prev = 1;
+        have_prev = !elastic; /* as the Python SQP: an elastic QP seeds no warm start */
         for (int j = 0; j < nx; ++j) /* a multiplier on the step cap is no bound's */
             if ((lam[j] > 0 && ubx[j] >= INF_BOUND) || (lam[j] < 0 && lbx[j] <= -INF_BOUND))
                 lam[j] = 0.0;
-        /* exact l1 merit: nu >= PENALTY_FACTOR |lam_QP|_inf, never lowered */
-        double lmax = 0.0;
-        for (int i = 0; i < ng; ++i) lmax = fmax(lmax, fabs(lam[nx + i]));
-        nu = fmax(nu, S->penalty_factor * lmax);
-        double viol0 = violation(g, lbg, ubg, ng), phi0 = f + nu * viol0, dd = -nu * viol0;
+        /* exact l1 merit: nu >= PENALTY_FACTOR |lam_QP|_inf (after an elastic step nu >=
+         * ELASTIC_PENALTY, the elastic QP's own penalty), never lowered */
+        if (elastic) nu = fmax(nu, S->elastic_penalty);
+        else {
+            double lmax = 0.0;
+            for (int i = 0; i < ng; ++i) lmax = fmax(lmax, fabs(lam[nx + i]));
+            nu = fmax(nu, S->penalty_factor * lmax);
+        }
+        /* D = grad f^T d - nu (viol(g) - viol(g + J d)): linesearch.directional_derivative */
+        for (int i = 0; i < ng; ++i) {
+            double gl = g[i];
+            for (int j = 0; j < nx; ++j) gl += J[i + j * ng] * d[j];
+            gt[i] = gl;
+        }
+        double viol0 = violation(g, lbg, ubg, ng), phi0 = f + nu * viol0;
+        double reduction = viol0 - violation(gt, lbg, ubg, ng), dd = -nu * reduction;
         for (int j = 0; j < nx; ++j) dd += gf[j] * d[j];
         /* the nonmonotone reference: this iterate joins the last `memory` ones */
         hist_f[head] = f; hist_v[head] = viol0;
@@ -432,8 +608,17 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
             goto retry;
         }
         retries = 0;
+        /* an elastic step that cannot reduce the violation: look further (more damping);
+         * INFEASIBLE_STREAK of them in a row hand over (a stationary point of the violation
+         * is the Python SQP's to conclude: penalty raises, the feasibility QP) */
+        if (elastic && viol0 > S->tol_primal
+            && reduction <= S->infeasible_reduction * fmax(1.0, viol0)) {
+            infeas_streak += 1;
+            tau = fmax(S->tau_min, tau) * S->tau_stall;
+        } else infeas_streak = 0;
         if (alpha < 1.0 && S->damp_after_backtrack) tau = fmax(S->tau_min, tau * S->tau_up);
         else tau = tau > S->tau_min ? tau / S->tau_down : 0.0;
+        if (infeas_streak >= S->infeasible_streak) { status = LEAN_ELASTIC_STALL; goto done; }
         memcpy(x, xt, sizeof(double) * (size_t)nx);
         for (int j = 0; j < nx; ++j) lam_x[j] += alpha * (lam[j] - lam_x[j]);
         for (int i = 0; i < ng; ++i) lam_g[i] += alpha * (lam[nx + i] - lam_g[i]);
@@ -444,5 +629,7 @@ done:
     free(gf); free(g); free(J); free(Jr); free(H); free(V); free(w); free(work); free(bu);
     free(bl); free(d); free(lam); free(xt); free(gt); free(lam_prev); free(sense);
     free(ia); free(jf); free(As); free(G); free(rs); free(xs); free(Hc);
+    free(E.H); free(E.f); free(E.A); free(E.bu); free(E.bl); free(E.x); free(E.lam);
+    free(E.sense); free(E.row); free(E.sign);
     return status;
 }

@@ -7,12 +7,14 @@ compiled CasADi Functions of the NLP called by their C entry points (the librari
 :mod:`sbtv.solvers.jit` keeps for :meth:`sbtv.solvers.base.NLP.compiled_parts`), LAPACK's
 ``dsyev`` (scipy's, by the pointer :mod:`scipy.linalg.cython_lapack` exports) for the
 convexification, DAQP from CasADi's wheel (``casadi/libdaqp.so`` and its headers) for the
-QP, an Armijo line search on the exact l1 merit against the nonmonotone reference with the
-least-squares second-order correction (as :mod:`.linesearch`) and the KKT test. Everything unusual
-returns a code (:data:`REASONS`) and the full Python SQP solves the point again from the
-original start, so robustness is unchanged; :data:`STATS` counts both. The result is
-verified like any other (:func:`sbtv.solvers.verify`): ``success`` still means recomputed
-KKT residuals.
+QP (its residuals recomputed and held to the SQP's acceptance; the elastic QP when it is
+inconsistent), an Armijo line search on the exact l1 merit against the nonmonotone reference
+with the least-squares second-order correction (as :mod:`.linesearch`), the Levenberg
+damping and its retries (:mod:`.damping`) and the KKT test: the Python SQP's iteration.
+Everything unusual returns a code (:data:`REASONS`) and the full Python SQP solves the
+point again from the original start, so robustness is unchanged; :data:`STATS` counts
+both. The result is verified like any other (:func:`sbtv.solvers.verify`): ``success``
+still means recomputed KKT residuals.
 
 The module is compiled on first use by the machine's C compiler into the compile cache
 (``$SBTV_CACHE``), keyed by a hash of its source and of CasADi's DAQP build, like the
@@ -40,7 +42,7 @@ LOG = logging.getLogger(__name__)
 SOURCE = Path(__file__).with_name("lean.c")
 REASONS = {0: "converged", 1: "QP not solved", 2: "line search failed",
            3: "iteration limit", 4: "non-finite value", 5: "out of memory",
-           6: "eigen-decomposition failed"}
+           6: "eigen-decomposition failed", 7: "elastic step without progress"}
 """The C path's return codes; every code but 0 hands the point to the Python SQP."""
 STATS: dict[str, int] = {"lean": 0, "fallback": 0}
 """Solves the lean path finished (``lean``) and handed to the Python SQP (``fallback``), in
@@ -91,12 +93,16 @@ class _Settings(ctypes.Structure):
                                          ("soc_damping", ctypes.c_double),
                                          ("damp_after_backtrack", ctypes.c_int),
                                          ("stall_retries", ctypes.c_int)] + [
-        (n, ctypes.c_double) for n in ("tau_min", "tau_up", "tau_down", "tau_stall")]
+        (n, ctypes.c_double) for n in ("tau_min", "tau_up", "tau_down", "tau_stall")] + [
+        ("elastic", ctypes.c_int), ("infeasible_streak", ctypes.c_int)] + [
+        (n, ctypes.c_double) for n in (
+            "elastic_penalty", "elastic_curvature", "infeasible_reduction", "qp_accept",
+            "qp_loose", "qp_forcing")]
 
 
 class _Result(ctypes.Structure):
     _fields_ = [(n, ctypes.c_int) for n in ("status", "iterations", "qp_iterations",
-                                            "evaluations", "soc_steps")] + [
+                                            "evaluations", "soc_steps", "elastic_steps")] + [
         (n, ctypes.c_double) for n in ("f", "primal", "stationarity", "complementarity")]
 
 
@@ -223,13 +229,18 @@ class LeanProblem:
               ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, _Result]:
         """Run the C loop from ``x0`` (within the bounds: :meth:`SQP.initial_point`) and the
         multipliers (neither changed); returns (code, x, lam_g, lam_x, result)."""
-        from sbtv.solvers.qp.data import QP_TOL
+        from sbtv.solvers.qp.data import QP_ACCEPT, QP_TOL
         from sbtv.solvers.sqp.direction import STEP_CAP_GROWTH
         from sbtv.solvers.sqp.settings import (
             ACTIVE_TOL,
             ARMIJO,
             EIG_FLOOR_ABS,
+            ELASTIC_PENALTY,
+            ELASTIC_SLACK_CURVATURE,
+            INFEASIBLE_REDUCTION,
+            INFEASIBLE_STREAK,
             PENALTY_FACTOR,
+            QP_LOOSE,
             SOC_DAMPING,
             STALL_RETRIES,
             STEP_CAP,
@@ -245,7 +256,9 @@ class LeanProblem:
                       settings.eig_floor_rel, ARMIJO, ALPHA_MIN, PENALTY_FACTOR, STEP_CAP,
                       STEP_CAP_GROWTH, QP_TOL, max(1, int(settings.nonmonotone)), soc,
                       ACTIVE_TOL, SOC_DAMPING, int(settings.damp_after_backtrack),
-                      STALL_RETRIES, TAU_MIN, TAU_UP, TAU_DOWN, TAU_STALL)
+                      STALL_RETRIES, TAU_MIN, TAU_UP, TAU_DOWN, TAU_STALL, 1,
+                      INFEASIBLE_STREAK, ELASTIC_PENALTY, ELASTIC_SLACK_CURVATURE,
+                      INFEASIBLE_REDUCTION, QP_ACCEPT, QP_LOOSE, float(settings.qp_forcing))
         x = np.array(x0, dtype=float)  # copies: the C loop writes its iterate into them
         lg = np.ascontiguousarray(lam_g, dtype=float).copy()
         lx = np.ascontiguousarray(lam_x, dtype=float).copy()
