@@ -2,6 +2,7 @@
 the gain of compiling once.
 
 Run:  python benchmarks/envelope.py [--rebuild-mode sbtv] [--no-accuracy]
+      python benchmarks/envelope.py --per-point [--rounds 3]
       python benchmarks/envelope.py --solvers ipopt,sqp-proxqp,sqp-osqp,sqp-daqp [--rounds 3]
 
 ``--solvers``: whole envelopes, the product's unit of work (``sqp-daqp:python``: sqp-daqp
@@ -18,6 +19,11 @@ IPOPT's (goal 1e-6 relative).
    settings, with the NLP compiled once per vehicle structure (as sbtv does), then the
    same envelope with the NLP and the IPOPT instance rebuilt for every point, reported
    as a ratio measured in the same process.
+``--per-point``: the issue #28 goal of <= 2 ms a point (CPU): the default drivable SbW, SbTV
+and combined envelopes at 50 and 100 km/h by ``sqp-daqp`` (fallback off), with and without
+the stability analysis (one eigen-decomposition per loop; SbTV and combined analyse two),
+best of ``--rounds``, CPU time over the points, and the solves handed to the Python SQP.
+
 ``--architectures``: per-point time of every architecture of studies/architectures.toml
 (the largest: all_in, 27 variables against 19, with a rear rack, four motors and
 brake-by-wire) against SbTV's, on the study's chassis at 50 and 100 km/h, mu 1 and 0.5,
@@ -278,6 +284,31 @@ def kinematics(rounds: int, front: str, rear: str) -> None:
           f"{per['hardpoints'] / per['kingpin']:6.2f}   goal <= 1.50")
 
 
+def per_point(rounds: int) -> None:
+    """CPU time a point of the default drivable envelopes by sqp-daqp (module docstring)."""
+    import sbtv
+    from sbtv.solvers.sqp import lean
+
+    veh = default_vehicle()
+    print(f"default drivable envelopes, sqp-daqp, fallback off, best of {rounds} rounds "
+          f"(CPU time over the points of the 50 and 100 km/h envelopes; goal <= 2 ms)")
+    print(f"{'mode':<9} {'stability':>9} {'points':>6} {'ms/pt cpu':>10} {'handed':>7}")
+    for stability in (True, False):
+        for mode in ("sbw", "sbtv", "combined"):
+            st = EnvelopeSettings(solver="sqp-daqp", fallback_solver="none",
+                                  stability=stability)
+            sbtv.envelope(veh, mode=mode, speed_kph=50, settings=st)  # set-up untimed
+            best, n, handed = float("inf"), 0, 0
+            for _ in range(rounds):
+                lean.reset_stats()
+                t0, n = time.process_time(), 0
+                for kph in (50, 100):
+                    n += len(sbtv.envelope(veh, mode=mode, speed_kph=kph, settings=st).points)
+                best = min(best, (time.process_time() - t0) / n)
+                handed = lean.STATS["fallback"]
+            print(f"{mode:<9} {str(stability):>9} {n:6d} {1e3 * best:10.2f} {handed:7d}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rebuild-mode", default="sbtv")
@@ -286,11 +317,16 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--architectures", action="store_true",
                     help="per-point time of the architectures against SbTV")
+    ap.add_argument("--per-point", action="store_true",
+                    help="CPU time a point of the default envelopes by sqp-daqp")
     ap.add_argument("--kinematics", choices=("hardpoints",),
                     help="per-point time of the hardpoint linkages against the kingpin model")
     ap.add_argument("--front-linkage", default="split_lower")
     ap.add_argument("--rear-linkage", default="double_wishbone")
     args = ap.parse_args()
+    if args.per_point:
+        per_point(args.rounds)
+        return
     if args.kinematics:
         kinematics(args.rounds, args.front_linkage, args.rear_linkage)
         return
