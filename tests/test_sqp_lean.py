@@ -211,3 +211,49 @@ def test_an_inconsistent_linearisation_takes_elastic_steps_in_c(x0, elastic, mon
     assert c.success and py.success and c.iterations == py.iterations
     np.testing.assert_allclose(c.x, [1.0, 0.0], atol=1e-8)
     np.testing.assert_allclose(c.x, py.x, atol=1e-9)
+
+
+def test_the_verification_reuses_the_c_loops_last_evaluation(monkeypatch):
+    """A point the C loop converged at is verified from the C loop's own evaluation of it
+    (g, grad f, jac g and the Lagrangian's Hessian at the returned multipliers): the KKT
+    residuals and the second-order check are recomputed, nothing is evaluated again, the
+    evaluation is not kept with the result, and it equals a fresh evaluation."""
+    if lean.module() is None:
+        pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
+    import casadi as ca
+
+    from sbtv.solvers import jit, solve
+    from sbtv.solvers.base import NLP, kkt_residuals
+
+    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)
+    x = ca.SX.sym("x", 3)
+    nlp = NLP(x=x, p=ca.SX.sym("p", 1), f=(x[0] - 1) ** 2 + x[1] ** 4 + x[0] * x[2],
+              g=ca.vertcat(ca.sin(x[0]) * x[1] + x[2] ** 2, x[0] + x[1] * x[2]),
+              lbx=np.full(3, -5.0), ubx=np.full(3, 5.0), lbg=np.array([1.0, -1e20]),
+              ubg=np.array([1.0, 2.0]), name="verify_from_lean")
+    kept: list = []
+    original = lean.LeanProblem.solve
+
+    def spy(self, *args):
+        out = original(self, *args)
+        kept.append(self.last_evaluation)
+        return out
+
+    monkeypatch.setattr(lean.LeanProblem, "solve", spy)
+    fresh_values, fresh_hessian = nlp.values, nlp.hessian
+    calls = []
+    monkeypatch.setattr(nlp, "values", lambda *a: calls.append("values") or fresh_values(*a))
+    monkeypatch.setattr(nlp, "hessian", lambda *a: calls.append("hess") or fresh_hessian(*a))
+    p = np.array([0.5])
+    lean.reset_stats()
+    res = solve(nlp, np.array([0.5, 1.0, 0.5]), p, solver="sqp-daqp")
+    assert lean.STATS == {"lean": 1, "fallback": 0} and res.success
+    assert calls == [] and res.evaluation is None
+    g, gf, jg, hess = kept[0]
+    for a, b in zip((g, gf, jg), fresh_values(res.x, p), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(hess, fresh_hessian(res.x, p, res.lam_g), rtol=1e-12,
+                               atol=1e-12)
+    b = {"lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": nlp.ubg}
+    again = kkt_residuals(fresh_values(res.x, p), res.x, res.lam_g, res.lam_x, **b)
+    assert again.max() == pytest.approx(res.kkt.max(), abs=1e-12)

@@ -124,15 +124,21 @@ def verify(nlp: NLP, res: SolveResult, p: np.ndarray, b: dict[str, np.ndarray],
     with non-finite values is NO_SOLUTION. A first-order point with negative curvature of
     the Lagrangian along a direction of its critical cone (the second-order necessary
     condition fails, :func:`sbtv.solvers.second_order.negative_curvature`) becomes
-    FEASIBLE, saying so. Other statuses pass unchanged, with the recomputed residuals.
+    FEASIBLE, saying so. Other statuses pass unchanged, with the recomputed residuals. The
+    values at the point are :attr:`SolveResult.evaluation` where the solver kept its last
+    evaluation of exactly this point (the residuals and the check are still recomputed
+    here), else evaluated.
     """
     from sbtv.solvers.base import kkt_residuals
     from sbtv.solvers.second_order import negative_curvature
 
     finite = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.lam_g))
                   and np.all(np.isfinite(res.lam_x)))
+    ev, res.evaluation = res.evaluation, None  # used here only: not kept with the result
     if finite:
-        g, gf, jg = values = nlp.values(res.x, p)  # also the second-order check's
+        # the point's values (also the second-order check's): the solver's own last
+        # evaluation of exactly this point where it has one (the lean SQP), else evaluated
+        g, gf, jg = values = ev[:3] if ev is not None else nlp.values(res.x, p)
         res.kkt = kkt_residuals(values, res.x, res.lam_g, res.lam_x, **b)
     if res.status is not SolutionStatus.OPTIMAL:
         return res
@@ -150,8 +156,10 @@ def verify(nlp: NLP, res: SolveResult, p: np.ndarray, b: dict[str, np.ndarray],
                        + ", ".join(f"{n} residual {v:.1e}" for n, v in failed)
                        + f" > {tol:g}")
         return res
+    kept = ev[3] if ev is not None else None
     why = negative_curvature(np.asarray(res.x, float), g, gf, jg,
-                             lambda: nlp.hessian(res.x, p, res.lam_g),
+                             (lambda: kept) if kept is not None
+                             else (lambda: nlp.hessian(res.x, p, res.lam_g)),
                              np.asarray(res.lam_g, float),
                              np.asarray(res.lam_x, float), b["lbx"], b["ubx"], b["lbg"],
                              b["ubg"])

@@ -88,6 +88,12 @@ class SolveResult:
     kkt: KKTResiduals
     message: str = ""
     log: list[dict[str, float]] = field(default_factory=list)
+    evaluation: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = field(
+        default=None, repr=False)
+    """(g, grad f, dense jac g, Hessian of the Lagrangian at ``lam_g``) at ``x``, where the
+    solver's own last evaluation is exactly that (the SQP's compiled lean path):
+    :func:`sbtv.solvers.verify` recomputes the KKT residuals and the second-order check from
+    it instead of evaluating the same point again."""
 
     @property
     def success(self) -> bool:

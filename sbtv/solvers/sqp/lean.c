@@ -398,9 +398,13 @@ static int soc_point(int nx, int ng, const double *x, const double *d, const dou
     return 0;
 }
 
+/* The loop. On convergence the last evaluation is written to out_g (ng), out_gf (nx), out_J
+ * (ng x nx, column-major) and out_H (nx x nx, the Hessian of the Lagrangian at the returned
+ * multipliers, before convexification), for the verification to reuse; each may be NULL. */
 int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p,
                   const double *lbx, const double *ubx, const double *lbg, const double *ubg,
-                  double *x, double *lam_g, double *lam_x, lean_result *R) {
+                  double *x, double *lam_g, double *lam_x, lean_result *R, double *out_g,
+                  double *out_gf, double *out_J, double *out_H) {
     int nx = P->nx, ng = P->ng, status = LEAN_ITER_LIMIT;
     int m = nx + ng, lwork = 64 * (nx > 1 ? nx : 1);
     double lam_f = 1.0;
@@ -466,7 +470,13 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
         R->f = f; R->primal = res[0]; R->stationarity = res[1]; R->complementarity = res[2];
         R->iterations = it;
         if (res[0] <= S->tol_primal && res[1] <= S->tol_stationarity
-            && res[2] <= S->tol_complementarity) { status = LEAN_CONVERGED; goto done; }
+            && res[2] <= S->tol_complementarity) {
+            if (out_g) memcpy(out_g, g, sizeof(double) * (size_t)ng);
+            if (out_gf) memcpy(out_gf, gf, sizeof(double) * (size_t)nx);
+            if (out_J) memcpy(out_J, J, sizeof(double) * gn);
+            if (out_H) memcpy(out_H, H, sizeof(double) * nn);
+            status = LEAN_CONVERGED; goto done;
+        }
         if (it >= S->max_iter) { status = LEAN_ITER_LIMIT; goto done; }
         int e = convexify(P, S, H, V, w, work, lwork);
         if (e) { status = e; goto done; }

@@ -224,11 +224,16 @@ class LeanProblem:
         self.struct = _Problem(nlp.nx, nlp.ng, int(nlp.p.numel()), funs["grad_f"],
                                funs["jac_g"], funs["hess_l"], funs["fg"], dsyev)
 
+    last_evaluation: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+    """(g, grad f, dense jac g, Hessian of the Lagrangian) at the point the last converged
+    :meth:`solve` returned, as the C loop evaluated it there (None after a hand-over)."""
+
     def solve(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
               lam_g: np.ndarray, lam_x: np.ndarray, settings: Any
               ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, _Result]:
         """Run the C loop from ``x0`` (within the bounds: :meth:`SQP.initial_point`) and the
-        multipliers (neither changed); returns (code, x, lam_g, lam_x, result)."""
+        multipliers (neither changed); returns (code, x, lam_g, lam_x, result), and keeps the
+        converged point's evaluation in :attr:`last_evaluation`."""
         from sbtv.solvers.qp.data import QP_ACCEPT, QP_TOL
         from sbtv.solvers.sqp.direction import STEP_CAP_GROWTH
         from sbtv.solvers.sqp.settings import (
@@ -265,11 +270,17 @@ class LeanProblem:
         arrs = [np.ascontiguousarray(a, dtype=float) for a in
                 (p, b["lbx"], b["ubx"], b["lbg"], b["ubg"])]
         r = _Result()
+        nx, ng = self.struct.nx, self.struct.ng
+        g, gf = np.empty(ng), np.empty(nx)
+        jac, hess = np.empty((nx, ng)), np.empty((nx, nx))  # column-major: C's transposes
         ptr = ctypes.c_void_p
         code = self.mod.sbtv_lean_sqp(ctypes.byref(self.struct), ctypes.byref(s),
                                       *[ptr(a.ctypes.data) for a in arrs],
                                       ptr(x.ctypes.data), ptr(lg.ctypes.data),
-                                      ptr(lx.ctypes.data), ctypes.byref(r))
+                                      ptr(lx.ctypes.data), ctypes.byref(r),
+                                      *[ptr(a.ctypes.data) for a in (g, gf, jac, hess)])
+        self.last_evaluation = ((g, gf, np.ascontiguousarray(jac.T), hess) if code == 0
+                                else None)
         return int(code), x, lg, lx, r
 
 

@@ -501,7 +501,8 @@ def _solve_lean(solver: SQP, x: np.ndarray, p: np.ndarray, b: dict[str, np.ndarr
                        termination=term, status=solver._status(term, kkt),
                        iterations=int(r.iterations), build_time=0.0,
                        solve_time=time.perf_counter() - t_start, kkt=kkt,
-                       message=MESSAGES["converged"] + " (compiled lean path)", log=[])
+                       message=MESSAGES["converged"] + " (compiled lean path)", log=[],
+                       evaluation=lp.last_evaluation)
 
 
 def make_sqp_solver(qp: str) -> Any:
