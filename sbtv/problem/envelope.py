@@ -447,6 +447,10 @@ class EnvelopeComputer:
         self.full = problem.full
         self.points: list[PointResult] = []
         self.multistart: dict[str, float] = {"checked": 0, "improved": 0, "largest_gain": 0.0}
+        self._repaired: set[tuple[int, int, int]] = set()
+        """The (point, neighbours) the multi-start has looked at, by id (the objects are kept
+        in ``_repaired_keep``, so no id is reused while it stands here)."""
+        self._repaired_keep: list[tuple[PointResult, PointResult, PointResult]] = []
         """What the multi-start did (:meth:`_multistart`)."""
         self.blocks = problem.blocks(mode)
         self.blocks_free = problem.blocks(mode, ax_imposed=False)
@@ -886,21 +890,23 @@ class EnvelopeComputer:
         """A cheap multi-start (issue #25, 8) where an envelope has several local optima
         (brake-by-wire envelopes, stress points, the combined mode's redundant actuators
         without slip limits): a converged point whose converged neighbours disagree with it
-        is solved again from each neighbour, from its own solution with the rack mirrored
-        (the other steer branch) and from a start off the neighbours' branch, and the best
-        verified optimum is kept (same target and mesh; its ``attempts`` count the extra
-        solves). At imposed a_x (a_y maximised) the neighbours are those in a_x: the point
-        disagrees if it lies more than :data:`DENT_TOL` below their chord or its rack has
-        the other sign than both of theirs (a branch jump; a rack crossing zero along a_x is
-        not one), and the start off the branch is the straight line at its a_x
-        (:meth:`line_start`). At imposed a_y (a_x maximised or minimised, the envelope's
+        is solved again from each neighbour and from its own solution with the rack mirrored
+        (the other steer branch), and the best verified optimum is kept (same target and
+        mesh; its ``attempts`` count the extra solves). At imposed a_x (a_y maximised) the
+        neighbours are those in a_x: the point disagrees if it lies more than
+        :data:`DENT_TOL` below their chord or its rack has the other sign than both of
+        theirs (a branch jump; a rack crossing zero along a_x is not one). (The straight
+        line at its a_x as one more start changed no PI of the 12 benchmark envelopes and
+        cost 12 % more solves on 8-point envelopes: not used.) At imposed a_y (a_x
+        maximised or minimised, the envelope's
         steep ends) the neighbours are the two points it was refined between: it disagrees
         if its a_x is more than DENT_TOL less extreme than their chord at its a_y (seen:
         IPOPT's maximal a_x at a_y = 1.73 on the combined 'off' envelope at 50 km/h was a
         KKT point at -3.39 m/s^2 against 3.03 beside it: from the straight line at the
-        chord's a_x both solvers reach 3.03), and the starts off the branch are the point
-        nearest in a_y (:meth:`_nearest_in_ay`) and the straight line at the chord's a_x
-        (:meth:`line_start`; None outside a_x,min..a_x,max). ``self.multistart`` counts the
+        chord's a_x both solvers reach 3.03), and it is also solved from the point nearest
+        in a_y (:meth:`_nearest_in_ay`) and from the straight line at the chord's a_x
+        (:meth:`line_start`; None outside a_x,min..a_x,max). A point is not solved again
+        from the same neighbours twice. ``self.multistart`` counts the
         points checked, improved, and the largest gain (m/s^2, in the maximised
         acceleration)."""
         order = sorted((i for i, p in enumerate(self.points) if p.success),
@@ -916,6 +922,13 @@ class EnvelopeComputer:
         pt = self.points[k]
         if not pt.success or not pt.full_model or pt.solution is None:
             return
+        if pt.ay_target is not None:  # judged by its refinement neighbours, which stay
+            lo = hi = pt
+        seen = (id(pt), id(lo), id(hi))
+        if seen in self._repaired:  # solved again from these starts already
+            return
+        self._repaired.add(seen)
+        self._repaired_keep.append((pt, lo, hi))  # their ids stay theirs
         if pt.ay_target is None and pt.ax_target is not None:
             found = self._ax_dent(pt, lo, hi)
         elif pt.ay_target is not None and pt.mesh and pt.mesh[0] == "mid":
@@ -964,10 +977,6 @@ class EnvelopeComputer:
             return None
         starts: list[PointResult | dict[str, Any]] = [q for q in (lo, hi) if q.full_model]
         starts.append(self._mirrored(pt))
-        assert pt.ax_target is not None
-        line = self.line_start(pt.ax_target)
-        if line is not None:
-            starts.append(line)
         return starts, lambda q: q.ay
 
     def _ay_dent(self, pt: PointResult
