@@ -8,6 +8,7 @@ import pytest
 
 import sbtv
 from sbtv.api import get_problem
+from sbtv.problem.envelope import EnvelopeSettings
 from sbtv.problem.qss import ProblemCache
 from sbtv.problem.sensitivity import envelope_gradients, frozen_mesh_areas
 
@@ -22,7 +23,10 @@ def hp():
     mp.setenv("SBTV_JIT", "0")
     cache = ProblemCache()
     veh = sbtv.default_vehicle().with_overrides(HARDPOINTS)
-    envs = {(m, v): sbtv.envelope(veh, mode=m, speed_kph=v, problems=cache)
+    # no stability analysis (interpreted here, a third of each point): these tests check
+    # convergence, areas and their derivatives, which do not depend on it
+    st = EnvelopeSettings(stability=False)
+    envs = {(m, v): sbtv.envelope(veh, mode=m, speed_kph=v, problems=cache, settings=st)
             for m in ("sbw", "sbtv", "combined") for v in (50, 100)}
     yield veh, cache, envs
     mp.undo()

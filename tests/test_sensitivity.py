@@ -22,9 +22,11 @@ BOUND_PARAMS = ["steering.rack_friction_max", "steering.actuator_force_max",
 def envs(vehicle):
     # a non-zero rack friction band at the optimiser's choice (the upper bracket,
     # rack_friction = "assisting"), so that its derivative acts through two-sided bounds;
-    # the nominal rating does not depend on the band (tests/test_rack_friction.py)
+    # the nominal rating does not depend on the band (tests/test_rack_friction.py); no
+    # stability analysis: the areas and their derivatives do not depend on it (nothing is
+    # required of it), and it was a third of every re-solved envelope's time
     veh = vehicle.with_overrides({"steering.rack_friction_max": 150.0})
-    st = EnvelopeSettings(rack_friction="assisting")
+    st = EnvelopeSettings(rack_friction="assisting", stability=False)
     return {m: sbtv.envelope(veh, mode=m, settings=st) for m in ("sbw", "sbtv")}
 
 
