@@ -125,31 +125,39 @@ def test_a_cache_it_cannot_be_built_in_is_a_logged_fallback(tmp_path, monkeypatc
     assert len([r for r in caplog.records if "lean path is not available" in r.message]) == 1
 
 
-@pytest.mark.parametrize("theta", [0.1, 0.3])
-def test_the_c_loop_takes_the_python_sqps_iterations_on_the_maratos_problem(theta,
-                                                                            monkeypatch):
-    """N&W Example 15.4, min 2 (x1^2 + x2^2 - 1) - x1 s.t. x1^2 + x2^2 = 1 from
-    (cos theta, sin theta), where the full SQP step raises the l1 merit (the Maratos
-    effect): the C loop (its Functions compiled although small) takes the Python SQP's
-    iterations to the same point (1, 0), with and without the second-order correction, and
-    the correction is what shortens the solve."""
+@pytest.fixture
+def c_runs(monkeypatch):
+    """What each C loop run returned ((code, x, lam_g, lam_x, result), evaluation kept), with
+    every NLP's Functions compiled however small (the lean path calls compiled ones only)."""
     if lean.module() is None:
         pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
-    import casadi as ca
+    from sbtv.solvers import jit
 
-    from sbtv.solvers import jit, solve
-    from sbtv.solvers.base import NLP
-
-    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)  # the lean path needs them compiled
+    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)
     runs: list = []
     original = lean.LeanProblem.solve
 
     def spy(self, *args):
         out = original(self, *args)
-        runs.append(out)
+        runs.append((out, self.last_evaluation))
         return out
 
     monkeypatch.setattr(lean.LeanProblem, "solve", spy)
+    return runs
+
+
+@pytest.mark.parametrize("theta", [0.1, 0.3])
+def test_the_c_loop_takes_the_python_sqps_iterations_on_the_maratos_problem(theta, c_runs):
+    """N&W Example 15.4, min 2 (x1^2 + x2^2 - 1) - x1 s.t. x1^2 + x2^2 = 1 from
+    (cos theta, sin theta), where the full SQP step raises the l1 merit (the Maratos
+    effect): the C loop (its Functions compiled although small) takes the Python SQP's
+    iterations to the same point (1, 0), with and without the second-order correction, and
+    the correction is what shortens the solve."""
+    import casadi as ca
+
+    from sbtv.solvers import solve
+    from sbtv.solvers.base import NLP
+
     x = ca.SX.sym("x", 2)
     nlp = NLP(x=x, p=ca.SX(0, 1), f=2 * (x[0] ** 2 + x[1] ** 2 - 1) - x[0],
               g=x[0] ** 2 + x[1] ** 2 - 1, lbx=np.full(2, -10.0), ubx=np.full(2, 10.0),
@@ -157,11 +165,11 @@ def test_the_c_loop_takes_the_python_sqps_iterations_on_the_maratos_problem(thet
     x0 = np.array([np.cos(theta), np.sin(theta)])
     iterations = {}
     for soc in (True, False):
-        runs.clear()
+        c_runs.clear()
         lean.reset_stats()
         c = solve(nlp, x0, np.zeros(0), solver="sqp-daqp", options={"soc": soc})
-        assert lean.STATS == {"lean": 1, "fallback": 0} and len(runs) == 1
-        assert (runs[0][4].soc_steps > 0) == soc
+        assert lean.STATS == {"lean": 1, "fallback": 0} and len(c_runs) == 1
+        assert (c_runs[0][0][4].soc_steps > 0) == soc
         py = solve(nlp, x0, np.zeros(0), solver="sqp-daqp", options={"soc": soc, "lean": False})
         assert c.success and py.success
         assert c.iterations == py.iterations
@@ -174,30 +182,18 @@ def test_the_c_loop_takes_the_python_sqps_iterations_on_the_maratos_problem(thet
 
 
 @pytest.mark.parametrize("x0, elastic", [((0.0, 0.0), 1), ((1e-3, 0.0), 3)])
-def test_an_inconsistent_linearisation_takes_elastic_steps_in_c(x0, elastic, monkeypatch):
+def test_an_inconsistent_linearisation_takes_elastic_steps_in_c(x0, elastic, c_runs):
     """min (x1 - 2)^2 + x2^2 s.t. x1^2 + x2^2 = 1, x1 x2 <= 0.5: at (0, 0) the equality's
     Jacobian row is zero against a right-hand side of 1 (DAQP reports that QP solved; the
     recomputed residuals do not pass, as the Python SQP's check), at (1e-3, 0) the step it
     asks for is beyond the cap. The C loop takes the Python SQP's elastic steps (Sl1QP,
     whose slack hint makes CasADi's DAQP refuse the zero row's dependent start: retried
     without) and its iterations to (1, 0), with no hand-over."""
-    if lean.module() is None:
-        pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
     import casadi as ca
 
-    from sbtv.solvers import jit, solve
+    from sbtv.solvers import solve
     from sbtv.solvers.base import NLP
 
-    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)
-    runs: list = []
-    original = lean.LeanProblem.solve
-
-    def spy(self, *args):
-        out = original(self, *args)
-        runs.append(out)
-        return out
-
-    monkeypatch.setattr(lean.LeanProblem, "solve", spy)
     x = ca.SX.sym("x", 2)
     nlp = NLP(x=x, p=ca.SX(0, 1), f=(x[0] - 2) ** 2 + x[1] ** 2,
               g=ca.vertcat(x[0] ** 2 + x[1] ** 2, x[0] * x[1]), lbx=np.full(2, -10.0),
@@ -205,7 +201,8 @@ def test_an_inconsistent_linearisation_takes_elastic_steps_in_c(x0, elastic, mon
               name=f"elastic_lean_{elastic}")
     lean.reset_stats()
     c = solve(nlp, np.array(x0), np.zeros(0), solver="sqp-daqp")
-    assert lean.STATS == {"lean": 1, "fallback": 0} and runs[0][4].elastic_steps == elastic
+    assert lean.STATS == {"lean": 1, "fallback": 0}
+    assert c_runs[0][0][4].elastic_steps == elastic
     py = solve(nlp, np.array(x0), np.zeros(0), solver="sqp-daqp", options={"lean": False})
     assert sum(row["elastic"] for row in py.log) == elastic
     assert c.success and py.success and c.iterations == py.iterations
@@ -213,33 +210,21 @@ def test_an_inconsistent_linearisation_takes_elastic_steps_in_c(x0, elastic, mon
     np.testing.assert_allclose(c.x, py.x, atol=1e-9)
 
 
-def test_the_verification_reuses_the_c_loops_last_evaluation(monkeypatch):
+def test_the_verification_reuses_the_c_loops_last_evaluation(monkeypatch, c_runs):
     """A point the C loop converged at is verified from the C loop's own evaluation of it
     (g, grad f, jac g and the Lagrangian's Hessian at the returned multipliers): the KKT
     residuals and the second-order check are recomputed, nothing is evaluated again, the
     evaluation is not kept with the result, and it equals a fresh evaluation."""
-    if lean.module() is None:
-        pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
     import casadi as ca
 
-    from sbtv.solvers import jit, solve
+    from sbtv.solvers import solve
     from sbtv.solvers.base import NLP, kkt_residuals
 
-    monkeypatch.setattr(jit, "MIN_INSTRUCTIONS", 0)
     x = ca.SX.sym("x", 3)
     nlp = NLP(x=x, p=ca.SX.sym("p", 1), f=(x[0] - 1) ** 2 + x[1] ** 4 + x[0] * x[2],
               g=ca.vertcat(ca.sin(x[0]) * x[1] + x[2] ** 2, x[0] + x[1] * x[2]),
               lbx=np.full(3, -5.0), ubx=np.full(3, 5.0), lbg=np.array([1.0, -1e20]),
               ubg=np.array([1.0, 2.0]), name="verify_from_lean")
-    kept: list = []
-    original = lean.LeanProblem.solve
-
-    def spy(self, *args):
-        out = original(self, *args)
-        kept.append(self.last_evaluation)
-        return out
-
-    monkeypatch.setattr(lean.LeanProblem, "solve", spy)
     fresh_values, fresh_hessian = nlp.values, nlp.hessian
     calls = []
     monkeypatch.setattr(nlp, "values", lambda *a: calls.append("values") or fresh_values(*a))
@@ -249,7 +234,7 @@ def test_the_verification_reuses_the_c_loops_last_evaluation(monkeypatch):
     res = solve(nlp, np.array([0.5, 1.0, 0.5]), p, solver="sqp-daqp")
     assert lean.STATS == {"lean": 1, "fallback": 0} and res.success
     assert calls == [] and res.evaluation is None
-    g, gf, jg, hess = kept[0]
+    g, gf, jg, hess = c_runs[0][1]
     for a, b in zip((g, gf, jg), fresh_values(res.x, p), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(hess, fresh_hessian(res.x, p, res.lam_g), rtol=1e-12,
