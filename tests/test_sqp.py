@@ -16,6 +16,7 @@ from sbtv.solvers import (
     solve,
 )
 from sbtv.solvers.qp import installed_qp_backends
+from sbtv.solvers.sqp.settings import BUDGET_AFTER, MIN_BUDGET
 
 SQP_SOLVERS = [f"sqp-{qp}" for qp in installed_qp_backends()]
 KKT_TOL = 1e-6
@@ -136,6 +137,29 @@ def test_a_callback_sees_every_step_and_can_stop_the_solve():
                     options={"callback": lambda state: len(state.log) >= 2})
     assert not stopped.success and len(stopped.log) == 2
     assert stopped.message.startswith("stopped by the callback")
+
+
+def test_a_paused_process_does_not_end_a_solve():
+    """The scaled time budget counts the solve's own CPU time: a solve whose process is
+    paused (descheduled on a loaded machine, simulated by sleeping 0.1 s in the callback
+    after each step once the budget is set, twice the smallest budget) converges to the same point, where a
+    wall-clock budget ended it as a time limit (HS 26 by sqp-quadprog failed so once in
+    the full suite)."""
+    import time
+
+    pr = next(p for p in hs_problems() if p.name == "hs071")
+    plain = solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-daqp")
+    assert len(plain.log) > BUDGET_AFTER  # the budget is set, then the pauses come
+
+    def pause(state):  # once the budget is set from the first iterations' cost
+        if state.iteration >= BUDGET_AFTER:
+            time.sleep(2 * MIN_BUDGET)
+
+    paused = solve(pr.nlp, pr.x0, np.zeros(0), solver="sqp-daqp",
+                   options={"callback": pause})
+    assert paused.success and paused.termination == plain.termination
+    assert paused.solve_time > 2 * MIN_BUDGET
+    np.testing.assert_array_equal(paused.x, plain.x)
 
 
 def test_unknown_option_is_named():

@@ -47,12 +47,15 @@ a pure feasibility step still reduces the violation."""
 BUDGET_AFTER = 3
 """Iterations after which the solve's time limit is set from their mean cost."""
 BUDGET_ITERATIONS = 60.0
-"""Time limit of a solve: this many times the mean cost of its first BUDGET_AFTER
-iterations (at most ``SQPSettings.max_time``), so that a failing solve costs a bounded
-multiple of a converging one (converged QSS solves take 5-15 iterations); an OSQP failure
-took 1-9.5 s where IPOPT fails in 6-66 ms."""
+"""Time limit of a solve: this many times the mean CPU cost (this thread's) of its first
+BUDGET_AFTER iterations (at most ``SQPSettings.max_time``), so that a failing solve costs a
+bounded multiple of a converging one (converged QSS solves take 5-15 iterations); an OSQP
+failure took 1-9.5 s where IPOPT fails in 6-66 ms. CPU time, not wall time: on a loaded
+machine a 0.13 s pause of the process during a textbook solve (HS 26 by sqp-quadprog, the
+full suite on two workers) ended it "infeasible"."""
 MIN_BUDGET = 0.05
-"""Smallest scaled time limit (s): the first iterations include one-off set-up work."""
+"""Smallest scaled time limit (s of CPU): the first iterations include one-off set-up
+work."""
 PROGRESS_FACTOR = 0.1
 """Stall detection: the solve ends (``no_progress``) when the best KKT residual has not
 fallen below PROGRESS_FACTOR times its value ``SQPSettings.progress_window`` iterations
@@ -123,8 +126,8 @@ class SQPSettings:
     max_iter: int = 500
     """The same iteration budget as IPOPT's here (sbtv.solvers.ipopt.DEFAULT_OPTIONS)."""
     max_time: float = 60.0
-    """Wall-clock limit per solve (s); the effective limit is scaled to the problem (see
-    BUDGET_ITERATIONS)."""
+    """Wall-clock limit per solve (s); within it, a CPU-time limit scaled to the problem
+    (see BUDGET_ITERATIONS)."""
     progress_window: int = 30
     """Stall detection window in iterations (see PROGRESS_FACTOR; 0 switches it off)."""
     tol_primal: float = 1e-8

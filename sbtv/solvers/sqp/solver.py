@@ -187,6 +187,9 @@ class _Solve:
     rows: QPRows
     t_start: float
     report: IterationReport
+    t_cpu: float = 0.0
+    """This thread's CPU time at the start (``time.thread_time``): the scaled budget's
+    clock."""
 
 
 class SQP:
@@ -281,7 +284,7 @@ class SQP:
         """The state at ``x0`` (multipliers given, or least-squares equality ones) and the
         solve's fixed data."""
         s = self.s
-        t_start = time.perf_counter()
+        t_start, t_cpu = time.perf_counter(), time.thread_time()
         reset_backend(self.backend)  # no state from earlier solves (module docstring)
         nx = self.nlp.nx
         lbx, ubx, lbg, ubg = b["lbx"], b["ubx"], b["lbg"], b["ubg"]
@@ -294,7 +297,7 @@ class SQP:
         sv = _Solve(p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
                     kkt_of=KKTEvaluator(lbx, ubx, lbg, ubg),
                     rows=QPRows.of(lbx, ubx, lbg, ubg, self.jac_pattern), t_start=t_start,
-                    report=IterationReport(s.verbosity))
+                    report=IterationReport(s.verbosity), t_cpu=t_cpu)
         sv.report.start()
         return st, sv
 
@@ -307,11 +310,14 @@ class SQP:
             return "converged"
         if st.iteration == s.max_iter:
             return "iteration_limit"
-        elapsed = time.perf_counter() - sv.t_start
+        # the scaled budget counts this thread's CPU time: wall time ended solves whose
+        # process was descheduled for 50 ms (a loaded machine, another worker), so a point's
+        # status depended on the load; max_time stays the wall-clock cap
+        cpu = time.thread_time() - sv.t_cpu
         if st.iteration == BUDGET_AFTER:  # a time limit scaled to this problem's iterations
             st.budget = min(s.max_time,
-                            max(MIN_BUDGET, BUDGET_ITERATIONS * elapsed / st.iteration))
-        if elapsed > st.budget:
+                            max(MIN_BUDGET, BUDGET_ITERATIONS * cpu / st.iteration))
+        if cpu > st.budget or time.perf_counter() - sv.t_start > s.max_time:
             return "time_limit"
         st.best.append(min(kkt.max(), st.best[-1]) if st.best else kkt.max())
         if (s.progress_window and len(st.best) > s.progress_window
