@@ -142,9 +142,9 @@ def test_a_callback_sees_every_step_and_can_stop_the_solve():
 def test_a_paused_process_does_not_end_a_solve():
     """The scaled time budget counts the solve's own CPU time: a solve whose process is
     paused (descheduled on a loaded machine, simulated by sleeping 0.1 s in the callback
-    after each step once the budget is set, twice the smallest budget) converges to the same point, where a
-    wall-clock budget ended it as a time limit (HS 26 by sqp-quadprog failed so once in
-    the full suite)."""
+    after each step once the budget is set, twice the smallest budget) converges to the
+    same point, where a wall-clock budget ended it as a time limit (HS 26 by sqp-quadprog
+    failed so once in the full suite)."""
     import time
 
     pr = next(p for p in hs_problems() if p.name == "hs071")
