@@ -32,7 +32,9 @@ def get_problem(vehicle: Vehicle, problems: ProblemCache | None = None,
     thesis' modes, which share one problem)."""
     sc = settings is not None and settings.require == "self_centring"
     arch = None if architecture is None else resolve(architecture, vehicle)
-    return (problems or PROBLEMS).get(vehicle, sc, arch)
+    # not `problems or PROBLEMS`: an empty cache has len 0, so a fresh ProblemCache was
+    # passed over for the process's and stayed empty
+    return (PROBLEMS if problems is None else problems).get(vehicle, sc, arch)
 
 
 def resolve_vehicle(vehicle: str | Vehicle, overrides: Mapping[str, Any] | None = None

@@ -31,6 +31,19 @@ def test_structure_is_hashable_and_holds_no_values(vehicle):
     assert cache.get(vehicle) is cache.get(other) and len(cache) == 1
 
 
+def test_a_fresh_cache_passed_in_is_the_one_used(vehicle):
+    """``problems=ProblemCache()`` builds in that cache: an empty cache has len 0, and
+    ``problems or PROBLEMS`` used the process's cache instead, so every "fresh build" of a
+    caller (the build-order test below, the interpreted structures of the tests) was the
+    process's."""
+    from sbtv.api import PROBLEMS, get_problem
+
+    fresh = ProblemCache()
+    prob = get_problem(vehicle, fresh)
+    assert len(fresh) == 1 and fresh.get(vehicle) is prob
+    assert get_problem(vehicle) is PROBLEMS.get(vehicle) and prob is not PROBLEMS.get(vehicle)
+
+
 def test_a_vehicle_of_another_structure_is_refused(vehicle):
     from sbtv.errors import ConfigError
     from sbtv.problem.envelope import EnvelopeComputer
@@ -61,16 +74,26 @@ def test_slip_bounds_come_from_the_call_vehicle(vehicle, slip):
         assert not np.allclose(sx_oth, sx_def)
 
 
+@pytest.fixture(scope="module")
+def built_by(vehicle):
+    """Two fresh caches of the one structure: built by the default vehicle (whose envelope
+    is then computed first in it) and by the other vehicle alone (a build takes ~2.5 s)."""
+    a_first, alone = ProblemCache(), ProblemCache()
+    a_first.get(vehicle)
+    alone.get(vehicle.with_overrides(OTHER))
+    return a_first, alone
+
+
 @pytest.mark.parametrize("slip", ["drivable", "off"])
 @pytest.mark.parametrize("mode", ["sbw", "sbtv"])
-def test_envelope_of_b_does_not_depend_on_building_a_first(vehicle, mode, slip):
+def test_envelope_of_b_does_not_depend_on_building_a_first(vehicle, built_by, mode, slip):
     other = vehicle.with_overrides(OTHER)
-    a_first = ProblemCache()
+    a_first, fresh = built_by
     sbtv.envelope(vehicle, mode=mode, settings=SMALL, slip_limits=slip, problems=a_first)
     after_a = sbtv.envelope(other, mode=mode, settings=SMALL, slip_limits=slip,
                             problems=a_first)
     alone = sbtv.envelope(other, mode=mode, settings=SMALL, slip_limits=slip,
-                          problems=ProblemCache())
+                          problems=fresh)
     assert after_a.pi == alone.pi
     for x, y in zip(_arrays(after_a), _arrays(alone), strict=True):
         np.testing.assert_array_equal(x, y)
