@@ -275,6 +275,40 @@ def test_dask_local_cluster_equals_serial(serial_result, tmp_path):
 
 
 @pytest.mark.slow
+def test_a_local_cluster_whose_workers_do_not_start_is_started_again(serial_result,
+                                                                       tmp_path, monkeypatch,
+                                                                       caplog):
+    """Forked Dask workers that do not come up within WORKER_START_TIMEOUT (a forked worker
+    hung so once, and the run with it for 15 minutes): the cluster is closed and started
+    again with spawned workers, saying so, and the study's results are the serial ones."""
+    distributed = pytest.importorskip("distributed")
+    import logging
+
+    from sbtv.study import runner
+
+    st, ref, _ = serial_result
+    methods: list[str] = []
+    original = distributed.Client.wait_for_workers
+
+    def first_times_out(self, n_workers=0, timeout=None):
+        import dask
+
+        methods.append(dask.config.get("distributed.worker.multiprocessing-method"))
+        if len(methods) == 1:
+            raise TimeoutError("simulated: the workers did not start")
+        return original(self, n_workers, timeout=timeout)
+
+    monkeypatch.setattr(distributed.Client, "wait_for_workers", first_times_out)
+    monkeypatch.setattr(runner, "_start_methods", lambda: ["fork", "spawn"])
+    out = tmp_path / "dask.h5"
+    with caplog.at_level(logging.WARNING, logger="sbtv.study.runner"):
+        run_study(st, out, executor="dask", workers=2, quiet=True)
+    assert methods == ["fork", "spawn"]
+    assert any("trying spawned workers" in r.message for r in caplog.records)
+    _same(_case_arrays(out), _case_arrays(ref))
+
+
+@pytest.mark.slow
 def test_cli_dry_run_lists_cases(tmp_path):
     p = write_study(tmp_path, SMALL.replace('["sbtv"]', '["sbw", "sbtv"]'))
     out = subprocess.run([sys.executable, "-m", "sbtv.cli", "run", str(p), "--dry-run"],

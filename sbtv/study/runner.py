@@ -188,6 +188,41 @@ def _connect(client_cls: Any, address: str) -> Any:
                           address) from None
 
 
+WORKER_START_TIMEOUT = 60.0
+"""Seconds for a local Dask cluster's workers to come up (they take 1-2 s). A worker forked
+from a process with threads can hang as it starts (seen once in the full suite: the cluster
+waited 15 minutes for its second worker, and the run with it); the cluster is then started
+again with spawned workers."""
+
+
+def _local_cluster(client_cls: Any, cluster_cls: Any, workers: int) -> tuple[Any, Any]:
+    """A local cluster of ``workers`` single-threaded worker processes and its client:
+    forked where the platform can (as for the local process pool: a spawned Dask worker
+    re-imports CasADi and sbtv, ~2 s each, which dominated short studies), spawned if the
+    forked ones do not all start within WORKER_START_TIMEOUT; an SbtvError if neither do."""
+    import dask
+
+    methods = (["fork"] if "fork" in _start_methods() else []) + ["spawn"]
+    for method in methods:
+        # the start method is read as each worker process starts: set while they do
+        with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+            cluster = cluster_cls(n_workers=0, threads_per_worker=1, processes=True,
+                                  dashboard_address=None)
+            client = client_cls(cluster)
+            cluster.scale(workers)
+            try:
+                client.wait_for_workers(workers, timeout=WORKER_START_TIMEOUT)
+                return cluster, client
+            except TimeoutError:
+                LOG.warning("the local Dask cluster's %d %s workers did not start within "
+                            "%g s; closing it%s", workers, method, WORKER_START_TIMEOUT,
+                            "" if method == methods[-1] else ", trying spawned workers")
+                client.close()
+                cluster.close(timeout=10)
+    raise SbtvError(f"the local Dask cluster's {workers} workers did not start within "
+                    f"{WORKER_START_TIMEOUT:g} s (forked or spawned)")
+
+
 def _dask(cases: list[Case], workers: int, scheduler: str | None
           ) -> Iterator[tuple[Case, CaseResult]]:
     try:
@@ -200,15 +235,7 @@ def _dask(cases: list[Case], workers: int, scheduler: str | None
     if scheduler:
         client = _connect(Client, scheduler)
     else:
-        import dask
-
-        # fork, as for the local process pool: a spawned Dask worker re-imports CasADi and
-        # sbtv (~2 s each), which dominated short studies
-        method = "fork" if "fork" in _start_methods() else "spawn"
-        with dask.config.set({"distributed.worker.multiprocessing-method": method}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-        client = Client(cluster)
+        cluster, client = _local_cluster(Client, LocalCluster, workers)
     try:
         if scheduler:  # a remote cluster: its own worker count sets the chunks
             workers = max(1, len(client.scheduler_info().get("workers", {})))
