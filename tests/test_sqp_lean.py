@@ -127,7 +127,7 @@ def test_a_cache_it_cannot_be_built_in_is_a_logged_fallback(tmp_path, monkeypatc
 
 @pytest.fixture
 def c_runs(monkeypatch):
-    """What each C loop run returned ((code, x, lam_g, lam_x, result), evaluation kept), with
+    """What each C loop run returned (code, x, lam_g, lam_x, result, evaluation), with
     every NLP's Functions compiled however small (the lean path calls compiled ones only)."""
     if lean.module() is None:
         pytest.skip(f"no lean path here: {lean.UNAVAILABLE}")
@@ -139,7 +139,7 @@ def c_runs(monkeypatch):
 
     def spy(self, *args):
         out = original(self, *args)
-        runs.append((out, self.last_evaluation))
+        runs.append(out)
         return out
 
     monkeypatch.setattr(lean.LeanProblem, "solve", spy)
@@ -169,7 +169,7 @@ def test_the_c_loop_takes_the_python_sqps_iterations_on_the_maratos_problem(thet
         lean.reset_stats()
         c = solve(nlp, x0, np.zeros(0), solver="sqp-daqp", options={"soc": soc})
         assert lean.STATS == {"lean": 1, "fallback": 0} and len(c_runs) == 1
-        assert (c_runs[0][0][4].soc_steps > 0) == soc
+        assert (c_runs[0][4].soc_steps > 0) == soc
         py = solve(nlp, x0, np.zeros(0), solver="sqp-daqp", options={"soc": soc, "lean": False})
         assert c.success and py.success
         assert c.iterations == py.iterations
@@ -202,7 +202,7 @@ def test_an_inconsistent_linearisation_takes_elastic_steps_in_c(x0, elastic, c_r
     lean.reset_stats()
     c = solve(nlp, np.array(x0), np.zeros(0), solver="sqp-daqp")
     assert lean.STATS == {"lean": 1, "fallback": 0}
-    assert c_runs[0][0][4].elastic_steps == elastic
+    assert c_runs[0][4].elastic_steps == elastic
     py = solve(nlp, np.array(x0), np.zeros(0), solver="sqp-daqp", options={"lean": False})
     assert sum(row["elastic"] for row in py.log) == elastic
     assert c.success and py.success and c.iterations == py.iterations
@@ -234,7 +234,7 @@ def test_the_verification_reuses_the_c_loops_last_evaluation(monkeypatch, c_runs
     res = solve(nlp, np.array([0.5, 1.0, 0.5]), p, solver="sqp-daqp")
     assert lean.STATS == {"lean": 1, "fallback": 0} and res.success
     assert calls == [] and res.evaluation is None
-    g, gf, jg, hess = c_runs[0][1]
+    g, gf, jg, hess = c_runs[0][5]
     for a, b in zip((g, gf, jg), fresh_values(res.x, p), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(hess, fresh_hessian(res.x, p, res.lam_g), rtol=1e-12,

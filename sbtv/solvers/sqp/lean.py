@@ -71,6 +71,10 @@ def reset_stats() -> None:
     HANDED.clear()
 
 
+Evaluation = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""(g, grad f, dense jac g, Hessian of the Lagrangian) at a point."""
+
+
 class _Fun(ctypes.Structure):
     _fields_ = [("fn", ctypes.c_void_p), ("sz_arg", ctypes.c_longlong),
                 ("sz_res", ctypes.c_longlong), ("sz_iw", ctypes.c_longlong),
@@ -224,16 +228,14 @@ class LeanProblem:
         self.struct = _Problem(nlp.nx, nlp.ng, int(nlp.p.numel()), funs["grad_f"],
                                funs["jac_g"], funs["hess_l"], funs["fg"], dsyev)
 
-    last_evaluation: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
-    """(g, grad f, dense jac g, Hessian of the Lagrangian) at the point the last converged
-    :meth:`solve` returned, as the C loop evaluated it there (None after a hand-over)."""
-
     def solve(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
               lam_g: np.ndarray, lam_x: np.ndarray, settings: Any
-              ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, _Result]:
+              ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, _Result, Evaluation | None]:
         """Run the C loop from ``x0`` (within the bounds: :meth:`SQP.initial_point`) and the
-        multipliers (neither changed); returns (code, x, lam_g, lam_x, result), and keeps the
-        converged point's evaluation in :attr:`last_evaluation`."""
+        multipliers (neither changed); returns (code, x, lam_g, lam_x, result, evaluation):
+        the evaluation (g, grad f, dense jac g, Hessian of the Lagrangian) is the C loop's
+        at the converged point, None after a hand-over. Returned, not kept here: one
+        LeanProblem serves its NLP in every thread."""
         from sbtv.solvers.qp.data import QP_ACCEPT, QP_TOL
         from sbtv.solvers.sqp.direction import STEP_CAP_GROWTH
         from sbtv.solvers.sqp.settings import (
@@ -279,9 +281,8 @@ class LeanProblem:
                                       ptr(x.ctypes.data), ptr(lg.ctypes.data),
                                       ptr(lx.ctypes.data), ctypes.byref(r),
                                       *[ptr(a.ctypes.data) for a in (g, gf, jac, hess)])
-        self.last_evaluation = ((g, gf, np.ascontiguousarray(jac.T), hess) if code == 0
-                                else None)
-        return int(code), x, lg, lx, r
+        ev = (g, gf, np.ascontiguousarray(jac.T), hess) if code == 0 else None
+        return int(code), x, lg, lx, r, ev
 
 
 _PROBLEMS: weakref.WeakKeyDictionary[Any, LeanProblem | None] = weakref.WeakKeyDictionary()

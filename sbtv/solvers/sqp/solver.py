@@ -491,7 +491,7 @@ def _solve_lean(solver: SQP, x: np.ndarray, p: np.ndarray, b: dict[str, np.ndarr
     lp = lean_problem(solver.nlp)
     if lp is None:
         return None
-    code, x, lam_g, lam_x, r = lp.solve(x, p, b, lam_g, lam_x, solver.s)
+    code, x, lam_g, lam_x, r, evaluation = lp.solve(x, p, b, lam_g, lam_x, solver.s)
     if code != 0:
         STATS["fallback"] += 1
         why = REASONS.get(code, f"code {code}")
@@ -499,7 +499,7 @@ def _solve_lean(solver: SQP, x: np.ndarray, p: np.ndarray, b: dict[str, np.ndarr
         return None
     STATS["lean"] += 1
     # the C loop's own residuals at its last evaluation (KKTEvaluator's definition, there at
-    # that point); sbtv.solvers.verify recomputes them from a fresh evaluation in any case
+    # that point); sbtv.solvers.verify recomputes them from that evaluation in any case
     kkt = KKTResiduals(primal=float(r.primal), stationarity=float(r.stationarity),
                        complementarity=float(r.complementarity))
     term = TERMINATIONS["converged"]
@@ -508,7 +508,7 @@ def _solve_lean(solver: SQP, x: np.ndarray, p: np.ndarray, b: dict[str, np.ndarr
                        iterations=int(r.iterations), build_time=0.0,
                        solve_time=time.perf_counter() - t_start, kkt=kkt,
                        message=MESSAGES["converged"] + " (compiled lean path)", log=[],
-                       evaluation=lp.last_evaluation)
+                       evaluation=evaluation)
 
 
 def make_sqp_solver(qp: str) -> Any:
