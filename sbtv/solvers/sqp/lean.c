@@ -242,23 +242,20 @@ typedef struct {
     int *sense, *row, *sign;
 } elastic_ws;
 
-/* Sl1QP (N&W 18.5), as direction.elastic_qp: slacks >= 0 on every row, v (entering as +v)
- * where its lower side is finite and w (-w) where its upper side is, the penalty rho on
- * their sum and the curvature c on their squares (strictly convex); always feasible. B is
- * the convexified Hessian Hc plus the damping tau; the step's box, the rows' bounds and the
- * rows (row-major, Jr) are the plain QP's. The slacks start at their lower bound (as the
- * Python SQP's lower_hint). Writes d and the plain QP's multipliers (box of d, rows);
- * 0 on success. */
-static int elastic_step(int nx, int ng, const double *Hc, double tau, const double *gf,
-                        const double *Jr, const double *bu, const double *bl,
-                        const double *lbg, const double *ubg, double rho, double c,
-                        DAQPSettings *qs, elastic_ws *E, double *d, double *lam,
-                        int *qp_iterations, int *n_slacks) {
+/* Sl1QP (N&W 18.5), as direction.elastic_qp, written into E for DAQP: slacks >= 0 on every
+ * row, v (entering as +v) where its lower side is finite and w (-w) where its upper side is,
+ * the penalty rho on their sum and the curvature c on their squares (strictly convex);
+ * always feasible. B is the convexified Hessian Hc plus the damping tau; the step's box, the
+ * rows' bounds and the rows (row-major, Jr) are the plain QP's. With ``hint`` the slacks
+ * start at their lower bound (as the Python SQP's lower_hint). Returns the slack count k. */
+static int elastic_qp(int nx, int ng, const double *Hc, double tau, const double *gf,
+                      const double *Jr, const double *bu, const double *bl,
+                      const double *lbg, const double *ubg, double rho, double c, int hint,
+                      elastic_ws *E, DAQPProblem *qp) {
     int k = 0;
     for (int i = 0; i < ng; ++i) if (lbg[i] > -INF_BOUND) { E->row[k] = i; E->sign[k++] = 1; }
     for (int i = 0; i < ng; ++i) if (ubg[i] < INF_BOUND) { E->row[k] = i; E->sign[k++] = -1; }
     int ne = nx + k;
-    *n_slacks = k;
     memset(E->H, 0, sizeof(double) * (size_t)ne * (size_t)ne);
     for (int cc = 0; cc < nx; ++cc)
         for (int r = 0; r < nx; ++r) E->H[r + cc * ne] = Hc[r + cc * nx];
@@ -273,29 +270,43 @@ static int elastic_step(int nx, int ng, const double *Hc, double tau, const doub
     for (int s = 0; s < k; ++s) E->A[(size_t)E->row[s] * (size_t)ne + (size_t)(nx + s)] = E->sign[s];
     for (int j = 0; j < nx; ++j) { E->bu[j] = bu[j]; E->bl[j] = bl[j]; E->sense[j] = 0; }
     for (int s = 0; s < k; ++s) {
-        E->bu[nx + s] = DAQP_BIG; E->bl[nx + s] = 0.0; E->sense[nx + s] = ACTIVE | LOWER;
+        E->bu[nx + s] = DAQP_BIG; E->bl[nx + s] = 0.0;
+        E->sense[nx + s] = hint ? ACTIVE | LOWER : 0;
     }
     for (int i = 0; i < ng; ++i) {
         E->bu[ne + i] = bu[nx + i]; E->bl[ne + i] = bl[nx + i];
         E->sense[ne + i] = lbg[i] == ubg[i] ? EQUALITY : 0;
     }
-    DAQPProblem qp = {0};
-    qp.n = ne; qp.m = ne + ng; qp.ms = ne;
-    qp.H = E->H; qp.f = E->f; qp.A = E->A; qp.bupper = E->bu; qp.blower = E->bl;
-    qp.sense = E->sense;
+    memset(qp, 0, sizeof(*qp));
+    qp->n = ne; qp->m = ne + ng; qp->ms = ne;
+    qp->H = E->H; qp->f = E->f; qp->A = E->A; qp->bupper = E->bu; qp->blower = E->bl;
+    qp->sense = E->sense;
+    return k;
+}
+
+/* The elastic QP (elastic_qp) solved by DAQP: with the slack hint, and again without it
+ * when the hint made the starting active set dependent (a zero Jacobian row of an equality,
+ * whose two slacks and itself then fix the same value; CasADi's DAQP has no presolve).
+ * Writes d and the plain QP's multipliers (box of d, rows) and the slack count; 0 on
+ * success. */
+static int elastic_step(int nx, int ng, const double *Hc, double tau, const double *gf,
+                        const double *Jr, const double *bu, const double *bl,
+                        const double *lbg, const double *ubg, double rho, double c,
+                        DAQPSettings *qs, elastic_ws *E, double *d, double *lam,
+                        int *qp_iterations, int *n_slacks) {
+    DAQPProblem qp;
     DAQPResult qr = {0};
-    qr.x = E->x; qr.lam = E->lam;
-    daqp_quadprog(&qr, &qp, qs);
-    *qp_iterations += qr.iter;
-    if (qr.exitflag == EXIT_OVERDETERMINED) {
-        /* the hint made the starting active set dependent (a zero Jacobian row of an
-         * equality, whose two slacks and itself then fix the same value): no hint */
-        for (int s = 0; s < k; ++s) E->sense[nx + s] = 0;
-        for (int i = 0; i < ng; ++i) { E->bu[ne + i] = bu[nx + i]; E->bl[ne + i] = bl[nx + i]; }
-        for (int j = 0; j < ne; ++j) if (j >= nx) { E->bu[j] = DAQP_BIG; E->bl[j] = 0.0; }
+    int k = 0;
+    for (int hint = 1; hint >= 0; --hint) {
+        k = elastic_qp(nx, ng, Hc, tau, gf, Jr, bu, bl, lbg, ubg, rho, c, hint, E, &qp);
+        memset(&qr, 0, sizeof(qr));
+        qr.x = E->x; qr.lam = E->lam;
         daqp_quadprog(&qr, &qp, qs);
         *qp_iterations += qr.iter;
+        if (qr.exitflag != EXIT_OVERDETERMINED) break;
     }
+    int ne = nx + k;
+    *n_slacks = k;
     if (qr.exitflag <= 0 || !all_finite(E->x, ne) || !all_finite(E->lam, ne + ng)) return 1;
     memcpy(d, E->x, sizeof(double) * (size_t)nx);
     memcpy(lam, E->lam, sizeof(double) * (size_t)nx);
@@ -334,19 +345,17 @@ static int chol_solve(int n, double *a, double *b) {
 /* The minimum-norm second-order correction (linesearch.soc_least_squares): d_s solves
  * J_A d_s = -(g(x + d) - target)_A in the damped least-squares sense over the variables
  * strictly inside their bounds at x + d, A the equality rows and the rows whose
- * linearisation g + J d lies within active_tol of a bound; the damping is soc_damping
+ * linearisation glin = g + J d lies within active_tol of a bound; the damping is soc_damping
  * (1 + largest diagonal of the smaller Gram matrix), as linalg.damped_min_norm. Writes the
  * corrected point, clipped to the bounds, into xs; 0 when there is one, 1 when not. The
  * work arrays: ia (ng), jf (nx), A (ng nx), G (min(ng, nx)^2 + nx), r (ng). */
-static int soc_point(int nx, int ng, const double *x, const double *d, const double *g,
+static int soc_point(int nx, int ng, const double *x, const double *d, const double *glin,
                      const double *J, const double *gt, const double *lbx, const double *ubx,
                      const double *lbg, const double *ubg, double tol, double damping,
                      int *ia, int *jf, double *A, double *G, double *r, double *xs) {
     int na = 0, nf = 0;
     for (int i = 0; i < ng; ++i) {
-        double gl = g[i];
-        for (int j = 0; j < nx; ++j) gl += J[i + j * ng] * d[j];
-        double target;
+        double gl = glin[i], target;
         if (lbg[i] == ubg[i]) target = lbg[i];
         else if (ubg[i] < INF_BOUND && gl >= ubg[i] - tol) target = ubg[i];
         else if (lbg[i] > -INF_BOUND && gl <= lbg[i] + tol) target = lbg[i];
@@ -426,6 +435,7 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
     int *ia = malloc(sizeof(int) * (size_t)(ng + 1)), *jf = malloc(sizeof(int) * (size_t)nx);
     double *As = malloc(sizeof(double) * (gn + 1)), *G = malloc(sizeof(double) * (small * small + (size_t)nx));
     double *rs = malloc(sizeof(double) * (size_t)(ng + 1)), *xs = malloc(sizeof(double) * (size_t)nx);
+    double *glin = malloc(sizeof(double) * (size_t)(ng + 1));
     double hist_f[MEMORY_MAX], hist_v[MEMORY_MAX];
     int memory = S->nonmonotone < 1 ? 1 : (S->nonmonotone > MEMORY_MAX ? MEMORY_MAX : S->nonmonotone);
     int n_hist = 0, head = 0, retries = 0, infeas_streak = 0;
@@ -440,7 +450,7 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
                     malloc(sizeof(int) * (2 * (size_t)ng + 1))};
     double f = 0.0, nu = 1.0, res[3];
     if (!(ok && gf && g && J && Jr && H && V && w && work && bu && bl && d && lam && xt && gt
-          && lam_prev && sense && ia && jf && As && G && rs && xs && Hc && E.H && E.f && E.A
+          && lam_prev && sense && ia && jf && As && G && rs && xs && glin && Hc && E.H && E.f && E.A
           && E.bu && E.bl && E.x && E.lam && E.sense && E.row && E.sign)) {
         status = LEAN_NO_MEMORY;
         goto done;
@@ -552,14 +562,15 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
             for (int i = 0; i < ng; ++i) lmax = fmax(lmax, fabs(lam[nx + i]));
             nu = fmax(nu, S->penalty_factor * lmax);
         }
-        /* D = grad f^T d - nu (viol(g) - viol(g + J d)): linesearch.directional_derivative */
+        /* D = grad f^T d - nu (viol(g) - viol(g + J d)): linesearch.directional_derivative;
+         * the linearisation g + J d also gives the correction its active rows */
         for (int i = 0; i < ng; ++i) {
             double gl = g[i];
             for (int j = 0; j < nx; ++j) gl += J[i + j * ng] * d[j];
-            gt[i] = gl;
+            glin[i] = gl;
         }
         double viol0 = violation(g, lbg, ubg, ng), phi0 = f + nu * viol0;
-        double reduction = viol0 - violation(gt, lbg, ubg, ng), dd = -nu * reduction;
+        double reduction = viol0 - violation(glin, lbg, ubg, ng), dd = -nu * reduction;
         for (int j = 0; j < nx; ++j) dd += gf[j] * d[j];
         /* the nonmonotone reference: this iterate joins the last `memory` ones */
         hist_f[head] = f; hist_v[head] = viol0;
@@ -590,7 +601,7 @@ int sbtv_lean_sqp(const lean_problem *P, const lean_settings *S, const double *p
                     break;
                 }
                 if (alpha == 1.0 && S->soc
-                    && !soc_point(nx, ng, x, d, g, J, gt, lbx, ubx, lbg, ubg, S->active_tol,
+                    && !soc_point(nx, ng, x, d, glin, J, gt, lbx, ubx, lbg, ubg, S->active_tol,
                                   S->soc_damping, ia, jf, As, G, rs, xs)) {
                     const double *as[2] = {xs, p};
                     if (call(&P->fg, &cf, as, 2)) { status = LEAN_NOT_FINITE; goto done; }
@@ -638,7 +649,7 @@ done:
     call_free(&cg); call_free(&cj); call_free(&ch); call_free(&cf);
     free(gf); free(g); free(J); free(Jr); free(H); free(V); free(w); free(work); free(bu);
     free(bl); free(d); free(lam); free(xt); free(gt); free(lam_prev); free(sense);
-    free(ia); free(jf); free(As); free(G); free(rs); free(xs); free(Hc);
+    free(ia); free(jf); free(As); free(G); free(rs); free(xs); free(glin); free(Hc);
     free(E.H); free(E.f); free(E.A); free(E.bu); free(E.bl); free(E.x); free(E.lam);
     free(E.sense); free(E.row); free(E.sign);
     return status;
