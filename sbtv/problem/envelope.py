@@ -447,11 +447,9 @@ class EnvelopeComputer:
         self.full = problem.full
         self.points: list[PointResult] = []
         self.multistart: dict[str, float] = {"checked": 0, "improved": 0, "largest_gain": 0.0}
-        self._repaired: set[tuple[int, int, int]] = set()
-        """The (point, neighbours) the multi-start has looked at, by id (the objects are kept
-        in ``_repaired_keep``, so no id is reused while it stands here)."""
-        self._repaired_keep: list[tuple[PointResult, PointResult, PointResult]] = []
         """What the multi-start did (:meth:`_multistart`)."""
+        self._repaired: list[tuple[PointResult, PointResult, PointResult]] = []
+        """The (point, neighbours) the multi-start has looked at (compared by identity)."""
         self.blocks = problem.blocks(mode)
         self.blocks_free = problem.blocks(mode, ax_imposed=False)
         self.tv_blocks = problem.tv_blocks(mode)
@@ -898,17 +896,16 @@ class EnvelopeComputer:
         theirs (a branch jump; a rack crossing zero along a_x is not one). (The straight
         line at its a_x as one more start changed no PI of the 12 benchmark envelopes and
         cost 12 % more solves on 8-point envelopes: not used.) At imposed a_y (a_x
-        maximised or minimised, the envelope's
-        steep ends) the neighbours are the two points it was refined between: it disagrees
-        if its a_x is more than DENT_TOL less extreme than their chord at its a_y (seen:
-        IPOPT's maximal a_x at a_y = 1.73 on the combined 'off' envelope at 50 km/h was a
-        KKT point at -3.39 m/s^2 against 3.03 beside it: from the straight line at the
-        chord's a_x both solvers reach 3.03), and it is also solved from the point nearest
-        in a_y (:meth:`_nearest_in_ay`) and from the straight line at the chord's a_x
-        (:meth:`line_start`; None outside a_x,min..a_x,max). A point is not solved again
-        from the same neighbours twice. ``self.multistart`` counts the
-        points checked, improved, and the largest gain (m/s^2, in the maximised
-        acceleration)."""
+        maximised or minimised, the envelope's steep ends) the neighbours are the two
+        points it was refined between: it disagrees if its a_x is more than DENT_TOL less
+        extreme than their chord at its a_y (seen: IPOPT's maximal a_x at a_y = 1.73 on the
+        combined 'off' envelope at 50 km/h was a KKT point at -3.39 m/s^2 against 3.03
+        beside it: from the straight line at the chord's a_x both solvers reach 3.03), and
+        it is also solved from the point nearest in a_y (:meth:`_nearest_in_ay`) and from
+        the straight line at the chord's a_x (:meth:`line_start`; None outside
+        a_x,min..a_x,max). A point is not solved again from the same neighbours twice.
+        ``self.multistart`` counts the points checked, improved, and the largest gain
+        (m/s^2, in the maximised acceleration)."""
         order = sorted((i for i, p in enumerate(self.points) if p.success),
                        key=lambda i: self.points[i].ax)
         for j in range(1, len(order) - 1):
@@ -924,11 +921,9 @@ class EnvelopeComputer:
             return
         if pt.ay_target is not None:  # judged by its refinement neighbours, which stay
             lo = hi = pt
-        seen = (id(pt), id(lo), id(hi))
-        if seen in self._repaired:  # solved again from these starts already
-            return
-        self._repaired.add(seen)
-        self._repaired_keep.append((pt, lo, hi))  # their ids stay theirs
+        if any(a is pt and b is lo and c is hi for a, b, c in self._repaired):
+            return  # solved again from these starts already
+        self._repaired.append((pt, lo, hi))
         if pt.ay_target is None and pt.ax_target is not None:
             found = self._ax_dent(pt, lo, hi)
         elif pt.ay_target is not None and pt.mesh and pt.mesh[0] == "mid":
