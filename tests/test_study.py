@@ -308,6 +308,41 @@ def test_a_local_cluster_whose_workers_do_not_start_is_started_again(serial_resu
     _same(_case_arrays(out), _case_arrays(ref))
 
 
+def test_a_local_cluster_that_never_gets_its_workers_is_a_clean_error(monkeypatch):
+    """Neither forked nor spawned workers come up: each cluster is closed and the run
+    ends with an error naming the time-out, instead of waiting for ever."""
+    dask = pytest.importorskip("dask")
+    from sbtv.study import runner
+
+    tried, closed = [], []
+
+    class Cluster:
+        def __init__(self, **kw):
+            tried.append(dask.config.get("distributed.worker.multiprocessing-method"))
+
+        def scale(self, n):
+            pass
+
+        def close(self, timeout=None):
+            closed.append("cluster")
+
+    class Client:
+        def __init__(self, cluster):
+            pass
+
+        def wait_for_workers(self, n, timeout):
+            raise TimeoutError
+
+        def close(self):
+            closed.append("client")
+
+    monkeypatch.setattr(runner, "_start_methods", lambda: ["fork", "spawn"])
+    with pytest.raises(SbtvError, match=r"2 workers did not start within 60 s "
+                                        r"\(forked or spawned\)"):
+        runner._local_cluster(Client, Cluster, 2)
+    assert tried == ["fork", "spawn"] and closed == ["client", "cluster"] * 2
+
+
 @pytest.mark.slow
 def test_cli_dry_run_lists_cases(tmp_path):
     p = write_study(tmp_path, SMALL.replace('["sbtv"]', '["sbw", "sbtv"]'))
