@@ -43,6 +43,17 @@ def model(vehicle):
     return build_qss_model(vehicle)
 
 
+@pytest.fixture
+def interpreted(monkeypatch):
+    """The test's Functions interpreted (``SBTV_JIT=0``). For a structure only such tests
+    use (the four-motor and brake-by-wire ones; tests/test_architectures.py does the same
+    per module): were one of its tests to compile it, which one paid its gcc (25-40 s)
+    depended on where xdist sent the tests first, and a warm run on a compile cache left
+    by a cold one compiled both again (2026-12-22: 294 s warm against 282 s cold). The
+    compiled Functions equal the interpreted ones (tests/test_compile.py)."""
+    monkeypatch.setenv("SBTV_JIT", "0")
+
+
 @pytest.fixture(scope="session")
 def default_envelope():
     """``default_envelope(mode, solver="ipopt")``: the bundled vehicle's envelope at 50 km/h,

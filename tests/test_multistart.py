@@ -21,7 +21,8 @@ def _env(vehicle, mode, speed, multistart):
                          settings=EnvelopeSettings(multistart=multistart, stability=False))
 
 
-@pytest.mark.slow  # the brake-by-wire structure compiles once
+@pytest.mark.slow  # two brake-by-wire envelopes at 100 km/h, interpreted: 3 s
+@pytest.mark.usefixtures("interpreted")
 def test_multistart_lifts_a_point_off_a_worse_branch(vehicle):
     """At 100 km/h the brake-by-wire envelope has a point on a worse branch: the
     multi-start finds a higher verified optimum at the same imposed a_x (counted), and

@@ -60,7 +60,8 @@ def test_sbtv_keeps_its_torque_difference_as_its_steering(vehicle):
     assert math.isfinite(a.steering_index)
 
 
-@pytest.mark.slow  # the four-motor structure compiles once
+@pytest.mark.slow  # two four-motor structures' characteristics, interpreted: 3 s
+@pytest.mark.usefixtures("interpreted")
 def test_four_motor_torque_vectoring_steers_like_four_motors_without_it(vehicle):
     """awd_tv_sbw with the yaw moment held is awd_sbw at every steering point (equal
     torques per axle), at both speeds; left free, its SI is -l/v^2 at 100 km/h."""
