@@ -303,3 +303,54 @@ def test_a_failed_point_is_unknown_with_a_reason():
     with pytest.raises(ValueError, match="loop"):
         an.analyse(np.zeros(len(STATE_NAMES)), np.zeros(4), 20.0, 1.0, BASE, "free")
     assert set(DYN_VELOCITIES) <= set(STATE_NAMES)
+
+
+@pytest.mark.parametrize("loop", ["held", "open", "closed"])
+def test_eigenvalues_are_the_descriptor_pencils(loop):
+    """The block-built E^-1 A (one solve of the mass rows, the lag rows d' = -d/tau - S_z
+    z') has the eigenvalues of the descriptor system as the module docstring writes it,
+    [[E, 0], [S_z, I]] [z; d]' = [[A, R_d], [0, -1/tau]] [z; d], solved as a generalised
+    eigenproblem (QZ, another algorithm) at a cornering point with the tyres' lag."""
+    import scipy.linalg as sl
+
+    import sbtv
+    from sbtv.model.stability import RackFeedback
+
+    env = sbtv.envelope(BASE, mode="combined", speed_kph=70,
+                        settings=EnvelopeSettings(n_initial=3, max_points=8))
+    pt = next(p for p in env.points if p.kind == "ay_max")
+    x, u = _xu(pt)
+    an = StabilityAnalyser(BASE)
+    got = an.analyse(x, u, 70 / 3.6, 1.0, BASE, loop)
+    jx, jd, ju, sx, sd = an.linearise_all(x, u, 70 / 3.6, 1.0, BASE)
+    taus = an.relaxation_times(x, u, 70 / 3.6, 1.0, BASE)
+    assert taus is not None
+    ix = an._index(loop, ("front",))
+    k, n, rows = ix.k, ix.n, ix.rows
+    E = np.eye(n + 8)
+    E[k:n, k:n] = -jd[ix.mass]
+    E[n:, :n] = np.hstack([sx[:, ix.state_positions], sd[:, ix.rate_columns],
+                           sx[:, ix.state_velocities]])
+    A = np.zeros((n + 8, n + 8))
+    A[:k, k:2 * k] = np.eye(k)
+    A[k:n, :k] = jx[ix.stiffness]
+    A[k:n, k:2 * k] = jd[ix.damping]
+    A[k:n, 2 * k:n] = jx[ix.velocity]
+    A[k:n, n:] = jd[ix.lag]
+    A[n:, n:] = -np.diag(1.0 / taus)
+    if loop == "closed":  # dT = -(K du + D du') / (dQ_u/d dT)
+        left, right = (an.model.input_names.index(f"motor_torque_{s}")
+                       for s in ("left", "right"))
+        d_dt = 0.5 * (ju[:, left] - ju[:, right])
+        authority = d_dt[an.model.residual_names.index("rack")]
+        iu = ix.positions.index("rack")
+        fb = RackFeedback()
+        A[k:n, iu] -= d_dt[rows] * fb.stiffness / authority
+        A[k:n, k + iu] -= d_dt[rows] * fb.damping / authority
+    want = sl.eig(A, E, right=False)
+    want = want[np.argsort(-want.real)]
+    assert len(got.eigenvalues) == n + 8 and np.all(np.isfinite(want))
+    key = lambda z: (round(z.real, 5), round(z.imag, 5))  # noqa: E731
+    np.testing.assert_allclose(sorted(got.eigenvalues, key=key), sorted(want, key=key),
+                               rtol=1e-7, atol=1e-7 * np.abs(want).max())
+    assert got.max_real == pytest.approx(want.real.max(), rel=1e-8, abs=1e-9)

@@ -255,13 +255,13 @@ class StabilityAnalyser:
         k_rack = float(jx[names.residual_names.index(first), names.state_names.index(first)])
         ix = self._index(loop, free)
         k, n, rows = ix.k, ix.n, ix.rows
-        E = np.eye(n)
-        E[k:, k:] = -jd[ix.mass]
-        A = np.zeros((n, n))
-        A[:k, k:2 * k] = np.eye(k)
-        A[k:, :k] = jx[ix.stiffness]
-        A[k:, k:2 * k] = jd[ix.damping]
-        A[k:, 2 * k:] = jx[ix.velocity]
+        size = n + (8 if lag is not None else 0)
+        # E z' = A z with E = [[I, 0], [0, M]] and A's first k rows [0, I, 0]: only the
+        # rows k..n need M^-1, so E^-1 A is built by blocks (one (k+6)-row solve)
+        low = np.empty((n - k, size))
+        low[:, :k] = jx[ix.stiffness]
+        low[:, k:2 * k] = jd[ix.damping]
+        low[:, 2 * k:n] = jx[ix.velocity]
         if loop == "closed":
             fb = feedback or RackFeedback()
             wheels = self.structure.motor_wheels()
@@ -283,28 +283,24 @@ class StabilityAnalyser:
                         "(dQ_u/d dT = 0): no closed loop", k_rack)
                 iu = ix.positions.index(rack)
                 col = d_dt[rows]
-                A[k:, iu] += col * (-fb.stiffness / authority)
-                A[k:, k + iu] += col * (-fb.damping / authority)
+                low[:, iu] += col * (-fb.stiffness / authority)
+                low[:, k + iu] += col * (-fb.damping / authority)
         if lag is not None:
             # lagged slips s_L = s_kin + d: tau s_L' = s_kin - s_L, i.e. s_kin' + d' = -d/tau,
             # with s_kin' = dS/dP P' + dS/dP' P'' + dS/dV V' (= S_z z'); the residual
-            # rows see d through the tyres
+            # rows see d through the tyres. In [[E, 0], [S_z, I]] [z; d]' = [[A, R_d],
+            # [0, -1/tau]] [z; d] the lag rows are d' = -d/tau - S_z z'.
             taus, sx, sd = lag
-            n_all = len(dyn_positions(self.structure))
-            cols = 2 * n_all + 6 + np.arange(8)
-            s_z = np.hstack([sx[:, ix.state_positions], sd[:, ix.rate_columns],
-                             sx[:, ix.state_velocities]])
-            E2 = np.zeros((n + 8, n + 8))
-            E2[:n, :n] = E
-            E2[n:, :n] = s_z
-            E2[n:, n:] = np.eye(8)
-            A2 = np.zeros((n + 8, n + 8))
-            A2[:n, :n] = A
-            A2[k:n, n:] = jd[np.ix_(rows, cols)]
-            A2[n:, n:] = -np.diag(1.0 / taus)
-            E, A = E2, A2
+            low[:, n:] = jd[ix.lag]
+        abar = np.zeros((size, size))
+        abar[ix.eye_rows, ix.eye_cols] = 1.0
         try:
-            abar = np.linalg.solve(E, A)
+            abar[k:n] = np.linalg.solve(-jd[ix.mass], low)
+            if lag is not None:
+                s_z = np.hstack([sx[:, ix.state_positions], sd[:, ix.rate_columns],
+                                 sx[:, ix.state_velocities]])
+                abar[n:] = -(s_z @ abar[:n])
+                abar[ix.lag_diagonal] -= 1.0 / taus
             lam, right_vecs = np.linalg.eig(abar)
             left_vecs = np.linalg.inv(right_vecs)
         except np.linalg.LinAlgError as exc:
@@ -350,11 +346,15 @@ class StabilityAnalyser:
             n_all = len(all_pos)
             accel = np.concatenate([n_all + rate, 2 * n_all + np.arange(6)])
             k = len(pos)
+            n = 2 * k + len(DYN_VELOCITIES)
+            lag_cols = 2 * n_all + 6 + np.arange(8)  # the lags' dyn columns
             hit = self._indices[key] = _Indices(
-                k=k, n=2 * k + len(DYN_VELOCITIES), rows=rows, mass=np.ix_(rows, accel),
+                k=k, n=n, rows=rows, mass=np.ix_(rows, accel),
                 stiffness=np.ix_(rows, cp), damping=np.ix_(rows, rate),
                 velocity=np.ix_(rows, cv), positions=pos, state_positions=cp,
-                rate_columns=rate, state_velocities=cv)
+                rate_columns=rate, state_velocities=cv, lag=np.ix_(rows, lag_cols),
+                eye_rows=np.arange(k), eye_cols=k + np.arange(k),
+                lag_diagonal=(n + np.arange(8), n + np.arange(8)))
         return hit
 
 
@@ -382,6 +382,13 @@ class _Indices:
     """``dyn`` indices of their rates."""
     state_velocities: np.ndarray
     """State indices of the velocities (side slip, yaw rate, spins)."""
+    lag: tuple[np.ndarray, ...]
+    """The residual rows' columns of the 8 slip lags in d/d dyn."""
+    eye_rows: np.ndarray
+    eye_cols: np.ndarray
+    """Where E^-1 A's identity block (dP' = dPdot) sits."""
+    lag_diagonal: tuple[np.ndarray, np.ndarray]
+    """The lag states' diagonal (-1/tau) in E^-1 A."""
 
 
 _ANALYSERS: dict[int, tuple[Any, StabilityAnalyser]] = {}
