@@ -13,7 +13,11 @@ combined envelopes at 50 and 100 km/h, mu = 1, with slip limits ``drivable`` and
 ``--rounds`` times, the best round kept per envelope and solver), reporting per solver the
 summed time, the p90 envelope, the ratio of the summed time against IPOPT's (goal <= 0.6
 for the SQP's best back-end), the failed points, and the largest PI difference against
-IPOPT's (goal 1e-6 relative).
+IPOPT's (goal 1e-6 relative). ``--random N --seeds A,B``: the same on the first N
+random configurations of each seed's stress set (``sbtv.study.compare.stress_configurations``:
+random mode, speed 20-180 km/h, mu 0.2-1.2, slip preset, +-20 % on six vehicle parameters),
+envelopes nobody tuned on, listing every envelope where a solver fails points or differs
+from IPOPT's PI by more than 1e-6.
 
 1. For each mode, one envelope of the default vehicle at 50 km/h, mu = 1, at the default
    settings, with the NLP compiled once per vehicle structure (as sbtv does), then the
@@ -115,8 +119,10 @@ def _run_as(solver: str) -> tuple[str, str]:
     return name, "0" if variant == "python" else "1"
 
 
-def whole_envelopes(solvers: list[str], rounds: int) -> None:
-    """The whole-envelope speed benchmark (module docstring)."""
+def whole_envelopes(solvers: list[str], rounds: int,
+                    random: tuple[int, list[int]] | None = None) -> None:
+    """The whole-envelope speed benchmark (module docstring); ``random`` (N, seeds): the
+    first N stress configurations of each seed instead of the 12 default envelopes."""
     import resource
 
     import numpy as np
@@ -128,9 +134,24 @@ def whole_envelopes(solvers: list[str], rounds: int) -> None:
         r = resource.getrusage(resource.RUSAGE_SELF)
         return r.ru_utime + r.ru_stime
 
-    cases = [(m, v, s) for s in ("drivable", "off") for v in (50, 100)
-             for m in ("sbw", "sbtv", "combined")]
     veh = default_vehicle()
+    # a case: (label, vehicle, mode, speed km/h, mu, slip limits)
+    cases = [(f"{m} {v} km/h {s}", veh, m, v, 1.0, s) for s in ("drivable", "off")
+             for v in (50, 100) for m in ("sbw", "sbtv", "combined")]
+    title = "sbw/sbtv/combined x 50/100 km/h x drivable/off, mu 1"
+    if random is not None:
+        from itertools import islice
+
+        from sbtv.study.compare import stress_configurations
+
+        n, seeds = random
+        cases = [(f"s{seed}_{k:03d} {c['mode']} {c['speed_kph']:.0f} km/h mu "
+                  f"{c['mu']:.2f} {c['slip_limits']}", veh.with_overrides(c["overrides"]),
+                  c["mode"], c["speed_kph"], c["mu"], c["slip_limits"])
+                 for seed in seeds
+                 for k, c in enumerate(islice(stress_configurations(seed, veh), n))]
+        title = (f"the first {n} stress configurations of seeds {seeds}: random mode, "
+                 "speed, mu, slip preset and +-20 % on six parameters")
     for solver in solvers:  # set-up (compilation, solver objects) outside the timing
         name, _ = _run_as(solver)
         sbtv.envelope(veh, mode="sbtv", speed_kph=50, solver=name,
@@ -143,44 +164,53 @@ def whole_envelopes(solvers: list[str], rounds: int) -> None:
     for _ in range(rounds):
         for case in cases:
             for solver in solvers:
-                m, v, sl = case
+                _, car, m, v, mu, sl = case
                 name, flag = _run_as(solver)
                 os.environ["SBTV_SQP_LEAN"] = flag
                 lean.reset_stats()
                 t0, c0 = time.perf_counter(), cpu()
                 # no fallback solver: each solver's own failures are what is compared
-                env = sbtv.envelope(veh, mode=m, speed_kph=v, slip_limits=sl, solver=name,
+                env = sbtv.envelope(car, mode=m, speed_kph=v, mu=mu, slip_limits=sl,
+                                    solver=name,
                                     settings=EnvelopeSettings(solver=name,
                                                               fallback_solver="none"))
                 wall, used = time.perf_counter() - t0, cpu() - c0
                 handed[solver][0] += lean.STATS["lean"]
                 handed[solver][1] += lean.STATS["fallback"]
-                key = (solver, case)
+                key = (solver, case[0])
                 if wall < best.get(key, np.inf):
                     best[key], envs[key], cpus[key] = wall, env, used
     os.environ.pop("SBTV_SQP_LEAN", None)
-    ref = sum(best[("ipopt", c)] for c in cases) if "ipopt" in solvers else np.nan
-    print(f"{len(cases)} envelopes (sbw/sbtv/combined x 50/100 km/h x drivable/off, mu 1), "
-          f"best of {rounds} interleaved rounds")
+    ref = sum(best[("ipopt", c[0])] for c in cases) if "ipopt" in solvers else np.nan
+    print(f"{len(cases)} envelopes ({title}), best of {rounds} interleaved rounds")
     print(f"{'solver':<16} {'sum [s]':>8} {'p90 env [s]':>11} {'vs ipopt':>9} "
           f"{'ms/point':>9} {'cpu ms/pt':>9} {'failed pts':>10} {'max |dPI|/PI':>13} "
           f"{'(both complete)':>16} {'lean/handed':>12}")
     for solver in solvers:
-        walls = np.array([best[(solver, c)] for c in cases])
-        npts = sum(len(envs[(solver, c)].points) for c in cases)
-        failed = sum(len(envs[(solver, c)].failed) for c in cases)
-        dpi = max((abs(envs[(solver, c)].pi - envs[("ipopt", c)].pi)
-                   / abs(envs[("ipopt", c)].pi) for c in cases), default=np.nan) \
+        walls = np.array([best[(solver, c[0])] for c in cases])
+        npts = sum(len(envs[(solver, c[0])].points) for c in cases)
+        failed = sum(len(envs[(solver, c[0])].failed) for c in cases)
+        dpi = max((abs(envs[(solver, c[0])].pi - envs[("ipopt", c[0])].pi)
+                   / abs(envs[("ipopt", c[0])].pi) for c in cases), default=np.nan) \
             if "ipopt" in solvers else np.nan
-        both = [c for c in cases if "ipopt" in solvers and envs[(solver, c)].complete
-                and envs[("ipopt", c)].complete]
-        dpi_ok = max((abs(envs[(solver, c)].pi - envs[("ipopt", c)].pi)
-                      / abs(envs[("ipopt", c)].pi) for c in both), default=np.nan)
-        used = sum(cpus[(solver, c)] for c in cases)
+        both = [c for c in cases if "ipopt" in solvers and envs[(solver, c[0])].complete
+                and envs[("ipopt", c[0])].complete]
+        dpi_ok = max((abs(envs[(solver, c[0])].pi - envs[("ipopt", c[0])].pi)
+                      / abs(envs[("ipopt", c[0])].pi) for c in both), default=np.nan)
+        used = sum(cpus[(solver, c[0])] for c in cases)
         print(f"{solver:<16} {walls.sum():8.3f} {np.percentile(walls, 90):11.3f} "
               f"{walls.sum() / ref:9.2f} {1e3 * walls.sum() / npts:9.2f} "
               f"{1e3 * used / npts:9.2f} {failed:10d} {dpi:13.1e} {dpi_ok:9.1e} "
               f"({len(both)}) {handed[solver][0]:>6d}/{handed[solver][1]:<5d}")
+    if "ipopt" in solvers:  # every envelope where a solver fails points or differs
+        for case in cases:
+            ref_env = envs[("ipopt", case[0])]
+            for solver in solvers:
+                env = envs[(solver, case[0])]
+                dpi = abs(env.pi - ref_env.pi) / abs(ref_env.pi)
+                if env.failed or (solver != "ipopt" and not dpi <= 1e-6):
+                    print(f"  {case[0]}: {solver} {len(env.failed)} failed point(s), PI "
+                          f"{env.pi:.6g} against IPOPT's {ref_env.pi:.6g} ({dpi:.1e})")
 
 
 def architectures(rounds: int) -> None:
@@ -315,6 +345,9 @@ def main() -> None:
     ap.add_argument("--no-accuracy", action="store_true", help="skip the reference runs")
     ap.add_argument("--solvers", help="comma-separated: the whole-envelope benchmark")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--random", type=int, metavar="N",
+                    help="with --solvers: the first N stress configurations of each seed")
+    ap.add_argument("--seeds", default="1", help="with --random: comma-separated seeds")
     ap.add_argument("--architectures", action="store_true",
                     help="per-point time of the architectures against SbTV")
     ap.add_argument("--per-point", action="store_true",
@@ -334,7 +367,9 @@ def main() -> None:
         architectures(args.rounds)
         return
     if args.solvers:
-        whole_envelopes(args.solvers.split(","), args.rounds)
+        random = ((args.random, [int(v) for v in args.seeds.split(",")])
+                  if args.random else None)
+        whole_envelopes(args.solvers.split(","), args.rounds, random)
         return
     veh = default_vehicle()
     t0 = time.perf_counter()

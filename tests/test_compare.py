@@ -56,3 +56,31 @@ def test_real_points_round_trip(tmp_path):
     assert {r["solver"] for r in s} == {"ipopt", "sqp-proxqp"}
     ipopt = next(r for r in s if r["solver"] == "ipopt" and r["regime"] == "warm")
     assert ipopt["median_ratio_vs_ipopt"] == pytest.approx(1.0)
+
+
+def test_stress_configurations_are_the_seeds_and_within_their_ranges():
+    """A seed draws the same configurations every time (the stress set and the random
+    envelopes of benchmarks/envelope.py are reproducible), another seed others, each
+    within the stated ranges."""
+    from itertools import islice
+
+    from sbtv.model import default_vehicle
+    from sbtv.study.compare import (
+        STRESS_MU,
+        STRESS_PARAMETERS,
+        STRESS_SPEEDS_KPH,
+        STRESS_SPREAD,
+        stress_configurations,
+    )
+
+    base = default_vehicle()
+    a = list(islice(stress_configurations(11, base), 20))
+    assert a == list(islice(stress_configurations(11, base), 20))
+    assert a[0] != next(stress_configurations(12, base))
+    for c in a:
+        assert STRESS_SPEEDS_KPH[0] <= c["speed_kph"] <= STRESS_SPEEDS_KPH[1]
+        assert STRESS_MU[0] <= c["mu"] <= STRESS_MU[1]
+        assert set(c["overrides"]) == set(STRESS_PARAMETERS)
+        for name, value in c["overrides"].items():
+            assert abs(value / base.get(name) - 1) <= STRESS_SPREAD + 1e-12
+    assert len({c["mode"] for c in a}) > 1 and len({c["slip_limits"] for c in a}) > 1

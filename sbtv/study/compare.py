@@ -20,6 +20,7 @@ random order, so that no solver always runs on caches another solver left cold.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -105,33 +106,42 @@ def _points_of(env: Any, veh: Any, prob: Any, tag: str, speed_kph: float
     return out
 
 
-def collect_stress_points(n: int, seed: int = 0, vehicle: str = DEFAULT_VEHICLE
-                          ) -> tuple[list[PointInstance], Any, list[dict[str, Any]]]:
-    """A seeded random point set nobody tuned on: envelopes (IPOPT, default settings) of
-    random configurations until at least ``n`` points: each configuration draws a mode,
-    a speed in STRESS_SPEEDS_KPH, a road friction in STRESS_MU, a slip-limit preset
-    (``off`` included) and every STRESS_PARAMETERS value within +-STRESS_SPREAD of the
-    default vehicle's. Returns the points, the problem and the configurations drawn."""
-    import sbtv
-    from sbtv.api import get_problem, resolve_vehicle
+def stress_configurations(seed: int, base: Any) -> Iterator[dict[str, Any]]:
+    """The stress set's random configurations, in the order ``seed`` draws them (endless):
+    a mode, a speed in STRESS_SPEEDS_KPH, a road friction in STRESS_MU, a slip-limit preset
+    (``off`` included) and ``overrides`` putting every STRESS_PARAMETERS value of ``base``
+    (a Vehicle) within +-STRESS_SPREAD of its own."""
     from sbtv.problem.qss import SLIP_PRESETS
 
     rng = np.random.default_rng(seed)
+    while True:
+        over = {name: float(base.get(name) * (1 + rng.uniform(-STRESS_SPREAD, STRESS_SPREAD)))
+                for name in STRESS_PARAMETERS}
+        yield {"mode": str(rng.choice(MODES)),
+               "speed_kph": float(rng.uniform(*STRESS_SPEEDS_KPH)),
+               "mu": float(rng.uniform(*STRESS_MU)),
+               "slip_limits": str(rng.choice(list(SLIP_PRESETS))),
+               "overrides": over}
+
+
+def collect_stress_points(n: int, seed: int = 0, vehicle: str = DEFAULT_VEHICLE
+                          ) -> tuple[list[PointInstance], Any, list[dict[str, Any]]]:
+    """A seeded random point set nobody tuned on: envelopes (IPOPT, default settings) of
+    the random configurations of :func:`stress_configurations` until at least ``n``
+    points. Returns the points, the problem and the configurations drawn."""
+    import sbtv
+    from sbtv.api import get_problem, resolve_vehicle
+
     base = resolve_vehicle(vehicle)
     prob = get_problem(base)
     pts: list[PointInstance] = []
     configs: list[dict[str, Any]] = []
+    draws = stress_configurations(seed, base)
     while len(pts) < n:
         k = len(configs)
-        over = {name: float(base.get(name) * (1 + rng.uniform(-STRESS_SPREAD, STRESS_SPREAD)))
-                for name in STRESS_PARAMETERS}
-        cfg: dict[str, Any] = {"mode": str(rng.choice(MODES)),
-                               "speed_kph": float(rng.uniform(*STRESS_SPEEDS_KPH)),
-                               "mu": float(rng.uniform(*STRESS_MU)),
-                               "slip_limits": str(rng.choice(list(SLIP_PRESETS))),
-                               "overrides": over}
+        cfg = next(draws)
         configs.append(cfg)
-        veh = base.with_overrides(over)
+        veh = base.with_overrides(cfg["overrides"])
         env = sbtv.envelope(veh, mode=cfg["mode"], speed_kph=cfg["speed_kph"], mu=cfg["mu"],
                             slip_limits=cfg["slip_limits"])
         pts += _points_of(env, veh, prob, f"s{seed}_{k:03d}", cfg["speed_kph"])
