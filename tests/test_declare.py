@@ -36,6 +36,20 @@ def test_known_optimum_and_readback_by_name():
         sol["y"]
 
 
+@pytest.mark.parametrize("solver", ["ipopt", "sqp-daqp", "sqp-osqp"])
+def test_the_rows_read_back_are_g_at_the_solution(solver):
+    """A solution's constraint values come from the verification's g(x, p) (no second
+    evaluation): equal to g evaluated afresh at the returned x, by every solver; the active
+    set read from them is the rows at a bound with the bound's multiplier sign."""
+    prob = _hs71_like()
+    sol = prob.solve(solver=solver)
+    assert sol.success and sol.result.g is not None
+    fresh = prob.eval_g(sol.result.x, sol.instance.p)
+    for name, value in fresh.items():
+        np.testing.assert_allclose(sol.g[name], value, rtol=1e-12, atol=1e-12)
+    assert sol.active == ["product"] and sol.active_bounds == ["x[0]"]
+
+
 def test_blocks_switch_rows_without_recompiling():
     m = Model("blk")
     x = m.variable("x", lb=-10, ub=10)

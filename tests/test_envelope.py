@@ -342,3 +342,31 @@ def test_the_sqp_alone_loses_no_grid_point_of_the_combined_off_envelopes(vehicle
         assert not [p for p in env.failed if p.kind == "grid"]
         assert all(p.solver == "sqp-daqp" for p in env.points)
         assert max(p.attempts for p in env.points if p.kind == "grid") >= 4
+
+
+def test_a_points_bounds_are_built_once_per_key_and_handed_out_as_copies(vehicle):
+    """EnvelopeComputer.full_bounds keeps one Bounds per FullPoint.bounds_key (the targets
+    are parameters): equal to a fresh build for each kind of point, another key gets other
+    bounds, and a caller writing into its copy changes no later point's."""
+    from sbtv.api import get_problem
+    from sbtv.problem.envelope import EnvelopeComputer, FullPoint
+
+    st = EnvelopeSettings()
+    c = EnvelopeComputer(get_problem(vehicle, None, st, "sbtv"), vehicle, "sbtv", 50 / 3.6,
+                         1.0, "drivable", st)
+    specs = [FullPoint(1.0), FullPoint(-2.0), FullPoint(None, ay_target=3.0),
+             FullPoint(None, ay_target=-1.0, rack=0.01), FullPoint(0.5, brake=False),
+             FullPoint(None, left_hand=False)]
+    names = ("lbx", "ubx", "lbg", "ubg")
+    for spec in specs:
+        got, fresh = c.full_bounds(spec), c._full_bounds(spec)
+        for n in names:
+            np.testing.assert_array_equal(getattr(got, n), getattr(fresh, n))
+    a = c.full_bounds(FullPoint(1.0))
+    assert not all(np.array_equal(getattr(a, n), getattr(c.full_bounds(FullPoint(
+        None, ay_target=3.0)), n)) for n in names)
+    before = c.full_bounds(FullPoint(1.0)).lbg.copy()
+    a.lbg[:] = 123.0
+    a.ubx[:] = -1.0
+    np.testing.assert_array_equal(c.full_bounds(FullPoint(2.0)).lbg, before)
+    assert len(c._bounds) == len({s.bounds_key for s in specs})

@@ -53,6 +53,18 @@ def _scale_bound(b: np.ndarray, scale: np.ndarray) -> np.ndarray:
     return out
 
 
+def _active(v: np.ndarray, lam: np.ndarray, lb: np.ndarray, ub: np.ndarray, tol: float,
+            lam_tol: float) -> np.ndarray:
+    """Indices of the entries of ``v`` (not fixed, ``lb < ub``) within ``tol`` (relative to
+    max(1, |bound|)) of a finite bound whose multiplier ``lam`` has that bound's sign
+    beyond ``lam_tol`` (CasADi's: > 0 at the upper bound, < 0 at the lower)."""
+    with np.errstate(invalid="ignore"):
+        free = lb != ub
+        at_up = (ub < INF) & (np.abs(v - ub) <= tol * np.maximum(1.0, np.abs(ub)))
+        at_lo = (lb > -INF) & (np.abs(v - lb) <= tol * np.maximum(1.0, np.abs(lb)))
+        return np.flatnonzero(free & ((at_up & (lam > lam_tol)) | (at_lo & (lam < -lam_tol))))
+
+
 @dataclass
 class Variable:
     """A declared decision variable (block of ``size`` scalars)."""
@@ -560,32 +572,15 @@ class CompiledProblem:
         """Labels of inequality rows at a bound with a nonzero multiplier (``g``: the scaled
         constraint values at the result, if already computed)."""
         g = self.constraint_values(result.x, p) if g is None else g
-        lbg, ubg = bounds.lbg, bounds.ubg
-        out = []
-        for i, lab in enumerate(self.g_labels):
-            if lbg[i] == ubg[i]:
-                continue
-            lam = result.lam_g[i]
-            at_up = ubg[i] < INF and abs(g[i] - ubg[i]) <= self.ACTIVE_TOL * max(1, abs(ubg[i]))
-            at_lo = lbg[i] > -INF and abs(g[i] - lbg[i]) <= self.ACTIVE_TOL * max(1, abs(lbg[i]))
-            if (at_up and lam > self.MULTIPLIER_TOL) or (at_lo and lam < -self.MULTIPLIER_TOL):
-                out.append(lab)
-        return out
+        rows = _active(np.asarray(g, float), np.asarray(result.lam_g, float), bounds.lbg,
+                       bounds.ubg, self.ACTIVE_TOL, self.MULTIPLIER_TOL)
+        return [self.g_labels[i] for i in rows]
 
     def active_bounds(self, result: SolveResult, bounds: Bounds) -> list[str]:
         """Labels of free variables at a bound with a nonzero multiplier."""
-        x, lam = result.x, result.lam_x
-        lbx, ubx = bounds.lbx, bounds.ubx
-        out = []
-        for i, lab in enumerate(self.x_labels):
-            if lbx[i] == ubx[i]:
-                continue
-            at_up = ubx[i] < INF and abs(x[i] - ubx[i]) <= self.ACTIVE_TOL * max(1, abs(ubx[i]))
-            at_lo = lbx[i] > -INF and abs(x[i] - lbx[i]) <= self.ACTIVE_TOL * max(1, abs(lbx[i]))
-            tol = self.MULTIPLIER_TOL
-            if (at_up and lam[i] > tol) or (at_lo and lam[i] < -tol):
-                out.append(lab)
-        return out
+        cols = _active(np.asarray(result.x, float), np.asarray(result.lam_x, float),
+                       bounds.lbx, bounds.ubx, self.ACTIVE_TOL, self.MULTIPLIER_TOL)
+        return [self.x_labels[i] for i in cols]
 
     # ------------------------------------------------------------------ solve
     def solve(self, start: Solution | Mapping[str, Any] | None = None,
@@ -647,7 +642,12 @@ class CompiledProblem:
     def _read(self, res: SolveResult, inst: Instance) -> Solution:
         x = self.unpack_x(res.x)
         ok = bool(np.all(np.isfinite(res.x)))
-        gs = self.constraint_values(res.x, inst.p) if ok else np.full(self.nlp.ng, np.nan)
+        if not ok:
+            gs = np.full(self.nlp.ng, np.nan)
+        elif res.g is not None and res.g.shape == (self.nlp.ng,):
+            gs = res.g  # the verification's own g(x, p) (sbtv.solvers.verify)
+        else:
+            gs = self.constraint_values(res.x, inst.p)
         g_phys = gs * self.g_scale
         g = {n: g_phys[s] for n, s in self.con_slices.items()}
         active = self.active_rows(res, inst.p, inst.bounds, gs) if ok else []

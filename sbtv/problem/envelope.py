@@ -449,6 +449,9 @@ class EnvelopeComputer:
         self.multistart: dict[str, float] = {"checked": 0, "improved": 0, "largest_gain": 0.0}
         """What the multi-start did (:meth:`_multistart`)."""
         self._repaired: list[tuple[PointResult, PointResult, PointResult]] = []
+        self._bounds: dict[tuple[Any, ...], Bounds] = {}
+        """:meth:`full_bounds` by :attr:`FullPoint.bounds_key` (fixed once built: the
+        computer's vehicle, mode and settings do not change)."""
         """The (point, neighbours) the multi-start has looked at (compared by identity)."""
         self.blocks = problem.blocks(mode)
         self.blocks_free = problem.blocks(mode, ax_imposed=False)
@@ -520,7 +523,17 @@ class EnvelopeComputer:
         box and rack force limit, the slip limits at this mu; ``spec.rack`` imposes the
         rack, ``spec.ay_target`` switches on the a_y = a_y,des row, ``spec.left_hand``
         False drops the a_y >= 0 row (a steering point at a_y = 0 would otherwise hold it
-        twice), ``spec.brake`` False holds the brake torque at zero."""
+        twice), ``spec.brake`` False holds the brake torque at zero. Built once per
+        :attr:`FullPoint.bounds_key` (the targets are parameters, not bounds: every grid
+        point of an envelope has the same bounds) and handed out as copies."""
+        key = spec.bounds_key
+        hit = self._bounds.get(key)
+        if hit is None:
+            hit = self._bounds[key] = self._full_bounds(spec)
+        return Bounds(hit.lbx.copy(), hit.ubx.copy(), hit.lbg.copy(), hit.ubg.copy())
+
+    def _full_bounds(self, spec: FullPoint) -> Bounds:
+        """:meth:`full_bounds`, built."""
         ax_free = spec.ax_target is None
         lo, hi = (b.copy() for b in self._input_bounds)
         names = self.prob.model.input_names

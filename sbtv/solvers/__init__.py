@@ -140,6 +140,7 @@ def verify(nlp: NLP, res: SolveResult, p: np.ndarray, b: dict[str, np.ndarray],
         # evaluation of exactly this point where it has one (the lean SQP), else evaluated
         g, gf, jg = values = ev[:3] if ev is not None else nlp.values(res.x, p)
         res.kkt = kkt_residuals(values, res.x, res.lam_g, res.lam_x, **b)
+        res.g = np.array(g, float).ravel()
     if res.status is not SolutionStatus.OPTIMAL:
         return res
     if not finite or not np.isfinite(res.f):

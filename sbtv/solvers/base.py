@@ -94,6 +94,10 @@ class SolveResult:
     solver's own last evaluation is exactly that (the SQP's compiled lean path):
     :func:`sbtv.solvers.verify` recomputes the KKT residuals and the second-order check from
     it instead of evaluating the same point again."""
+    g: np.ndarray | None = field(default=None, repr=False)
+    """The scaled constraint values g(x, p) :func:`sbtv.solvers.verify` computed the
+    residuals from (None where ``x`` is not finite): the problem layer reads the point's
+    rows from them instead of evaluating g again."""
 
     @property
     def success(self) -> bool:
