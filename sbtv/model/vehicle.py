@@ -163,7 +163,7 @@ class QSSModel:
         numeric = in_place(self.function, "dense", lambda: densified(self.function))
         r, o = numeric(np.asarray(x, float), np.asarray(u, float),
                        np.array([speed, mu], float), self.param_vector(veh))
-        r, o = r.ravel(), o.ravel()
+        r, o = r.ravel().tolist(), o.ravel().tolist()  # Python floats
         return dict(zip(self.residual_names, r, strict=True)), dict(
             zip(self.output_names, o, strict=True))
 

@@ -737,9 +737,11 @@ class EnvelopeComputer:
             if rejected and first is not None else res.message,
             solver=res.solver, iterations=res.iterations, solve_time=res.solve_time,
             kkt_max=res.kkt.max(), attempts=1,
-            state=dict(zip(self.prob.model.state_names, map(float, state), strict=True)),
-            inputs=dict(zip(self.prob.model.input_names, map(float, inputs), strict=True)),
-            outputs={k: float(v) for k, v in outs.items()}, border=border,
+            state=dict(zip(self.prob.model.state_names, np.asarray(state, float).tolist(),
+                           strict=True)),
+            inputs=dict(zip(self.prob.model.input_names, np.asarray(inputs, float).tolist(),
+                            strict=True)),
+            outputs=dict(outs), border=border,  # Python floats (QSSModel.evaluate)
             active_rows=list(sol.active), spec=spec, solution=sol, stability=first,
             stability_closed=stab[1])
 

@@ -99,7 +99,7 @@ def check_problem_data(nlp: NLP, x0: np.ndarray, p: np.ndarray, b: dict[str, np.
         message names the vector and the first offending index.
     """
     _check_vector(nlp.name, "x0", x0, nlp.nx, False)
-    _check_vector(nlp.name, "p", p, int(nlp.p.numel()), False)
+    _check_vector(nlp.name, "p", p, nlp.n_p, False)
     for k, n in (("lbx", nlp.nx), ("ubx", nlp.nx), ("lbg", nlp.ng), ("ubg", nlp.ng)):
         _check_vector(nlp.name, k, b[k], n, True)
     if lam_g0 is not None:

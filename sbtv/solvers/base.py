@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import enum
+import functools
 import signal
 import threading
 import time
@@ -153,15 +154,21 @@ class NLP:
     """Compiled nlpsol oracles by plugin name, built by :meth:`oracle`."""
     _jacobian_pattern: np.ndarray | None = field(default=None, repr=False)
 
-    @property
+    @functools.cached_property
     def nx(self) -> int:
-        """Number of variables."""
+        """Number of variables (counted once: CasADi's numel costs ~2 us a call, and a
+        solve asks a dozen times)."""
         return int(self.x.numel())
 
-    @property
+    @functools.cached_property
     def ng(self) -> int:
         """Number of constraints."""
         return int(self.g.numel())
+
+    @functools.cached_property
+    def n_p(self) -> int:
+        """Number of parameters."""
+        return int(self.p.numel())
 
     def derivatives(self) -> ca.Function:
         """``(x, p) -> (f, g, grad_f, jac_g)``, built once."""

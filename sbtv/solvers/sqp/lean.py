@@ -225,7 +225,7 @@ class LeanProblem:
         if mod is None:
             raise RuntimeError(UNAVAILABLE.get("module", "no module"))
         self.mod, dsyev = mod
-        self.struct = _Problem(nlp.nx, nlp.ng, int(nlp.p.numel()), funs["grad_f"],
+        self.struct = _Problem(nlp.nx, nlp.ng, nlp.n_p, funs["grad_f"],
                                funs["jac_g"], funs["hess_l"], funs["fg"], dsyev)
 
     def solve(self, x0: np.ndarray, p: np.ndarray, b: dict[str, np.ndarray],
