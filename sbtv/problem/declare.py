@@ -55,9 +55,9 @@ def _scale_bound(b: np.ndarray, scale: np.ndarray) -> np.ndarray:
 
 def _active(v: np.ndarray, lam: np.ndarray, lb: np.ndarray, ub: np.ndarray, tol: float,
             lam_tol: float) -> np.ndarray:
-    """Indices of the entries of ``v`` (finite; not fixed, ``lb < ub``) within ``tol`` (relative to
-    max(1, |bound|)) of a finite bound whose multiplier ``lam`` has that bound's sign
-    beyond ``lam_tol`` (CasADi's: > 0 at the upper bound, < 0 at the lower)."""
+    """Indices of the entries of ``v`` (finite; not fixed, ``lb < ub``) within ``tol``
+    (relative to max(1, |bound|)) of a finite bound whose multiplier ``lam`` has that
+    bound's sign beyond ``lam_tol`` (CasADi's: > 0 at the upper bound, < 0 at the lower)."""
     free = lb != ub
     at_up = (ub < INF) & (np.abs(v - ub) <= tol * np.maximum(1.0, np.abs(ub)))
     at_lo = (lb > -INF) & (np.abs(v - lb) <= tol * np.maximum(1.0, np.abs(lb)))

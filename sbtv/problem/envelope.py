@@ -449,10 +449,10 @@ class EnvelopeComputer:
         self.multistart: dict[str, float] = {"checked": 0, "improved": 0, "largest_gain": 0.0}
         """What the multi-start did (:meth:`_multistart`)."""
         self._repaired: list[tuple[PointResult, PointResult, PointResult]] = []
+        """The (point, neighbours) the multi-start has looked at (compared by identity)."""
         self._bounds: dict[tuple[Any, ...], Bounds] = {}
         """:meth:`full_bounds` by :attr:`FullPoint.bounds_key` (fixed once built: the
         computer's vehicle, mode and settings do not change)."""
-        """The (point, neighbours) the multi-start has looked at (compared by identity)."""
         self.blocks = problem.blocks(mode)
         self.blocks_free = problem.blocks(mode, ax_imposed=False)
         self.tv_blocks = problem.tv_blocks(mode)
