@@ -106,7 +106,9 @@ def test_torque_limited_points_have_the_torque_row_active(envs, vehicle):
 
 
 def test_failed_points_are_recorded_not_dropped():
-    st = EnvelopeSettings(solver_options={"ipopt.max_iter": 3}, n_initial=5, max_points=10)
+    # no fallback: every kind of point has one now, and the SQP solves them all
+    st = EnvelopeSettings(solver_options={"ipopt.max_iter": 3}, n_initial=5, max_points=10,
+                          fallback_solver="none")
     env = sbtv.envelope(mode="sbw", settings=st)
     assert env.failed
     for p in env.failed:
@@ -237,6 +239,38 @@ def test_a_point_the_solver_fails_gets_the_fallback_solver(vehicle, monkeypatch,
     assert all(p.success and p.solver == "sqp-daqp" for p in grid), [
         (p.status, p.solver) for p in grid]
     assert all(p.attempts >= 2 for p in grid)
+
+
+def test_every_kind_of_point_the_solver_fails_gets_the_fallback_solver(vehicle, monkeypatch):
+    """The straight-line points, a_y at a_x = 0 and the absolute a_y,max are solved once
+    (no neighbours to retry from); where the first solver fails them (simulated), the
+    fallback solves them, as it does grid points: the envelope is complete, by the
+    fallback alone. (Seen: the SQP's zig-zag at an a_y,max point of a random combined
+    envelope, 30 iterations without progress, which IPOPT solves in 3.)"""
+    import sbtv
+    from sbtv.problem.envelope import EnvelopeComputer, EnvelopeSettings
+
+    def failing(real):
+        def solve(self, *args, **kw):
+            pt = real(self, *args, **kw)
+            if kw.get("solver") is None:
+                pt.success, pt.status = False, "infeasible"
+            return pt
+        return solve
+
+    monkeypatch.setattr(EnvelopeComputer, "solve_full", failing(EnvelopeComputer.solve_full))
+    monkeypatch.setattr(EnvelopeComputer, "solve_straight",
+                        failing(EnvelopeComputer.solve_straight))
+    env = sbtv.envelope(vehicle, mode="sbtv", settings=EnvelopeSettings(
+        n_initial=3, max_points=8, fallback_solver="sqp-daqp", stability=False))
+    kinds = {p.kind for p in env.points}
+    assert {"ax_max", "ax_min", "ay_at_ax0", "ay_max", "grid"} <= kinds
+    assert env.complete and all(p.success and p.solver == "sqp-daqp" for p in env.points), [
+        (p.kind, p.status, p.solver) for p in env.points]
+    assert all(p.attempts >= 2 for p in env.points)
+    off = sbtv.envelope(vehicle, mode="sbtv", settings=EnvelopeSettings(
+        n_initial=3, max_points=8, fallback_solver="none", stability=False))
+    assert not off.complete and not any(p.success for p in off.points)
 
 
 def test_the_automatic_fallback_is_the_other_solver_family():

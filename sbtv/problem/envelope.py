@@ -602,20 +602,41 @@ class EnvelopeComputer:
         return pt
 
     def solve_straight(self, weight: float, start: PointResult | None, kind: str,
-                       brake_free: bool = True) -> PointResult:
-        """Solve a straight-line point (equilibrium, a_x,max or a_x,min)."""
+                       brake_free: bool = True, solver: str | None = None) -> PointResult:
+        """Solve a straight-line point (equilibrium, a_x,max or a_x,min); ``solver``
+        replaces the settings' (the fallback, without their options)."""
         st = self.prob.straight
         spec = StraightPoint(weight, brake_free)
         params, bounds = self.straight_params(spec), self.straight_bounds(spec)
-        opts = self.s.solver_options or None
+        name = solver or self.s.solver
+        opts = (self.s.solver_options or None) if name == self.s.solver else None
         if start is None:
             xs = self.prob.model.design_state(self.speed, self.veh)
             init = {"state": StraightLineModel.reduce_state(xs)}
-            sol = st.solve(init, params, bounds, solver=self.s.solver, options=opts)
+            sol = st.solve(init, params, bounds, solver=name, options=opts)
         else:  # primal only: the straight-line problems differ in objective and blocks
-            sol = st.solve(start.solution, params, bounds, solver=self.s.solver, duals=False,
+            sol = st.solve(start.solution, params, bounds, solver=name, duals=False,
                            options=opts)
         return self._record(sol, kind, spec)
+
+    def _with_fallback(self, pt: PointResult, again: Callable[[str], PointResult]
+                       ) -> PointResult:
+        """``pt`` if it converged, else the same point solved again by the fallback solver
+        (:attr:`EnvelopeSettings.second_solver`) through ``again(solver)``, kept if that
+        converges (``attempts`` counts it); with no fallback, ``pt``. The points the
+        envelope solves once (the straight-line ones, a_y at a_x = 0, the absolute a_y,max)
+        get the fallback the grid and refined points get in :meth:`_solve_with_retries`:
+        the SQP's slow zig-zag at an a_y,max point (no progress after 30 iterations, where
+        IPOPT takes 3) left whole envelopes incomplete without it."""
+        fb = self.s.second_solver
+        if pt.success or fb in ("none", self.s.solver):
+            return pt
+        second = again(fb)
+        if second.success:
+            second.attempts = pt.attempts + 1
+            return second
+        pt.attempts += 1
+        return pt
 
     def straight_bounds(self, spec: StraightPoint) -> Bounds:
         """Scaled bounds of a straight-line point (``spec.weight`` 0: the equilibrium, a_x
@@ -854,21 +875,31 @@ class EnvelopeComputer:
 
     def run(self) -> list[PointResult]:
         """Compute all envelope points."""
-        eq = self.equilibrium = self.solve_straight(0.0, None, "equilibrium",
-                                                    brake_free=False)
+        eq = self.equilibrium = self._with_fallback(
+            self.solve_straight(0.0, None, "equilibrium", brake_free=False),
+            lambda s: self.solve_straight(0.0, None, "equilibrium", brake_free=False,
+                                          solver=s))
         if not eq.success:
             eq.kind = "ax_max"
             self.points.append(eq)
             return self.points
-        axmax = self.solve_straight(+1.0, eq, "ax_max")
-        self.points.append(axmax)
-        if not self.s.accelerating_only:
-            self.points.append(self.solve_straight(-1.0, eq, "ax_min"))
-        ax0 = self.ay_at_ax0(eq)
+        for weight, kind in ((+1.0, "ax_max"), (-1.0, "ax_min")):
+            if kind == "ax_min" and self.s.accelerating_only:
+                continue
+
+            def straight(solver: str, w: float = weight, k: str = kind) -> PointResult:
+                return self.solve_straight(w, eq, k, solver=solver)
+
+            self.points.append(self._with_fallback(self.solve_straight(weight, eq, kind),
+                                                   straight))
+        ax0 = self._with_fallback(self.ay_at_ax0(eq),
+                                  lambda s: self.solve_full(0.0, eq, "ay_at_ax0", solver=s))
         self.points.append(ax0)
         if not ax0.success:
             return self.points
-        aymax = self.solve_full(None, ax0, "ay_max")
+        aymax = self._with_fallback(
+            self.solve_full(None, ax0, "ay_max"),
+            lambda s: self.solve_full(None, ax0, "ay_max", solver=s))
         self.points.append(aymax)
         lo = 0.0 if self.s.accelerating_only else self._limit("ax_min")
         hi = self._limit("ax_max")
@@ -1032,6 +1063,9 @@ class EnvelopeComputer:
         if old.success and top.ay <= old.ay + self.AY_MAX_TOL:
             return
         new = self.solve_full(None, top, "ay_max")
+        if not old.success:
+            new = self._with_fallback(new, lambda s: self.solve_full(None, top, "ay_max",
+                                                                     solver=s))
         if new.success and (not old.success or new.ay > old.ay):
             new.attempts = old.attempts + 1
             self.points[k] = new
