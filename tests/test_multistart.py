@@ -51,3 +51,35 @@ def test_multistart_costs_nothing_on_a_smooth_envelope(vehicle):
     off, on = _env(vehicle, "sbtv", 50, False), _env(vehicle, "sbtv", 50, True)
     assert on.multistart["checked"] == 0
     assert on.pi == off.pi
+
+
+def test_an_imposed_ay_point_is_judged_again_by_its_nearer_final_neighbours(vehicle):
+    """The first random configuration of seed 9301 (combined, 52 km/h, mu 0.78, no slip
+    limits): the SQP's point at a_y = 6.49 on the a_x,max end lay 0.18 m/s^2 inside the
+    chord of its final neighbours, refined around it later, but outside its parents' chord,
+    so the multi-start never saw it (PI 1.3e-3 below IPOPT's). Judged again by the nearer
+    neighbours, it is lifted; no imposed-a_y point is left more than DENT_TOL inside them."""
+    from sbtv.problem.envelope import EnvelopeComputer
+    from sbtv.study.compare import stress_configurations
+
+    c = next(stress_configurations(9301, vehicle))
+    assert c["mode"] == "combined" and c["slip_limits"] == "off"
+    car = vehicle.with_overrides(c["overrides"])
+    env = sbtv.envelope(car, mode=c["mode"], speed_kph=c["speed_kph"], mu=c["mu"],
+                        slip_limits=c["slip_limits"],
+                        settings=EnvelopeSettings(solver="sqp-daqp", fallback_solver="none",
+                                                  stability=False))
+    assert env.multistart["improved"] >= 1 and env.multistart["largest_gain"] > 0.1
+    for side in (1.0, -1.0):
+        steep = sorted((p for p in env.points if p.success and p.ay_target is not None
+                        and p.spec.weights[1] == side), key=lambda p: p.ay)
+        for lo, pt, hi in zip(steep, steep[1:], steep[2:], strict=False):  # triples
+            chord = lo.ax + (pt.ay - lo.ay) / (hi.ay - lo.ay) * (hi.ax - lo.ax)
+            near = hi.ay - lo.ay < 0.5  # the refined end: close neighbours
+            assert not near or side * (chord - pt.ax) <= EnvelopeComputer.DENT_TOL, (
+                pt.ay, pt.ax, chord)
+    ipopt = sbtv.envelope(car, mode=c["mode"], speed_kph=c["speed_kph"], mu=c["mu"],
+                          slip_limits=c["slip_limits"],
+                          settings=EnvelopeSettings(solver="ipopt", fallback_solver="none",
+                                                    stability=False))
+    assert abs(env.pi - ipopt.pi) / ipopt.pi < 5e-4

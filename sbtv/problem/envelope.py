@@ -943,8 +943,10 @@ class EnvelopeComputer:
         line at its a_x as one more start changed no PI of the 12 benchmark envelopes and
         cost 12 % more solves on 8-point envelopes: not used.) At imposed a_y (a_x
         maximised or minimised, the envelope's steep ends) the neighbours are the two
-        points it was refined between: it disagrees if its a_x is more than DENT_TOL less
-        extreme than their chord at its a_y (seen: IPOPT's maximal a_x at a_y = 1.73 on the
+        points it was refined between, and after the refinement also its neighbours in a_y
+        on the same steep end where they are nearer than those (refined around it later):
+        it disagrees if its a_x is more than DENT_TOL less extreme than their chord at its
+        a_y (seen: IPOPT's maximal a_x at a_y = 1.73 on the
         combined 'off' envelope at 50 km/h was a KKT point at -3.39 m/s^2 against 3.03
         beside it: from the straight line at the chord's a_x both solvers reach 3.03), and
         it is also solved from the point nearest in a_y (:meth:`_nearest_in_ay`) and from
@@ -956,8 +958,26 @@ class EnvelopeComputer:
                        key=lambda i: self.points[i].ax)
         for j in range(1, len(order) - 1):
             self._repair(order[j], self.points[order[j - 1]], self.points[order[j + 1]])
+        # imposed-a_y points also against their final neighbours in a_y on the same steep
+        # end where those are nearer than the refinement parents it was judged by (the mesh
+        # was refined around it later; seen: a point 0.18 m/s^2 inside the chord of its
+        # final neighbours, outside its parents', on a random combined 'off' envelope, PI
+        # 1.3e-3 below IPOPT's). Nearer neighbours only: DENT_TOL is a bend between close
+        # points, and a chord over the parents' span was already checked.
+        for side in (1.0, -1.0):
+            steep = sorted((i for i, p in enumerate(self.points) if p.success
+                            and p.full_model and p.ay_target is not None
+                            and _side(p) == side), key=lambda i: self.points[i].ay)
+            for j in range(1, len(steep) - 1):
+                pt, lo, hi = (self.points[steep[i]] for i in (j, j - 1, j + 1))
+                if not (pt.mesh and pt.mesh[0] == "mid"):
+                    continue
+                parents = abs(self.points[pt.mesh[2]].ay - self.points[pt.mesh[1]].ay)
+                if hi.ay - lo.ay < parents:
+                    self._repair(steep[j], lo, hi, along_ay=True)
 
-    def _repair(self, k: int, lo: PointResult, hi: PointResult) -> None:
+    def _repair(self, k: int, lo: PointResult, hi: PointResult,
+                along_ay: bool = False) -> None:
         """The multi-start of :meth:`_multistart` on ``self.points[k]``, whose neighbours in
         a_x are ``lo`` and ``hi`` (an imposed-a_y point uses its refinement neighbours);
         the refinement calls it on each new point, so that the mesh is refined around the
@@ -965,13 +985,15 @@ class EnvelopeComputer:
         pt = self.points[k]
         if not pt.success or not pt.full_model or pt.solution is None:
             return
-        if pt.ay_target is not None:  # judged by its refinement neighbours, which stay
+        if pt.ay_target is not None and not along_ay:  # judged by its refinement parents
             lo = hi = pt
         if any(a is pt and b is lo and c is hi for a, b, c in self._repaired):
             return  # solved again from these starts already
         self._repaired.append((pt, lo, hi))
         if pt.ay_target is None and pt.ax_target is not None:
             found = self._ax_dent(pt, lo, hi)
+        elif pt.ay_target is not None and along_ay:
+            found = self._ay_dent(pt, (lo, hi))
         elif pt.ay_target is not None and pt.mesh and pt.mesh[0] == "mid":
             found = self._ay_dent(pt)
         else:
@@ -1020,13 +1042,19 @@ class EnvelopeComputer:
         starts.append(self._mirrored(pt))
         return starts, lambda q: q.ay
 
-    def _ay_dent(self, pt: PointResult
+    def _ay_dent(self, pt: PointResult,
+                 pair: tuple[PointResult, PointResult] | None = None
                  ) -> tuple[list[PointResult | dict[str, Any]], _Score] | None:
-        """(starts, score) of an imposed-a_y point its refinement neighbours disagree with
-        (:meth:`_multistart`), or None."""
-        assert pt.mesh is not None and pt.ay_target is not None
+        """(starts, score) of an imposed-a_y point its refinement neighbours (or ``pair``,
+        its neighbours in a_y on its steep end) disagree with (:meth:`_multistart`), or
+        None."""
+        assert pt.ay_target is not None
         side = _side(pt)
-        lo, hi = self.points[pt.mesh[1]], self.points[pt.mesh[2]]
+        if pair is None:
+            assert pt.mesh is not None
+            lo, hi = self.points[pt.mesh[1]], self.points[pt.mesh[2]]
+        else:
+            lo, hi = pair
         if not (lo.success and hi.success) or abs(hi.ay - lo.ay) < 1e-12:
             return None
         t = (pt.ay - lo.ay) / (hi.ay - lo.ay)
