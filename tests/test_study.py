@@ -343,6 +343,62 @@ def test_a_local_cluster_that_never_gets_its_workers_is_a_clean_error(monkeypatc
     assert tried == ["fork", "spawn"] and closed == ["client", "cluster"] * 2
 
 
+def test_a_local_cluster_that_does_not_close_has_its_workers_killed(monkeypatch, caplog):
+    """A half-started cluster that does not close within CLUSTER_CLOSE_TIMEOUT (seen on a
+    loaded CI machine: the time-out ended the run and left two Dask workers behind) has the
+    worker processes it started killed, and the run goes on to the next start method;
+    processes that were there before are left alone."""
+    import logging
+    import multiprocessing
+
+    dask = pytest.importorskip("dask")
+    from sbtv.study import runner
+
+    ctx = multiprocessing.get_context("spawn")
+    old = ctx.Process(target=time.sleep, args=(30,), name="Dask Worker process (older)")
+    old.start()
+    started = []
+
+    class Cluster:
+        def __init__(self, **kw):
+            self.method = dask.config.get("distributed.worker.multiprocessing-method")
+            if self.method == "fork":
+                p = ctx.Process(target=time.sleep, args=(30,),
+                                name="Dask Worker process (from Nanny)")
+                p.start()
+                started.append(p)
+
+        def scale(self, n):
+            pass
+
+        def close(self, timeout=None):
+            if self.method == "fork":
+                raise TimeoutError("simulated: the cluster does not close")
+
+    class Client:
+        def __init__(self, cluster):
+            self.cluster = cluster
+
+        def wait_for_workers(self, n, timeout):
+            if self.cluster.method == "fork":
+                raise TimeoutError
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(runner, "_start_methods", lambda: ["fork", "spawn"])
+    try:
+        with caplog.at_level(logging.WARNING, logger="sbtv.study.runner"):
+            cluster, _ = runner._local_cluster(Client, Cluster, 2)
+        assert cluster.method == "spawn"
+        assert started and not started[0].is_alive()
+        assert old.is_alive()
+        assert any("did not close within" in r.message for r in caplog.records)
+    finally:
+        old.kill()
+        old.join()
+
+
 @pytest.mark.slow
 def test_cli_dry_run_lists_cases(tmp_path):
     p = write_study(tmp_path, SMALL.replace('["sbtv"]', '["sbw", "sbtv"]'))

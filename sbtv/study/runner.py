@@ -195,17 +195,45 @@ waited 15 minutes for its second worker, and the run with it); the cluster is th
 again with spawned workers."""
 
 
+CLUSTER_CLOSE_TIMEOUT = 10.0
+"""Seconds a local cluster that failed to start gets to close; its worker processes are
+then killed (a loaded machine took longer to close a half-started cluster, and the time-out
+ended the run, leaving its workers behind)."""
+
+
+def _close_local(client: Any, cluster: Any, before: set[Any]) -> None:
+    """Close a local cluster that did not start; if it does not close within
+    CLUSTER_CLOSE_TIMEOUT, kill the Dask worker processes started since ``before`` (this
+    process's children when the cluster was created)."""
+    import multiprocessing
+
+    try:
+        client.close()
+        cluster.close(timeout=CLUSTER_CLOSE_TIMEOUT)
+        return
+    except (TimeoutError, OSError, RuntimeError) as exc:
+        LOG.warning("the local Dask cluster did not close within %g s (%s); killing its "
+                    "workers", CLUSTER_CLOSE_TIMEOUT, type(exc).__name__)
+    for proc in multiprocessing.active_children():
+        if proc not in before and proc.name.startswith("Dask Worker"):
+            proc.kill()
+            proc.join(5)
+
+
 def _local_cluster(client_cls: Any, cluster_cls: Any, workers: int) -> tuple[Any, Any]:
     """A local cluster of ``workers`` single-threaded worker processes and its client:
     forked where the platform can (as for the local process pool: a spawned Dask worker
     re-imports CasADi and sbtv, ~2 s each, which dominated short studies), spawned if the
     forked ones do not all start within WORKER_START_TIMEOUT; an SbtvError if neither do."""
+    import multiprocessing
+
     import dask
 
     methods = (["fork"] if "fork" in _start_methods() else []) + ["spawn"]
     for method in methods:
         # the start method is read as each worker process starts: set while they do
         with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+            before = set(multiprocessing.active_children())
             cluster = cluster_cls(n_workers=0, threads_per_worker=1, processes=True,
                                   dashboard_address=None)
             client = client_cls(cluster)
@@ -217,8 +245,7 @@ def _local_cluster(client_cls: Any, cluster_cls: Any, workers: int) -> tuple[Any
                 LOG.warning("the local Dask cluster's %d %s workers did not start within "
                             "%g s; closing it%s", workers, method, WORKER_START_TIMEOUT,
                             "" if method == methods[-1] else ", trying spawned workers")
-                client.close()
-                cluster.close(timeout=10)
+                _close_local(client, cluster, before)
     raise SbtvError(f"the local Dask cluster's {workers} workers did not start within "
                     f"{WORKER_START_TIMEOUT:g} s (forked or spawned)")
 
