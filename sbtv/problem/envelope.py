@@ -619,23 +619,24 @@ class EnvelopeComputer:
                            options=opts)
         return self._record(sol, kind, spec)
 
-    def _with_fallback(self, pt: PointResult, again: Callable[[str], PointResult]
-                       ) -> PointResult:
-        """``pt`` if it converged, else the same point solved again by the fallback solver
-        (:attr:`EnvelopeSettings.second_solver`) through ``again(solver)``, kept if that
-        converges (``attempts`` counts it); with no fallback, ``pt``. The points the
-        envelope solves once (the straight-line ones, a_y at a_x = 0, the absolute a_y,max)
-        get the fallback the grid and refined points get in :meth:`_solve_with_retries`:
-        the SQP's slow zig-zag at an a_y,max point (no progress after 30 iterations, where
-        IPOPT takes 3) left whole envelopes incomplete without it."""
+    def _with_fallback(self, solve: Callable[[str | None], PointResult]) -> PointResult:
+        """``solve(None)`` (the settings' solver); where that fails, ``solve(fallback)``
+        (:attr:`EnvelopeSettings.second_solver`), kept if it converges; with no fallback,
+        the first. ``attempts`` sums both. Every point goes through it: the grid and
+        refined points with their retries (:meth:`_solve_with_retries`), and the points
+        the envelope solves once (the straight-line ones, a_y at a_x = 0, the absolute
+        a_y,max), which had no fallback: the SQP's slow zig-zag at an a_y,max point (no
+        progress after 30 iterations, where IPOPT takes 3) left whole envelopes incomplete
+        without it."""
+        pt = solve(None)
         fb = self.s.second_solver
         if pt.success or fb in ("none", self.s.solver):
             return pt
-        second = again(fb)
+        second = solve(fb)
         if second.success:
-            second.attempts = pt.attempts + 1
+            second.attempts += pt.attempts
             return second
-        pt.attempts += 1
+        pt.attempts += second.attempts
         return pt
 
     def straight_bounds(self, spec: StraightPoint) -> Bounds:
@@ -788,14 +789,13 @@ class EnvelopeComputer:
                           key=lambda q: abs(q.ax - target[1]))
         if not near:
             raise RuntimeError("no solved full-model point to start from")
-        pt, attempts = self._retries(target, kind, near, None)
-        fb = self.s.second_solver
-        if not pt.success and fb not in ("none", self.s.solver):
-            second, more = self._retries(target, kind, near, fb)
-            attempts += more
-            pt = second if second.success else pt
-        pt.attempts = attempts
-        return pt
+
+        def attempt(solver: str | None) -> PointResult:
+            pt, attempts = self._retries(target, kind, near, solver)
+            pt.attempts = attempts
+            return pt
+
+        return self._with_fallback(attempt)
 
     def _retries(self, target: tuple[str, float, float], kind: str, near: list[PointResult],
                  solver: str | None) -> tuple[PointResult, int]:
@@ -876,7 +876,6 @@ class EnvelopeComputer:
     def run(self) -> list[PointResult]:
         """Compute all envelope points."""
         eq = self.equilibrium = self._with_fallback(
-            self.solve_straight(0.0, None, "equilibrium", brake_free=False),
             lambda s: self.solve_straight(0.0, None, "equilibrium", brake_free=False,
                                           solver=s))
         if not eq.success:
@@ -887,19 +886,18 @@ class EnvelopeComputer:
             if kind == "ax_min" and self.s.accelerating_only:
                 continue
 
-            def straight(solver: str, w: float = weight, k: str = kind) -> PointResult:
+            def straight(solver: str | None, w: float = weight, k: str = kind
+                         ) -> PointResult:
                 return self.solve_straight(w, eq, k, solver=solver)
 
-            self.points.append(self._with_fallback(self.solve_straight(weight, eq, kind),
-                                                   straight))
-        ax0 = self._with_fallback(self.ay_at_ax0(eq),
-                                  lambda s: self.solve_full(0.0, eq, "ay_at_ax0", solver=s))
+            self.points.append(self._with_fallback(straight))
+        # the settings' solver with the rack continuation, the fallback by the direct solve
+        ax0 = self._with_fallback(lambda s: self.ay_at_ax0(eq) if s is None
+                                  else self.solve_full(0.0, eq, "ay_at_ax0", solver=s))
         self.points.append(ax0)
         if not ax0.success:
             return self.points
-        aymax = self._with_fallback(
-            self.solve_full(None, ax0, "ay_max"),
-            lambda s: self.solve_full(None, ax0, "ay_max", solver=s))
+        aymax = self._with_fallback(lambda s: self.solve_full(None, ax0, "ay_max", solver=s))
         self.points.append(aymax)
         lo = 0.0 if self.s.accelerating_only else self._limit("ax_min")
         hi = self._limit("ax_max")
@@ -1090,10 +1088,11 @@ class EnvelopeComputer:
         top = max(full, key=lambda q: q.ay)
         if old.success and top.ay <= old.ay + self.AY_MAX_TOL:
             return
-        new = self.solve_full(None, top, "ay_max")
-        if not old.success:
-            new = self._with_fallback(new, lambda s: self.solve_full(None, top, "ay_max",
-                                                                     solver=s))
+
+        def again(solver: str | None) -> PointResult:
+            return self.solve_full(None, top, "ay_max", solver=solver)
+
+        new = self._with_fallback(again) if not old.success else again(None)
         if new.success and (not old.success or new.ay > old.ay):
             new.attempts = old.attempts + 1
             self.points[k] = new
