@@ -108,8 +108,9 @@ def test_small_nlps_stay_on_the_python_path():
 
 
 def test_a_cache_it_cannot_be_built_in_is_a_logged_fallback(tmp_path, monkeypatch, caplog):
-    """The module cannot be built (its cache directory cannot be created): the reason is
-    kept and logged once (a second call neither retries nor logs again)."""
+    """No installed module and none can be built (its cache directory cannot be
+    created): the reason is kept and logged once (a second call neither retries nor logs
+    again)."""
     import logging
 
     blocker = tmp_path / "file"
@@ -117,12 +118,55 @@ def test_a_cache_it_cannot_be_built_in_is_a_logged_fallback(tmp_path, monkeypatc
     monkeypatch.setenv("SBTV_CACHE", str(blocker / "cache"))
     monkeypatch.setattr(lean, "_MODULE", [])
     monkeypatch.setattr(lean, "UNAVAILABLE", {})
+    monkeypatch.setattr(lean, "_installed", lambda: None)
     monkeypatch.setattr(lean, "_PROBLEMS", lean.weakref.WeakKeyDictionary())
     with caplog.at_level(logging.WARNING, logger="sbtv.solvers.sqp.lean"):
         assert lean.module() is None
         assert lean.module() is None
     assert "Error" in lean.UNAVAILABLE["module"]
     assert len([r for r in caplog.records if "lean path is not available" in r.message]) == 1
+
+
+def _fresh_module_state(monkeypatch, tmp_path):
+    monkeypatch.setenv("SBTV_CACHE", str(tmp_path / "cache"))
+    for name, empty in (("_MODULE", []), ("UNAVAILABLE", {}), ("ORIGIN", {})):
+        monkeypatch.setattr(lean, name, empty)
+
+
+def test_pip_install_built_the_module_and_it_is_the_one_in_use(monkeypatch, tmp_path):
+    """``pip install`` compiled ``lean.c`` (setup.py, DAQP's headers from the build
+    environment's CasADi) and stamped it with the key of this source and of the DAQP
+    headers of the CasADi that runs here, so it is loaded without a first-use build (CI
+    installs with a compiler; a machine without one skips)."""
+    from sbtv.solvers.jit import c_compiler
+
+    if c_compiler() is None:
+        pytest.skip("no C compiler: pip install could not build the module")
+    path = lean._installed()
+    assert path is not None, "pip install did not build sbtv/solvers/sqp/_lean*.so"
+    _fresh_module_state(monkeypatch, tmp_path)
+    assert lean.module() is not None
+    assert lean.ORIGIN["module"] == f"installed {path}"
+    assert not (tmp_path / "cache").exists()  # nothing was compiled
+
+
+def test_an_installed_module_of_another_stamp_is_not_used(monkeypatch, tmp_path):
+    """The installed module's stamp no longer matches (``lean.c`` edited in an editable
+    install, or another CasADi than at build time): it is not used; the module is built
+    on first use under the new key."""
+    from sbtv.solvers.jit import c_compiler
+
+    if c_compiler() is None or lean._installed() is None:
+        pytest.skip("no compiler or no installed module")
+    key = "0123456789abcdef0123"
+    monkeypatch.setattr(lean, "lean_key", lambda casadi_dir: key)
+    _fresh_module_state(monkeypatch, tmp_path)
+    assert lean._load(lean._installed(), key) is None
+    mod = lean.module()
+    assert mod is not None
+    built = tmp_path / "cache" / f"sbtv_lean_sqp_{key}.so"
+    assert lean.ORIGIN["module"] == f"cache {built}" and built.exists()
+    assert mod[0].sbtv_lean_key().decode() == key
 
 
 @pytest.fixture

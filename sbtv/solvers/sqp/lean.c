@@ -407,6 +407,12 @@ static int soc_point(int nx, int ng, const double *x, const double *d, const dou
     return 0;
 }
 
+#ifndef SBTV_LEAN_KEY
+#define SBTV_LEAN_KEY ""
+#endif
+/* The key it was built with (leankey.py: a hash of this source and of DAQP's headers). */
+const char *sbtv_lean_key(void) { return SBTV_LEAN_KEY; }
+
 /* The loop. On convergence the last evaluation is written to out_g (ng), out_gf (nx), out_J
  * (ng x nx, column-major) and out_H (nx x nx, the Hessian of the Lagrangian at the returned
  * multipliers, before convexification), for the verification to reuse; each may be NULL. */

@@ -16,17 +16,20 @@ point again from the original start, so robustness is unchanged; :data:`STATS` c
 both. The result is verified like any other (:func:`sbtv.solvers.verify`): ``success``
 still means recomputed KKT residuals.
 
-The module is compiled on first use by the machine's C compiler into the compile cache
-(``$SBTV_CACHE``), keyed by a hash of its source and of CasADi's DAQP build, like the
-model's Functions: ``pip install`` needs no compiler, and a machine without one (or
+The module is compiled by ``pip install`` (``setup.py``: the machine's C compiler, DAQP's
+headers from the CasADi of the build environment) and used when its stamp
+(:func:`.leankey.lean_key`, a hash of ``lean.c`` and of DAQP's headers) matches the CasADi it
+runs with; otherwise (another CasADi, ``lean.c`` edited in an editable install, an install
+without a compiler) it is compiled on first use into the compile cache (``$SBTV_CACHE``)
+under that key, like the model's Functions. A machine without a compiler (or
 ``SBTV_JIT=0``, or an NLP with apart row groups, or no compiled Functions) runs the Python
-SQP, logging why once (:data:`UNAVAILABLE`).
+SQP, logging why once (:data:`UNAVAILABLE`). :data:`ORIGIN` says which module is in use.
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
+import importlib.machinery
 import logging
 import os
 import subprocess
@@ -37,9 +40,10 @@ from typing import Any
 
 import numpy as np
 
+from sbtv.solvers.sqp.leankey import KEY_MACRO, SOURCE, lean_key
+
 LOG = logging.getLogger(__name__)
 
-SOURCE = Path(__file__).with_name("lean.c")
 REASONS = {0: "converged", 1: "QP not solved", 2: "line search failed",
            3: "iteration limit", 4: "non-finite value", 5: "out of memory",
            6: "eigen-decomposition failed", 7: "elastic step without progress"}
@@ -59,6 +63,10 @@ ALPHA_MIN = 1e-3
 """Smallest line-search step the lean path accepts; below it the iteration is retried with
 more damping (STALL_RETRIES times, as the Python SQP), then handed over (the Python SQP's
 elastic mode and penalty raises are needed)."""
+
+ORIGIN: dict[str, str] = {}
+"""``"module"`` -> where the loaded module came from: ``"installed"`` (built by ``pip
+install``) or ``"cache"`` (built on first use), with its path."""
 
 _LOCK = threading.Lock()
 _MODULE: list[Any] = []
@@ -116,17 +124,37 @@ def _casadi_dir() -> Path:
     return Path(casadi.__file__).parent
 
 
-def _library() -> Path:
-    """Where the built module is cached: a hash of the source and of CasADi's DAQP."""
+def _library(key: str) -> Path:
+    """Where the module built on first use is cached, by its key."""
     from sbtv.solvers.jit import cache_dir
 
-    daqp = _casadi_dir() / "libdaqp.so"
-    key = hashlib.sha256(SOURCE.read_bytes() + str(daqp.stat().st_size).encode()
-                         + str(daqp.stat().st_mtime_ns).encode()).hexdigest()[:20]
     return cache_dir() / f"sbtv_lean_sqp_{key}.so"
 
 
-def _build(lib: Path) -> None:
+def _installed() -> Path | None:
+    """The module ``pip install`` built (``setup.py``), if there is one."""
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        path = SOURCE.with_name(f"_lean{suffix}")
+        if path.exists():
+            return path
+    return None
+
+
+def _load(path: Path, key: str) -> Any | None:
+    """The module at ``path`` with ``libdaqp`` resolved from the CasADi in use, or None when
+    it was built for another source or DAQP (its stamp is not ``key``)."""
+    ctypes.CDLL(str(_casadi_dir() / "libdaqp.so"), mode=ctypes.RTLD_GLOBAL)
+    mod = ctypes.CDLL(str(path))
+    mod.sbtv_lean_key.restype = ctypes.c_char_p
+    stamp = mod.sbtv_lean_key().decode()
+    if stamp != key:
+        LOG.debug("lean module %s was built for %r, not %r: not used", path, stamp, key)
+        return None
+    mod.sbtv_lean_sqp.restype = ctypes.c_int
+    return mod
+
+
+def _build(lib: Path, key: str) -> None:
     from sbtv.solvers.jit import c_compiler
 
     cc = c_compiler()
@@ -136,7 +164,8 @@ def _build(lib: Path) -> None:
     lib.parent.mkdir(parents=True, exist_ok=True)
     tmp = lib.parent / f".{lib.name}.{os.getpid()}.tmp"
     cmd = [cc, "-O2", "-fPIC", "-shared", str(SOURCE), "-o", str(tmp),
-           f"-I{cas / 'include'}", f"-L{cas}", "-ldaqp", f"-Wl,-rpath,{cas}", "-lm"]
+           f"-I{cas / 'include'}", f'-D{KEY_MACRO}="{key}"', f"-L{cas}", "-ldaqp",
+           f"-Wl,-rpath,{cas}", "-lm"]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     if out.returncode != 0:
         tmp.unlink(missing_ok=True)
@@ -157,8 +186,8 @@ def _dsyev_pointer() -> int:
 
 
 def module() -> Any | None:
-    """The built and loaded C module (built on first use), or None when it cannot be (the
-    reason in :data:`UNAVAILABLE`, logged once)."""
+    """The loaded C module (the installed one when its stamp matches, else built on first
+    use), or None when it cannot be (the reason in :data:`UNAVAILABLE`, logged once)."""
     with _LOCK:
         if _MODULE:
             return _MODULE[0]
@@ -169,16 +198,23 @@ def module() -> Any | None:
 
             if not enabled():
                 raise RuntimeError("SBTV_JIT=0")
-            lib = _library()
-            if not lib.exists():
-                with _compile_lock(True):
-                    if not lib.exists():
-                        _build(lib)
-            mod = ctypes.CDLL(str(lib))
-            mod.sbtv_lean_sqp.restype = ctypes.c_int
+            key = lean_key(_casadi_dir())
+            origin, path = "installed", _installed()
+            mod = _load(path, key) if path is not None else None
+            if mod is None:
+                origin, path = "cache", _library(key)
+                if not path.exists():
+                    with _compile_lock(True):
+                        if not path.exists():
+                            _build(path, key)
+                mod = _load(path, key)
+                if mod is None:
+                    raise RuntimeError(f"{path} is not the module of key {key}")
+            ORIGIN["module"] = f"{origin} {path}"
             _MODULE.append((mod, _dsyev_pointer()))
             return _MODULE[0]
-        except (OSError, RuntimeError, KeyError, subprocess.SubprocessError) as exc:
+        except (OSError, RuntimeError, KeyError, AttributeError,
+                subprocess.SubprocessError) as exc:
             UNAVAILABLE["module"] = f"{type(exc).__name__}: {exc}"
             LOG.warning("the SQP's compiled lean path is not available (%s); the Python SQP "
                         "solves every point", UNAVAILABLE["module"])
