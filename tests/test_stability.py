@@ -327,16 +327,21 @@ def test_eigenvalues_are_the_descriptor_pencils(loop):
     assert taus is not None
     ix = an._index(loop, ("front",))
     k, n, rows = ix.k, ix.n, ix.rows
+    # the gathered columns by name: positions, their rates, the velocities, the lags
+    nx = len(an.model.state_names)
+    cols = ix.low_lag[1].ravel()
+    assert [an.model.state_names[c] for c in cols[:k]] == ix.positions
+    assert [an.dyn_names[c - nx] for c in cols[k:2 * k]] == [f"{q}_rate" for q in ix.positions]
+    assert all(c < nx for c in cols[2 * k:n])
+    assert [an.dyn_names[c - nx] for c in cols[n:]] == [f"s{a}{i}_lag" for a in "xy"
+                                                       for i in range(1, 5)]
+    jac, slips = np.concatenate((jx, jd), axis=1), np.concatenate((sx, sd), axis=1)
     E = np.eye(n + 8)
-    E[k:n, k:n] = -jd[ix.mass]
-    E[n:, :n] = np.hstack([sx[:, ix.state_positions], sd[:, ix.rate_columns],
-                           sx[:, ix.state_velocities]])
+    E[k:n, k:n] = -jac[ix.mass]
+    E[n:, :n] = slips[:, ix.slip_columns]
     A = np.zeros((n + 8, n + 8))
     A[:k, k:2 * k] = np.eye(k)
-    A[k:n, :k] = jx[ix.stiffness]
-    A[k:n, k:2 * k] = jd[ix.damping]
-    A[k:n, 2 * k:n] = jx[ix.velocity]
-    A[k:n, n:] = jd[ix.lag]
+    A[k:n, :] = jac[ix.low_lag]
     A[n:, n:] = -np.diag(1.0 / taus)
     if loop == "closed":  # dT = -(K du + D du') / (dQ_u/d dT)
         left, right = (an.model.input_names.index(f"motor_torque_{s}")
@@ -354,3 +359,25 @@ def test_eigenvalues_are_the_descriptor_pencils(loop):
     np.testing.assert_allclose(sorted(got.eigenvalues, key=key), sorted(want, key=key),
                                rtol=1e-7, atol=1e-7 * np.abs(want).max())
     assert got.max_real == pytest.approx(want.real.max(), rel=1e-8, abs=1e-9)
+
+
+def test_participation_from_lapacks_left_vectors_is_the_inverse_eigenvectors():
+    """The participation factors from LAPACK's left and right eigenvectors (no inverse:
+    ``_participation``) equal p_ij = |(R^-1)_ji R_ij| normalised per mode, on a matrix
+    with real modes and complex pairs."""
+    from scipy.linalg.lapack import dgeev
+
+    from sbtv.model.stability import _participation
+
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal((12, 12))
+    wr, wi, vl, vr, info = dgeev(a, compute_vl=1, compute_vr=1)
+    assert info == 0 and (wi > 0).sum() >= 2 and (wi == 0).sum() >= 2
+    lam, right = np.linalg.eig(a)
+    part = np.abs(np.linalg.inv(right).T * right)
+    part /= part.sum(axis=0, keepdims=True)
+    # the same modes in the same order (both LAPACK's dgeev, pairs + imaginary first)
+    np.testing.assert_allclose(lam, wr + 1j * wi, rtol=1e-12, atol=1e-12)
+    for rows in ((0,), (3, 4), tuple(range(12))):
+        np.testing.assert_allclose(_participation(vl, vr, wi, rows), part[list(rows)].sum(0),
+                                   rtol=1e-9, atol=1e-12)

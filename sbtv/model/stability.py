@@ -62,6 +62,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.linalg.lapack import dgeev as _dgeev
 
 from sbtv.buffered import in_place
 from sbtv.model.architecture import RACKS, ModelStructure
@@ -244,33 +245,52 @@ class StabilityAnalyser:
         jx, jd, ju, sx, sd = self.linearise_all(x, u, speed, mu, veh)
         taus = self.relaxation_times(x, u, speed, mu, veh, loads)
         lag = (taus, sx, sd) if taus is not None else None
-        return [self._loop(jx, jd, ju, loop, feedback, free, lag) for loop in loops]
-
-    def _loop(self, jx: np.ndarray, jd: np.ndarray, ju: np.ndarray, loop: str,
-              feedback: RackFeedback | None, free: tuple[str, ...],
-              lag: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-              ) -> PointStability:
-        names = self.model
         first = RACK_OF_AXLE[free[0]] if free else "rack"
-        k_rack = float(jx[names.residual_names.index(first), names.state_names.index(first)])
-        ix = self._index(loop, free)
+        k_rack = float(jx[self.model.residual_names.index(first),
+                          self.model.state_names.index(first)])
+        systems: dict[str, np.ndarray | str] = {}
+        if "held" in loops:
+            systems.update(self._systems(jx, jd, ju, ("held",), feedback, free, lag))
+        rest = tuple(loop for loop in ("open", "closed") if loop in loops)
+        if rest:
+            systems.update(self._systems(jx, jd, ju, rest, feedback, free, lag))
+        out = []
+        for loop in loops:
+            system = systems[loop]
+            if isinstance(system, str):
+                out.append(PointStability.unknown(loop, system, k_rack))
+            else:
+                out.append(self._modes(system, self._index(loop, free).k, loop, k_rack))
+        return out
+
+    def _systems(self, jx: np.ndarray, jd: np.ndarray, ju: np.ndarray,
+                 loops: tuple[str, ...], feedback: RackFeedback | None,
+                 free: tuple[str, ...],
+                 lag: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+                 ) -> dict[str, np.ndarray | str]:
+        """E^-1 A of each loop (``held``, or ``open`` and/or ``closed``, which share their
+        blocks), or the reason it has none."""
+        names = self.model
+        ix = self._index(loops[0], free)
         k, n, rows = ix.k, ix.n, ix.rows
         size = n + (8 if lag is not None else 0)
         # E z' = A z with E = [[I, 0], [0, M]] and A's first k rows [0, I, 0]: only the
-        # rows k..n need M^-1, so E^-1 A is built by blocks (one (k+6)-row solve)
-        low = np.empty((n - k, size))
-        low[:, :k] = jx[ix.stiffness]
-        low[:, k:2 * k] = jd[ix.damping]
-        low[:, 2 * k:n] = jx[ix.velocity]
-        if loop == "closed":
+        # rows k..n need M^-1, so E^-1 A is built by blocks (one (k+6)-row solve); the
+        # blocks are gathered from [dR/dx, dR/d dyn] in one take each
+        jac = np.concatenate((jx, jd), axis=1)
+        low = jac[ix.low_lag if lag is not None else ix.low]
+        out: dict[str, np.ndarray | str] = {}
+        gains: list[tuple[int, float, float]] = []  # (position, K, D) / authority per rack
+        cols: list[np.ndarray] = []
+        if "closed" in loops:
             fb = feedback or RackFeedback()
             wheels = self.structure.motor_wheels()
             for axle in free:
                 pair = (1, 2) if axle == "front" else (3, 4)
                 if not all(w in wheels for w in pair):
-                    return PointStability.unknown(
-                        loop, f"the {axle} axle has no motors: no torque-difference loop",
-                        k_rack)
+                    out["closed"] = (f"the {axle} axle has no motors: no torque-difference "
+                                     "loop")
+                    break
                 left = names.input_names.index(wheels[pair[0]][0])
                 right = names.input_names.index(wheels[pair[1]][0])
                 rack = RACK_OF_AXLE[axle]
@@ -278,43 +298,60 @@ class StabilityAnalyser:
                 d_dt = 0.5 * (ju[:, left] - ju[:, right])
                 authority = float(d_dt[names.residual_names.index(rack)])
                 if not abs(authority) > 1e-9:
-                    return PointStability.unknown(
-                        loop, f"the {axle} torque difference has no steering moment here "
-                        "(dQ_u/d dT = 0): no closed loop", k_rack)
-                iu = ix.positions.index(rack)
-                col = d_dt[rows]
-                low[:, iu] += col * (-fb.stiffness / authority)
-                low[:, k + iu] += col * (-fb.damping / authority)
+                    out["closed"] = (f"the {axle} torque difference has no steering moment "
+                                     "here (dQ_u/d dT = 0): no closed loop")
+                    break
+                # the feedback dT = -(K u + D u') / authority adds d_dt K and D columns
+                gains.append((ix.positions.index(rack), -fb.stiffness / authority,
+                              -fb.damping / authority))
+                cols.append(d_dt[rows])
+        if "closed" in out:
+            gains, cols = [], []
+        abar = np.zeros((size, size))
+        abar[ix.eye_rows, ix.eye_cols] = 1.0
+        try:
+            solved = np.linalg.solve(-jac[ix.mass],
+                                     np.column_stack([low, *cols]) if cols else low)
+        except np.linalg.LinAlgError as exc:
+            return {loop: f"singular linearisation ({exc})" for loop in loops}
+        abar[k:n] = solved[:, :size]
         if lag is not None:
             # lagged slips s_L = s_kin + d: tau s_L' = s_kin - s_L, i.e. s_kin' + d' = -d/tau,
             # with s_kin' = dS/dP P' + dS/dP' P'' + dS/dV V' (= S_z z'); the residual
             # rows see d through the tyres. In [[E, 0], [S_z, I]] [z; d]' = [[A, R_d],
             # [0, -1/tau]] [z; d] the lag rows are d' = -d/tau - S_z z'.
             taus, sx, sd = lag
-            low[:, n:] = jd[ix.lag]
-        abar = np.zeros((size, size))
-        abar[ix.eye_rows, ix.eye_cols] = 1.0
-        try:
-            abar[k:n] = np.linalg.solve(-jd[ix.mass], low)
-            if lag is not None:
-                s_z = np.hstack([sx[:, ix.state_positions], sd[:, ix.rate_columns],
-                                 sx[:, ix.state_velocities]])
-                abar[n:] = -(s_z @ abar[:n])
-                abar[ix.lag_diagonal] -= 1.0 / taus
-            lam, right_vecs = np.linalg.eig(abar)
-            left_vecs = np.linalg.inv(right_vecs)
-        except np.linalg.LinAlgError as exc:
-            return PointStability.unknown(loop, f"singular linearisation ({exc})", k_rack)
-        if not np.all(np.isfinite(lam)):
-            return PointStability.unknown(loop, "non-finite eigenvalues", k_rack)
-        part = np.abs(left_vecs.T * right_vecs)
-        part /= np.maximum(part.sum(axis=0, keepdims=True), 1e-300)
-        yaw_rows = [2 * k, 2 * k + 1]  # side slip, yaw rate
-        lateral = part[yaw_rows].sum(axis=0) >= YAW_PARTICIPATION
-        order = np.argsort(-lam.real)
-        lam = lam[order]
+            s_z = np.concatenate((sx, sd), axis=1)[:, ix.slip_columns]
+        for loop in loops:
+            if loop in out:
+                continue
+            mat = abar
+            if loop == "closed":
+                mat = abar.copy()
+                for j, (iu, kk, dd) in enumerate(gains):
+                    mat[k:n, iu] += solved[:, size + j] * kk
+                    mat[k:n, k + iu] += solved[:, size + j] * dd
+            if lag is not None:  # assigned: the open loop's rows are not the closed one's
+                mat[n:] = -(s_z @ mat[:n])
+                mat[ix.lag_diagonal] -= 1.0 / taus
+            out[loop] = mat if np.isfinite(mat).all() else "non-finite linearisation"
+        return out
+
+    def _modes(self, abar: np.ndarray, k: int, loop: str, k_rack: float
+               ) -> PointStability:
+        """The eigenvalues of E^-1 A and the yaw margin (``k``: positions, the side slip
+        and yaw rate rows follow their rates)."""
+        # LAPACK's dgeev: eigenvalues with their right and left eigenvectors (a complex
+        # pair j, j+1 as v = v_j +- i v_{j+1}, the one of positive imaginary part first)
+        wr, wi, vl, vr, info = _dgeev(abar, compute_vl=1, compute_vr=1)
+        if info != 0 or not (np.isfinite(wr).all() and np.isfinite(wi).all()):
+            return PointStability.unknown(
+                loop, f"the eigen-decomposition failed (LAPACK dgeev info {info})", k_rack)
+        lateral = _participation(vl, vr, wi, (2 * k, 2 * k + 1)) >= YAW_PARTICIPATION
+        order = np.argsort(-wr, kind="stable")
+        lam = (wr + 1j * wi)[order]
         lateral = lateral[order]
-        max_real = float(lam.real[0])
+        max_real = float(wr[order[0]])
         reason = ""
         if lateral.any():
             yaw_margin = float(-lam.real[lateral].max())
@@ -348,11 +385,13 @@ class StabilityAnalyser:
             k = len(pos)
             n = 2 * k + len(DYN_VELOCITIES)
             lag_cols = 2 * n_all + 6 + np.arange(8)  # the lags' dyn columns
+            nx = len(m.state_names)  # dR/d dyn's columns follow dR/dx's in [jx, jd]
+            low = np.concatenate([cp, nx + rate, cv])
             hit = self._indices[key] = _Indices(
-                k=k, n=n, rows=rows, mass=np.ix_(rows, accel),
-                stiffness=np.ix_(rows, cp), damping=np.ix_(rows, rate),
-                velocity=np.ix_(rows, cv), positions=pos, state_positions=cp,
-                rate_columns=rate, state_velocities=cv, lag=np.ix_(rows, lag_cols),
+                k=k, n=n, rows=rows, mass=np.ix_(rows, nx + accel),
+                low=np.ix_(rows, low),
+                low_lag=np.ix_(rows, np.concatenate([low, nx + lag_cols])),
+                positions=pos, slip_columns=np.concatenate([cp, nx + rate, cv]),
                 eye_rows=np.arange(k), eye_cols=k + np.arange(k),
                 lag_diagonal=(n + np.arange(8), n + np.arange(8)))
         return hit
@@ -366,29 +405,49 @@ def _position_rows(positions: Sequence[str]) -> list[str]:
 
 @dataclass(frozen=True)
 class _Indices:
-    """Where a loop's E and A blocks sit in the Jacobians (computed once per loop)."""
+    """Where a loop's E and A blocks sit in the Jacobians (computed once per loop), as
+    indices into [dR/dx, dR/d dyn] (and [dS/dx, dS/d dyn] for the slips)."""
 
     k: int
     n: int
     rows: np.ndarray
+    """The residual rows of the positions and velocities."""
     mass: tuple[np.ndarray, ...]
-    stiffness: tuple[np.ndarray, ...]
-    damping: tuple[np.ndarray, ...]
-    velocity: tuple[np.ndarray, ...]
+    """M: the rows' columns of the rates of the positions and velocities."""
+    low: tuple[np.ndarray, ...]
+    """The rows' columns of the positions (stiffness), their rates (damping) and the
+    velocities: A's rows k..n."""
+    low_lag: tuple[np.ndarray, ...]
+    """``low`` and the columns of the 8 slip lags."""
     positions: list[str]
-    state_positions: np.ndarray
-    """State indices of the loop's positions (columns of d/dx)."""
-    rate_columns: np.ndarray
-    """``dyn`` indices of their rates."""
-    state_velocities: np.ndarray
-    """State indices of the velocities (side slip, yaw rate, spins)."""
-    lag: tuple[np.ndarray, ...]
-    """The residual rows' columns of the 8 slip lags in d/d dyn."""
+    slip_columns: np.ndarray
+    """The kinematic slips' columns of the positions, their rates and the velocities."""
     eye_rows: np.ndarray
     eye_cols: np.ndarray
     """Where E^-1 A's identity block (dP' = dPdot) sits."""
     lag_diagonal: tuple[np.ndarray, np.ndarray]
     """The lag states' diagonal (-1/tau) in E^-1 A."""
+
+
+def _participation(vl: np.ndarray, vr: np.ndarray, wi: np.ndarray,
+                   rows: tuple[int, ...]) -> np.ndarray:
+    """The summed participation of the states ``rows`` in each mode, from LAPACK's real
+    packing of the left (``vl``) and right (``vr``) eigenvectors.
+
+    The participation factor of state i in mode j is p_ij = l_ji r_ij with l_j the row of
+    R^-1 (Verghese, Perez-Arriaga & Schweppe, IEEE Trans. PAS-101, 1982); l_j is LAPACK's
+    left eigenvector u_j^H scaled by 1 / (u_j^H r_j), so the factors normalised to a unit
+    sum over the states are |u_ij| |r_ij| / sum_i |u_ij| |r_ij|, with no inverse. A complex
+    pair's moduli squared, v_j^2 + v_{j+1}^2, are both modes' (summed by one product)."""
+    sq_l, sq_r = vl * vl, vr * vr
+    pair = np.flatnonzero(wi > 0)
+    if pair.size:
+        both = np.eye(len(wi))
+        both[pair + 1, pair] = 1.0
+        both[pair, pair + 1] = 1.0
+        sq_l, sq_r = sq_l @ both, sq_r @ both
+    part = np.sqrt(sq_l * sq_r)
+    return part[list(rows)].sum(axis=0) / np.maximum(part.sum(axis=0), 1e-300)
 
 
 _ANALYSERS: dict[int, tuple[Any, StabilityAnalyser]] = {}
