@@ -172,6 +172,23 @@ def test_the_second_order_check_on_known_points():
     assert "not a local minimum" in _check(out, [0.0, 1.0], [-0.5], [0.0, 0.0])
 
 
+def test_the_second_order_check_with_a_bound_and_a_row_through_the_same_variable():
+    """-x0^2 + x1 x2 at (1, 0, 0) with x0 <= 1 strongly active (lam_x0 = 2) and one
+    equality through x0, x1 and x2: the bound fixes x0 (its -2 curvature does not count)
+    and the row leaves one direction in (x1, x2): (1, 1) on x0 + x1 - x2 = 1 (x1 x2 = t^2,
+    a minimum), (1, -1) on x0 + x1 + x2 = 1 (-t^2, not one). The null space is taken of the
+    row's columns outside the bound's variable, embedded back (``negative_curvature``)."""
+    f = lambda x: -x[0] ** 2 + x[1] * x[2]  # noqa: E731
+    on = _nlp("b", 3, f, lambda x: [x[0] + x[1] - x[2]], [1.0], [1.0], ubx=[1.0, INF, INF])
+    off = _nlp("b", 3, f, lambda x: [x[0] + x[1] + x[2]], [1.0], [1.0], ubx=[1.0, INF, INF])
+    assert _check(on, [1.0, 0.0, 0.0], [0.0], [2.0, 0.0, 0.0]) == ""
+    why = _check(off, [1.0, 0.0, 0.0], [0.0], [2.0, 0.0, 0.0])
+    assert "not a local minimum" in why and "1 free directions" in why
+    # the check alone (not a KKT point then): with lam_x0 = 0 the bound is only weakly
+    # active, x0 is free too and -x0^2 is flagged
+    assert "not a local minimum" in _check(on, [1.0, 0.0, 0.0], [0.0], [0.0, 0.0, 0.0])
+
+
 def test_the_second_order_check_never_refuses_a_cone_minimum():
     """x1^2 + x2^2 + 6 x1 x2 on x >= 0 has a local minimum at the origin with both bounds
     weakly active; its Hessian's negative curvature (-4 along (1, -1)) leaves the cone

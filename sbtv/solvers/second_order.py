@@ -92,20 +92,28 @@ def negative_curvature(x: np.ndarray, g: np.ndarray, grad_f: np.ndarray, jac_g: 
     sx, wx, sgx = _active(x, lbx, ubx, lam_x, lam_tol)
     sg, wg, sgg = _active(g, lbg, ubg, lam_g, lam_tol)
     eye = np.eye(nx)
-    A = np.vstack([jac_g[sg], eye[sx]])
 
     def rank(s: np.ndarray) -> int:
         return int((s > 1e-10 * max(1.0, float(s[0]))).sum()) if s.size else 0
 
-    if A.shape[0] >= nx and rank(np.linalg.svd(A, compute_uv=False)) == nx:
+    # A = [jac_g[strong]; the unit rows of the strongly active bounds]: its null space is
+    # d = 0 on those bounds' variables and the null space of jac_g[strong]'s other columns
+    # (rank A = #bounds + rank of those columns), so only that smaller block is decomposed
+    free = ~sx
+    A = jac_g[sg][:, free]
+    n_free = int(free.sum())
+    if n_free == 0 or (A.shape[0] >= n_free
+                       and rank(np.linalg.svd(A, compute_uv=False)) == n_free):
         return ""  # the active constraints fix every direction (singular values alone)
     if A.shape[0]:
         _, s, vt = np.linalg.svd(A, full_matrices=True)
-        Z = vt[rank(s):].T
+        null = vt[rank(s):].T
     else:
-        Z = eye
-    if Z.shape[1] == 0:
+        null = np.eye(n_free)
+    if null.shape[1] == 0:
         return ""
+    Z = np.zeros((nx, null.shape[1]))
+    Z[free] = null
     H = hess()
     scale = max(1.0, float(np.abs(H).max(initial=0.0)))
     w, V = np.linalg.eigh(Z.T @ H @ Z)
