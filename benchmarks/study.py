@@ -71,7 +71,7 @@ print(json.dumps({"wall": wall, "failed": s.failed, "computed": s.computed,
 
 
 SCALE_CHILD = """
-import dataclasses, json, os, sys, time
+import dataclasses, json, os, resource, sys, time
 from sbtv.store.hdf5 import ResultsWriter, open_results
 from sbtv.study import load_study
 from sbtv.study.compute import run_case
@@ -94,10 +94,12 @@ with ResultsWriter(sys.argv[2], study) as w:
             marks[k / n] = time.perf_counter() - t0
         if k % (n // 4) == 0:
             rss[k / n] = rss_mb()
+    before_merge = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     tf = time.perf_counter()
     w.finalize()
     merge = time.perf_counter() - tf
 total = time.perf_counter() - t0
+after_merge = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 tr = time.perf_counter()
 back = open_results(sys.argv[2])
 read = time.perf_counter() - tr
@@ -107,7 +109,8 @@ read_attrs = time.perf_counter() - tr
 assert len(back.cases) == n
 print(json.dumps({"n": n, "first": sum(times[:200]) / 200, "last": sum(times[-200:]) / 200,
                   "marks": marks, "rss": rss, "merge": merge, "total": total, "read": read,
-                  "read_attrs": read_attrs,
+                  "read_attrs": read_attrs, "peak_commits_mb": before_merge,
+                  "peak_merge_mb": after_merge,
                   "size_mb": os.path.getsize(sys.argv[2]) / 2**20}))
 """
 
@@ -129,7 +132,9 @@ def scale(n: int, tmp: Path) -> None:
     print(f"  commit, first 200: {1e3 * r['first']:.2f} ms/case; last 200: "
           f"{1e3 * r['last']:.2f} ms/case; ratio {r['last'] / r['first']:.2f} (goal <= 1.2)")
     print("  resident memory: " + ", ".join(f"{100 * float(k):.0f} % {v:.0f} MB"
-                                            for k, v in r["rss"].items()))
+                                            for k, v in r["rss"].items())
+          + f"; peak {r['peak_commits_mb']:.0f} MB through the commits, "
+          f"{r['peak_merge_mb']:.0f} MB with the final merge")
     errs = []
     for frac, el in sorted((float(k), v) for k, v in r["marks"].items()):
         eta_total = el / frac
