@@ -218,3 +218,30 @@ def test_run_case_returns_its_identity_even_when_it_fails(study):
     res = run_case(inputs)
     assert res.case_id == case_id(inputs) and res.status == "failed"
     assert "Traceback" in res.error and all(v != v for v in res.scalars.values())
+
+
+def test_reading_only_named_columns_of_the_point_tables(study, tmp_path):
+    """``open_results(path, tables=("success",))`` reads just those columns of each case's
+    point tables (what the run's summary counts failed points from), the same values as
+    the whole read, with every attribute; a column a table lacks is left out. In the
+    merged file and in the parts an interrupted run leaves."""
+    out = tmp_path / "r.h5"
+    env = {"ax": [0.0, 1.0, 2.0], "ay": [5.0, 4.0, 0.0], "success": [True, False, True]}
+    steer = {"ay": [1.0, 2.0], "success": [True, True]}
+    with ResultsWriter(out, study) as w:
+        for case, label in zip(study.cases[:2], ("a", "bb"), strict=True):
+            w.write_case(case, CaseResult(case.case_id, "ok",
+                                          scalars={"performance_index": float(len(label))},
+                                          envelope=env, steering=steer))
+        for done in (False, True):
+            if done:
+                w.finalize()
+            full = open_results(out)
+            some = open_results(out, tables=("success", "not_a_column"))
+            assert set(some.cases) == set(full.cases) and len(some.cases) == 2
+            for cid, rec in some.cases.items():
+                assert repr(rec.attrs) == repr(full.cases[cid].attrs)  # NaN == NaN here
+                assert set(rec.envelope) == {"success"} and set(rec.steering) == {"success"}
+                assert rec.envelope["success"].tolist() == [True, False, True]
+                assert (rec.steering["success"].tolist()
+                        == full.cases[cid].steering["success"].tolist())

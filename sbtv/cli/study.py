@@ -54,7 +54,8 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"{summary.wall_time:.1f} s -> {summary.path}")
     from sbtv.store.hdf5 import open_results
 
-    print_summary(open_results(out), [c.case_id for c in study.cases])
+    # the summary counts failed points: the tables' success columns, not the whole tables
+    print_summary(open_results(out, tables=("success",)), [c.case_id for c in study.cases])
     return summary.exit_code
 
 

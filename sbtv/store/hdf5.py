@@ -32,7 +32,7 @@ import os
 import shutil
 import subprocess
 import threading
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -723,16 +723,17 @@ def check_results_file(path: str | Path) -> Path:
     return path
 
 
-def _read(f: h5py.File, into: Results, tables: bool = True) -> None:
+def _read(f: h5py.File, into: Results, tables: bool | Collection[str] = True) -> None:
     """Add what ``f`` holds to ``into`` (later reads replace earlier ones by name); without
     ``tables`` the cases' point tables are skipped (their attributes and gradients are
-    read)."""
+    read); a collection of column names reads only those columns of the point tables."""
     into.attrs.update({k: to_python(v) for k, v in f.attrs.items()})
+    only = None if isinstance(tables, bool) else tuple(tables)
     for cid, g in f.get("cases", {}).items():
         rec = CaseRecord(cid, {k: to_python(v) for k, v in g.attrs.items()})
         for part in ("envelope", "steering", "gradients", "ymd") if tables else ("gradients",):
             if part in g:
-                tab, cols = read_table(g[part])
+                tab, cols = read_table(g[part], None if part == "gradients" else only)
                 setattr(rec, part, tab)
                 for k, c in cols.items():
                     rec.columns[f"{part}.{k}"] = c
@@ -763,7 +764,7 @@ def _read(f: h5py.File, into: Results, tables: bool = True) -> None:
         into.optimisation[name] = orec
 
 
-def _read_file(path: Path, into: Results, tables: bool = True) -> None:
+def _read_file(path: Path, into: Results, tables: bool | Collection[str] = True) -> None:
     try:
         with h5py.File(path, "r") as f:
             _read(f, into, tables)
@@ -771,12 +772,15 @@ def _read_file(path: Path, into: Results, tables: bool = True) -> None:
         raise damaged(path, exc) from None
 
 
-def open_results(path: str | Path, tables: bool = True) -> Results:
+def open_results(path: str | Path, tables: bool | Collection[str] = True) -> Results:
     """Read a results file into numpy arrays and plain records, together with the parts an
     interrupted run left next to it (module docstring): every committed case.
 
     ``tables`` False skips the point tables of the cases (envelope and steering points),
-    which is most of the file: the ratings, statuses and gradients are all attributes."""
+    which is most of the file: the ratings, statuses and gradients are all attributes.
+    A collection of column names (e.g. ``("success",)``) reads only those columns of the
+    point tables: each column is a dataset, and a full case of the default study has ~60
+    of them (22 ms a case read whole, against 4 ms without tables, 2026-12-22)."""
     path = Path(path)
     parts = parts_dir(path)
     res = Results(str(path), {}, {}, {}, {}, {})

@@ -9,7 +9,7 @@ both write through :func:`write_table`; readers use :func:`read_table`.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from typing import Any
 
 import h5py
@@ -55,11 +55,14 @@ def read_dataset(ds: h5py.Dataset) -> Any:
                           ) from None
 
 
-def read_table(g: h5py.Group) -> tuple[dict[str, np.ndarray], dict[str, list[str]]]:
+def read_table(g: h5py.Group, only: Collection[str] | None = None
+               ) -> tuple[dict[str, np.ndarray], dict[str, list[str]]]:
     """Read a column table written by :func:`write_table`: the columns (strings decoded)
-    and, for 2-D columns with a ``columns`` attribute, their column names."""
+    and, for 2-D columns with a ``columns`` attribute, their column names; ``only``: just
+    these columns (those the table has), each a dataset read on its own."""
     tab, cols = {}, {}
-    for k, ds in g.items():
+    items = g.items() if only is None else ((k, g[k]) for k in only if k in g)
+    for k, ds in items:
         v = read_dataset(ds)
         if ds.dtype.kind == "O" or h5py.check_string_dtype(ds.dtype):
             v = np.array([x.decode() if isinstance(x, bytes) else x for x in v], dtype=object)
