@@ -814,3 +814,29 @@ def test_a_dask_cluster_without_workers_ends_the_run_instead_of_waiting(monkeypa
     with pytest.raises(SbtvError, match="no worker for 0.05 s"):
         while time.monotonic() - t0 < 5:
             next(gen)
+
+
+def test_a_study_without_derived_tables_does_not_read_its_cases_back(tmp_path, monkeypatch):
+    """The run reads the committed cases back only for its sensitivity and uncertainty
+    tables (10^4 parts take ~50 s to read): a plain grid study completes without reading
+    them, and its results hold every case and the grid index."""
+    from helpers import tiny_study, write_study
+
+    from sbtv.store import open_results
+    from sbtv.store.case import CaseResult
+    from sbtv.study import load_study, runner
+    from sbtv.study.schema import case_id
+
+    study = load_study(write_study(tmp_path, tiny_study("plain", "50.0, 60.0")))
+    assert not study.sensitivity_cases and not study.uncertainty_cases
+    monkeypatch.setattr(runner, "run_case", lambda inputs: CaseResult(
+        case_id(inputs), "ok", scalars={"performance_index": 1.0}))
+
+    def no_read(*args, **kwargs):
+        raise AssertionError("the run read its cases back")
+
+    monkeypatch.setattr(runner, "open_results", no_read)
+    out = tmp_path / "p.h5"
+    runner.run_study(study, out, executor="serial", quiet=True)
+    res = open_results(out, tables=False)
+    assert set(res.cases) == {c.case_id for c in study.cases}

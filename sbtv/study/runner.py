@@ -417,9 +417,14 @@ def run_study(study: Study, out: str | Path, executor: str = "processes",
                          res.wall_time)
         if bar is not None:
             bar.close()
-        stored = open_results(out, tables=False)  # the cases' ratings, read once for both
-        writer.write_tables(sensitivity_tables(study, stored), grid_index(study),
-                            uncertainty_tables(study, stored))
+        # the cases' ratings, read once for both (and only when a table needs them: reading
+        # 10^4 committed parts takes ~50 s)
+        if study.sensitivity_cases or study.uncertainty_cases:
+            stored = open_results(out, tables=False)
+            sens, unc = sensitivity_tables(study, stored), uncertainty_tables(study, stored)
+        else:
+            sens, unc = {}, {}
+        writer.write_tables(sens, grid_index(study), unc)
         for spec in study.optimisations:
             failed += run_optimisation(study, spec, writer)
         writer.finalize()
