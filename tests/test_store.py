@@ -53,6 +53,10 @@ def test_a_commit_writes_one_part_and_leaves_the_others_alone(study, tmp_path):
     assert len(res.cases) == 2 and "interrupted" not in res.attrs
     with h5py.File(out, "r") as f:                  # one self-contained file
         assert set(f["cases"]) == {c.case_id for c in study.cases[:2]}
+        # written once: no free-space tracking, whose in-memory list grew with every case
+        # the merge copied (docs: the store at scale)
+        strategy = f.id.get_create_plist().get_file_space_strategy()[0]
+        assert strategy == h5py.h5f.FSPACE_STRATEGY_NONE
 
 
 def test_overwrite_keeps_the_old_file_until_the_new_one_is_complete(study, tmp_path):

@@ -142,7 +142,10 @@ def _atomic_h5(target: Path, fill: Any, in_memory: bool = True) -> None:
                 fh.flush()
                 os.fsync(fh.fileno())
         else:
-            with h5py.File(tmp, "w", libver=("v110", "latest")) as f:
+            # fs_strategy "none": HDF5 tracks no freed space (a merged file is written once),
+            # whose in-memory list grew 1.3 kB with every case copied (2026-12-22: flat from
+            # the 1000th copy with it, on 6000 parts; the file 0.05 % smaller)
+            with h5py.File(tmp, "w", libver=("v110", "latest"), fs_strategy="none") as f:
                 fill(f)
                 f.flush()
             fd = os.open(tmp, os.O_RDONLY)
