@@ -249,3 +249,6 @@ def test_reading_only_named_columns_of_the_point_tables(study, tmp_path):
                 assert rec.envelope["success"].tolist() == [True, False, True]
                 assert (rec.steering["success"].tolist()
                         == full.cases[cid].steering["success"].tolist())
+    # one name without its tuple would read no column at all: refused, saying how to write it
+    with pytest.raises(TypeError, match=r"not the string 'success' \(write \('success',\)\)"):
+        open_results(out, tables="success")

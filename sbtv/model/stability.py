@@ -391,7 +391,7 @@ class StabilityAnalyser:
                 k=k, n=n, rows=rows, mass=np.ix_(rows, nx + accel),
                 low=np.ix_(rows, low),
                 low_lag=np.ix_(rows, np.concatenate([low, nx + lag_cols])),
-                positions=pos, slip_columns=np.concatenate([cp, nx + rate, cv]),
+                positions=pos, slip_columns=low,  # dS/dx has dR/dx's state columns
                 eye_rows=np.arange(k), eye_cols=k + np.arange(k),
                 lag_diagonal=(n + np.arange(8), n + np.arange(8)))
         return hit

@@ -785,6 +785,9 @@ def open_results(path: str | Path, tables: bool | Collection[str] = True) -> Res
     A collection of column names (e.g. ``("success",)``) reads only those columns of the
     point tables: each column is a dataset, and a full case of the default study has ~60
     of them (22 ms a case read whole, against 4 ms without tables, 2026-12-22)."""
+    if isinstance(tables, str):  # a str is a collection of its letters: no column matched
+        raise TypeError(f"open_results(tables=...): a bool or a collection of column names, "
+                        f"not the string {tables!r} (write ({tables!r},))")
     path = Path(path)
     parts = parts_dir(path)
     res = Results(str(path), {}, {}, {}, {}, {})
