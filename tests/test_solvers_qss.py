@@ -108,3 +108,32 @@ def test_a_solve_does_not_depend_on_what_ran_before(solver):
         np.testing.assert_array_equal(again.x, first.x)
     else:
         np.testing.assert_allclose(again.x, first.x, rtol=1e-12, atol=1e-12)
+
+
+def test_the_watchdog_ends_a_crawl_along_a_curved_slip_limit():
+    """A max-a_y point of the ``tight`` preset nobody tuned on (stress seed 6308, SbW,
+    21 km/h, mu 0.25; docs/solver-tuning.md): from the envelope's warm start the full QP
+    steps go towards IPOPT's optimum 0.8 away, but the slip limits' curvature makes the merit
+    reject them, so the SQP creeps along the boundary with steps of 1e-2 until the progress
+    window ends it. The watchdog, switched on by that stall, takes them whole and the solve
+    converges to IPOPT's optimum (IPOPT: 5 iterations)."""
+    from sbtv.solvers import solve
+    from sbtv.study.compare import collect_stress_points
+
+    pts, _, _ = collect_stress_points(1, 6308)
+    [pt] = [p for p in pts if p.point_id == "s6308_000_03"]
+    inst = pt.instance
+    b = inst.bounds.as_dict()
+
+    def run(solver, **options):
+        return solve(pt.nlp, inst.x0, inst.p, solver=solver, lam_g0=inst.lam_g0,
+                     lam_x0=inst.lam_x0, bounds=b, options=options or None)
+
+    ipopt = run("ipopt")
+    assert ipopt.success
+    crawl = run("sqp-daqp", watchdog=False)
+    assert not crawl.success and crawl.termination.value == "stalled"
+    assert crawl.f > ipopt.f + 5e-4  # stopped well short of the optimum
+    res = run("sqp-daqp")
+    assert res.success and res.kkt.max() <= 1e-6
+    assert res.f == pytest.approx(ipopt.f, abs=1e-7)

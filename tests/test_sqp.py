@@ -69,6 +69,41 @@ def test_maratos_full_steps_with_second_order_correction(solver, soc_method):
     assert any(row["alpha"] < 1.0 for row in off.log)       # the Maratos effect itself
 
 
+@pytest.mark.parametrize("solver", SQP_SOLVERS)
+def test_the_watchdog_takes_the_full_steps_the_maratos_effect_rejects(solver):
+    """N&W §15.6: without the second-order correction and with a monotone merit, every full
+    step is rejected and the solve crawls (backtracked to 1/4); with a progress window of
+    two iterations it ends ``stalled``. With the watchdog, the window's end switches it on:
+    it takes the rejected full step and accepts where the next iterations lead, since they
+    reach the sufficient decrease the full step had to give; full steps from then on, the
+    solution (1, 0), and no return to the point before the relaxed step."""
+    pr = maratos()
+    seen = []
+
+    def spy(st):
+        seen.append(dict(st.watchdog))
+        return False
+
+    def run(watchdog):
+        return solve(pr.nlp, pr.x0, np.zeros(0), solver=solver, lam_g0=np.array([-1.5]),
+                     lam_x0=np.zeros(2), options={"soc": False, "nonmonotone": 1,
+                                                  "progress_window": 2, "callback": spy,
+                                                  "watchdog": watchdog})
+
+    off = run(False)
+    assert not off.success and off.termination.value == "stalled"
+    assert seen[-1] == {"tried": 0, "failed": 0}
+    seen.clear()
+    res = run(True)
+    # f = 2 c(x) - x1: f within 2 tol_primal (1e-8) of -1 at a verified point
+    assert res.success and res.f == pytest.approx(-1.0, abs=2e-8)
+    np.testing.assert_allclose(res.x, [1.0, 0.0], atol=1e-8)
+    assert seen[-1] == {"tried": 1, "failed": 0}
+    first = next(k for k, d in enumerate(seen) if d["tried"])
+    assert [row["alpha"] for row in res.log[:2]] == [0.25, 0.25]  # the crawl before it
+    assert all(row["alpha"] == 1.0 for row in res.log[first:])
+
+
 def _square_bound_problem():
     # min x^2  s.t.  x^2 >= 4,  0 <= x <= 10: at x0 = 0.1 the linearisation asks for
     # d >= 19.95 while the bound allows d <= 9.9 -> inconsistent QP

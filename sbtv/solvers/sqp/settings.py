@@ -83,6 +83,13 @@ a bound counts as active in the second-order correction."""
 QP_LOOSE = 1e-3
 """Loosest QP acceptance of the inexact SQP (``SQPSettings.qp_forcing``): OSQP's first
 stage tolerance (:data:`sbtv.solvers.qp.osqp_.OSQP_STAGES`)."""
+WATCHDOG_STEPS = 3
+"""Iterations the watchdog (:class:`sbtv.solvers.sqp.solver.Watch`) lets a relaxed step
+have to reach its sufficient decrease, after which the solve goes back to the point before
+it: t = 1 + WATCHDOG_STEPS of N&W Algorithm 15.2 (after Chamberlain, Powell, Lemarechal &
+Pedersen, Math. Prog. Study 16, 1982). On the stress seeds 6201-6203 and 6301-6308, with
+the watchdog on at every backtracked step, three solved one warm start more than two or
+five (docs/solver-tuning.md)."""
 BFGS_DAMPING = 0.2
 """Powell's damping threshold (N&W Procedure 18.2)."""
 
@@ -152,6 +159,20 @@ class SQPSettings:
     ``nonmonotone`` iterates, the nonmonotone rule of Grippo, Lampariello & Lucidi (SIAM J.
     Numer. Anal. 23, 1986) as used in SQP by Panier & Tits (1991); 1 is the monotone
     N&W Algorithm 18.3."""
+    watchdog: bool = True
+    """Nonmonotone watchdog (N&W §15.6, Algorithm 15.2), switched on when the progress
+    window first runs out (the window then starts again; the solve ends ``no_progress`` at
+    its second end): an exact step whose predicted merit decrease is mostly the objective's
+    (``grad f^T d < -nu reduction``) and which the line search backtracked is taken whole,
+    and the solve accepts where the next WATCHDOG_STEPS iterations lead if one of them
+    reaches the sufficient decrease the full step had to give, else goes back to the point
+    before it and takes the backtracked step. Against the Maratos effect on a curved active
+    boundary, where the second-order correction is not enough: max-a_y points of the
+    ``tight`` preset crept along it with steps of 1e-2 until the progress window ended the
+    solve, where IPOPT converges in five iterations. Only after a stall, so that a solve
+    that progresses takes the same iterations as without it, and as the lean path's
+    (docs/solver-tuning.md: on at every backtracked step, it lost a point of an envelope and
+    sent 69 of 580 solves from the lean path to this one)."""
     damp_after_backtrack: bool = True
     """Raise the Levenberg damping tau after a backtracked step (see TAU_UP)."""
     inexact_first: bool = True

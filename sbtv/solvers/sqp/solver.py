@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import copy
 import threading
 import time
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -38,6 +39,7 @@ from sbtv.solvers.sqp.linalg import (
 )
 from sbtv.solvers.sqp.linesearch import (
     Evaluation,
+    LineSearchResult,
     NonmonotoneReference,
     Penalty,
     directional_derivative,
@@ -47,6 +49,7 @@ from sbtv.solvers.sqp.linesearch import (
 )
 from sbtv.solvers.sqp.report import IterationReport
 from sbtv.solvers.sqp.settings import (
+    ARMIJO,
     BUDGET_AFTER,
     BUDGET_ITERATIONS,
     DIVERGENCE,
@@ -62,6 +65,7 @@ from sbtv.solvers.sqp.settings import (
     STALL_RETRIES,
     TERMINATIONS,
     UNBOUNDED_STREAK,
+    WATCHDOG_STEPS,
     SQPSettings,
 )
 
@@ -133,6 +137,36 @@ def _thread_workspace(nlp: NLP) -> _Workspace:
     return spaces[nlp]
 
 
+_RESTORED = ("x", "lam_g", "lam_x", "f", "g", "gf", "J", "H", "warm", "cap_streak",
+             "infeas_streak", "stall_retries", "raises")
+"""The :class:`SQPState` fields a failed watchdog puts back (arrays are never changed in
+place, so references suffice), besides copies of its penalty, damping and reference."""
+
+
+@dataclass
+class Watch:
+    """A relaxed step of the watchdog (``SQPSettings.watchdog``): the point before it, which
+    the solve returns to unless one of the next WATCHDOG_STEPS iterates reaches
+
+        phi(x) <= f_k + nu viol_k + ARMIJO min(gfd - nu reduction, 0)
+
+    the Armijo condition the full step failed at x_k, at the current penalty nu (N&W
+    Algorithm 15.2; the merit and its directional derivative: N&W 18.27-18.29)."""
+
+    state: dict[str, Any]
+    f: float
+    viol: float
+    gfd: float
+    """grad f^T d at x_k."""
+    reduction: float
+    """viol(g) - viol(g + J d) at x_k."""
+    steps: int = 0
+
+    def target(self, nu: float) -> float:
+        """The merit an iterate must reach at penalty ``nu``."""
+        return self.f + nu * self.viol + ARMIJO * min(self.gfd - nu * self.reduction, 0.0)
+
+
 @dataclass
 class SQPState:
     """One solve's iterate and bookkeeping, updated in place by every iteration (as scipy's
@@ -172,6 +206,14 @@ class SQPState:
     raises: int = 0
     """Capped steps in a row, non-reducing elastic steps in a row, retries of a failed line
     search, penalty raises."""
+    watch: Watch | None = None
+    """The watchdog's relaxed step being tried (``SQPSettings.watchdog``), or None."""
+    watch_on: bool = False
+    """The watchdog is on: the progress window ran out once (``SQPSettings.watchdog``)."""
+    watch_blocked: bool = False
+    """The watchdog just went back: this iteration takes the backtracked step."""
+    watchdog: dict[str, int] = field(default_factory=lambda: {"tried": 0, "failed": 0})
+    """Relaxed steps taken and those the solve went back from."""
 
 
 @dataclass(frozen=True)
@@ -322,6 +364,11 @@ class SQP:
         st.best.append(min(kkt.max(), st.best[-1]) if st.best else kkt.max())
         if (s.progress_window and len(st.best) > s.progress_window
                 and st.best[-1] > PROGRESS_FACTOR * st.best[-1 - s.progress_window]):
+            if s.watchdog and not st.watch_on:
+                # a stall: once per solve, the watchdog and a new window before giving up
+                st.watch_on = True
+                st.best.clear()
+                return None
             return "no_progress"
         return None
 
@@ -368,6 +415,11 @@ class SQP:
 
         ls = line_search(x, step, nu, phi0, st.reference.reference(nu), dd, lbx, ubx,
                          lbg, ubg, lambda xt: self.trial(xt, p), correct)
+        if s.watchdog:
+            watched = self._watchdog(st, sv, step, ls, nu, viol0, reduction)
+            if watched is None:
+                return None  # back at the point before the relaxed step
+            ls = watched
         if not ls.accepted:
             # recovery: more model curvature (a shorter, better-conditioned step) and the
             # same iteration again, before giving up as stalled
@@ -421,6 +473,40 @@ class SQP:
         if not float(np.abs(st.x).max()) <= DIVERGENCE:  # also catches nan
             return "diverging"
         return None
+
+    def _watchdog(self, st: SQPState, sv: _Solve, step: Any, ls: LineSearchResult,
+                  nu: float, viol0: float, reduction: float) -> LineSearchResult | None:
+        """The watchdog (``SQPSettings.watchdog``, :class:`Watch`) on this iteration's line
+        search ``ls``: the step to take (``ls`` itself, or the full step when it starts a
+        relaxed one), or None after putting the state back to the point before the relaxed
+        step (the next iteration then takes the backtracked step)."""
+        w = st.watch
+        if w is not None:
+            w.steps += 1
+            if ls.accepted:
+                ft, gt = self.trial(ls.x, sv.p)
+                if ft + nu * merit_violation(gt, sv.lbg, sv.ubg) <= w.target(nu):
+                    st.watch = None  # the relaxed step paid off
+                    return ls
+            if ls.accepted and w.steps < WATCHDOG_STEPS:
+                return ls
+            st.watch = None
+            st.watchdog["failed"] += 1
+            for k, v in w.state.items():
+                setattr(st, k, v)
+            st.watch_blocked = True
+            return None
+        blocked, st.watch_blocked = st.watch_blocked, False
+        gfd = float(st.gf @ step.d)
+        if (not st.watch_on or blocked or not ls.accepted or ls.alpha >= 1.0 or ls.soc
+                or step.kind is not StepKind.EXACT or gfd >= -nu * reduction):
+            return ls
+        state = {k: getattr(st, k) for k in _RESTORED}
+        state.update(penalty=copy.deepcopy(st.penalty), damping=copy.deepcopy(st.damping),
+                     reference=copy.deepcopy(st.reference))
+        st.watch = Watch(state=state, f=st.f, viol=viol0, gfd=gfd, reduction=reduction)
+        st.watchdog["tried"] += 1
+        return replace(ls, alpha=1.0, x=np.clip(st.x + step.d, sv.lbx, sv.ubx))
 
     def result(self, st: SQPState, sv: _Solve, key: str, name: str) -> SolveResult:
         """The solve's result from its last state and termination key."""
