@@ -71,3 +71,21 @@ def default_envelope():
         return done[mode, solver]
 
     return get
+
+
+@pytest.fixture(scope="module")
+def interpreted_ymd():
+    """The yaw-moment diagram's own NLP interpreted (SBTV_JIT=0) in a module that uses it
+    (``pytestmark``): only tests/test_ymd.py and tests/test_ymd_study.py build it, and
+    compiling it cost 35 s of gcc in a cold CI run against 7 s more of evaluation in the two
+    (2026-12-22, stop 39).
+    The envelope problem of the bundled vehicle, which every other module shares in this
+    process, is built compiled first, so it is not left interpreted for them; the compiled
+    Functions equal the interpreted ones (tests/test_compile.py)."""
+    from sbtv.api import get_problem
+
+    get_problem(default_vehicle())
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SBTV_JIT", "0")
+    yield
+    mp.undo()

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from helpers import refused_study, run_small_study, tiny_study, write_study
 
-import sbtv
 from sbtv.errors import ConfigError
 from sbtv.study import load_study
 
@@ -23,21 +22,7 @@ slip_limits = "drivable"
 """A tiny diagram whose beta = 14 deg row lies beyond the drivability limits: gaps."""
 
 
-@pytest.fixture(scope="module", autouse=True)
-def interpreted_ymd():
-    """The yaw-moment diagram's own NLP interpreted (SBTV_JIT=0) in this module: only
-    tests/test_ymd.py and tests/test_ymd_study.py build it, and compiling it cost 35 s of
-    gcc in a cold CI run against 7 s more of evaluation in the two (2026-12-22, stop 39).
-    The envelope problem of the bundled vehicle, which every other module shares in this
-    process, is built compiled first, so it is not left interpreted for them; the compiled
-    Functions equal the interpreted ones (tests/test_compile.py)."""
-    from sbtv.api import get_problem
-
-    get_problem(sbtv.load_vehicle("x5_e70_sbtv"))
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SBTV_JIT", "0")
-    yield
-    mp.undo()
+pytestmark = pytest.mark.usefixtures("interpreted_ymd")
 
 
 def _refused(tmp_path, ymd, *fragments, arch=None):
