@@ -419,6 +419,11 @@ def test_dead_worker_is_a_failed_case(serial_result, tmp_path, monkeypatch):
     victim = st.cases[0].case_id
     monkeypatch.setenv("SBTV_FAULT_KILL_CASE", victim)   # inherited by spawned workers
     out = tmp_path / "dead.h5"
+    import multiprocessing
+
+    # children of earlier tests in this xdist worker are not this pool's: a Dask worker
+    # process of an earlier test's cluster was once still alive here (stop 39, CI at 4dcf47f)
+    before = set(multiprocessing.active_children())
     summary = run_study(st, out, executor="processes", workers=2, quiet=True)
     res = open_results(out)
     assert summary.failed == 1
@@ -427,12 +432,13 @@ def test_dead_worker_is_a_failed_case(serial_result, tmp_path, monkeypatch):
     assert all(c.attrs["status"] == "ok" for k, c in res.cases.items() if k != victim)
     # no worker of the broken pool outlives the run (one left writing its result into a
     # pipe nobody reads blocked pytest's exit after its summary)
-    import multiprocessing
+    def pool_left():
+        return [c for c in multiprocessing.active_children() if c not in before]
 
     deadline = time.time() + 10
-    while multiprocessing.active_children() and time.time() < deadline:
+    while pool_left() and time.time() < deadline:
         time.sleep(0.05)
-    assert multiprocessing.active_children() == []
+    assert pool_left() == []
 
 
 def test_road_friction_sensitivity_perturbs_the_case_mu(tmp_path):
