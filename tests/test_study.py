@@ -826,11 +826,8 @@ def test_a_study_without_derived_tables_does_not_read_its_cases_back(tmp_path, m
     """The run reads the committed cases back only for its sensitivity and uncertainty
     tables (10^4 parts take ~50 s to read): a plain grid study completes without reading
     them, and its results hold every case and the grid index."""
-    from helpers import tiny_study, write_study
-
-    from sbtv.store import open_results
     from sbtv.store.case import CaseResult
-    from sbtv.study import load_study, runner
+    from sbtv.study import runner
     from sbtv.study.schema import case_id
 
     study = load_study(write_study(tmp_path, tiny_study("plain", "50.0, 60.0")))

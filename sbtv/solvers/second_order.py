@@ -110,8 +110,7 @@ def negative_curvature(x: np.ndarray, g: np.ndarray, grad_f: np.ndarray, jac_g: 
         null = vt[rank(s):].T
     else:
         null = np.eye(n_free)
-    if null.shape[1] == 0:
-        return ""
+    # not empty: a full column rank A returned above, so rank(s) < n_free here
     Z = np.zeros((nx, null.shape[1]))
     Z[free] = null
     H = hess()

@@ -26,6 +26,7 @@ from sbtv.solvers.qp import QP_ACCEPT, QPResult, qp_backend, reset_backend
 from sbtv.solvers.sqp.damping import Damping
 from sbtv.solvers.sqp.direction import (
     QPRows,
+    Step,
     StepKind,
     choose_step,
     step_cap,
@@ -474,7 +475,7 @@ class SQP:
             return "diverging"
         return None
 
-    def _watchdog(self, st: SQPState, sv: _Solve, step: Any, ls: LineSearchResult,
+    def _watchdog(self, st: SQPState, sv: _Solve, step: Step, ls: LineSearchResult,
                   nu: float, viol0: float, reduction: float) -> LineSearchResult | None:
         """The watchdog (``SQPSettings.watchdog``, :class:`Watch`) on this iteration's line
         search ``ls``: the step to take (``ls`` itself, or the full step when it starts a
